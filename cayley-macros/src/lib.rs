@@ -1,0 +1,1 @@
+//! The `cayley_model!` proc-macro (entry points only; the work happens in `cayley-codegen`).

@@ -1,0 +1,17 @@
+//! # cayley-runtime
+//!
+//! What generated Cayley-form code needs at run time, and nothing of the code generator:
+//!
+//! - [`system`]: the [`OdeSystem`] trait every right-hand side implements (fixed state length `D`,
+//!   output written into a caller's buffer, typed errors instead of NaN).
+//! - [`ode`]: integrators (fixed-step RK4, MATLAB-compatible `ode45`, DOP853), dense output and
+//!   event location, all free of heap allocation per step.
+//! - [`reference`]: the generic, runtime-N nalgebra implementation of the paper's equations
+//!   (χ tensor, Cayley transform, A(q), Hamel coefficients, Table 2). It is the oracle the generated
+//!   code is tested against and the "generic code" it is benchmarked against.
+
+pub mod ode;
+pub mod reference;
+pub mod system;
+
+pub use system::{FnSystem, OdeSystem, RhsError};

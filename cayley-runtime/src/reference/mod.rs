@@ -1,0 +1,1 @@
+//! The generic, runtime-N reference implementation of the paper's equations (nalgebra).

@@ -1,0 +1,49 @@
+//! The [`OdeSystem`] trait: a first-order system ẏ = F(t, y) with a state of compile-time length
+//! `D`, the interface between right-hand sides (generated or hand-written) and the integrators.
+
+use thiserror::Error;
+
+/// Why a right-hand side could not be evaluated. Returned instead of producing NaN.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum RhsError {
+    /// The mass matrix (J, or AᵀJA in the Cayley form) is not positive definite at this state:
+    /// the pivot `pivot` (0-based) of its Cholesky/LDLᵀ factorization was `value` ≤ 0 or not finite.
+    #[error("mass matrix is not positive definite: pivot {pivot} is {value:e}")]
+    NotPositiveDefinite {
+        /// 0-based index of the failing pivot.
+        pivot: usize,
+        /// The pivot's value.
+        value: f64,
+    },
+    /// The state lies outside the model's domain (for example a zero orbit radius).
+    #[error("state outside the model's domain: {0}")]
+    Domain(&'static str),
+}
+
+/// A first-order ODE system ẏ = F(t, y) with a state of `D` components.
+///
+/// Implementations write the derivative into `dydt` (every component must be written) and must not
+/// allocate on the heap: the integrators call `rhs` in their inner loop.
+pub trait OdeSystem<const D: usize> {
+    /// Evaluates ẏ = F(t, y) into `dydt`.
+    fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError>;
+}
+
+impl<const D: usize, S: OdeSystem<D> + ?Sized> OdeSystem<D> for &S {
+    fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
+        (**self).rhs(t, y, dydt)
+    }
+}
+
+/// Adapts a closure `|t, y, dydt| -> Result<(), RhsError>` into an [`OdeSystem`].
+#[derive(Debug, Clone, Copy)]
+pub struct FnSystem<F>(pub F);
+
+impl<const D: usize, F> OdeSystem<D> for FnSystem<F>
+where
+    F: Fn(f64, &[f64; D], &mut [f64; D]) -> Result<(), RhsError>,
+{
+    fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
+        (self.0)(t, y, dydt)
+    }
+}

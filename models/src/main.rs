@@ -1,0 +1,4 @@
+//! The `cayley` command-line tool.
+fn main() {
+    println!("cayley: work in progress");
+}

@@ -1,0 +1,1 @@
+//! Cross-crate tests of cayley live in `tests/tests/`; this library is intentionally empty.
