@@ -6,7 +6,7 @@
 //!   output written into a caller's buffer, typed errors instead of NaN).
 //! - [`ode`]: integrators (fixed-step RK4, MATLAB-compatible `ode45`, DOP853), dense output and
 //!   event location, all free of heap allocation per step.
-//! - [`reference`]: the generic, runtime-N nalgebra implementation of the paper's equations
+//! - [`reference`](mod@reference): the generic, runtime-N nalgebra implementation of the paper's equations
 //!   (χ tensor, Cayley transform, A(q), Hamel coefficients, Table 2). It is the oracle the generated
 //!   code is tested against and the "generic code" it is benchmarked against.
 

@@ -1,0 +1,383 @@
+//! DOP853: the explicit Runge–Kutta method of order 8 with embedded 5th- and 3rd-order error
+//! estimates and a 7th-order continuous extension (Dormand & Prince; Hairer, Nørsett & Wanner,
+//! *Solving Ordinary Differential Equations I*, 2nd ed. 1993, §II.10), with the step-size control
+//! of Hairer's Fortran code `dop853.f`:
+//!
+//! - error `err = |h|·err5²/√(n·(err5² + 0.01·err3²))`, where err5, err3 are the RMS norms of the
+//!   two estimates weighted by `atol_i + rtol·max(|y_i|, |y_new,i|)`; accepted when err ≤ 1;
+//! - new step `h/fac`, `fac = max(1/fac2, min(1/fac1, err^(1/8 − 0.2β)/(facold^β·safe)))` with
+//!   safe = 0.9, fac1 = 0.333, fac2 = 6, β = 0 (Lund stabilization off), after a rejection the
+//!   next step may not grow, and |h| ≤ hmax;
+//! - a step stretched onto `tf` when `t + 1.01·h` would pass it; the initial step from `hinit`
+//!   (explicit Euler probe of the second derivative, order 8);
+//! - step-size underflow when `0.1·|h| ≤ uround·|t|` (uround = 2.3e-16).
+//!
+//! The three extra stages of the dense output are only evaluated for steps in which the driver
+//! actually interpolates (an output time or an event inside the step). Hairer's stiffness
+//! detection, which only prints a warning, is omitted; `failed_steps` counts every rejection
+//! (Hairer's NREJCT skips those before the first accepted step), and `function_evaluations`
+//! counts actual evaluations (Hairer's NFCN adds 2 at set-up even without `hinit`).
+
+use super::dop853_coefficients::{A, A_DENSE, B, BHH, C, C_DENSE, D_DENSE, ER};
+use super::error::{all_finite, eval_rhs, IntegrationError};
+use super::options::Options;
+use super::solution::Stats;
+use super::stepper::{finished_error, Stepper};
+use crate::system::OdeSystem;
+
+/// Unit round-off used by Hairer's code.
+const UROUND: f64 = 2.3e-16;
+/// Safety factor.
+const SAFE: f64 = 0.9;
+/// Lower bound of hnew/h.
+const FAC1: f64 = 0.333;
+/// Upper bound of hnew/h.
+const FAC2: f64 = 6.0;
+/// Lund stabilization parameter β.
+const BETA: f64 = 0.0;
+/// Order used by `hinit`.
+const ORDER: f64 = 8.0;
+
+/// The DOP853 stepper.
+///
+/// Use it directly for allocation-free stepping, or through [`dop853`](super::dop853) /
+/// [`solve_with`](super::solve_with).
+#[derive(Debug, Clone)]
+pub struct Dop853<'s, const D: usize, S: ?Sized> {
+    sys: &'s S,
+    tf: f64,
+    posneg: f64,
+    rtol: f64,
+    atol: [f64; D],
+    hmax: f64,
+    /// Signed step to try next.
+    h_next: f64,
+    facold: f64,
+    reject: bool,
+    /// Start of the last accepted step and the state there.
+    t_old: f64,
+    y_old: [f64; D],
+    /// End of the last accepted step and the state there.
+    tnew: f64,
+    ynew: [f64; D],
+    /// Signed length of the last accepted step (as used in its stages).
+    h: f64,
+    /// Stages 1..16 of the last step (0-based); 12 is f(tnew, ynew), 13..15 are the dense stages.
+    k: [[f64; D]; 16],
+    /// The dense-output polynomial of the last step, valid when `dense_ready`.
+    rcont: [[f64; D]; 8],
+    dense_ready: bool,
+    stepped: bool,
+    done: bool,
+    max_steps: usize,
+    stats: Stats,
+}
+
+impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
+    /// Sets up an integration of `sys` from `(t0, y0)` to `tf`: validates the options
+    /// (rtol must exceed 10·uround as in Hairer's code), evaluates f(t0, y0) and, unless
+    /// `initial_step` is given, chooses the first step with Hairer's `hinit`.
+    ///
+    /// `max_step` defaults to |tf − t0|; a given `initial_step` is limited to it; `refine` is
+    /// ignored (one output point per step).
+    pub fn new(
+        sys: &'s S,
+        t0: f64,
+        tf: f64,
+        y0: [f64; D],
+        opts: &Options<D>,
+    ) -> Result<Self, IntegrationError> {
+        opts.validate(t0, tf, &y0)?;
+        if opts.rtol <= 10.0 * UROUND {
+            return Err(IntegrationError::InvalidInput(format!(
+                "DOP853 needs rtol > 10·uround = {:e}, got {:e}",
+                10.0 * UROUND,
+                opts.rtol
+            )));
+        }
+        let posneg = (tf - t0).signum();
+        let hmax = opts.max_step.unwrap_or((tf - t0).abs());
+        let mut st = Dop853 {
+            sys,
+            tf,
+            posneg,
+            rtol: opts.rtol,
+            atol: opts.atol.to_array(),
+            hmax,
+            h_next: 0.0,
+            facold: 1e-4,
+            reject: false,
+            t_old: t0,
+            y_old: y0,
+            tnew: t0,
+            ynew: y0,
+            h: 0.0,
+            k: [[0.0; D]; 16],
+            rcont: [[0.0; D]; 8],
+            dense_ready: false,
+            stepped: false,
+            done: false,
+            max_steps: opts.max_steps,
+            stats: Stats::default(),
+        };
+        let mut f0 = [0.0; D];
+        eval_rhs(sys, t0, &y0, &mut f0)?;
+        st.stats.function_evaluations = 1;
+        st.k[0] = f0;
+        st.k[12] = f0;
+        st.h_next = match opts.initial_step {
+            Some(h) => posneg * h.min(hmax),
+            None => st.hinit()?,
+        };
+        Ok(st)
+    }
+
+    /// Signed step the next [`step`](Stepper::step) will try first. Before the first step this
+    /// is the initial step.
+    pub fn next_step_size(&self) -> f64 {
+        self.h_next
+    }
+
+    /// Hairer's `hinit`: a first guess from ‖y0‖ and ‖f0‖, refined by an explicit Euler probe of
+    /// the second derivative such that h⁸·max(‖f0‖, ‖y''‖) = 0.01.
+    fn hinit(&mut self) -> Result<f64, IntegrationError> {
+        let (t, y, f0) = (self.t_old, self.y_old, self.k[0]);
+        let sk = |i: usize| self.atol[i] + self.rtol * y[i].abs();
+        let (mut dnf, mut dny) = (0.0, 0.0);
+        for i in 0..D {
+            dnf += (f0[i] / sk(i)).powi(2);
+            dny += (y[i] / sk(i)).powi(2);
+        }
+        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
+            1e-6
+        } else {
+            (dny / dnf).sqrt() * 0.01
+        };
+        h = self.posneg * h.min(self.hmax);
+        let y1: [f64; D] = core::array::from_fn(|i| y[i] + h * f0[i]);
+        let mut f1 = [0.0; D];
+        eval_rhs(self.sys, t + h, &y1, &mut f1)?;
+        self.stats.function_evaluations += 1;
+        let mut der2 = 0.0;
+        for i in 0..D {
+            der2 += ((f1[i] - f0[i]) / sk(i)).powi(2);
+        }
+        let der2 = der2.sqrt() / h;
+        let der12 = der2.abs().max(dnf.sqrt());
+        let h1 = if der12 <= 1e-15 {
+            1e-6f64.max(h.abs() * 1e-3)
+        } else {
+            (0.01 / der12).powf(1.0 / ORDER)
+        };
+        Ok(self.posneg * (100.0 * h.abs()).min(h1).min(self.hmax))
+    }
+
+    /// Evaluates stage `s` (0-based) of the current step at `t + c·h` from its coefficient row.
+    fn stage(
+        &mut self,
+        s: usize,
+        c: f64,
+        row: &[(usize, f64)],
+        h: f64,
+    ) -> Result<(), IntegrationError> {
+        let mut ys = [0.0; D];
+        for (i, yi) in ys.iter_mut().enumerate() {
+            let mut acc = 0.0;
+            for &(j, a) in row {
+                acc += a * self.k[j][i];
+            }
+            *yi = self.y_old[i] + h * acc;
+        }
+        eval_rhs(self.sys, self.t_old + c * h, &ys, &mut self.k[s])
+    }
+
+    /// One attempt of a step of signed length `h`; fills stages 2..12 and `ynew` and returns the
+    /// scaled error (accept when ≤ 1).
+    fn attempt(&mut self, h: f64) -> Result<f64, IntegrationError> {
+        for (s, (&c, row)) in C.iter().zip(A.iter()).enumerate() {
+            self.stage(s + 1, c, row, h)?;
+        }
+        self.stats.function_evaluations += 11;
+        let (mut err5, mut err3) = (0.0, 0.0);
+        for i in 0..D {
+            let k = &self.k;
+            let inc: f64 = B.iter().map(|&(j, b)| b * k[j][i]).sum();
+            self.ynew[i] = self.y_old[i] + h * inc;
+            let sk = self.atol[i] + self.rtol * self.y_old[i].abs().max(self.ynew[i].abs());
+            let e3 = BHH.iter().fold(inc, |acc, &(j, b)| acc - b * k[j][i]);
+            let e5: f64 = ER.iter().map(|&(j, e)| e * k[j][i]).sum();
+            err3 += (e3 / sk).powi(2);
+            err5 += (e5 / sk).powi(2);
+        }
+        if !all_finite(&self.ynew) {
+            return Err(IntegrationError::NonFinite { t: self.t_old + h });
+        }
+        let mut deno = err5 + 0.01 * err3;
+        if deno <= 0.0 {
+            deno = 1.0;
+        }
+        Ok(h.abs() * err5 * (1.0 / (D as f64 * deno)).sqrt())
+    }
+
+    /// Computes the three extra stages and the coefficients of the 7th-order dense output of the
+    /// last accepted step.
+    // One index runs over the components of eight arrays at once; iterators would obscure it.
+    #[allow(clippy::needless_range_loop)]
+    fn prepare_dense(&mut self) -> Result<(), IntegrationError> {
+        let h = self.h;
+        for (s, (&c, row)) in C_DENSE.iter().zip(A_DENSE.iter()).enumerate() {
+            self.stage(13 + s, c, row, h)?;
+        }
+        self.stats.function_evaluations += 3;
+        let k = &self.k;
+        for i in 0..D {
+            let ydiff = self.ynew[i] - self.y_old[i];
+            let bspl = h * k[0][i] - ydiff;
+            self.rcont[0][i] = self.y_old[i];
+            self.rcont[1][i] = ydiff;
+            self.rcont[2][i] = bspl;
+            self.rcont[3][i] = ydiff - h * k[12][i] - bspl;
+            for (r, d) in D_DENSE.iter().enumerate() {
+                self.rcont[4 + r][i] = h * d.iter().map(|&(j, c)| c * k[j][i]).sum::<f64>();
+            }
+        }
+        self.dense_ready = true;
+        Ok(())
+    }
+}
+
+impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
+    fn t(&self) -> f64 {
+        self.tnew
+    }
+
+    fn y(&self) -> &[f64; D] {
+        &self.ynew
+    }
+
+    fn t_prev(&self) -> f64 {
+        self.t_old
+    }
+
+    fn y_prev(&self) -> &[f64; D] {
+        &self.y_old
+    }
+
+    fn t_final(&self) -> f64 {
+        self.tf
+    }
+
+    fn is_finished(&self) -> bool {
+        self.done
+    }
+
+    fn step(&mut self) -> Result<(), IntegrationError> {
+        if self.done {
+            return Err(finished_error());
+        }
+        if self.stepped {
+            self.t_old = self.tnew;
+            self.y_old = self.ynew;
+            self.k[0] = self.k[12];
+        }
+        self.dense_ready = false;
+        let t = self.t_old;
+        let mut h = self.h_next;
+        let expo1 = 1.0 / 8.0 - BETA * 0.2;
+        loop {
+            if self.stats.attempted_steps() >= self.max_steps {
+                return Err(IntegrationError::MaxStepsExceeded {
+                    t,
+                    steps: self.stats.attempted_steps(),
+                });
+            }
+            if 0.1 * h.abs() <= t.abs() * UROUND || t + h == t {
+                return Err(IntegrationError::StepSizeUnderflow { t, h: h.abs() });
+            }
+            let mut last = false;
+            if (t + 1.01 * h - self.tf) * self.posneg > 0.0 {
+                h = self.tf - t;
+                last = true;
+            }
+            let err = self.attempt(h)?;
+            let fac11 = err.powf(expo1);
+            let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(1.0 / FAC2, 1.0 / FAC1);
+            let mut hnew = h / fac;
+            if err <= 1.0 {
+                self.facold = err.max(1e-4);
+                let tnew = if last { self.tf } else { t + h };
+                eval_rhs(self.sys, tnew, &self.ynew, &mut self.k[12])?;
+                self.stats.function_evaluations += 1;
+                self.stats.accepted_steps += 1;
+                if hnew.abs() > self.hmax {
+                    hnew = self.posneg * self.hmax;
+                }
+                if self.reject {
+                    hnew = self.posneg * hnew.abs().min(h.abs());
+                }
+                self.reject = false;
+                self.tnew = tnew;
+                self.h = h;
+                self.h_next = hnew;
+                self.done = last;
+                self.stepped = true;
+                return Ok(());
+            }
+            self.stats.failed_steps += 1;
+            self.reject = true;
+            h /= (1.0 / FAC1).min(fac11 / SAFE);
+        }
+    }
+
+    fn interpolate(&mut self, t: f64, y: &mut [f64; D]) -> Result<(), IntegrationError> {
+        if !self.stepped {
+            *y = self.ynew;
+            return Ok(());
+        }
+        if !self.dense_ready {
+            self.prepare_dense()?;
+        }
+        let s = (t - self.t_old) / self.h;
+        let s1 = 1.0 - s;
+        let r = &self.rcont;
+        for i in 0..D {
+            let conpar = r[4][i] + s * (r[5][i] + s1 * (r[6][i] + s * r[7][i]));
+            y[i] = r[0][i] + s * (r[1][i] + s1 * (r[2][i] + s * (r[3][i] + s1 * conpar)));
+        }
+        Ok(())
+    }
+
+    fn stats(&self) -> Stats {
+        self.stats
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::dop853_coefficients::{A, A_DENSE, B, C, C_DENSE};
+
+    fn row_sum(row: &[(usize, f64)]) -> f64 {
+        row.iter().map(|&(_, a)| a).sum()
+    }
+
+    /// Σ_j a_ij = c_i for every stage (catches transcription errors in A and C).
+    #[test]
+    fn rows_sum_to_nodes() {
+        for (row, &c) in A.iter().zip(C.iter()) {
+            assert!((row_sum(row) - c).abs() < 1e-14, "{} vs {c}", row_sum(row));
+        }
+        for (row, &c) in A_DENSE.iter().zip(C_DENSE.iter()) {
+            assert!((row_sum(row) - c).abs() < 1e-14, "{} vs {c}", row_sum(row));
+        }
+    }
+
+    /// The quadrature conditions Σ b_i c_i^q = 1/(q + 1), q = 0..7, of an order-8 method.
+    #[test]
+    fn weights_integrate_polynomials_to_degree_seven() {
+        let node = |j: usize| if j == 0 { 0.0 } else { C[j - 1] };
+        for q in 0..8 {
+            let s: f64 = B.iter().map(|&(j, b)| b * node(j).powi(q)).sum();
+            assert!((s - 1.0 / (q as f64 + 1.0)).abs() < 1e-14, "q = {q}: {s}");
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! The [`Stepper`] trait: one accepted step at a time, with the continuous extension of the last
+//! step. It is the allocation-free core every integrator implements and the
+//! [driver](super::solve_with) consumes.
+
+use super::error::IntegrationError;
+use super::solution::Stats;
+
+/// A one-step integrator advancing from `t0` towards `t_final()` one accepted step per call.
+///
+/// After a successful [`step`](Stepper::step) the last step spans `[t_prev(), t()]` and
+/// [`interpolate`](Stepper::interpolate) evaluates its continuous extension (dense output)
+/// anywhere in that interval. Before the first step, `t_prev() == t() == t0`.
+/// Implementations hold all their work arrays inline: stepping never touches the heap.
+///
+/// ```
+/// use cayley_runtime::ode::{Ode45, Options, Stepper};
+/// use cayley_runtime::FnSystem;
+/// let sys = FnSystem(|_t: f64, y: &[f64; 1], dy: &mut [f64; 1]| {
+///     dy[0] = -y[0];
+///     Ok(())
+/// });
+/// let mut st = Ode45::new(&sys, 0.0, 1.0, [1.0], &Options::default()).unwrap();
+/// while !st.is_finished() {
+///     st.step().unwrap();
+///     let mut mid = [0.0];
+///     st.interpolate(0.5 * (st.t_prev() + st.t()), &mut mid).unwrap();
+/// }
+/// assert!((st.y()[0] - (-1.0f64).exp()).abs() < 1e-4);
+/// ```
+pub trait Stepper<const D: usize> {
+    /// End of the last accepted step (the current time).
+    fn t(&self) -> f64;
+    /// State at [`t`](Stepper::t).
+    fn y(&self) -> &[f64; D];
+    /// Start of the last accepted step.
+    fn t_prev(&self) -> f64;
+    /// State at [`t_prev`](Stepper::t_prev).
+    fn y_prev(&self) -> &[f64; D];
+    /// The final time of the integration.
+    fn t_final(&self) -> f64;
+    /// Whether the last accepted step reached `t_final()`.
+    fn is_finished(&self) -> bool;
+    /// Takes one accepted step (retrying rejected attempts internally).
+    ///
+    /// Calling it after the integration finished returns [`IntegrationError::InvalidInput`].
+    /// After any error the stepper's state is unspecified and it should not be stepped again.
+    fn step(&mut self) -> Result<(), IntegrationError>;
+    /// Evaluates the continuous extension of the last step at `t` (meant for `t` in
+    /// `[t_prev(), t()]`). Methods whose extension needs extra stages (DOP853) compute them on
+    /// the first call per step, which is why this takes `&mut self` and can fail.
+    fn interpolate(&mut self, t: f64, y: &mut [f64; D]) -> Result<(), IntegrationError>;
+    /// Work statistics so far (`output_points` is left to the driver and is 0 here).
+    fn stats(&self) -> Stats;
+}
+
+/// The error returned by [`Stepper::step`] once the integration has finished.
+pub(crate) fn finished_error() -> IntegrationError {
+    IntegrationError::InvalidInput("step() called after the integration reached t_final".into())
+}

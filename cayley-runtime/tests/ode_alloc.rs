@@ -1,0 +1,188 @@
+//! Zero heap allocations across whole adaptive integrations after set-up, proven with a
+//! counting global allocator (its own test binary: the allocator is per binary).
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+use cayley_runtime::ode::{
+    solve_with, Dop853, Event, EventHit, Ode45, Options, OutputMode, Rk4, Sink, Tolerance,
+};
+use cayley_runtime::{OdeSystem, RhsError};
+
+/// Counts allocations (alloc, alloc_zeroed and realloc) made through the global allocator, per
+/// thread: the test harness runs tests (and allocates) on other threads at the same time.
+struct Counting;
+
+thread_local! {
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+fn count_one() {
+    // `try_with`: the slot may already be gone while a thread shuts down.
+    let _ = ALLOCATIONS.try_with(|n| n.set(n.get() + 1));
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_one();
+        unsafe { System.alloc(layout) }
+    }
+
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count_one();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_one();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// Allocations made by the current thread while running `f`.
+fn allocations_during(f: impl FnOnce()) -> usize {
+    let before = ALLOCATIONS.with(Cell::get);
+    f();
+    ALLOCATIONS.with(Cell::get) - before
+}
+
+/// Kepler problem, eccentricity 0.7: strongly varying steps, many rejections.
+struct Kepler;
+
+impl OdeSystem<4> for Kepler {
+    fn rhs(&self, _t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) -> Result<(), RhsError> {
+        let r3 = (y[0] * y[0] + y[1] * y[1]).powf(1.5);
+        *dydt = [y[2], y[3], -y[0] / r3, -y[1] / r3];
+        Ok(())
+    }
+}
+
+const E: f64 = 0.7;
+
+fn start() -> [f64; 4] {
+    [1.0 - E, 0.0, 0.0, ((1.0 + E) / (1.0 - E)).sqrt()]
+}
+
+/// A sink that keeps a running summary in fixed storage.
+#[derive(Default)]
+struct Summary {
+    points: usize,
+    events: usize,
+    last: [f64; 4],
+    min_radius: f64,
+}
+
+impl Sink<4> for Summary {
+    fn output(&mut self, _t: f64, y: &[f64; 4]) {
+        self.points += 1;
+        self.last = *y;
+        let r = y[0].hypot(y[1]);
+        if self.points == 1 || r < self.min_radius {
+            self.min_radius = r;
+        }
+    }
+
+    fn event(&mut self, _hit: &EventHit<4>) {
+        self.events += 1;
+    }
+}
+
+#[test]
+fn the_counter_sees_allocations() {
+    let n = allocations_during(|| {
+        let v: Vec<f64> = std::hint::black_box(vec![1.0; 16]);
+        drop(v);
+    });
+    assert!(n >= 1, "the counting allocator must register a Vec");
+}
+
+#[test]
+fn ode45_with_refine_and_events_does_not_allocate() {
+    // Set-up (allowed to allocate): options, boxed event functions, the stepper.
+    let opts = Options {
+        atol: Tolerance::Vector([1e-10, 1e-10, 1e-9, 1e-9]),
+        ..Options::with_tolerances(1e-8, 1e-10)
+    };
+    // Pericentre and apocentre passages: y crosses zero.
+    let mut events = [Event::new(|_t, y: &[f64; 4]| y[1])];
+    // Three orbits and a bit, so that all six passages (at kπ) lie inside the interval.
+    let tf = 6.0 * std::f64::consts::PI + 0.5;
+    let mut stepper = Ode45::new(&Kepler, 0.0, tf, start(), &opts).unwrap();
+    let mut sink = Summary::default();
+    let mut result = None;
+    let n = allocations_during(|| {
+        result = Some(solve_with(
+            &mut stepper,
+            opts.output_mode(),
+            &mut events,
+            &mut sink,
+        ));
+    });
+    let summary = result.unwrap().unwrap();
+    assert_eq!(n, 0, "ode45 allocated {n} times");
+    assert!(summary.stats.accepted_steps > 100 && summary.stats.failed_steps > 0);
+    assert_eq!(sink.points, 1 + 4 * summary.stats.accepted_steps);
+    assert_eq!(sink.events, 6, "two passages per orbit, three orbits");
+    assert!((sink.min_radius - (1.0 - E)).abs() < 1e-6);
+}
+
+#[test]
+fn dop853_with_dense_output_times_and_events_does_not_allocate() {
+    let times: Vec<f64> = (0..=600)
+        .map(|i| i as f64 * 0.01 * std::f64::consts::PI)
+        .collect();
+    let tf = 6.0 * std::f64::consts::PI + 0.5;
+    let opts = Options {
+        output_times: Some(times),
+        ..Options::with_tolerances(1e-12, 1e-12)
+    };
+    let mut events = [Event::new(|_t, y: &[f64; 4]| y[1]).terminal(false)];
+    let mut stepper = Dop853::new(&Kepler, 0.0, tf, start(), &opts).unwrap();
+    let mut sink = Summary::default();
+    let mut result = None;
+    let n = allocations_during(|| {
+        result = Some(solve_with(
+            &mut stepper,
+            opts.output_mode(),
+            &mut events,
+            &mut sink,
+        ));
+    });
+    let summary = result.unwrap().unwrap();
+    assert_eq!(n, 0, "DOP853 allocated {n} times");
+    assert_eq!(sink.points, 601);
+    assert_eq!(sink.events, 6);
+    // The last output time is 6π, three full orbits: back at the start.
+    let y0 = start();
+    assert!(
+        (0..4).all(|i| (sink.last[i] - y0[i]).abs() < 1e-8),
+        "{:?}",
+        sink.last
+    );
+    assert!(summary.stats.accepted_steps > 100);
+}
+
+#[test]
+fn rk4_and_closure_sinks_do_not_allocate() {
+    let mut stepper = Rk4::new(&Kepler, 0.0, 1.0, start(), 1e-3).unwrap();
+    let mut count = 0usize;
+    let mut result = None;
+    let n = allocations_during(|| {
+        result = Some(solve_with(
+            &mut stepper,
+            OutputMode::Refine(2),
+            &mut [],
+            &mut |_t: f64, _y: &[f64; 4]| count += 1,
+        ));
+    });
+    result.unwrap().unwrap();
+    assert_eq!(n, 0, "RK4 allocated {n} times");
+    assert_eq!(count, 1 + 2 * 1000);
+}
