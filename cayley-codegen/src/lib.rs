@@ -1,5 +1,30 @@
 //! # cayley-codegen
 //!
-//! The symbolic core and code generator of cayley.
+//! The symbolic core and code generator of cayley. The modules are the stages of the pipeline:
+//!
+//! 1. [`expr`]: the hash-consed expression DAG (canonical forms, differentiation, substitution,
+//!    interpreter, s-expressions).
+//! 2. [`linalg`]: small dense matrices of expressions (products, skew/cross, solves).
+//! 3. [`program`]: a straight-line program from output expressions (CSE, DCE, schedule, op counts).
+//! 4. [`emit`]: Rust (quote + prettyplease) and C (tera templates) from a program.
+//!
+//! Products built on the pipeline: [`kinematics`] (the Cayley kinematics for a fixed N), [`model`]
+//! and [`dynamics`] (models → Cayley-form right-hand side), and the build.rs [`builder`].
+
+// The pipeline, stage by stage.
+pub mod expr;
+
+pub mod linalg;
+
+pub mod program;
+
+pub mod emit;
+
+// Products built on the pipeline.
+pub mod kinematics;
 
 pub mod model;
+
+pub mod dynamics;
+
+pub mod builder;

@@ -1,1 +1,32 @@
 //! The `cayley_model!` proc-macro (entry points only; the work happens in `cayley-codegen`).
+//!
+//! The macro parses its body as a model (see the language reference in
+//! `cayley_codegen::model`), validates it — collecting every mistake, each reported as a
+//! `compile_error!` at the offending span before any code is generated — lowers it onto the
+//! expression DAG and expands to the model's generated Cayley-form code.
+
+use proc_macro::TokenStream;
+
+/// Declares a mechanical model and expands to its specialized Cayley-form equations of motion.
+///
+/// ```ignore
+/// cayley_model! {
+///     /// Satellite with three momentum wheels (the paper's second example).
+///     pub struct Wheels;
+///     coords: [q1, q2, q3, th1, th2, th3];
+///     params: { jb: Sym3, ja: f64, jt: f64 }
+///     inputs: { u: Vec3, m_ext: Vec3 }
+///     let q = vec3(q1, q2, q3);
+///     let b = 2.0 / (1.0 + dot(q, q)) * (eye3() - skew(q));
+///     let jp = jb + (ja + 2.0 * jt) * eye3();
+///     mass_matrix: block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]]);
+///     forces: concat(b.t() * m_ext, u);
+/// }
+/// ```
+///
+/// The generated code refers to `::cayley_runtime`, so the calling crate depends on
+/// `cayley-runtime`.
+#[proc_macro]
+pub fn cayley_model(input: TokenStream) -> TokenStream {
+    cayley_codegen::model::expand_macro(input.into()).into()
+}

@@ -1,4 +1,263 @@
-//! The `cayley` command-line tool.
-fn main() {
-    println!("cayley: work in progress");
+//! The `cayley` command-line tool: simulate the paper's systems in the Cayley or the traditional
+//! formulation, compare the two, and benchmark the right-hand sides.
+//!
+//! Without arguments it runs `cayley simulate spacecraft --out out`. Exit codes: 0 success,
+//! 2 bad input (command line, scenario file, impossible values), 1 a failure while running
+//! (integration stopped, files not writable).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+use cayley_models::bench::{self, BenchModel};
+use cayley_models::output;
+use cayley_models::run::{differences, simulate_with, CayleyImpl, Formulation, RunError};
+use cayley_models::scenario::{Method, ModelKind, Scenario};
+
+/// Simulate the paper's systems (spacecraft orbit + attitude, satellite with momentum wheels,
+/// one-DOF translation) in the Cayley form or their traditional formulation.
+#[derive(Debug, Parser)]
+#[command(
+    name = "cayley",
+    version,
+    about,
+    long_about = None,
+    after_help = "Without a command, runs `cayley simulate spacecraft --out out`.\nExit codes: 0 success, 2 bad input, 1 failure while running."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+/// Settings shared by `simulate` and `compare`; each overrides the scenario file.
+#[derive(Debug, clap::Args)]
+struct RunArgs {
+    /// A built-in scenario (`spacecraft`, `wheels`, `translation`: the paper's cases) or a
+    /// scenario file `FILE.toml`.
+    scenario: String,
+    /// Integration method.
+    #[arg(long, value_enum)]
+    method: Option<Method>,
+    /// Relative tolerance (ode45, dop853).
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    rtol: Option<f64>,
+    /// Absolute tolerance (ode45, dop853).
+    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    atol: Option<f64>,
+    /// Exact output times in s, comma separated (dense output), e.g. `--times 0,600,1200`.
+    #[arg(long, value_name = "t1,t2,...", allow_hyphen_values = true)]
+    times: Option<String>,
+    /// Which implementation of the Cayley form to integrate.
+    #[arg(long, value_enum, default_value = "generated")]
+    cayley_impl: CayleyImpl,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Integrate a scenario; write DIR/trajectory.csv, DIR/summary.json and SVG figures.
+    Simulate {
+        #[command(flatten)]
+        run: RunArgs,
+        /// Which equations to integrate.
+        #[arg(long, value_enum, default_value = "cayley")]
+        formulation: Formulation,
+        /// Output directory (created if needed); without it nothing is written.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Integrate a scenario in both formulations and print the largest differences in q and ω at
+    /// the output times (101 evenly spaced times unless --times or the file gives them).
+    Compare {
+        #[command(flatten)]
+        run: RunArgs,
+    },
+    /// Measure ns per evaluation of the generated, generic and traditional right-hand sides at a
+    /// fixed realistic state, interleaved in one process, with their ratios.
+    Bench {
+        /// The model to measure.
+        #[arg(long, value_enum, default_value = "spacecraft")]
+        model: BenchModel,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+/// An error with its exit code.
+struct Failure {
+    message: String,
+    code: u8,
+}
+
+fn input_error(message: impl Into<String>) -> Failure {
+    Failure {
+        message: message.into(),
+        code: 2,
+    }
+}
+
+impl From<RunError> for Failure {
+    fn from(e: RunError) -> Self {
+        let code = match e {
+            RunError::Param(_) | RunError::Reference(_) => 2,
+            RunError::Integration(_) => 1,
+        };
+        Failure {
+            message: e.to_string(),
+            code,
+        }
+    }
+}
+
+/// Loads the scenario and applies the command-line overrides, then validates it.
+fn scenario(args: &RunArgs) -> Result<Scenario, Failure> {
+    let mut sc = match ModelKind::from_name(&args.scenario) {
+        Some(kind) => Scenario::builtin(kind),
+        None => {
+            let path = Path::new(&args.scenario);
+            if path.extension().and_then(|e| e.to_str()) != Some("toml") {
+                return Err(input_error(format!(
+                    "scenario: `{}` is neither spacecraft, wheels, translation nor a FILE.toml",
+                    args.scenario
+                )));
+            }
+            Scenario::load(path).map_err(|e| input_error(e.to_string()))?
+        }
+    };
+    if let Some(m) = args.method {
+        sc.integrator.method = m;
+    }
+    if let Some(x) = args.rtol {
+        sc.integrator.rtol = x;
+    }
+    if let Some(x) = args.atol {
+        sc.integrator.atol = x;
+    }
+    if let Some(text) = &args.times {
+        let times = text
+            .split(',')
+            .map(|s| s.trim().parse::<f64>())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| input_error(format!("--times: {e} in `{text}`")))?;
+        sc.output.times = Some(times);
+    }
+    sc.validate().map_err(|e| {
+        // Name the command-line option when it was the source of the value.
+        let key = match e.key.as_str() {
+            "integrator.rtol" if args.rtol.is_some() => "--rtol",
+            "integrator.atol" if args.atol.is_some() => "--atol",
+            "output.times" if args.times.is_some() => "--times",
+            k => k,
+        };
+        input_error(format!("{key}: {}", e.message))
+    })?;
+    Ok(sc)
+}
+
+fn run(cli: Cli) -> Result<(), Failure> {
+    let command = cli.command.unwrap_or(Command::Simulate {
+        run: RunArgs {
+            scenario: "spacecraft".into(),
+            method: None,
+            rtol: None,
+            atol: None,
+            times: None,
+            cayley_impl: CayleyImpl::Generated,
+        },
+        formulation: Formulation::Cayley,
+        out: Some(PathBuf::from("out")),
+    });
+    match command {
+        Command::Simulate {
+            run,
+            formulation,
+            out,
+        } => {
+            let sc = scenario(&run)?;
+            let traj = simulate_with(&sc, formulation, run.cayley_impl)?;
+            let summary = output::summary(&traj, &sc);
+            if let Some(dir) = &out {
+                output::write_all(dir, &traj, &summary).map_err(|e| Failure {
+                    message: format!("--out {}: {e}", dir.display()),
+                    code: 1,
+                })?;
+            }
+            print!("{}", output::human_summary(&summary, out.as_deref()));
+            Ok(())
+        }
+        Command::Compare { run } => {
+            let mut sc = scenario(&run)?;
+            if sc.output.times.is_none() {
+                sc.output.times = Some((0..=100).map(|i| sc.duration * i as f64 / 100.0).collect());
+            }
+            let a = simulate_with(&sc, Formulation::Cayley, run.cayley_impl)?;
+            let b = simulate_with(&sc, Formulation::Traditional, run.cayley_impl)?;
+            let (dq, rq, dw, rw) = differences(&a, &b);
+            println!(
+                "{}: Cayley form ({}) vs traditional, {} at rtol {:e} atol {:e}, {} output times",
+                sc.model.name(),
+                a.implementation,
+                sc.integrator.method.name(),
+                sc.integrator.rtol,
+                sc.integrator.atol,
+                a.t.len()
+            );
+            println!(
+                "  steps: Cayley {} accepted / {} evaluations, traditional {} / {}",
+                a.stats.accepted_steps,
+                a.stats.function_evaluations,
+                b.stats.accepted_steps,
+                b.stats.function_evaluations
+            );
+            println!("  largest difference in q: {dq:.3e} (relative {rq:.3e})");
+            println!("  largest difference in ω: {dw:.3e} (relative {rw:.3e})");
+            Ok(())
+        }
+        Command::Bench { model, json } => {
+            let report = bench::run(model).map_err(Failure::from)?;
+            if json {
+                println!("{}", report.to_json());
+            } else {
+                print!("{}", report.to_table());
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Parses the command line; usage errors become one line on stderr and exit code 2.
+fn parse() -> Result<Cli, ExitCode> {
+    Cli::try_parse().map_err(|e| {
+        use clap::error::ErrorKind;
+        if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion)
+            || e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+        {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+        let text = e.render().to_string();
+        let line = text
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty() && !l.starts_with("Usage:") && !l.starts_with("For more"))
+            .collect::<Vec<_>>()
+            .join(" ");
+        eprintln!("{line}");
+        ExitCode::from(2)
+    })
+}
+
+fn main() -> ExitCode {
+    let cli = match parse() {
+        Ok(cli) => cli,
+        Err(code) => return code,
+    };
+    match run(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(f) => {
+            eprintln!("error: {}", f.message);
+            ExitCode::from(f.code)
+        }
+    }
 }

@@ -1,1 +1,365 @@
-//! Model → Cayley-form right-hand side (Table 2): momenta, generalized forces and the state derivative on the expression DAG.
+//! Model → Cayley-form right-hand side: the equations of motion of a [`SymbolicModel`] derived on
+//! the expression DAG and emitted as specialized, allocation-free, loop-free Rust.
+//!
+//! [`generate`] takes a lowered model (kinetic energy T = ½ q̇ᵀJ(q)q̇ + q̇ᵀK(q) + T0(q), generalized
+//! forces f(q, q̇, t, params, inputs), N with M = N(N−1)/2 coordinates after padding) and returns
+//! [`Generated`]: the Rust tokens, the formatted source, and the operation count of every
+//! generated function.
+//!
+//! # What is generated
+//!
+//! For a model `Foo` (all arrays fixed-size, all scalars `f64`, paths into the runtime written as
+//! `::cayley_runtime::…`):
+//!
+//! - `FooParams` (one public field per declared parameter: `f64`, `[f64; n]`, `[[f64; c]; r]`),
+//!   `FooInputs` (one field per declared input) and `Foo { params, inputs }`. The inputs are a
+//!   field of the model value: `OdeSystem::rhs` (of `cayley_runtime`) has no room for controls, so a
+//!   caller sets `foo.inputs` between integration calls (zero-order hold) and every function reads
+//!   them from `self`.
+//! - `impl Foo`: `qdot_from_omega` (q̇ = Aω, Eqs. 9–10), `omega_from_qdot` (ω = A⁻¹q̇, Eq. 7),
+//!   `kinetic_energy` (T(q, q̇), Eq. 20), `kinetic_energy_cayley` (T1(q, ω), Eq. 22), `momentum`
+//!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
+//!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
+//!   ordinary Lagrange equations, state (q, q̇)).
+//! - `impl ::cayley_runtime::OdeSystem<{2M}> for Foo`, state y = [q; ω], calling `rhs`.
+//!
+//! The numerical kernels are private free functions in a module `foo_kernels`, one per public
+//! function, produced by [`crate::emit::rust`] from a [`crate::program::Program`] (CSE, DCE,
+//! power chains, shared reciprocals); long kernels are split into helpers by the emitter. The
+//! mass-matrix pivots are kernel outputs; the public wrapper checks them in order and returns
+//! `Err(RhsError::NotPositiveDefinite { pivot, value })` for the first one that is not a positive
+//! finite number, before anything is written to `dydt` (so no NaN ever leaks out).
+//!
+//! # The mathematics (project conventions, CONVENTIONS.md)
+//!
+//! Q = skew(q), Ω = skew(ω) (χ of Eq. 3, [`crate::kinematics`]); for the Cayley state (q, ω),
+//! q̇ = A(q)ω. Every derivative below is symbolic on the DAG, never numeric.
+//!
+//! **Kinematics.** `qdot_from_omega` and the fast route use Eq. (8) in matrix form,
+//! q̇ = ½ vec((I+Q) Ω (I−Q)), forming only the entries above the diagonal of the skew product;
+//! the Table 2 route uses A(q) of Eq. (10) ([`crate::kinematics::a_matrix`], quadratic in q).
+//! The inverse is never obtained by eliminating A. For N ≤ 4 it has a closed form, the mirror
+//! image of Eq. (8) (derived from Eq. 7 and checked against the runtime reference):
+//!
+//! A(q)⁻¹ v = (2/d) · vec(V − QV + VQ − Q*VQ*),   V = skew(v),   d = 1 + q·q + Pf(Q)²,
+//!
+//! with Q* the Hodge dual ((Q*)_ij = ½ ε_ijkl Q_kl) and Pf(Q) = Q₀₁Q₂₃ − Q₀₂Q₁₃ + Q₀₃Q₁₂ the
+//! Pfaffian, both present only for N = 4 (N = 3 gives the classical 2/(1 + q·q)(I − [q×]), N = 2
+//! gives 2/(1 + q²)). d·A⁻¹/2 is a quadratic polynomial in q, just like A. For N ≥ 5,
+//! A⁻¹v = vec(2 R V Rᵀ) with R = (I + Q)⁻¹ by unrolled elimination (Eq. 7, (I − Q)⁻¹ = Rᵀ).
+//!
+//! **Lagrange equations** (`lagrange_rhs`, state (q, q̇)): with π = Jq̇ + K,
+//!
+//! J q̈ = h(q, q̇) := f + ∂T/∂q|_q̇ − (J̇q̇ + K̇),   J̇q̇ + K̇ = Σ_s (∂π/∂q_s) q̇_s,
+//!
+//! ∂T/∂q by one **reverse-mode** sweep over T (all M partials at once, ≈ 3× the cost of T instead
+//! of M×), and J̇q̇ + K̇ by one **forward-mode** tangent sweep over π along q̇ (q → q + εq̇,
+//! ∂/∂ε, ε = 0). q̈ by an unrolled LDLᵀ of J (no square roots; structural zeros pruned, so a
+//! block-diagonal J costs only its blocks).
+//!
+//! **Table 2, faithful** (`rhs_table2`, state (q, ω)): p = Aᵀ(JAω + K) (Eq. 24);
+//! ∂T1/∂q_r at fixed ω = (∂A/∂q_r ω)ᵀ(JAω + K) + ½ (Aω)ᵀ ∂J/∂q_r (Aω) + (Aω)ᵀ ∂K/∂q_r + ∂T0/∂q_r
+//! (Eq. 23 regrouped, one partial derivative of A, J, K per coordinate); g = Aᵀ(f + ∂T1/∂q)
+//! (Eq. 12); the gyroscopic term ½ χ^r_ij (χ^k_ic Ω_cj − χ^k_cj Ω_ic) p_r = −vec([P, Ω])
+//! ([`crate::kinematics::gyroscopic`]); ṗ by the chain rule,
+//! ṗ = AᵀJA ω̇ + Ȧᵀ(JAω + K) + Aᵀ(J̇Aω + JȦω + K̇) (Eq. 25 with CONVENTIONS.md's index fix), with
+//! Ȧ = Σ_s ∂A/∂q_s q̇_s (Eq. 26), J̇ = Σ_s ∂J/∂q_s q̇_s (Eq. 28), K̇ likewise (Eq. 31), q̇ = Aω,
+//! entry by entry as printed; then (AᵀJA) ω̇ = g − gyroscopic − [ṗ − AᵀJAω̇] by an unrolled LDLᵀ
+//! of the dense M×M matrix AᵀJA. `momentum`, `generalized_force` and `gyroscopic` expose p, g
+//! and the gyroscopic term of this route.
+//!
+//! **Fast route** (`rhs`, issue 6). Table 2 is the Lagrange equations written in the quasi
+//! velocities ω = A⁻¹q̇ (CONVENTIONS.md), and q̈ = Ȧω + Aω̇, so
+//!
+//! q̈ = J⁻¹ h(q, Aω),   ω̇ = A⁻¹(q̈ − Ȧω),   Ȧω = Σ_s ∂(Aω)/∂q_s (Aω)_s.
+//!
+//! It never forms AᵀJA (a dense M×M triple product and a dense factorization): it factors J
+//! itself, whose block sparsity survives (spacecraft: J = diag(B'ᵀJ'B', mI), one 3×3 block and
+//! three divisions); Ȧω is one forward tangent sweep of the bilinear q̇ = Aω (∂A/∂q is linear);
+//! A⁻¹ is applied in the closed form above. Everything shared between the terms (Q, q̇, J and its
+//! pivots, the forces) is computed once: the route is a single straight-line program.
+//!
+//! Tests (`tests/tests/dynamics_*.rs` of the workspace, models hand-built on the DAG in
+//! `tests/build.rs`) check `rhs` ≡ `rhs_table2` ≡ the runtime's dual-number reference ≡ the
+//! reference Lagrange RHS converted through A, at 100 random states per model, to 1e-12 relative
+//! (max norm), plus p, g, the gyroscopic term, T, T1 and ω ↔ q̇.
+//!
+//! **Symmetry of J.** J must be symmetric; the generator reads its lower triangle everywhere (the
+//! upper one is mirrored from it), so a model whose J is built as BᵀJ'B pays for half of it.
+//!
+//! **Common factors.** Before anything is derived, every sum in the model's J, K, T0 and f has
+//! the factors shared by all of its terms pulled out (Σᵢ kᵢ·f^e·xᵢ → f^e·Σᵢ kᵢ·xᵢ, exact algebra),
+//! and so has h before the solve: the DAG's products are flat, so without this a factor such as
+//! 1/(1 + s·s)² in every entry of the MRP matrix B' is multiplied again into every term of B'ᵀJ'B'
+//! and of everything differentiated from it (−25 % flops on the spacecraft).
+//!
+//! # Operation counts
+//!
+//! Flops of the generated programs ([`OpCounts::flops`]: add + mul + div + sqrt + trig + other,
+//! negations free, pivot checks not counted), from `tests/build.rs` (written to
+//! `dynamics_report.txt` in its `OUT_DIR`, and checked by the workspace test `dynamics_text`); the
+//! spacecraft and wheel models are the paper's, written literally as in CONVENTIONS.md (the
+//! spacecraft with the full C2 and the damper):
+//!
+//! | model | `rhs` (fast) | `rhs_table2` | `lagrange_rhs` | `qdot_from_omega` | `omega_from_qdot` |
+//! |---|---|---|---|---|---|
+//! | one-DOF (N = 2) | 11 | 19 | 1 | 4 | 4 |
+//! | random 3-DOF (N = 3) | 511 | 780 | 402 | 30 | 25 |
+//! | spacecraft (N = 4) | 1 718 | 2 984 | 1 294 | 100 | 136 |
+//! | momentum wheels (N = 4) | 1 329 | 2 854 | 879 | 100 | 136 |
+//!
+//! CasADi's C for the same spacecraft RHS needs about 2 800 flops: the fast route needs 1.6× fewer,
+//! but the issue-6 target of ≤ 1 000 is **not** reached. What is left (spacecraft `rhs`): the
+//! model's own J and f are a third of it, ∂T/∂q and J̇q̇ + K̇ (each ≈ 3× the cost of what they
+//! differentiate) most of the rest. The DAG's canonical products are flat (x·(y·z) is one
+//! three-factor product), so a sub-product shared by many products is multiplied again in each;
+//! a greedy pairwise product CSE in [`crate::program::Program::build`] would remove ≈ 180 more
+//! multiplications (counted on the generated code).
+//!
+//! Generation time (release build, the whole 10-function spacecraft file): ≈ 0.08–0.14 s on the
+//! shared 2-core machine, of which derivation ≈ 4 ms, programs and tokens ≈ 20 ms and the rest
+//! is prettyplease formatting the file.
+
+mod code;
+mod derivative;
+mod equations;
+mod factor;
+mod ldlt;
+
+use std::collections::HashSet;
+
+use proc_macro2::TokenStream;
+
+use crate::expr::{Id, Symbol, SymbolKind};
+use crate::model::SymbolicModel;
+use crate::program::OpCounts;
+
+pub use code::FunctionReport;
+
+/// Why a model could not be turned into code.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum DynamicsError {
+    /// N is smaller than 2 or the coordinate vectors do not have length N(N−1)/2.
+    #[error("model `{model}`: N = {n} needs {expected} coordinates (after padding), the model has {found}")]
+    Dimension {
+        /// The model.
+        model: String,
+        /// N.
+        n: usize,
+        /// N(N−1)/2 (or 1 when N < 2).
+        expected: usize,
+        /// The number of coordinate / velocity symbols found.
+        found: usize,
+    },
+    /// J, K or f has the wrong shape.
+    #[error("model `{model}`: {what} is {rows}×{cols}, expected {expected_rows}×{expected_cols}")]
+    Shape {
+        /// The model.
+        model: String,
+        /// Which matrix.
+        what: &'static str,
+        /// Its rows.
+        rows: usize,
+        /// Its columns.
+        cols: usize,
+        /// Expected rows.
+        expected_rows: usize,
+        /// Expected columns.
+        expected_cols: usize,
+    },
+    /// An expression depends on a symbol it may not depend on (J, K, T0 on anything but q and the
+    /// parameters; f on anything but q, q̇, t, parameters and inputs).
+    #[error("model `{model}`: {what} depends on `{symbol}`, which it may not")]
+    ForbiddenDependency {
+        /// The model.
+        model: String,
+        /// Which expression.
+        what: &'static str,
+        /// The symbol (`kind:name:index`).
+        symbol: String,
+    },
+    /// A parameter or input symbol that is not a declared element.
+    #[error("model `{model}`: `{symbol}` is not an element of a declared parameter or input")]
+    UnknownSymbol {
+        /// The model.
+        model: String,
+        /// The symbol (`kind:name:index`).
+        symbol: String,
+    },
+    /// A name that cannot be used as a Rust identifier in the generated code.
+    #[error("model `{model}`: `{name}` is not a usable identifier")]
+    InvalidName {
+        /// The model.
+        model: String,
+        /// The name.
+        name: String,
+    },
+    /// The emitter rejected a kernel (a bug of the generator; reported, never a panic).
+    #[error("model `{model}`: emitting `{function}` failed: {message}")]
+    Emit {
+        /// The model.
+        model: String,
+        /// The function.
+        function: String,
+        /// The emitter's message.
+        message: String,
+    },
+}
+
+/// The generated code of one model.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// The model's type name.
+    pub name: String,
+    /// The code as tokens, ready for a proc-macro (no formatting, no comments).
+    pub tokens: TokenStream,
+    /// The code formatted by prettyplease, with the `@generated` header, the per-function
+    /// operation counts and the equation comments (what build.rs writes to a file).
+    pub code: String,
+    /// One entry per generated function: name, route, paper equations, operation counts.
+    pub functions: Vec<FunctionReport>,
+}
+
+impl Generated {
+    /// The operation counts of the generated function `name` (e.g. `"rhs"`).
+    pub fn ops(&self, name: &str) -> Option<OpCounts> {
+        self.functions
+            .iter()
+            .find(|f| f.name == name)
+            .map(|f| f.ops)
+    }
+
+    /// A human-readable table of the functions, their routes and operation counts.
+    pub fn report(&self) -> String {
+        let mut s = format!("model `{}`\n", self.name);
+        for f in &self.functions {
+            s.push_str(&format!(
+                "  {:<24} {:>6} flops  ({})  [{}]\n",
+                f.name,
+                f.ops.flops(),
+                f.ops,
+                f.route
+            ));
+        }
+        s
+    }
+}
+
+/// Derives the Cayley-form equations of `model` and generates their Rust code (see the module
+/// docs for what is generated and how).
+pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
+    let model = validate(model)?;
+    let eqs = equations::Equations::derive(&model);
+    code::emit(&model, eqs)
+}
+
+/// Checks the model's contract and returns a copy whose J is mirrored from its lower triangle.
+fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
+    let name = &model.name;
+    let n = model.n;
+    let mp = if n >= 2 { n * (n - 1) / 2 } else { 1 };
+    for found in [model.q.len(), model.qdot.len()] {
+        if n < 2 || found != mp || model.m > mp || model.m == 0 {
+            return Err(DynamicsError::Dimension {
+                model: name.clone(),
+                n,
+                expected: mp,
+                found,
+            });
+        }
+    }
+    for (what, mat, er, ec) in [
+        ("J", &model.j, mp, mp),
+        ("K", &model.k, mp, 1),
+        ("f", &model.f, mp, 1),
+    ] {
+        if mat.rows() != er || mat.cols() != ec {
+            return Err(DynamicsError::Shape {
+                model: name.clone(),
+                what,
+                rows: mat.rows(),
+                cols: mat.cols(),
+                expected_rows: er,
+                expected_cols: ec,
+            });
+        }
+    }
+    let g = &model.graph;
+    let sym_set = |ids: &[Id]| -> HashSet<Symbol> {
+        ids.iter()
+            .filter_map(|&id| g.as_symbol(id).cloned())
+            .collect()
+    };
+    let coords = sym_set(&model.q);
+    let vels = sym_set(&model.qdot);
+    let time = sym_set(&[model.t]);
+    for (i, (&q, &v)) in model.q.iter().zip(&model.qdot).enumerate() {
+        let ok = |id: Id, kind: SymbolKind| {
+            g.as_symbol(id)
+                .is_some_and(|s| s.kind == kind && s.index as usize == i)
+        };
+        if !ok(q, SymbolKind::Coord) || !ok(v, SymbolKind::Velocity) {
+            return Err(DynamicsError::Dimension {
+                model: name.clone(),
+                n,
+                expected: mp,
+                found: i,
+            });
+        }
+    }
+    let declared = |s: &Symbol, decls: &[crate::model::Decl]| {
+        decls
+            .iter()
+            .any(|d| d.name == s.name && (s.index as usize) < d.shape.len())
+    };
+    let check = |what: &'static str, roots: &[Id], allow_dynamic: bool| {
+        for s in g.symbols(roots) {
+            let allowed = match s.kind {
+                SymbolKind::Coord => coords.contains(&s),
+                SymbolKind::Velocity => allow_dynamic && vels.contains(&s),
+                SymbolKind::Time => allow_dynamic && time.contains(&s),
+                SymbolKind::Param => {
+                    if !declared(&s, &model.params) {
+                        return Err(DynamicsError::UnknownSymbol {
+                            model: name.clone(),
+                            symbol: s.to_string(),
+                        });
+                    }
+                    true
+                }
+                SymbolKind::Input => {
+                    if !allow_dynamic {
+                        false
+                    } else if !declared(&s, &model.inputs) {
+                        return Err(DynamicsError::UnknownSymbol {
+                            model: name.clone(),
+                            symbol: s.to_string(),
+                        });
+                    } else {
+                        true
+                    }
+                }
+                SymbolKind::QuasiVelocity | SymbolKind::Aux => false,
+            };
+            if !allowed {
+                return Err(DynamicsError::ForbiddenDependency {
+                    model: name.clone(),
+                    what,
+                    symbol: s.to_string(),
+                });
+            }
+        }
+        Ok(())
+    };
+    check("J", model.j.data(), false)?;
+    check("K", model.k.data(), false)?;
+    check("T0", &[model.t0], false)?;
+    check("f", model.f.data(), true)?;
+    let mut out = model.clone();
+    for i in 0..mp {
+        for k in i + 1..mp {
+            out.j.set(i, k, model.j.get(k, i));
+        }
+    }
+    Ok(out)
+}

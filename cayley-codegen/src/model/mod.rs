@@ -1,1 +1,239 @@
-//! Declarative models: the front ends (proc-macro tokens and TOML files), validation with spans, and lowering onto the expression DAG.
+//! Declarative models: the front ends (proc-macro tokens and TOML files), validation with spans,
+//! and lowering onto the expression DAG.
+//!
+//! A model describes a mechanical system by its kinetic energy
+//! T = ½ q̇ᵀ J(q) q̇ + q̇ᵀ K(q) + T0(q) and its generalized forces f(q, q̇, t, params, inputs).
+//! It is written either as the body of the `cayley_model!` proc-macro or as a TOML file (whose
+//! expressions are strings in the same syntax). Both front ends produce the same front-end
+//! independent description, validated and lowered by the same code into a [`SymbolicModel`],
+//! which [`crate::dynamics::generate`] turns into code: the same model gives byte-identical code
+//! from both front ends.
+//!
+//! Pipeline: [`lower_tokens`] / [`lower_model_str`] / [`lower_model_file`] (→ [`SymbolicModel`]),
+//! [`generate_tokens`] / [`generate_model_str`] / [`compile_model_file`] (→ code), [`expand_macro`]
+//! (the macro), [`ModelBuild`] (build.rs).
+//!
+//! # The language
+//!
+//! ## Macro form
+//!
+//! ```text
+//! cayley_model! {
+//!     /// Doc comment of the generated type (any number of lines).
+//!     pub struct Wheels;                       // `pub`, `pub(crate)` or private
+//!     n: 4;                                    // optional: N (default: smallest with N(N−1)/2 ≥ M)
+//!     coords: [q1, q2, q3, th1, th2, th3];     // the M generalized coordinates
+//!     params: { jb: Sym3, ja: f64, jt: f64 }   // optional: run-time constants
+//!     inputs: { u: Vec3, m_ext: Vec3 }         // optional: controls, set per call
+//!     let q = vec3(q1, q2, q3);                // named intermediate quantities, in order
+//!     let b = 2.0 / (1.0 + dot(q, q)) * (eye3() - skew(q));
+//!     let jp = jb + (ja + 2.0 * jt) * eye3();
+//!     mass_matrix: block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]]);   // J(q), M×M
+//!     gyroscopic: zeros(6);                    // optional: K(q), length M
+//!     t0: 0.0;                                 // optional: T0(q), a scalar
+//!     forces: concat(b.t() * m_ext, u);        // f, length M
+//! }
+//! ```
+//!
+//! Items end with `;` (the `{ … }` of `params` / `inputs` needs none) and may come in any order,
+//! except that a `let` can only use names declared before it; the outputs may use every `let`.
+//!
+//! ## File form (TOML)
+//!
+//! ```toml
+//! name = "Wheels"                       # the type name
+//! docs = ["Doc line 1.", "Doc line 2."] # optional
+//! visibility = "pub"                    # optional: "pub" (default), "pub(crate)", "private"
+//! n = 4                                 # optional
+//! coords = ["q1", "q2", "q3", "th1", "th2", "th3"]
+//!
+//! [params]                              # optional; name = "shape", in order
+//! jb = "Sym3"
+//! ja = "f64"
+//!
+//! [inputs]                              # optional
+//! u = "Vec3"
+//!
+//! [let]                                 # optional; in order, each may use those above it
+//! q = "vec3(q1, q2, q3)"
+//!
+//! [dynamics]
+//! mass_matrix = "block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]])"
+//! gyroscopic = "..."                    # optional
+//! t0 = "..."                            # optional
+//! forces = "concat(b.t() * m_ext, u)"
+//! ```
+//!
+//! Expressions are parsed with `syn::parse_str::<syn::Expr>` and must be formulas of the language
+//! below; everything else is rejected with its line and column. Literal strings (`'…'`,
+//! `'''…'''`) and basic strings without escapes get exact columns; a string with escapes is
+//! reported at its start. The paper's models are in `models/models/{spacecraft,wheels}.toml`.
+//!
+//! ## Shapes
+//!
+//! | declaration | value |
+//! |---|---|
+//! | `f64` | scalar |
+//! | `VecK` (`Vec3`) | column vector of length K |
+//! | `MatK` (`Mat3`), `MatRxC` (`Mat2x3`) | K×K, R×C matrix (row-major elements) |
+//! | `SymK` (`Sym3`) | symmetric K×K matrix: only its upper triangle is read (inertias) |
+//!
+//! K, R, C are 1 to 64. `let` bindings infer their shape. A scalar is also a 1×1 matrix and a
+//! vector a K×1 matrix (so `v.t() * w` is a scalar).
+//!
+//! ## Expressions
+//!
+//! - Numbers (`2`, `0.5`, `1e-3`; suffix `f64` allowed), names, parentheses, `pi`, time `t`.
+//! - `a + b`, `a - b` (same shape), `-a`, `a * b` (scalar times anything, or a matrix product with
+//!   matching inner dimensions), `a / s` (by a scalar). `^` is rejected (it is XOR in Rust and
+//!   binds more loosely than `+`): write `x.powi(2)`.
+//! - Indexing, 0-based with integer literals: `v[0]`, `m[(1, 2)]`.
+//! - Velocities: `der(x)` is the total time derivative of `x`: for a coordinate its velocity q̇,
+//!   for an expression of coordinates and `t` the chain rule Σ ∂x/∂qᵢ q̇ᵢ + ∂x/∂t (so
+//!   `der(vec3(s1, s2, s3))` is ṡ). Velocities may appear only in `forces`.
+//! - Functions; a method call `x.f(args)` means `f(x, args)` for the value functions, `x.t()` is
+//!   the transpose and `x.inverse()` is `inv(x)`:
+//!
+//! | function | meaning |
+//! |---|---|
+//! | `vec3(a, b, c)`, `vec(a, …)` | vector of scalars |
+//! | `eye3()`, `eye(n)`, `zeros(n)`, `zeros(r, c)`, `diag(a, …)` | constant / diagonal matrices |
+//! | `block([[A, B], [C, D]])` | block matrix; a bare `0` is a zero block of inferred size |
+//! | `concat(a, b, …)` | stack vectors and scalars |
+//! | `dot(a, b)`, `cross(a, b)`, `outer(a, b)`, `skew(v)` | vector products, [v×] |
+//! | `transpose(x)` / `x.t()`, `norm(v)`, `trace(m)` | |
+//! | `det(m)`, `inv(m)` | up to 3×3, closed form (adjugate / determinant) |
+//! | `sqrt sin cos tan asin acos atan sinh cosh tanh exp ln` | scalar functions |
+//! | `atan2(y, x)`, `powi(x, k)` / `x.powi(k)` | `k` an integer literal (i32) |
+//! | `der(x)` | time derivative (see above) |
+//!
+//! ## Rules (every violation is an error at its span / line:column, all reported at once)
+//!
+//! - Names: unknown names, duplicates across coordinates / parameters / inputs / `let`s, reserved
+//!   `t` and `pi`, raw identifiers, keywords (files), `_`.
+//! - Shapes: every operation (`Mat3 * Vec2`, `dot` of a scalar, adding different shapes,
+//!   division by a non-scalar, indices out of range, ragged `block`s, …).
+//! - Outputs: `mass_matrix` M×M and symmetric (checked at pseudo-random points; J is then made
+//!   exactly symmetric from its upper triangle), `gyroscopic` and `forces` of length M, `t0`
+//!   scalar; `mass_matrix` and `forces` required; `coords` required and non-empty.
+//! - Dependencies: J, K and T0 depend on coordinates and parameters only (no velocity, input or
+//!   `t`); `der` of a parameter, an input, a velocity or a constant is an error.
+//! - N: 2 ≤ N ≤ 10 and N(N−1)/2 ≥ M.
+//! - Syntax: unsupported operators (`^ % == && …`), macros, paths (`std::f64::consts::PI`),
+//!   blocks, closures, casts, references, field access, `if`/`match`, non-numeric literals,
+//!   suffixes other than `f64`, unknown functions and methods (with hints: `abs` is not smooth,
+//!   `powf` → `powi`, `d(x)` → `der(x)`), non-literal or overflowing `powi` exponents, division by
+//!   a literal zero, `inv` of a singular constant matrix, unknown items and TOML keys, malformed
+//!   TOML and wrong TOML types, attributes other than doc comments, unsupported visibilities.
+//!
+//! Nothing the user writes reaches the generated code as tokens: the AST holds only strings and
+//! numbers; the generator re-creates identifiers from validated names and emits docs as string
+//! literals.
+//!
+//! ## Padding
+//!
+//! When N(N−1)/2 > M the model is padded with fictitious coordinates (unit mass, no coupling, no
+//! forces, nothing depends on them): started at rest at zero they stay there. The front end says
+//! so in the generated type's docs and in [`SymbolicModel::notes`] (printed by [`ModelBuild`] as
+//! `cargo:warning`). [`SymbolicModel`]'s docs give the exact layout.
+
+mod ast;
+mod build;
+mod error;
+mod file;
+mod lower;
+mod symbolic;
+mod tokens;
+
+pub use build::{BuildErrors, CompiledModel, ModelBuild};
+pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
+pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
+
+use std::path::Path;
+
+use proc_macro2::TokenStream;
+
+use crate::dynamics::{generate, Generated};
+
+/// Parse, validate and lower the body of a `cayley_model! { … }` invocation.
+pub fn lower_tokens(body: TokenStream) -> Result<SymbolicModel, ModelErrors> {
+    let (src, errors) = tokens::parse_tokens(body);
+    lower::lower(&src, errors).map_err(|mut e| {
+        // Source order where the compiler tells positions (a no-op where it does not).
+        e.sort_by_key(|e| match e.loc {
+            Loc::Tokens(a, _) => (a.start().line, a.start().column),
+            _ => (usize::MAX, 0),
+        });
+        ModelErrors::new(e)
+    })
+}
+
+/// Parse, validate and lower the text of a TOML model file; `path` is only used in messages.
+pub fn lower_model_str(text: &str, path: impl AsRef<Path>) -> Result<SymbolicModel, ModelErrors> {
+    let (src, errors) = file::parse_file(text);
+    let result = match src {
+        Some(src) => lower::lower(&src, errors),
+        None => Err(errors),
+    };
+    result.map_err(|e| ModelErrors::new(e).with_file(path.as_ref(), text))
+}
+
+/// Read, parse, validate and lower a TOML model file.
+pub fn lower_model_file(path: impl AsRef<Path>) -> Result<SymbolicModel, ModelErrors> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        ModelErrors::new(vec![ModelError::new(
+            Loc::Unknown,
+            format!("cannot read the model file: {e}"),
+        )])
+        .with_file(path, "")
+    })?;
+    lower_model_str(&text, path)
+}
+
+/// The generator's refusal of a lowered model as model errors (at `loc`).
+fn generation_errors(e: crate::dynamics::DynamicsError, loc: Loc) -> ModelErrors {
+    ModelErrors::new(vec![ModelError::new(
+        loc,
+        format!("cannot generate code: {e}"),
+    )])
+}
+
+/// Parse, validate, lower and generate a TOML model file's text (`path` only for messages).
+pub fn generate_model_str(text: &str, path: impl AsRef<Path>) -> Result<Generated, ModelErrors> {
+    let model = lower_model_str(text, path.as_ref())?;
+    generate(&model)
+        .map_err(|e| generation_errors(e, Loc::File(0, 0)).with_file(path.as_ref(), text))
+}
+
+/// Compile a TOML model file to formatted Rust source (`@generated`, prettyplease).
+///
+/// Errors carry the file, line, column and snippet of every mistake (their `Display` renders
+/// them like rustc does).
+pub fn compile_model_file(path: impl AsRef<Path>) -> Result<String, ModelErrors> {
+    let path = path.as_ref();
+    let text = std::fs::read_to_string(path).map_err(|e| {
+        ModelErrors::new(vec![ModelError::new(
+            Loc::Unknown,
+            format!("cannot read the model file: {e}"),
+        )])
+        .with_file(path, "")
+    })?;
+    generate_model_str(&text, path).map(|g| g.code)
+}
+
+/// Parse, validate, lower and generate the body of a `cayley_model!` invocation.
+pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
+    let model = lower_tokens(body)?;
+    let site = proc_macro2::Span::call_site();
+    generate(&model).map_err(|e| generation_errors(e, Loc::Tokens(site, site)))
+}
+
+/// The expansion of `cayley_model! { body }`: the generated code, or one `compile_error!` per
+/// mistake at its span (no generated tokens at all when there is any mistake).
+pub fn expand_macro(body: TokenStream) -> TokenStream {
+    match generate_tokens(body) {
+        Ok(g) => g.tokens,
+        Err(e) => e.to_compile_errors(),
+    }
+}

@@ -1,0 +1,734 @@
+//! From derived equations to Rust: one kernel per public function (a [`Program`] emitted by
+//! [`crate::emit::rust`]), the parameter / input / model types, the public wrappers with the
+//! pivot checks, and the `OdeSystem` implementation.
+
+use proc_macro2::{Literal, TokenStream};
+use quote::{format_ident, quote};
+
+use crate::emit::rust::{emit_function, format_file, RustOptions};
+use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
+use crate::expr::{Id, Symbol, SymbolKind};
+use crate::model::{Decl, Shape, SymbolicModel};
+use crate::program::{OpCounts, Program};
+
+use super::equations::{Equations, OMEGA};
+use super::DynamicsError;
+
+/// One generated public function: its name, the route it takes, and its operation count.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FunctionReport {
+    /// The method name on the generated type (e.g. `"rhs"`).
+    pub name: &'static str,
+    /// How it is computed (route and paper equations).
+    pub route: &'static str,
+    /// Operations of its straight-line program (pivot checks are comparisons, not counted).
+    pub ops: OpCounts,
+}
+
+/// How the coordinates and velocities reach a kernel.
+#[derive(Clone, Copy)]
+enum StateArgs {
+    /// `q: &[f64; M]` and a second array named `second` (`w` or `qd`).
+    Split,
+    /// One array `y: &[f64; 2M]` = [q; second].
+    Stacked,
+}
+
+/// What a kernel returns.
+enum Outputs<'a> {
+    /// A scalar.
+    Scalar(&'a str, Id),
+    /// An array `[f64; len]`, in blocks `(equation tag, values)`.
+    Array(Vec<(&'a str, Vec<Id>)>),
+}
+
+struct Kernel<'a> {
+    name: &'static str,
+    route: &'static str,
+    doc: &'a str,
+    state: StateArgs,
+    /// The symbol kind of the second state array (`Velocity` or `QuasiVelocity`).
+    second: SymbolKind,
+    outputs: Outputs<'a>,
+    /// Mass-matrix pivots (written to `pivots: &mut [f64; M]`).
+    pivots: Option<&'a [Id]>,
+}
+
+/// The emitted kernel and what the wrapper needs to call it.
+struct EmittedKernel {
+    tokens: TokenStream,
+    ops: OpCounts,
+    /// Whether the kernel takes `t`.
+    uses_t: bool,
+    /// The call arguments after the state arrays and `t`, e.g. `&self.params.jp`.
+    extra_args: Vec<TokenStream>,
+}
+
+fn decl_type(shape: Shape) -> ParamType {
+    match shape {
+        Shape::Scalar => ParamType::Scalar,
+        Shape::Vector(n) => ParamType::Array(n),
+        Shape::Matrix(r, c) => ParamType::Matrix(r, c),
+    }
+}
+
+fn decl_access(base: &str, shape: Shape, index: usize) -> Access {
+    match shape {
+        Shape::Scalar => Access::Scalar(base.to_string()),
+        Shape::Vector(_) => Access::Index {
+            base: base.to_string(),
+            index,
+        },
+        Shape::Matrix(_, c) => Access::Index2 {
+            base: base.to_string(),
+            row: index / c,
+            col: index % c,
+        },
+    }
+}
+
+fn rust_type(shape: Shape) -> TokenStream {
+    match shape {
+        Shape::Scalar => quote!(f64),
+        Shape::Vector(n) => {
+            let n = Literal::usize_unsuffixed(n);
+            quote!([f64; #n])
+        }
+        Shape::Matrix(r, c) => {
+            let (r, c) = (Literal::usize_unsuffixed(r), Literal::usize_unsuffixed(c));
+            quote!([[f64; #c]; #r])
+        }
+    }
+}
+
+struct Emitter<'m> {
+    model: &'m SymbolicModel,
+    eqs: &'m Equations,
+    m: usize,
+}
+
+impl Emitter<'_> {
+    fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
+        let g = &self.eqs.g;
+        let m = self.m;
+        let mut roots: Vec<Id> = Vec::new();
+        let mut blocks = Vec::new();
+        let ret = match &k.outputs {
+            Outputs::Scalar(tag, id) => {
+                roots.push(*id);
+                blocks.push(OutputBlock {
+                    equation: tag.to_string(),
+                    targets: vec![Access::Scalar(FunctionSpec::RETURN.to_string())],
+                });
+                ParamType::Scalar
+            }
+            Outputs::Array(parts) => {
+                let mut idx = 0;
+                for (tag, ids) in parts {
+                    let mut targets = Vec::new();
+                    for &id in ids {
+                        roots.push(id);
+                        targets.push(Access::Index {
+                            base: FunctionSpec::RETURN.to_string(),
+                            index: idx,
+                        });
+                        idx += 1;
+                    }
+                    blocks.push(OutputBlock {
+                        equation: tag.to_string(),
+                        targets,
+                    });
+                }
+                ParamType::Array(idx)
+            }
+        };
+        if let Some(p) = k.pivots {
+            roots.extend_from_slice(p);
+            blocks.push(OutputBlock {
+                equation: "LDL^T pivots of the mass matrix".to_string(),
+                targets: (0..p.len())
+                    .map(|i| Access::Index {
+                        base: "pivots".to_string(),
+                        index: i,
+                    })
+                    .collect(),
+            });
+        }
+        let program = Program::build(g, &roots);
+        let used = program.inputs();
+        let uses =
+            |kind: SymbolKind, name: &str| used.iter().any(|s| s.kind == kind && s.name == name);
+
+        // Parameters of the kernel, in a fixed order: state, t, parameters, inputs, pivots.
+        let mut params = Vec::new();
+        let mut inputs: Vec<(Symbol, Access)> = Vec::new();
+        let second_name = if k.second == SymbolKind::Velocity {
+            "qd"
+        } else {
+            OMEGA
+        };
+        let model_second = |i: usize| -> Symbol {
+            if k.second == SymbolKind::Velocity {
+                g.as_symbol(self.model.qdot[i])
+                    .cloned()
+                    .expect("velocity symbol")
+            } else {
+                Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32)
+            }
+        };
+        match k.state {
+            StateArgs::Split => {
+                // An array the program never reads is named `_…` (no unused-variable warning).
+                let q_used = used.iter().any(|s| s.kind == SymbolKind::Coord);
+                let s_used = used.iter().any(|s| s.kind == k.second);
+                let q_name = if q_used {
+                    "q".to_string()
+                } else {
+                    "_q".to_string()
+                };
+                let s_name = if s_used {
+                    second_name.to_string()
+                } else {
+                    format!("_{second_name}")
+                };
+                params.push(Param::input(&q_name, ParamType::Array(m)));
+                params.push(Param::input(&s_name, ParamType::Array(m)));
+                for i in 0..m {
+                    let qs = g
+                        .as_symbol(self.model.q[i])
+                        .cloned()
+                        .expect("coordinate symbol");
+                    inputs.push((
+                        qs,
+                        Access::Index {
+                            base: q_name.clone(),
+                            index: i,
+                        },
+                    ));
+                    inputs.push((
+                        model_second(i),
+                        Access::Index {
+                            base: s_name.clone(),
+                            index: i,
+                        },
+                    ));
+                }
+            }
+            StateArgs::Stacked => {
+                params.push(Param::input("y", ParamType::Array(2 * m)));
+                for i in 0..m {
+                    let qs = g
+                        .as_symbol(self.model.q[i])
+                        .cloned()
+                        .expect("coordinate symbol");
+                    inputs.push((
+                        qs,
+                        Access::Index {
+                            base: "y".into(),
+                            index: i,
+                        },
+                    ));
+                    inputs.push((
+                        model_second(i),
+                        Access::Index {
+                            base: "y".into(),
+                            index: m + i,
+                        },
+                    ));
+                }
+            }
+        }
+        let time = g.as_symbol(self.model.t).cloned().expect("time symbol");
+        let uses_t = used.contains(&time);
+        if uses_t {
+            params.push(Param::input("t", ParamType::Scalar));
+            inputs.push((time, Access::Scalar("t".into())));
+        }
+        let mut extra_args = Vec::new();
+        for (kind, decls, prefix, field) in [
+            (SymbolKind::Param, &self.model.params, "par_", "params"),
+            (SymbolKind::Input, &self.model.inputs, "inp_", "inputs"),
+        ] {
+            for Decl { name, shape } in decls.iter() {
+                if !uses(kind, name) {
+                    continue;
+                }
+                let arg = format!("{prefix}{name}");
+                params.push(Param::input(&arg, decl_type(*shape)));
+                for e in 0..shape.len() {
+                    inputs.push((
+                        Symbol::new(kind, name, e as u32),
+                        decl_access(&arg, *shape, e),
+                    ));
+                }
+                let f = format_ident!("{}", field);
+                let n = format_ident!("{}", name);
+                extra_args.push(match shape {
+                    Shape::Scalar => quote!(self.#f.#n),
+                    _ => quote!(&self.#f.#n),
+                });
+            }
+        }
+        if k.pivots.is_some() {
+            params.push(Param::output("pivots", ParamType::Array(m)));
+        }
+        let spec = FunctionSpec {
+            name: k.name.to_string(),
+            doc: vec![
+                format!(" {}", k.doc),
+                String::new(),
+                format!(" Route: {}.", k.route),
+            ],
+            params,
+            ret: Some(ret),
+            blocks,
+            inputs,
+        };
+        let tokens = emit_function(&program, &spec, &RustOptions::default()).map_err(|e| {
+            DynamicsError::Emit {
+                model: self.model.name.clone(),
+                function: k.name.to_string(),
+                message: e.to_string(),
+            }
+        })?;
+        Ok(EmittedKernel {
+            tokens,
+            ops: program.op_counts(),
+            uses_t,
+            extra_args,
+        })
+    }
+}
+
+const R_QDOT: &str = "q̇ = A(q) ω = ½ vec((I+Q) Ω (I−Q)), Eq. (8), only the entries above the \
+diagonal of the skew product formed";
+const R_OMEGA_CLOSED: &str = "ω = A⁻¹ q̇ = (2/d) vec(Q̇ − QQ̇ + Q̇Q − Q*Q̇Q*), d = 1 + q·q + Pf(Q)², \
+the closed form of Eq. (7) (Q* the Hodge dual, Pf the Pfaffian; both only for N = 4)";
+const R_OMEGA_ELIM: &str =
+    "ω = A⁻¹ q̇ = vec(2 R Q̇ Rᵀ), R = (I+Q)⁻¹ by unrolled elimination, Eq. (7)";
+const R_T: &str = "T = ½ q̇ᵀ J q̇ + q̇ᵀ K + T0, Eq. (20)";
+const R_T1: &str = "T1 = T(q, A ω), Eq. (22)";
+const R_P: &str = "p = Aᵀ (J A ω + K), Eq. (24)";
+const R_G: &str = "g = Aᵀ (f + ∂T1/∂q at fixed ω), Eqs. (12), (23)";
+const R_GYRO: &str = "−vec([P, Ω]), P = skew(p), Ω = skew(ω) (Table 2, Eq. 11)";
+const R_TABLE2: &str = "Table 2 assembled faithfully: ṗ by Eqs. (25)–(26), (28), (31), \
+g by Eqs. (12), (23), gyroscopic term −vec([P, Ω]); (AᵀJA) ω̇ solved by an unrolled LDLᵀ";
+const R_FAST: &str = "fast route: Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ at q̇ = Aω \
+(∂T/∂q by reverse mode, J̇q̇ + K̇ by forward mode, unrolled LDLᵀ of J with structural zeros \
+pruned), then ω̇ = A⁻¹(q̈ − Ȧω), Ȧω by forward mode, A⁻¹ applied as in `omega_from_qdot`";
+const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ \
+(unrolled LDLᵀ of J), state (q, q̇)";
+
+/// Builds the whole generated file.
+pub(crate) fn emit(
+    model: &SymbolicModel,
+    eqs: Equations,
+) -> Result<super::Generated, DynamicsError> {
+    let m = model.q.len();
+    let name = &model.name;
+    let ident = |s: &str| -> Result<proc_macro2::Ident, DynamicsError> {
+        syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
+            model: name.clone(),
+            name: s.to_string(),
+        })
+    };
+    let ty = ident(name)?;
+    let params_ty = ident(&format!("{name}Params"))?;
+    let inputs_ty = ident(&format!("{name}Inputs"))?;
+    let kmod = ident(&format!("{}_kernels", to_snake(name)))?;
+    for d in model.params.iter().chain(&model.inputs) {
+        ident(&d.name)?;
+    }
+
+    let e = &eqs;
+    let qdot: Vec<Id> = e.qdot_of_w.data().to_vec();
+    let lag_q: Vec<Id> = e.qd.clone();
+    let kernels = [
+        Kernel {
+            name: "qdot_from_omega",
+            route: R_QDOT,
+            doc: "Cayley kinematics q̇ = A(q) ω (Eqs. 9–10).",
+            state: StateArgs::Split,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![("Eqs. (9)-(10): dq/dt = A(q) w", qdot.clone())]),
+            pivots: None,
+        },
+        Kernel {
+            name: "omega_from_qdot",
+            route: if model.n <= 4 {
+                R_OMEGA_CLOSED
+            } else {
+                R_OMEGA_ELIM
+            },
+            doc: "Quasi velocities ω = A(q)⁻¹ q̇ (Eq. 7).",
+            state: StateArgs::Split,
+            second: SymbolKind::Velocity,
+            outputs: Outputs::Array(vec![(
+                "Eq. (7): w = vec(2 R skew(qd) R^T), R = (I+Q)^-1",
+                e.w_of_qdot.data().to_vec(),
+            )]),
+            pivots: None,
+        },
+        Kernel {
+            name: "kinetic_energy",
+            route: R_T,
+            doc: "Kinetic energy T(q, q̇) (Eq. 20).",
+            state: StateArgs::Split,
+            second: SymbolKind::Velocity,
+            outputs: Outputs::Scalar("Eq. (20): T = qd^T J qd / 2 + qd^T K + T0", e.energy),
+            pivots: None,
+        },
+        Kernel {
+            name: "kinetic_energy_cayley",
+            route: R_T1,
+            doc: "Kinetic energy in Cayley variables T1(q, ω) = T(q, A ω) (Eq. 22).",
+            state: StateArgs::Split,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Scalar("Eq. (22): T1 = T(q, A w)", e.energy_cayley),
+            pivots: None,
+        },
+        Kernel {
+            name: "momentum",
+            route: R_P,
+            doc: "Cayley momentum p = ∂T1/∂ω = Aᵀ (J A ω + K) (Eq. 24).",
+            state: StateArgs::Split,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![("Eq. (24): p = A^T (J A w + K)", e.momentum.data().to_vec())]),
+            pivots: None,
+        },
+        Kernel {
+            name: "generalized_force",
+            route: R_G,
+            doc: "Generalized force of the Cayley form g = Aᵀ (f + ∂T1/∂q) (Eq. 12, ∂T1/∂q at fixed ω, Eq. 23).",
+            state: StateArgs::Split,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![("Eqs. (12), (23): g = A^T (f + dT1/dq at fixed w)", e.force.data().to_vec())]),
+            pivots: None,
+        },
+        Kernel {
+            name: "gyroscopic",
+            route: R_GYRO,
+            doc: "Gyroscopic term of Table 2, ½ χ^r_ij (χ^k_ic Ω_cj − χ^k_cj Ω_ic) p_r = −vec([P, Ω]).",
+            state: StateArgs::Split,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![("Table 2, Eq. (11): gyroscopic term -vec([P, W])", e.gyroscopic.data().to_vec())]),
+            pivots: None,
+        },
+        Kernel {
+            name: "rhs_table2",
+            route: R_TABLE2,
+            doc: "Cayley-form right-hand side d(q, ω)/dt by the faithful Table 2 assembly.",
+            state: StateArgs::Stacked,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![
+                ("Eq. (9): dq/dt = A(q) w", e.qdot_table2.data().to_vec()),
+                (
+                    "Table 2, Eqs. (12), (23)-(26), (28), (31): dw/dt",
+                    e.table2.solution.data().to_vec(),
+                ),
+            ]),
+            pivots: Some(&e.table2.pivots),
+        },
+        Kernel {
+            name: "rhs",
+            route: R_FAST,
+            doc: "Cayley-form right-hand side d(q, ω)/dt by the fast route (algebraically equal to Table 2).",
+            state: StateArgs::Stacked,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Array(vec![
+                ("Eq. (9): dq/dt = A(q) w", qdot),
+                (
+                    "Fast route, Eqs. (7), (26): A^-1 (qdd - Adot w)",
+                    e.fast_wdot.data().to_vec(),
+                ),
+            ]),
+            pivots: Some(&e.fast_pivots),
+        },
+        Kernel {
+            name: "lagrange_rhs",
+            route: R_LAGRANGE,
+            doc: "Ordinary Lagrange equations d(q, q̇)/dt of the same model (for cross-checks).",
+            state: StateArgs::Stacked,
+            second: SymbolKind::Velocity,
+            outputs: Outputs::Array(vec![
+                ("dq/dt = qd", lag_q),
+                (
+                    "Lagrange: J qdd = f + dT/dq - Jdot qd - Kdot",
+                    e.lagrange.solution.data().to_vec(),
+                ),
+            ]),
+            pivots: Some(&e.lagrange.pivots),
+        },
+    ];
+
+    let emitter = Emitter {
+        model,
+        eqs: &eqs,
+        m,
+    };
+    let mut kernel_items = Vec::new();
+    let mut methods = Vec::new();
+    let mut reports = Vec::new();
+    let ml = Literal::usize_unsuffixed(m);
+    let dl = Literal::usize_unsuffixed(2 * m);
+    for k in &kernels {
+        let ek = emitter.kernel(k)?;
+        kernel_items.push(ek.tokens.clone());
+        reports.push(FunctionReport {
+            name: k.name,
+            route: k.route,
+            ops: ek.ops,
+        });
+        let fname = format_ident!("{}", k.name);
+        let extra = &ek.extra_args;
+        let t_arg = if ek.uses_t { quote!(t,) } else { quote!() };
+        let t_param = if ek.uses_t {
+            quote!(t: f64)
+        } else {
+            quote!(_t: f64)
+        };
+        let doc = format!(" {}", k.doc);
+        let route_doc = format!(" Route: {}.", k.route);
+        let second = if k.second == SymbolKind::Velocity {
+            quote!(qdot)
+        } else {
+            quote!(omega)
+        };
+        let takes_t = matches!(k.name, "generalized_force");
+        let method = match (&k.outputs, k.pivots.is_some()) {
+            (_, true) => {
+                let state_doc = if k.second == SymbolKind::Velocity {
+                    " State y = [q; q̇]."
+                } else {
+                    " State y = [q; ω]."
+                };
+                quote! {
+                    #[doc = #doc]
+                    #[doc = ""]
+                    #[doc = #route_doc]
+                    #[doc = ""]
+                    #[doc = #state_doc]
+                    #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
+                    pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+                        let mut pivots = [0.0; #ml];
+                        let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
+                        #kmod::check_pivots(&pivots)?;
+                        *dydt = out;
+                        Ok(())
+                    }
+                }
+            }
+            (Outputs::Scalar(..), false) => quote! {
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = #route_doc]
+                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> f64 {
+                    #kmod::#fname(q, #second, #(#extra),*)
+                }
+            },
+            (Outputs::Array(..), false) if takes_t => quote! {
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = #route_doc]
+                pub fn #fname(&self, #t_param, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                    #kmod::#fname(q, #second, #t_arg #(#extra),*)
+                }
+            },
+            (Outputs::Array(..), false) => quote! {
+                #[doc = #doc]
+                #[doc = ""]
+                #[doc = #route_doc]
+                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                    #kmod::#fname(q, #second, #(#extra),*)
+                }
+            },
+        };
+        methods.push(method);
+    }
+
+    // Pivot checks, unrolled.
+    let checks: Vec<TokenStream> = (0..m)
+        .map(|i| {
+            let il = Literal::usize_unsuffixed(i);
+            quote! {
+                if !(p[#il] > 0.0 && p[#il] < f64::INFINITY) {
+                    return Err(::cayley_runtime::RhsError::NotPositiveDefinite { pivot: #il, value: p[#il] });
+                }
+            }
+        })
+        .collect();
+
+    let fields = |decls: &[Decl], what: &str| -> Result<Vec<TokenStream>, DynamicsError> {
+        decls
+            .iter()
+            .map(|d| {
+                let n = ident(&d.name)?;
+                let t = rust_type(d.shape);
+                let doc = format!(" {what} `{}` ({}).", d.name, d.shape);
+                Ok(quote!(#[doc = #doc] pub #n: #t))
+            })
+            .collect()
+    };
+    let pfields = fields(&model.params, "Parameter")?;
+    let ifields = fields(&model.inputs, "Input")?;
+    let vis = match model.vis {
+        crate::model::Visibility::Public => quote!(pub),
+        crate::model::Visibility::Crate => quote!(pub(crate)),
+        crate::model::Visibility::Private => quote!(),
+    };
+    let docs: Vec<TokenStream> = model
+        .docs
+        .iter()
+        .map(|d| {
+            let d = format!(" {}", d.trim_start());
+            quote!(#[doc = #d])
+        })
+        .collect();
+    let n_l = Literal::usize_unsuffixed(model.n);
+    let dof_l = Literal::usize_unsuffixed(model.m);
+    let pdoc = format!(" Parameters of [`{name}`] (values given at run time).");
+    let idoc = format!(
+        " Inputs of [`{name}`] (controls): read from `self.inputs` by every function, so set them between integration calls."
+    );
+    let kdoc =
+        format!(" Straight-line kernels of [`{name}`] (generated; use the methods of [`{name}`]).");
+    let mdoc = format!(
+        " The Cayley form of `{name}`: N = {}, M = {} coordinates ({} real), state y = [q; ω] of length {}.",
+        model.n,
+        m,
+        model.m,
+        2 * m
+    );
+    let items = quote! {
+        #(#docs)*
+        #[doc = ""]
+        #[doc = #mdoc]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        #vis struct #ty {
+            /// The parameters.
+            pub params: #params_ty,
+            /// The inputs, held constant during an `OdeSystem::rhs` call.
+            pub inputs: #inputs_ty,
+        }
+
+        #[doc = #pdoc]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        #vis struct #params_ty { #(#pfields,)* }
+
+        #[doc = #idoc]
+        #[derive(Debug, Clone, Copy, PartialEq, Default)]
+        #vis struct #inputs_ty { #(#ifields,)* }
+
+        impl #ty {
+            /// N, the dimension of the equivalent rigid body.
+            pub const N: usize = #n_l;
+            /// M = N(N−1)/2, the number of (padded) coordinates.
+            pub const M: usize = #ml;
+            /// The number of real coordinates (the rest are fictitious, held at zero).
+            pub const DOF: usize = #dof_l;
+
+            /// A model with the given parameters and inputs.
+            pub fn new(params: #params_ty, inputs: #inputs_ty) -> Self {
+                Self { params, inputs }
+            }
+
+            #(#methods)*
+        }
+
+        impl ::cayley_runtime::OdeSystem<#dl> for #ty {
+            /// The fast Cayley-form right-hand side [`Self::rhs`], state y = [q; ω].
+            fn rhs(&self, t: f64, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+                #ty::rhs(self, t, y, dydt)
+            }
+        }
+
+        #[doc = #kdoc]
+        #[doc(hidden)]
+        mod #kmod {
+            /// The first LDLᵀ pivot that is not a positive finite number, as an error.
+            pub fn check_pivots(p: &[f64; #ml]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+                #(#checks)*
+                Ok(())
+            }
+
+            #(#kernel_items)*
+        }
+    };
+    let header = format!("model `{name}` (N = {}, M = {m})", model.n);
+    let summary: Vec<String> = reports
+        .iter()
+        .map(|r| format!("{}: {} flops ({})", r.name, r.ops.flops(), r.ops))
+        .collect();
+    let summary_refs: Vec<&str> = summary.iter().map(String::as_str).collect();
+    let tokens = strip_comment_markers(items.clone());
+    let code = format_file(&header, &summary_refs, items).map_err(|e| DynamicsError::Emit {
+        model: name.clone(),
+        function: "file".to_string(),
+        message: e.to_string(),
+    })?;
+    Ok(super::Generated {
+        name: name.clone(),
+        tokens,
+        code,
+        functions: reports,
+    })
+}
+
+/// Prefix of the marker statements (`cayley_codegen_…!("…");`) that [`crate::emit::rust`] writes
+/// for comments and turns into `//` lines when formatting.
+const MARKER_PREFIX: &str = "cayley_codegen_";
+
+/// Removes the comment markers from a token stream (for the proc-macro path, which never formats).
+fn strip_comment_markers(ts: TokenStream) -> TokenStream {
+    use proc_macro2::{Group, TokenTree};
+    let toks: Vec<TokenTree> = ts.into_iter().collect();
+    let mut out = Vec::with_capacity(toks.len());
+    let mut i = 0;
+    while i < toks.len() {
+        if let (TokenTree::Ident(id), Some(TokenTree::Punct(bang))) = (&toks[i], toks.get(i + 1)) {
+            if id.to_string().starts_with(MARKER_PREFIX) && bang.as_char() == '!' {
+                // marker ! ( "…" ) ; — the comment lines go, the code lines (stores) stay.
+                if let Some(TokenTree::Group(g)) = toks.get(i + 2) {
+                    if let Ok(lit) = syn::parse2::<syn::LitStr>(g.stream()) {
+                        let text = lit.value();
+                        let code: Vec<&str> = text
+                            .lines()
+                            .filter(|l| !l.trim_start().starts_with("//"))
+                            .collect();
+                        if let Ok(ts) = code.join("\n").parse::<TokenStream>() {
+                            out.extend(ts);
+                        }
+                    }
+                }
+                i += 4;
+                continue;
+            }
+        }
+        match &toks[i] {
+            TokenTree::Group(gr) => {
+                let mut ng = Group::new(gr.delimiter(), strip_comment_markers(gr.stream()));
+                ng.set_span(gr.span());
+                out.push(TokenTree::Group(ng));
+            }
+            t => out.push(t.clone()),
+        }
+        i += 1;
+    }
+    out.into_iter().collect()
+}
+
+/// `FooBar` → `foo_bar`.
+fn to_snake(s: &str) -> String {
+    let mut out = String::new();
+    for (i, c) in s.chars().enumerate() {
+        if c.is_uppercase() {
+            if i > 0 {
+                out.push('_');
+            }
+            out.extend(c.to_lowercase());
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}

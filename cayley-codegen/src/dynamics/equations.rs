@@ -1,0 +1,349 @@
+//! The equations of motion of a [`SymbolicModel`] on the expression DAG: the Lagrange equations,
+//! the faithful Table 2 assembly and the fast route (see the [module docs](super) for the
+//! mathematics). Everything here is symbolic; [`super::code`] turns the results into Rust.
+
+use std::collections::HashMap;
+
+use crate::expr::{Graph, Id, SymbolKind};
+use crate::kinematics;
+use crate::linalg::Matrix;
+use crate::model::SymbolicModel;
+
+use super::derivative::{directional, gradient};
+use super::factor::factor_sums;
+use super::ldlt::{ldlt_solve, Ldlt};
+
+/// Name of the quasi-velocity symbols ω (kind [`SymbolKind::QuasiVelocity`]).
+pub(crate) const OMEGA: &str = "w";
+
+/// `vec(U)` of an N×N matrix known to be skew: u_j = χ^j_ik U_ik for the pair `i < k` of `j`,
+/// reading only those entries through `entry` (so the lower triangle of a product is never formed;
+/// [`kinematics::vec`] averages both triangles).
+fn vec_of_skew(
+    g: &mut Graph,
+    n: usize,
+    mut entry: impl FnMut(&mut Graph, usize, usize) -> Id,
+) -> Matrix {
+    let v = (0..kinematics::dof(n))
+        .map(|j| {
+            let (i, k, s) = kinematics::chi_pair(n, j).expect("χ pair of a component");
+            let e = entry(g, i, k);
+            g.scale(s, e)
+        })
+        .collect();
+    Matrix::column(v)
+}
+
+/// Entry `(i, k)` of the product `a·b` (zero operands skipped).
+pub(crate) fn product_entry(g: &mut Graph, a: &Matrix, b: &Matrix, i: usize, k: usize) -> Id {
+    let mut terms = Vec::with_capacity(a.cols());
+    for c in 0..a.cols() {
+        let (x, y) = (a.get(i, c), b.get(c, k));
+        if !g.is_zero(x) && !g.is_zero(y) {
+            terms.push(g.mul(x, y));
+        }
+    }
+    g.sum(&terms)
+}
+
+/// Ẋ = Σ_s (∂X/∂q_s) q̇_s entry by entry (Eqs. 26, 28, 31 as printed: one partial derivative per
+/// coordinate and entry).
+fn time_derivative(g: &mut Graph, x: &Matrix, q: &[Id], qdot: &Matrix) -> Matrix {
+    let mut out = x.clone();
+    for i in 0..x.rows() {
+        for j in 0..x.cols() {
+            let mut terms = Vec::new();
+            for (s, &qs) in q.iter().enumerate() {
+                let d = g.diff(x.get(i, j), qs);
+                if !g.is_zero(d) {
+                    terms.push(g.mul(d, qdot.at(s)));
+                }
+            }
+            let v = g.sum(&terms);
+            out.set(i, j, v);
+        }
+    }
+    out
+}
+
+/// Every symbolic quantity the generated functions need, in one graph.
+pub(crate) struct Equations {
+    /// The working graph (a copy of the model's, extended).
+    pub(crate) g: Graph,
+    /// Velocity symbols q̇ (Lagrange state).
+    pub(crate) qd: Vec<Id>,
+    /// q̇ = A(q) ω (Eqs. 9–10), in (q, ω).
+    pub(crate) qdot_of_w: Matrix,
+    /// q̇ = A(q) ω through the matrix A (the Table 2 route's q̇).
+    pub(crate) qdot_table2: Matrix,
+    /// ω = A(q)⁻¹ q̇ = vec(2 (I+Q)⁻¹ Q̇ (I−Q)⁻¹) (Eq. 7), in (q, q̇).
+    pub(crate) w_of_qdot: Matrix,
+    /// T(q, q̇) = ½ q̇ᵀJq̇ + q̇ᵀK + T0 (Eq. 20).
+    pub(crate) energy: Id,
+    /// T1(q, ω) = T(q, Aω) (Eq. 22).
+    pub(crate) energy_cayley: Id,
+    /// p = Aᵀ(JAω + K) (Eq. 24).
+    pub(crate) momentum: Matrix,
+    /// g = Aᵀ(f + ∂T1/∂q|_ω) (Eqs. 12, 23).
+    pub(crate) force: Matrix,
+    /// −vec([P, Ω]) (Table 2 / Eq. 11).
+    pub(crate) gyroscopic: Matrix,
+    /// Lagrange route: J q̈ = f + ∂T/∂q − J̇q̇ − K̇, in (t, q, q̇).
+    pub(crate) lagrange: Ldlt,
+    /// Table 2 route: (AᵀJA) ω̇ = g − gyro − (ṗ − AᵀJAω̇), in (t, q, ω).
+    pub(crate) table2: Ldlt,
+    /// Fast route: the pivots of J and ω̇ = A⁻¹(q̈ − Ȧω), in (t, q, ω).
+    pub(crate) fast_pivots: Vec<Id>,
+    /// Fast route ω̇.
+    pub(crate) fast_wdot: Matrix,
+}
+
+/// `A⁻¹ v = vec(2 R skew(v) Rᵀ)` with `R = (I + Q)⁻¹` (Eq. 7 with Q̇ = skew(v)), R from
+/// [`kinematics::inv_i_plus_q`]: the route for N ≥ 5, where no closed form is used.
+fn apply_a_inverse(g: &mut Graph, n: usize, q: &Matrix, v: &Matrix) -> Matrix {
+    let r = kinematics::inv_i_plus_q(g, n, q);
+    let sv = kinematics::skew(g, n, v);
+    let rs = r.matmul(g, &sv);
+    let rt = r.transpose();
+    vec_of_skew(g, n, |g, i, k| {
+        let e = product_entry(g, &rs, &rt, i, k);
+        g.scale(2.0, e)
+    })
+}
+
+/// A⁻¹v: the closed form for N ≤ 4, elimination beyond.
+fn a_inverse(g: &mut Graph, n: usize, q: &Matrix, qm: &Matrix, v: &Matrix) -> Matrix {
+    match a_inverse_closed(g, n, q, qm, v) {
+        Some(x) => x,
+        None => apply_a_inverse(g, n, q, v),
+    }
+}
+
+/// The Hodge dual of a 4×4 skew matrix, (Q*)_ij = ½ ε_ijkl Q_kl.
+fn hodge_dual4(g: &mut Graph, qm: &Matrix) -> Matrix {
+    let mut out = Matrix::zeros(g, 4, 4);
+    for i in 0..4 {
+        for j in 0..4 {
+            if i == j {
+                continue;
+            }
+            let rest: Vec<usize> = (0..4).filter(|&x| x != i && x != j).collect();
+            let (k, l) = (rest[0], rest[1]);
+            // sign of the permutation (i, j, k, l)
+            let p = [i, j, k, l];
+            let inversions = (0..4)
+                .flat_map(|a| (a + 1..4).map(move |b| (a, b)))
+                .filter(|&(a, b)| p[a] > p[b])
+                .count();
+            let sign = if inversions % 2 == 0 { 1.0 } else { -1.0 };
+            let v = g.scale(sign, qm.get(k, l));
+            out.set(i, j, v);
+        }
+    }
+    out
+}
+
+/// A⁻¹v in closed form for N ≤ 4 (Eq. 7 worked out; checked against the runtime reference):
+///
+/// A(q)⁻¹ v = (2/d) · vec(V − QV + VQ − Q*VQ*),  V = skew(v),  d = 1 + q·q + Pf(Q)²,
+///
+/// where Q* is the Hodge dual and Pf the Pfaffian of Q (both only for N = 4; for N = 3 this is the
+/// classical B = 2/(1 + q·q) (I − [q×]), for N = 2 it is 2/(1 + q²)). The mirror image of
+/// q̇ = A ω = ½ vec(Ω + QΩ − ΩQ − QΩQ) (Eq. 8). `None` for N ≥ 5.
+fn a_inverse_closed(
+    g: &mut Graph,
+    n: usize,
+    q: &Matrix,
+    qm: &Matrix,
+    v: &Matrix,
+) -> Option<Matrix> {
+    if n > 4 {
+        return None;
+    }
+    let vm = kinematics::skew(g, n, v);
+    let qq = q.dot(g, q);
+    let mut d_terms = vec![(qq, 1.0)];
+    let dual = if n == 4 {
+        let p1 = g.mul(qm.get(0, 1), qm.get(2, 3));
+        let p2 = g.mul(qm.get(0, 2), qm.get(1, 3));
+        let p3 = g.mul(qm.get(0, 3), qm.get(1, 2));
+        let pf = g.linear_combination(0.0, &[(p1, 1.0), (p2, -1.0), (p3, 1.0)]);
+        d_terms.push((g.powi(pf, 2), 1.0));
+        Some(hodge_dual4(g, qm))
+    } else {
+        None
+    };
+    let d = g.linear_combination(1.0, &d_terms);
+    let inv_d = g.recip(d);
+    let c = g.scale(2.0, inv_d);
+    let y = dual.as_ref().map(|qs| qs.matmul(g, &vm));
+    let v_is_symbols = v.data().iter().all(|&x| g.as_symbol(x).is_some());
+    Some(vec_of_skew(g, n, |g, i, k| {
+        // (V − (QV − (QV)ᵀ) − Q*VQ*)_ik
+        let x_ik = product_entry(g, qm, &vm, i, k);
+        let x_ki = product_entry(g, qm, &vm, k, i);
+        let mut terms = vec![(x_ik, -1.0), (x_ki, 1.0)];
+        if let (Some(y), Some(qs)) = (&y, &dual) {
+            terms.push((product_entry(g, y, qs, i, k), -1.0));
+        }
+        if v_is_symbols {
+            terms.push((vm.get(i, k), 1.0));
+            let e = g.linear_combination(0.0, &terms);
+            return g.mul(c, e);
+        }
+        // c·V_ik + c·rest rather than c·(V_ik + rest): V_ik is then a sum that the products above
+        // already use, and adding it into `rest` would re-add its terms there (sums are flattened).
+        let rest = g.linear_combination(0.0, &terms);
+        let cv = g.mul(c, vm.get(i, k));
+        let cr = g.mul(c, rest);
+        g.add(cv, cr)
+    }))
+}
+
+/// A copy of `model` whose J, K, T0 and f have their common factors pulled out of sums
+/// ([`factor_sums`], one pass over all four so that shared subexpressions stay shared).
+fn factored(g: &mut Graph, model: &SymbolicModel) -> SymbolicModel {
+    let mut roots: Vec<Id> = model.j.data().to_vec();
+    roots.extend_from_slice(model.k.data());
+    roots.push(model.t0);
+    roots.extend_from_slice(model.f.data());
+    let new = factor_sums(g, &roots);
+    let mut out = model.clone();
+    let (mj, mk) = (model.j.data().len(), model.k.data().len());
+    out.j = Matrix::from_vec(model.j.rows(), model.j.cols(), new[..mj].to_vec());
+    out.k = Matrix::from_vec(model.k.rows(), model.k.cols(), new[mj..mj + mk].to_vec());
+    out.t0 = new[mj + mk];
+    out.f = Matrix::from_vec(model.f.rows(), model.f.cols(), new[mj + mk + 1..].to_vec());
+    out
+}
+
+impl Equations {
+    /// Derives all equations of `model` (already validated by the caller).
+    pub(crate) fn derive(model: &SymbolicModel) -> Equations {
+        let mut g = model.graph.clone();
+        // The model's J, K, T0 and f with common factors pulled out of their sums.
+        let model = &factored(&mut g, model);
+        let m = model.q.len();
+        let n = model.n;
+        let q = model.q.clone();
+        let qd = model.qdot.clone();
+        let w: Vec<Id> = (0..m)
+            .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
+            .collect();
+        let qv = Matrix::column(q.clone());
+        let qdv = Matrix::column(qd.clone());
+        let wv = Matrix::column(w.clone());
+
+        // Kinematics: Q = skew(q), A(q) by Eq. (10).
+        let qm = kinematics::skew(&mut g, n, &qv);
+        let eye = Matrix::identity(&mut g, n);
+        let ipq = eye.add(&mut g, &qm);
+        let imq = eye.sub(&mut g, &qm);
+        let a = kinematics::a_matrix(&mut g, n, &qv);
+        let at = a.transpose();
+        // Eq. (9) through A (Table 2 route).
+        let qdot_a = a.mul_vec(&mut g, &wv);
+        // Eq. (8) in matrix form, q̇ = vec(½ (I+Q) Ω (I−Q)), cheaper than A·ω (fast route).
+        let om = kinematics::skew(&mut g, n, &wv);
+        let left = ipq.matmul(&mut g, &om);
+        let qdot_of_w = vec_of_skew(&mut g, n, |g, i, k| {
+            let x = product_entry(g, &left, &imq, i, k);
+            g.scale(0.5, x)
+        });
+        let w_of_qdot = a_inverse(&mut g, n, &qv, &qm, &qdv);
+
+        // Lagrange side, in (q, q̇).
+        let jqd = model.j.mul_vec(&mut g, &qdv);
+        let pi = jqd.add(&mut g, &model.k);
+        let quad = qdv.dot(&mut g, &jqd);
+        let lin = qdv.dot(&mut g, &model.k);
+        let half_quad = g.scale(0.5, quad);
+        let energy = g.sum(&[half_quad, lin, model.t0]);
+        let dt_dq = Matrix::column(gradient(&mut g, energy, &q));
+        let pi_rate = directional(&mut g, &pi, &q, &qdv);
+        let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
+        // Common factors out of h as well (see the module docs).
+        let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
+        let lagrange = ldlt_solve(&mut g, &model.j, &h_lag);
+
+        // q̇ → Aω.
+        let sigma: HashMap<Id, Id> = qd
+            .iter()
+            .copied()
+            .zip(qdot_of_w.data().iter().copied())
+            .collect();
+
+        // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω).
+        let h_fast = Matrix::column(g.substitute_many(h_lag.data(), &sigma));
+        let fast = ldlt_solve(&mut g, &model.j, &h_fast);
+        let adot_w = directional(&mut g, &qdot_of_w, &q, &qdot_of_w);
+        let acc = fast.solution.sub(&mut g, &adot_w);
+        let fast_wdot = a_inverse(&mut g, n, &qv, &qm, &acc);
+
+        // Table 2, in (q, ω).
+        let sigma_a: HashMap<Id, Id> = qd
+            .iter()
+            .copied()
+            .zip(qdot_a.data().iter().copied())
+            .collect();
+        let energy_cayley = g.substitute(energy, &sigma_a);
+        let ja = model.j.matmul(&mut g, &a);
+        let jaw = ja.mul_vec(&mut g, &wv);
+        // JAω + K, and p by Eq. (24).
+        let pi_c = jaw.add(&mut g, &model.k);
+        let momentum = at.mul_vec(&mut g, &pi_c);
+        // Eq. (23): ∂T1/∂q_r at fixed ω.
+        let mut dt1 = Vec::with_capacity(m);
+        for &qr in &q {
+            let da = a.diff(&mut g, qr);
+            let dj = model.j.diff(&mut g, qr);
+            let dk = model.k.diff(&mut g, qr);
+            let daw = da.mul_vec(&mut g, &wv);
+            let t_a = daw.dot(&mut g, &pi_c); // (∂A/∂q_r ω)ᵀ (JAω + K)
+            let djq = dj.mul_vec(&mut g, &qdot_a);
+            let t_j = qdot_a.dot(&mut g, &djq);
+            let t_j = g.scale(0.5, t_j); // ½ ωᵀAᵀ ∂J/∂q_r Aω
+            let t_k = qdot_a.dot(&mut g, &dk); // ωᵀAᵀ ∂K/∂q_r
+            let t_0 = g.diff(model.t0, qr);
+            dt1.push(g.sum(&[t_a, t_j, t_k, t_0]));
+        }
+        let dt1 = Matrix::column(dt1);
+        let f_c = Matrix::column(g.substitute_many(model.f.data(), &sigma_a));
+        let fd = f_c.add(&mut g, &dt1);
+        // Eq. (12).
+        let force = at.mul_vec(&mut g, &fd);
+        // Gyroscopic term of Table 2, ½ χ^r_ij (χ^k_ic Ω_cj − χ^k_cj Ω_ic) p_r.
+        let gyroscopic = kinematics::gyroscopic(&mut g, n, &wv, &momentum);
+        // Eqs. (25), (26), (28), (31): ṗ = AᵀJA ω̇ + Ȧᵀ(JAω + K) + Aᵀ(J̇Aω + JȦω + K̇).
+        let adot = time_derivative(&mut g, &a, &q, &qdot_a); // Eq. (26)
+        let jdot = time_derivative(&mut g, &model.j, &q, &qdot_a); // Eq. (28)
+        let kdot = time_derivative(&mut g, &model.k, &q, &qdot_a); // Eq. (31)
+        let adot_w = adot.mul_vec(&mut g, &wv);
+        let b1 = adot.transpose().mul_vec(&mut g, &pi_c);
+        let jd_qd = jdot.mul_vec(&mut g, &qdot_a);
+        let j_adw = model.j.mul_vec(&mut g, &adot_w);
+        let inner = jd_qd.add(&mut g, &j_adw).add(&mut g, &kdot);
+        let b2 = at.mul_vec(&mut g, &inner);
+        let pdot_rest = b1.add(&mut g, &b2);
+        let h2 = at.matmul(&mut g, &ja); // AᵀJA
+        let rhs2 = force.sub(&mut g, &gyroscopic).sub(&mut g, &pdot_rest);
+        let table2 = ldlt_solve(&mut g, &h2, &rhs2);
+
+        Equations {
+            g,
+            qd,
+            qdot_of_w,
+            qdot_table2: qdot_a,
+            w_of_qdot,
+            energy,
+            energy_cayley,
+            momentum,
+            force,
+            gyroscopic,
+            lagrange,
+            table2,
+            fast_pivots: fast.pivots,
+            fast_wdot,
+        }
+    }
+}

@@ -1,0 +1,399 @@
+//! The model AST shared by both front ends, and the conversion of `syn` expressions into it.
+//!
+//! Both the macro body and the strings of a model file are parsed by `syn` as Rust expressions;
+//! [`convert_expr`] then keeps only the small formula language (numbers, names, `+ - * /`,
+//! unary minus, calls of named functions, method calls, indexing, arrays, parentheses) and
+//! reports everything else (macros, paths, blocks, closures, casts, `^`, comparisons, …) as an
+//! error at its location. Nothing of the `syn` tree survives: the AST holds only strings and
+//! numbers, so no user token can ever reach generated code.
+
+use proc_macro2::{Span, TokenStream};
+use quote::ToTokens;
+use syn::spanned::Spanned;
+
+use super::error::{Loc, ModelError};
+use super::symbolic::{Shape, Visibility};
+
+/// A name with its location.
+#[derive(Clone, Debug)]
+pub struct Name {
+    /// The identifier text.
+    pub text: String,
+    /// Where it was written.
+    pub loc: Loc,
+}
+
+/// A binary operator of the language.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum BinOp {
+    /// `+`
+    Add,
+    /// `-`
+    Sub,
+    /// `*` (scalar scaling or matrix product)
+    Mul,
+    /// `/` (by a scalar)
+    Div,
+}
+
+/// An expression of the model language.
+#[derive(Clone, Debug)]
+pub struct Expr {
+    /// What it is.
+    pub kind: ExprKind,
+    /// Where it was written.
+    pub loc: Loc,
+}
+
+/// The kinds of [`Expr`].
+#[derive(Clone, Debug)]
+pub enum ExprKind {
+    /// A number; `int` holds the digits when it was written as an integer literal.
+    Lit {
+        /// Its value.
+        value: f64,
+        /// The decimal digits of an integer literal (for `powi` exponents and indices).
+        int: Option<String>,
+    },
+    /// A name (coordinate, parameter, input, `let` binding, `t`, `pi`).
+    Name(String),
+    /// Unary minus.
+    Neg(Box<Expr>),
+    /// A binary operation.
+    Binary(BinOp, Box<Expr>, Box<Expr>),
+    /// A call of a named function.
+    Call(Name, Vec<Expr>),
+    /// A method call `receiver.name(args)`.
+    Method(Box<Expr>, Name, Vec<Expr>),
+    /// Indexing `v[i]` (one index) or `m[(i, j)]` (two).
+    Index(Box<Expr>, Vec<Expr>),
+    /// An array `[a, b, …]` (only meaningful as an argument of `block`).
+    Array(Vec<Expr>),
+}
+
+/// A declared parameter or input.
+#[derive(Clone, Debug)]
+pub struct DeclSrc {
+    /// The name.
+    pub name: Name,
+    /// The shape (None when the shape was invalid; the error is already reported).
+    pub shape: Option<Shape>,
+    /// Declared `SymK`: a symmetric matrix of which only the upper triangle is read.
+    pub symmetric: bool,
+}
+
+/// A whole model as written, before validation (front-end independent).
+#[derive(Clone, Debug)]
+pub struct ModelSource {
+    /// Doc lines.
+    pub docs: Vec<String>,
+    /// Visibility of the generated type.
+    pub vis: Visibility,
+    /// The type name (None if missing; reported by validation).
+    pub name: Option<Name>,
+    /// `n`, with its location.
+    pub n: Option<(i128, Loc)>,
+    /// The coordinates and the location of the `coords` item.
+    pub coords: Option<(Vec<Name>, Loc)>,
+    /// Parameters.
+    pub params: Vec<DeclSrc>,
+    /// Inputs.
+    pub inputs: Vec<DeclSrc>,
+    /// `let` bindings, in order.
+    pub lets: Vec<(Name, Expr)>,
+    /// J(q).
+    pub mass_matrix: Option<Expr>,
+    /// K(q).
+    pub gyroscopic: Option<Expr>,
+    /// T0(q).
+    pub t0: Option<Expr>,
+    /// f(q, q̇, t, params, inputs).
+    pub forces: Option<Expr>,
+    /// Where to report items missing from the whole model.
+    pub loc: Loc,
+    /// `let` names and item keys whose expression failed to parse (already reported): uses of
+    /// them are not reported again, and they are not "missing".
+    pub failed: Vec<String>,
+}
+
+impl ModelSource {
+    /// An empty model located at `loc`.
+    pub fn empty(loc: Loc) -> Self {
+        ModelSource {
+            docs: Vec::new(),
+            vis: Visibility::Public,
+            name: None,
+            n: None,
+            coords: None,
+            params: Vec::new(),
+            inputs: Vec::new(),
+            lets: Vec::new(),
+            mass_matrix: None,
+            gyroscopic: None,
+            t0: None,
+            forces: None,
+            loc,
+            failed: Vec::new(),
+        }
+    }
+}
+
+/// Parse a shape name: `f64`, `VecK`, `MatK`, `MatRxC`, `SymK` (K, R, C from 1 to 64); the flag
+/// is `true` for the symmetric `SymK`.
+pub fn parse_shape(s: &str) -> Option<(Shape, bool)> {
+    if let Some(d) = s.strip_prefix("Sym") {
+        return match parse_plain_shape(&format!("Mat{d}")) {
+            Some(Shape::Matrix(r, c)) if r == c && !d.contains('x') => {
+                Some((Shape::Matrix(r, c), true))
+            }
+            _ => None,
+        };
+    }
+    parse_plain_shape(s).map(|sh| (sh, false))
+}
+
+fn parse_plain_shape(s: &str) -> Option<Shape> {
+    fn dim(d: &str) -> Option<usize> {
+        if d.is_empty() || !d.bytes().all(|b| b.is_ascii_digit()) || d.starts_with('0') {
+            return None;
+        }
+        d.parse().ok().filter(|&k| (1..=64).contains(&k))
+    }
+    if s == "f64" {
+        Some(Shape::Scalar)
+    } else if let Some(d) = s.strip_prefix("Vec") {
+        dim(d).map(Shape::Vector)
+    } else if let Some(d) = s.strip_prefix("Mat") {
+        match d.split_once('x') {
+            Some((r, c)) => Some(Shape::Matrix(dim(r)?, dim(c)?)),
+            None => dim(d).map(|k| Shape::Matrix(k, k)),
+        }
+    } else {
+        None
+    }
+}
+
+/// Maps a `syn` token span pair to a [`Loc`] (macro: the spans themselves; file: byte offsets).
+pub type SpanMap<'a> = dyn Fn(Span, Span) -> Loc + 'a;
+
+/// Location of a `syn` node: its first through its last token.
+pub fn loc_of(node: &dyn ToTokens, map: &SpanMap) -> Loc {
+    let tokens: TokenStream = node.to_token_stream();
+    let mut iter = tokens.into_iter();
+    match iter.next() {
+        None => map(Span::call_site(), Span::call_site()),
+        Some(first) => {
+            let a = first.span();
+            let b = iter.last().map_or(a, |t| t.span());
+            map(a, b)
+        }
+    }
+}
+
+/// Convert a `syn` expression into the model language, reporting every unsupported construct.
+pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) -> Option<Expr> {
+    let loc = loc_of(e, map);
+    let mut bad = |what: &str| {
+        errors.push(ModelError::new(loc, what.to_string()));
+        None
+    };
+    let kind = match e {
+        syn::Expr::Lit(l) => return convert_lit(&l.lit, loc, errors),
+        syn::Expr::Path(p) => {
+            if p.qself.is_some() || p.path.leading_colon.is_some() || p.path.segments.len() != 1 {
+                return bad("paths are not allowed in model expressions; use a plain name");
+            }
+            let seg = &p.path.segments[0];
+            if !seg.arguments.is_none() {
+                return bad("generic arguments are not allowed in model expressions");
+            }
+            ExprKind::Name(ident_text(&seg.ident))
+        }
+        syn::Expr::Paren(p) => return convert_expr(&p.expr, map, errors).map(|x| Expr { loc, ..x }),
+        syn::Expr::Group(g) => return convert_expr(&g.expr, map, errors),
+        syn::Expr::Unary(u) => match u.op {
+            syn::UnOp::Neg(_) => ExprKind::Neg(Box::new(convert_expr(&u.expr, map, errors)?)),
+            syn::UnOp::Not(_) => return bad("unsupported operator `!`"),
+            _ => return bad("unsupported operator `*` (dereference)"),
+        },
+        syn::Expr::Binary(b) => {
+            let op = match b.op {
+                syn::BinOp::Add(_) => BinOp::Add,
+                syn::BinOp::Sub(_) => BinOp::Sub,
+                syn::BinOp::Mul(_) => BinOp::Mul,
+                syn::BinOp::Div(_) => BinOp::Div,
+                syn::BinOp::BitXor(_) => {
+                    let oloc = loc_of(&b.op, map);
+                    errors.push(ModelError::new(
+                        oloc,
+                        "`^` is not a power (in Rust it is XOR and binds more loosely than `+`); \
+                         write `x.powi(k)` or `powi(x, k)`",
+                    ));
+                    return None;
+                }
+                ref other => {
+                    let oloc = loc_of(other, map);
+                    let text = other.to_token_stream().to_string();
+                    errors.push(ModelError::new(
+                        oloc,
+                        format!("unsupported operator `{text}`; model expressions use `+ - * /` only"),
+                    ));
+                    return None;
+                }
+            };
+            let l = convert_expr(&b.left, map, errors);
+            let r = convert_expr(&b.right, map, errors);
+            ExprKind::Binary(op, Box::new(l?), Box::new(r?))
+        }
+        syn::Expr::Call(c) => {
+            let name = match &*c.func {
+                syn::Expr::Path(p)
+                    if p.qself.is_none()
+                        && p.path.leading_colon.is_none()
+                        && p.path.segments.len() == 1
+                        && p.path.segments[0].arguments.is_none() =>
+                {
+                    let id = &p.path.segments[0].ident;
+                    Name { text: ident_text(id), loc: map(id.span(), id.span()) }
+                }
+                syn::Expr::Path(_) => {
+                    errors.push(ModelError::new(
+                        loc_of(&c.func, map),
+                        "paths are not allowed in model expressions; call a function by its plain name",
+                    ));
+                    return None;
+                }
+                _ => return bad("only named functions can be called"),
+            };
+            let args = convert_args(c.args.iter(), map, errors)?;
+            ExprKind::Call(name, args)
+        }
+        syn::Expr::MethodCall(m) => {
+            if m.turbofish.is_some() {
+                return bad("generic arguments are not allowed in model expressions");
+            }
+            let recv = convert_expr(&m.receiver, map, errors);
+            let args = convert_args(m.args.iter(), map, errors);
+            let name = Name { text: ident_text(&m.method), loc: map(m.method.span(), m.method.span()) };
+            ExprKind::Method(Box::new(recv?), name, args?)
+        }
+        syn::Expr::Index(i) => {
+            let base = convert_expr(&i.expr, map, errors);
+            let idx = match &*i.index {
+                syn::Expr::Tuple(t) => convert_args(t.elems.iter(), map, errors),
+                syn::Expr::Paren(p) => convert_expr(&p.expr, map, errors).map(|x| vec![x]),
+                other => convert_expr(other, map, errors).map(|x| vec![x]),
+            };
+            ExprKind::Index(Box::new(base?), idx?)
+        }
+        syn::Expr::Array(a) => ExprKind::Array(convert_args(a.elems.iter(), map, errors)?),
+        syn::Expr::Macro(_) => return bad("macros are not allowed in model expressions"),
+        syn::Expr::Block(_) | syn::Expr::Unsafe(_) | syn::Expr::Const(_) | syn::Expr::Async(_) => {
+            return bad("blocks are not allowed in model expressions")
+        }
+        syn::Expr::Closure(_) => return bad("closures are not allowed in model expressions"),
+        syn::Expr::Field(_) => {
+            return bad("field access is not supported; index vectors as `v[0]` and matrices as `m[(0, 1)]`")
+        }
+        syn::Expr::Cast(_) => return bad("casts (`as`) are not supported in model expressions"),
+        syn::Expr::Reference(_) => return bad("references (`&`) are not supported in model expressions"),
+        syn::Expr::Tuple(_) => {
+            return bad("tuples are not supported (a pair `(i, j)` is only allowed as a matrix index `m[(i, j)]`)")
+        }
+        syn::Expr::If(_) | syn::Expr::Match(_) => {
+            return bad("conditionals are not supported: model expressions are smooth formulas")
+        }
+        syn::Expr::Assign(_) => return bad("assignments are not allowed in model expressions"),
+        syn::Expr::Range(_) => return bad("ranges are not supported in model expressions"),
+        syn::Expr::Repeat(_) => return bad("repeat arrays `[x; n]` are not supported"),
+        syn::Expr::Struct(_) => return bad("struct literals are not allowed in model expressions"),
+        syn::Expr::Try(_) => return bad("the `?` operator is not allowed in model expressions"),
+        _ => return bad("unsupported expression: model expressions are formulas of numbers, names, \
+                         `+ - * /` and the functions of the model language"),
+    };
+    Some(Expr { kind, loc })
+}
+
+fn convert_args<'e>(
+    args: impl Iterator<Item = &'e syn::Expr>,
+    map: &SpanMap,
+    errors: &mut Vec<ModelError>,
+) -> Option<Vec<Expr>> {
+    let mut out = Vec::new();
+    let mut ok = true;
+    for a in args {
+        match convert_expr(a, map, errors) {
+            Some(x) => out.push(x),
+            None => ok = false,
+        }
+    }
+    ok.then_some(out)
+}
+
+fn convert_lit(lit: &syn::Lit, loc: Loc, errors: &mut Vec<ModelError>) -> Option<Expr> {
+    let mut bad = |msg: String| {
+        errors.push(ModelError::new(loc, msg));
+        None
+    };
+    match lit {
+        syn::Lit::Int(i) => {
+            if !matches!(i.suffix(), "" | "f64") {
+                return bad(format!(
+                    "unsupported literal suffix `{}`; write plain numbers",
+                    i.suffix()
+                ));
+            }
+            let digits = i.base10_digits().to_string();
+            let value: f64 = match digits.parse() {
+                Ok(v) => v,
+                Err(_) => return bad("invalid number".into()),
+            };
+            let int = (i.suffix().is_empty()).then_some(digits);
+            Some(Expr {
+                kind: ExprKind::Lit { value, int },
+                loc,
+            })
+        }
+        syn::Lit::Float(f) => {
+            if !matches!(f.suffix(), "" | "f64") {
+                return bad(format!(
+                    "unsupported literal suffix `{}`; write plain numbers",
+                    f.suffix()
+                ));
+            }
+            match f.base10_digits().parse::<f64>() {
+                Ok(v) if v.is_finite() => Some(Expr {
+                    kind: ExprKind::Lit {
+                        value: v,
+                        int: None,
+                    },
+                    loc,
+                }),
+                _ => bad(format!(
+                    "the number `{}` is not a finite f64",
+                    f.base10_digits()
+                )),
+            }
+        }
+        syn::Lit::Str(_) => bad("expected a number, found a string literal".into()),
+        syn::Lit::Bool(_) => bad("expected a number, found a boolean".into()),
+        syn::Lit::Char(_) => bad("expected a number, found a character literal".into()),
+        _ => bad("expected a number".into()),
+    }
+}
+
+/// The text of an identifier (raw identifiers keep their `r#` so validation can reject them).
+pub fn ident_text(id: &syn::Ident) -> String {
+    id.to_string()
+}
+
+/// Location of a `syn` node in a macro invocation.
+pub fn token_loc(node: &dyn ToTokens) -> Loc {
+    loc_of(node, &|a, b| Loc::Tokens(a, b))
+}
+
+/// Location of a single span in a macro invocation.
+pub fn span_loc(node: &impl Spanned) -> Loc {
+    let s = node.span();
+    Loc::Tokens(s, s)
+}

@@ -1,0 +1,319 @@
+//! Front end 2: TOML model files.
+//!
+//! The file is read with serde (`toml` 0.8, every value [`Spanned`]); the expressions are TOML
+//! strings in the same syntax as the macro, parsed with `syn::parse_str::<syn::Expr>` and
+//! converted by the same [`convert_expr`], so both front ends share one AST. Spans of the parsed
+//! string are mapped back to byte offsets of the file, so errors point at the exact column inside
+//! the string (for strings without escapes; otherwise at the string).
+//!
+//! ```toml
+//! name = "Wheels"
+//! docs = ["Satellite with three momentum wheels."]
+//! coords = ["q1", "q2", "q3", "th1", "th2", "th3"]
+//! # n = 4                        (optional)
+//! # visibility = "pub"           (optional: "pub", "pub(crate)" or "private")
+//!
+//! [params]                       # name = "shape", in order
+//! jb = "Mat3"
+//! ja = "f64"
+//!
+//! [inputs]
+//! u = "Vec3"
+//!
+//! [let]                          # in order; each may use the ones above it
+//! q = "vec3(q1, q2, q3)"
+//!
+//! [dynamics]
+//! mass_matrix = "..."
+//! gyroscopic = "..."             # optional
+//! t0 = "..."                     # optional
+//! forces = "..."
+//! ```
+
+use std::fmt;
+
+use proc_macro2::Span;
+use serde::de::{Deserializer, MapAccess, Visitor};
+use serde::Deserialize;
+use toml::Spanned;
+
+use super::ast::{convert_expr, parse_shape, DeclSrc, ModelSource, Name};
+use super::error::{Loc, ModelError};
+use super::symbolic::Visibility;
+use super::tokens::bad_shape;
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileModel {
+    name: Option<Spanned<String>>,
+    #[serde(default)]
+    docs: Vec<String>,
+    visibility: Option<Spanned<String>>,
+    n: Option<Spanned<i64>>,
+    coords: Option<Spanned<Vec<Spanned<String>>>>,
+    #[serde(default)]
+    params: Ordered,
+    #[serde(default)]
+    inputs: Ordered,
+    #[serde(default, rename = "let")]
+    lets: Ordered,
+    dynamics: Option<Spanned<Dynamics>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Dynamics {
+    mass_matrix: Option<Spanned<String>>,
+    gyroscopic: Option<Spanned<String>>,
+    t0: Option<Spanned<String>>,
+    forces: Option<Spanned<String>>,
+}
+
+/// A TOML table of strings, kept in document order, keys and values with their spans.
+#[derive(Default)]
+struct Ordered(Vec<(Spanned<String>, Spanned<String>)>);
+
+impl<'de> Deserialize<'de> for Ordered {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = Ordered;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a table of strings")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Ordered, A::Error> {
+                let mut out = Vec::new();
+                while let Some((k, v)) = map.next_entry::<Spanned<String>, Spanned<String>>()? {
+                    out.push((k, v));
+                }
+                Ok(Ordered(out))
+            }
+        }
+        d.deserialize_map(V)
+    }
+}
+
+fn file_loc(s: &std::ops::Range<usize>) -> Loc {
+    Loc::File(s.start, s.end)
+}
+
+/// Where the text of a TOML string value starts in the file, if the raw text between the quotes
+/// is exactly the value (no escapes), so that offsets inside the value map 1:1 onto the file.
+fn exact_offset(src: &str, span: &std::ops::Range<usize>, value: &str) -> Option<usize> {
+    let raw = src.get(span.clone())?;
+    let delim = if raw.starts_with("\"\"\"") || raw.starts_with("'''") {
+        3
+    } else {
+        1
+    };
+    if raw.len() < 2 * delim {
+        return None;
+    }
+    let mut start = span.start + delim;
+    let mut inner = &raw[delim..raw.len() - delim];
+    if delim == 3 {
+        if let Some(rest) = inner.strip_prefix('\n') {
+            inner = rest;
+            start += 1;
+        } else if let Some(rest) = inner.strip_prefix("\r\n") {
+            inner = rest;
+            start += 2;
+        }
+    }
+    (inner == value).then_some(start)
+}
+
+/// Deepest bracket nesting accepted in a file expression.
+pub const MAX_NESTING: usize = 64;
+
+/// Parse one expression string of the file.
+fn parse_expr(
+    src: &str,
+    s: &Spanned<String>,
+    errors: &mut Vec<ModelError>,
+) -> Option<super::ast::Expr> {
+    let whole = file_loc(&s.span());
+    let offset = exact_offset(src, &s.span(), s.get_ref());
+    let map = move |a: Span, b: Span| match offset {
+        Some(o) => Loc::File(o + a.byte_range().start, o + b.byte_range().end),
+        None => whole,
+    };
+    // The parsers recurse: bound the nesting so that no file can exhaust the stack.
+    let mut depth = 0usize;
+    for c in s.get_ref().chars() {
+        match c {
+            '(' | '[' | '{' => depth += 1,
+            ')' | ']' | '}' => depth = depth.saturating_sub(1),
+            _ => {}
+        }
+        if depth > MAX_NESTING {
+            errors.push(ModelError::new(
+                whole,
+                format!(
+                    "expression nested more than {MAX_NESTING} levels deep; use `let` bindings"
+                ),
+            ));
+            return None;
+        }
+    }
+    match syn::parse_str::<syn::Expr>(s.get_ref()) {
+        Ok(e) => convert_expr(&e, &map, errors),
+        Err(e) => {
+            for e in e {
+                let sp = e.span();
+                let loc = if s.get_ref().trim().is_empty() {
+                    whole
+                } else {
+                    map(sp, sp)
+                };
+                errors.push(ModelError::new(loc, format!("invalid expression: {e}")));
+            }
+            None
+        }
+    }
+}
+
+/// Parse and validate a name given as a TOML string (a plain, non-keyword Rust identifier).
+fn parse_name(
+    src: &str,
+    s: &Spanned<String>,
+    what: &str,
+    errors: &mut Vec<ModelError>,
+) -> Option<Name> {
+    let loc = match exact_offset(src, &s.span(), s.get_ref()) {
+        Some(o) => Loc::File(o, o + s.get_ref().len()),
+        None => file_loc(&s.span()),
+    };
+    match syn::parse_str::<syn::Ident>(s.get_ref()) {
+        Ok(id) => Some(Name {
+            text: id.to_string(),
+            loc,
+        }),
+        Err(_) => {
+            errors.push(ModelError::new(
+                loc,
+                format!(
+                    "invalid {what} name `{}`: expected a Rust identifier (not a keyword)",
+                    s.get_ref()
+                ),
+            ));
+            None
+        }
+    }
+}
+
+/// Parse a TOML model file's text into a [`ModelSource`], collecting every error; `None` when the
+/// file is not a well-formed model file at all (malformed TOML, unknown keys, wrong value types:
+/// the one error serde reports), in which case validation is pointless.
+pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
+    let mut model = ModelSource::empty(Loc::File(0, 0));
+    let mut errors = Vec::new();
+    let file: FileModel = match toml::from_str(src) {
+        Ok(f) => f,
+        Err(e) => {
+            let loc = e.span().map_or(Loc::File(0, 0), |s| file_loc(&s));
+            let msg = e.message().trim().to_string();
+            errors.push(ModelError::new(loc, format!("invalid model file: {msg}")));
+            return (None, errors);
+        }
+    };
+    model.docs = file.docs;
+    if let Some(v) = &file.visibility {
+        model.vis = match v.get_ref().as_str() {
+            "pub" => Visibility::Public,
+            "pub(crate)" => Visibility::Crate,
+            "private" => Visibility::Private,
+            other => {
+                errors.push(ModelError::new(
+                    file_loc(&v.span()),
+                    format!("unknown visibility `{other}`; expected \"pub\", \"pub(crate)\" or \"private\""),
+                ));
+                Visibility::Public
+            }
+        };
+    }
+    model.name = file
+        .name
+        .as_ref()
+        .and_then(|s| parse_name(src, s, "type", &mut errors));
+    model.n = file
+        .n
+        .as_ref()
+        .map(|n| (i128::from(*n.get_ref()), file_loc(&n.span())));
+    if let Some(c) = &file.coords {
+        // An invalid name still counts as a coordinate (so sizes are checked against M).
+        let names = c
+            .get_ref()
+            .iter()
+            .map(|s| {
+                parse_name(src, s, "coordinate", &mut errors).unwrap_or_else(|| Name {
+                    text: s.get_ref().clone(),
+                    loc: file_loc(&s.span()),
+                })
+            })
+            .collect();
+        model.coords = Some((names, file_loc(&c.span())));
+    }
+    for (table, target) in [
+        (&file.params, &mut model.params),
+        (&file.inputs, &mut model.inputs),
+    ] {
+        for (k, v) in &table.0 {
+            let Some(name) = parse_name(src, k, "declaration", &mut errors) else {
+                continue;
+            };
+            let shape = parse_shape(v.get_ref());
+            if shape.is_none() {
+                errors.push(ModelError::new(file_loc(&v.span()), bad_shape(v.get_ref())));
+            }
+            target.push(DeclSrc {
+                name,
+                shape: shape.map(|p| p.0),
+                symmetric: shape.is_some_and(|p| p.1),
+            });
+        }
+    }
+    for (k, v) in &file.lets.0 {
+        let name = parse_name(src, k, "`let`", &mut errors);
+        let e = parse_expr(src, v, &mut errors);
+        match (name, e) {
+            (Some(name), Some(e)) => model.lets.push((name, e)),
+            _ => model.failed.push(k.get_ref().clone()),
+        }
+    }
+    match &file.dynamics {
+        None => {
+            errors.push(ModelError::new(
+                Loc::File(0, 0),
+                "missing table `[dynamics]` (with `mass_matrix` and `forces`)",
+            ));
+            model
+                .failed
+                .extend(["mass_matrix".to_string(), "forces".to_string()]);
+        }
+        Some(d) => {
+            model.loc = file_loc(&d.span());
+            let d = d.get_ref();
+            for (key, value, slot) in [
+                ("mass_matrix", &d.mass_matrix, &mut model.mass_matrix),
+                ("gyroscopic", &d.gyroscopic, &mut model.gyroscopic),
+                ("t0", &d.t0, &mut model.t0),
+                ("forces", &d.forces, &mut model.forces),
+            ] {
+                if let Some(s) = value {
+                    *slot = parse_expr(src, s, &mut errors);
+                    if slot.is_none() {
+                        model.failed.push(key.to_string());
+                    }
+                }
+            }
+        }
+    }
+    if file.name.is_none() {
+        errors.push(ModelError::new(
+            Loc::File(0, 0),
+            "missing key `name` (the Rust type name)",
+        ));
+    }
+    (Some(model), errors)
+}

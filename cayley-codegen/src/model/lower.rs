@@ -1,0 +1,1496 @@
+//! Validation and lowering: a [`ModelSource`] (either front end) becomes a [`SymbolicModel`] on
+//! the expression DAG, or a list of every mistake with its location.
+//!
+//! Every value carries its shape (rows × columns; a scalar is 1 × 1, a vector n × 1) and what it
+//! depends on (coordinates, velocities, inputs, time — with the location of the first use), so
+//! shape errors point at the operation and dependency errors (a velocity in the mass matrix, an
+//! input in K) point at the offending name, even through `let` bindings.
+
+use std::collections::HashMap;
+
+use crate::expr::{Graph, Id, Symbol, SymbolKind};
+use crate::linalg::Matrix;
+
+use super::ast::{BinOp, Expr, ExprKind, ModelSource, Name};
+use super::error::{Loc, ModelError};
+use super::symbolic::{Decl, SymbolicModel};
+
+/// Largest N accepted (M = 45 coordinates).
+pub const MAX_N: usize = 10;
+
+/// Primitive type names, which the generated code uses (a model type cannot take them).
+const PRIMITIVES: &[&str] = &[
+    "bool", "char", "str", "f32", "f64", "i8", "i16", "i32", "i64", "i128", "isize", "u8", "u16",
+    "u32", "u64", "u128", "usize",
+];
+
+/// Names that cannot be declared (`t` is time, `pi` is π).
+pub const RESERVED: &[&str] = &["t", "pi"];
+
+/// What a value depends on (first use of each kind, for error messages).
+#[derive(Clone, Copy, Debug, Default)]
+struct Deps {
+    coord: bool,
+    velocity: Option<Loc>,
+    input: Option<Loc>,
+    time: Option<Loc>,
+}
+
+impl Deps {
+    fn merge(self, o: Deps) -> Deps {
+        Deps {
+            coord: self.coord || o.coord,
+            velocity: self.velocity.or(o.velocity),
+            input: self.input.or(o.input),
+            time: self.time.or(o.time),
+        }
+    }
+}
+
+/// A lowered value: a matrix of expressions (scalar = 1 × 1) and its dependencies.
+#[derive(Clone, Debug)]
+struct Val {
+    m: Matrix,
+    deps: Deps,
+    /// `true` for a bare literal `0` (a zero block of inferred size inside `block`).
+    bare_zero: bool,
+}
+
+impl Val {
+    fn new(m: Matrix, deps: Deps) -> Self {
+        Val {
+            m,
+            deps,
+            bare_zero: false,
+        }
+    }
+    fn is_scalar(&self) -> bool {
+        self.m.rows() == 1 && self.m.cols() == 1
+    }
+    fn is_vector(&self) -> bool {
+        self.m.cols() == 1
+    }
+    fn scalar(&self) -> Id {
+        self.m.at(0)
+    }
+}
+
+/// Human name of a shape, as in declarations: `f64`, `Vec3`, `Mat3`, `Mat2x3`.
+fn shape_name(rows: usize, cols: usize) -> String {
+    match (rows, cols) {
+        (1, 1) => "a scalar".into(),
+        (n, 1) => format!("Vec{n}"),
+        (r, c) if r == c => format!("Mat{r}"),
+        (r, c) => format!("Mat{r}x{c}"),
+    }
+}
+
+fn shape_of(v: &Val) -> String {
+    shape_name(v.m.rows(), v.m.cols())
+}
+
+#[derive(Clone, Debug)]
+enum Binding {
+    Coord(usize),
+    /// A parameter: index into `params`, and whether it is a symmetric `SymK` matrix.
+    Param(usize, bool),
+    Input(usize, bool),
+    Let(Val),
+    /// A name whose definition failed (already reported): uses are silently invalid.
+    Poisoned,
+}
+
+struct Lowerer<'s> {
+    g: Graph,
+    src: &'s ModelSource,
+    errors: Vec<ModelError>,
+    env: HashMap<String, (Binding, Loc)>,
+    params: Vec<Decl>,
+    inputs: Vec<Decl>,
+    q: Vec<Id>,
+    qdot: Vec<Id>,
+    t: Id,
+}
+
+const SCALAR_FUNCS: &[&str] = &[
+    "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "exp", "ln",
+];
+
+const ALL_FUNCS: &[&str] = &[
+    "vec3",
+    "vec",
+    "eye3",
+    "eye",
+    "zeros",
+    "diag",
+    "block",
+    "concat",
+    "dot",
+    "cross",
+    "skew",
+    "outer",
+    "transpose",
+    "norm",
+    "trace",
+    "det",
+    "inv",
+    "atan2",
+    "powi",
+    "der",
+    "sqrt",
+    "sin",
+    "cos",
+    "tan",
+    "asin",
+    "acos",
+    "atan",
+    "sinh",
+    "cosh",
+    "tanh",
+    "exp",
+    "ln",
+];
+
+/// Lower a model, collecting every error (after the front end's own errors `prior`).
+pub fn lower(src: &ModelSource, prior: Vec<ModelError>) -> Result<SymbolicModel, Vec<ModelError>> {
+    let mut g = Graph::new();
+    let t = g.sym(SymbolKind::Time, "t", 0);
+    let mut lw = Lowerer {
+        g,
+        src,
+        errors: prior,
+        env: HashMap::new(),
+        params: Vec::new(),
+        inputs: Vec::new(),
+        q: Vec::new(),
+        qdot: Vec::new(),
+        t,
+    };
+    let out = lw.run();
+    if lw.errors.is_empty() {
+        out.ok_or_else(Vec::new)
+    } else {
+        Err(lw.errors)
+    }
+}
+
+fn tri(n: usize) -> usize {
+    n * n.saturating_sub(1) / 2
+}
+
+impl Lowerer<'_> {
+    fn err(&mut self, loc: Loc, msg: impl Into<String>) {
+        self.errors.push(ModelError::new(loc, msg));
+    }
+
+    /// Validate a declared name and add it to the environment.
+    fn declare(&mut self, name: &Name, what: &str, b: Binding) {
+        if !self.valid_name(name, what) {
+            self.env
+                .insert(name.text.clone(), (Binding::Poisoned, name.loc));
+            return;
+        }
+        if let Some((prev, _)) = self.env.get(&name.text) {
+            let kind = match prev {
+                Binding::Coord(_) => "a coordinate",
+                Binding::Param(..) => "a parameter",
+                Binding::Input(..) => "an input",
+                Binding::Let(_) | Binding::Poisoned => "a `let` binding",
+            };
+            self.err(
+                name.loc,
+                format!("duplicate name `{}`: it is already {kind}", name.text),
+            );
+            return;
+        }
+        self.env.insert(name.text.clone(), (b, name.loc));
+    }
+
+    fn valid_name(&mut self, name: &Name, what: &str) -> bool {
+        let t = &name.text;
+        if t.starts_with("r#") {
+            self.err(
+                name.loc,
+                format!("raw identifiers are not allowed as {what} names"),
+            );
+            false
+        } else if t == "_" || t.starts_with("__") {
+            self.err(name.loc, format!("`{t}` is not allowed as a {what} name"));
+            false
+        } else if RESERVED.contains(&t.as_str()) {
+            let why = if t == "t" { "time" } else { "π" };
+            self.err(
+                name.loc,
+                format!("`{t}` is reserved (it is {why}); choose another {what} name"),
+            );
+            false
+        } else {
+            true
+        }
+    }
+
+    fn run(&mut self) -> Option<SymbolicModel> {
+        let src = self.src;
+        let name = match &src.name {
+            Some(n) => {
+                if n.text.starts_with("r#") || n.text == "_" {
+                    self.err(n.loc, "the model type needs a plain identifier as its name");
+                } else if PRIMITIVES.contains(&n.text.as_str()) {
+                    self.err(
+                        n.loc,
+                        format!(
+                            "`{}` is a primitive type: a model type of that name would shadow it",
+                            n.text
+                        ),
+                    );
+                }
+                Some(n.text.clone())
+            }
+            None => {
+                if !matches!(src.loc, Loc::File(..)) {
+                    self.err(src.loc, "missing `pub struct Name;` (the type to generate)");
+                }
+                None
+            }
+        };
+        // Coordinates.
+        let mut m = 0;
+        match &src.coords {
+            None if src.failed.iter().any(|f| f == "coords") => {}
+            None => self.err(
+                src.loc,
+                "missing `coords: [...]` (the generalized coordinates)",
+            ),
+            Some((names, loc)) if names.is_empty() => self.err(
+                *loc,
+                "`coords` is empty: a model needs at least one coordinate",
+            ),
+            Some((names, _)) => {
+                m = names.len();
+                for (i, c) in names.iter().enumerate() {
+                    self.declare(c, "coordinate", Binding::Coord(i));
+                }
+            }
+        }
+        // N.
+        let n = match src.n {
+            Some((v, loc)) => {
+                if v < 2 {
+                    self.err(loc, format!("`n` must be at least 2, found {v}"));
+                    None
+                } else if v > MAX_N as i128 {
+                    self.err(loc, format!("`n` = {v} is too large (at most {MAX_N})"));
+                    None
+                } else if m > 0 && tri(v as usize) < m {
+                    let need = (2..=MAX_N).find(|&k| tri(k) >= m);
+                    let hint = need.map_or(String::new(), |k| {
+                        format!("; the smallest N for M = {m} is {k}")
+                    });
+                    self.err(
+                        loc,
+                        format!(
+                            "N = {v} is too small: N(N−1)/2 = {} < M = {m} coordinates{hint}",
+                            tri(v as usize)
+                        ),
+                    );
+                    None
+                } else {
+                    Some(v as usize)
+                }
+            }
+            None if m > 0 => match (2..=MAX_N).find(|&k| tri(k) >= m) {
+                Some(k) => Some(k),
+                None => {
+                    let loc = src.coords.as_ref().map_or(src.loc, |c| c.1);
+                    self.err(
+                        loc,
+                        format!(
+                            "too many coordinates: {m} > {} (N at most {MAX_N})",
+                            tri(MAX_N)
+                        ),
+                    );
+                    None
+                }
+            },
+            None => None,
+        };
+        let mp = n.map_or(m, tri);
+        self.q = (0..mp)
+            .map(|i| self.g.sym(SymbolKind::Coord, "q", i as u32))
+            .collect();
+        self.qdot = (0..mp)
+            .map(|i| self.g.sym(SymbolKind::Velocity, "qd", i as u32))
+            .collect();
+        // Parameters and inputs.
+        for (is_param, list) in [(true, &src.params), (false, &src.inputs)] {
+            for d in list {
+                let what = if is_param { "parameter" } else { "input" };
+                let idx = if is_param {
+                    self.params.len()
+                } else {
+                    self.inputs.len()
+                };
+                let b = if is_param {
+                    Binding::Param(idx, d.symmetric)
+                } else {
+                    Binding::Input(idx, d.symmetric)
+                };
+                let before = self.env.len();
+                self.declare(&d.name, what, b);
+                let added = self.env.len() > before;
+                if let (true, Some(shape)) = (added, d.shape) {
+                    let decl = Decl {
+                        name: d.name.text.clone(),
+                        shape,
+                    };
+                    if is_param {
+                        self.params.push(decl);
+                    } else {
+                        self.inputs.push(decl);
+                    }
+                } else if added {
+                    // Invalid shape (already reported): uses are silently invalid.
+                    self.env
+                        .insert(d.name.text.clone(), (Binding::Poisoned, d.name.loc));
+                }
+            }
+        }
+        // `let` bindings, in order. Names whose definition failed to parse are poisoned up front
+        // (marked by an unknown location) so that their uses are not reported again.
+        for name in &src.failed {
+            if !self.env.contains_key(name) {
+                self.env
+                    .insert(name.clone(), (Binding::Poisoned, Loc::Unknown));
+            }
+        }
+        for (name, e) in &src.lets {
+            let v = self.expr(e);
+            if matches!(
+                self.env.get(&name.text),
+                Some((Binding::Poisoned, Loc::Unknown))
+            ) {
+                self.env.remove(&name.text);
+            }
+            let b = v.map_or(Binding::Poisoned, Binding::Let);
+            self.declare(name, "`let`", b);
+        }
+        // Outputs.
+        let missing = |k: &str| !src.failed.iter().any(|f| f == k);
+        let j = match &src.mass_matrix {
+            Some(e) => self.output(e, "mass_matrix", m, m, false),
+            None => {
+                if missing("mass_matrix") {
+                    self.err(
+                        src.loc,
+                        "missing `mass_matrix: ...` (J(q), one row and column per coordinate)",
+                    );
+                }
+                None
+            }
+        };
+        let k = src
+            .gyroscopic
+            .as_ref()
+            .and_then(|e| self.output(e, "gyroscopic", m, 1, false));
+        let t0 = src
+            .t0
+            .as_ref()
+            .and_then(|e| self.output(e, "t0", 1, 1, false));
+        let f = match &src.forces {
+            Some(e) => self.output(e, "forces", m, 1, true),
+            None => {
+                if missing("forces") {
+                    self.err(
+                        src.loc,
+                        "missing `forces: ...` (the generalized forces, one per coordinate)",
+                    );
+                }
+                None
+            }
+        };
+        // (Without coordinates J's size was not checked: only a square J is tested for symmetry.)
+        let jloc = src.mass_matrix.as_ref().map_or(src.loc, |e| e.loc);
+        let j = j
+            .filter(|j| j.rows() == j.cols())
+            .and_then(|j| self.symmetric(j, jloc));
+        if !self.errors.is_empty() {
+            return None;
+        }
+        let (name, n, j, f) = (name?, n?, j?, f?);
+        let g = &mut self.g;
+        let k = k.unwrap_or_else(|| Matrix::zeros(g, m, 1));
+        let t0 = t0.map_or_else(|| g.zero(), |v| v.at(0));
+        // Padding with fictitious coordinates (see `symbolic` module docs).
+        let (j, k, f) = if mp > m {
+            let (z, o) = (g.zero(), g.one());
+            let jp = Matrix::from_fn(mp, mp, |r, c| {
+                if r < m && c < m {
+                    j.get(r, c)
+                } else if r == c {
+                    o
+                } else {
+                    z
+                }
+            });
+            let pad = |v: &Matrix| Matrix::from_fn(mp, 1, |r, _| if r < m { v.at(r) } else { z });
+            (jp, pad(&k), pad(&f))
+        } else {
+            (j, k, f)
+        };
+        let mut docs = src.docs.clone();
+        let mut notes = Vec::new();
+        let symmetric: Vec<String> = src
+            .params
+            .iter()
+            .chain(&src.inputs)
+            .filter(|d| d.symmetric)
+            .map(|d| format!("`{}`", d.name.text))
+            .collect();
+        if !symmetric.is_empty() {
+            if !docs.is_empty() {
+                docs.push(String::new());
+            }
+            let (s, verb) = if symmetric.len() == 1 {
+                ("", "is a symmetric matrix")
+            } else {
+                ("s", "are symmetric matrices")
+            };
+            docs.push(format!(
+                "Parameter{s} {} {verb} (declared `SymK`): only the upper triangle is read.",
+                symmetric.join(", ")
+            ));
+        }
+        if mp > m {
+            let note = format!(
+                "This model has M = {m} coordinates; N = {n} needs N(N−1)/2 = {mp}, so it is padded with {} \
+                 fictitious coordinate{} (indices {m}..{mp}, unit mass, no forces) held at zero: start them \
+                 at rest at zero.",
+                mp - m,
+                if mp - m == 1 { "" } else { "s" }
+            );
+            if !docs.is_empty() {
+                docs.push(String::new());
+            }
+            docs.push(note.clone());
+            notes.push(note);
+        }
+        Some(SymbolicModel {
+            name,
+            vis: src.vis,
+            docs,
+            m,
+            n,
+            coords: src
+                .coords
+                .as_ref()
+                .map(|c| c.0.iter().map(|n| n.text.clone()).collect())
+                .unwrap_or_default(),
+            params: std::mem::take(&mut self.params),
+            inputs: std::mem::take(&mut self.inputs),
+            graph: std::mem::take(&mut self.g),
+            q: std::mem::take(&mut self.q),
+            qdot: std::mem::take(&mut self.qdot),
+            t: self.t,
+            j,
+            k,
+            t0,
+            f,
+            notes,
+        })
+    }
+
+    /// Lower an output item, checking its shape and dependencies.
+    fn output(
+        &mut self,
+        e: &Expr,
+        key: &str,
+        rows: usize,
+        cols: usize,
+        forces: bool,
+    ) -> Option<Matrix> {
+        let v = self.expr(e)?;
+        let mut ok = true;
+        // Without coordinates (already reported) the expected size is unknown.
+        if rows > 0 && (v.m.rows() != rows || v.m.cols() != cols) {
+            let want = match key {
+                "mass_matrix" => {
+                    format!("{rows}×{rows} (one row and column per coordinate, M = {rows})")
+                }
+                "t0" => "a scalar".to_string(),
+                _ => format!("a vector of length M = {rows} (one entry per coordinate)"),
+            };
+            self.err(
+                e.loc,
+                format!("`{key}` must be {want}, found {}", shape_of(&v)),
+            );
+            ok = false;
+        }
+        if !forces {
+            let what = if key == "mass_matrix" {
+                "the mass matrix J"
+            } else if key == "t0" {
+                "T0"
+            } else {
+                "K"
+            };
+            if let Some(l) = v.deps.velocity {
+                self.err(l, format!("`{key}` uses a velocity, but {what} must depend on the coordinates and parameters only"));
+                ok = false;
+            }
+            if let Some(l) = v.deps.input {
+                self.err(l, format!("`{key}` uses an input, but {what} must depend on the coordinates and parameters only (inputs belong in `forces`)"));
+                ok = false;
+            }
+            if let Some(l) = v.deps.time {
+                self.err(l, format!("`{key}` uses the time `t`, but {what} must depend on the coordinates and parameters only"));
+                ok = false;
+            }
+        }
+        ok.then_some(v.m)
+    }
+
+    /// Check that J is symmetric (numerically, at pseudo-random points) and make it exactly
+    /// symmetric by using its upper triangle for both halves.
+    fn symmetric(&mut self, j: Matrix, loc: Loc) -> Option<Matrix> {
+        let n = j.rows();
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            0.2 + 0.6 * ((state >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        for _ in 0..3 {
+            let mut vals: HashMap<Symbol, f64> = HashMap::new();
+            for s in self.g.symbols(j.data()) {
+                let v = rnd();
+                vals.insert(s, v);
+            }
+            let env = |s: &Symbol| vals.get(s).copied().unwrap_or(0.5);
+            for r in 0..n {
+                for c in r + 1..n {
+                    let (a, b) = (
+                        self.g.eval(j.get(r, c), &env),
+                        self.g.eval(j.get(c, r), &env),
+                    );
+                    if a.is_finite()
+                        && b.is_finite()
+                        && (a - b).abs() > 1e-9 * (1.0 + a.abs().max(b.abs()))
+                    {
+                        self.err(
+                            loc,
+                            format!(
+                                "`mass_matrix` is not symmetric: entry ({r}, {c}) differs from ({c}, {r}); \
+                                 declare symmetric matrix parameters (inertias) as `SymK`, e.g. `Sym3`"
+                            ),
+                        );
+                        return None;
+                    }
+                }
+            }
+        }
+        Some(Matrix::from_fn(n, n, |r, c| j.get(r.min(c), r.max(c))))
+    }
+
+    fn num(&mut self, v: f64) -> Val {
+        let id = self.g.num(v);
+        Val::new(Matrix::from_vec(1, 1, vec![id]), Deps::default())
+    }
+
+    fn scalar(&mut self, id: Id, deps: Deps) -> Val {
+        Val::new(Matrix::from_vec(1, 1, vec![id]), deps)
+    }
+
+    /// Lower an expression; `None` after reporting an error.
+    fn expr(&mut self, e: &Expr) -> Option<Val> {
+        match &e.kind {
+            ExprKind::Lit { value, .. } => {
+                let mut v = self.num(*value);
+                v.bare_zero = *value == 0.0;
+                Some(v)
+            }
+            ExprKind::Name(n) => self.name(n, e.loc),
+            ExprKind::Neg(a) => {
+                let a = self.expr(a)?;
+                let m = a.m.neg(&mut self.g);
+                Some(Val::new(m, a.deps))
+            }
+            ExprKind::Binary(op, a, b) => {
+                let (a, b) = (self.expr(a), self.expr(b));
+                self.binary(*op, a?, b?, e)
+            }
+            ExprKind::Call(f, args) => self.call(&f.text, f.loc, args, None, e),
+            ExprKind::Method(recv, f, args) => {
+                let name = match f.text.as_str() {
+                    "t" => "transpose",
+                    "inverse" => "inv",
+                    other => other,
+                };
+                if !ALL_FUNCS.contains(&name)
+                    || matches!(
+                        name,
+                        "vec3"
+                            | "vec"
+                            | "eye3"
+                            | "eye"
+                            | "zeros"
+                            | "diag"
+                            | "block"
+                            | "concat"
+                            | "der"
+                    )
+                {
+                    self.err(
+                        f.loc,
+                        format!("unsupported method `.{}()`{}", f.text, hint(name)),
+                    );
+                    return None;
+                }
+                self.call(name, f.loc, args, Some(recv), e)
+            }
+            ExprKind::Index(base, idx) => {
+                let v = self.expr(base)?;
+                self.index(v, idx, e)
+            }
+            ExprKind::Array(_) => {
+                self.err(
+                    e.loc,
+                    "arrays are only allowed inside `block([[...], [...]])`",
+                );
+                None
+            }
+        }
+    }
+
+    fn name(&mut self, n: &str, loc: Loc) -> Option<Val> {
+        if n == "t" {
+            let t = self.t;
+            return Some(self.scalar(
+                t,
+                Deps {
+                    time: Some(loc),
+                    ..Deps::default()
+                },
+            ));
+        }
+        if n == "pi" {
+            return Some(self.num(std::f64::consts::PI));
+        }
+        let Some((b, _)) = self.env.get(n).cloned() else {
+            let hint = if ALL_FUNCS.contains(&n) {
+                format!("; `{n}` is a function: call it as `{n}(...)`")
+            } else {
+                String::new()
+            };
+            // After a declaration list failed to parse, an unknown name is likely one of its.
+            let cascade = self
+                .src
+                .failed
+                .iter()
+                .any(|f| f == "params" || f == "inputs");
+            if !cascade {
+                let hint = if hint.is_empty() {
+                    closest(n, self.env.keys().map(String::as_str))
+                        .map_or(String::new(), |c| format!("; did you mean `{c}`?"))
+                } else {
+                    hint
+                };
+                self.err(loc, format!("unknown name `{n}`{hint}"));
+            }
+            return None;
+        };
+        match b {
+            Binding::Coord(i) => {
+                let id = self.q[i];
+                Some(self.scalar(
+                    id,
+                    Deps {
+                        coord: true,
+                        ..Deps::default()
+                    },
+                ))
+            }
+            Binding::Param(i, sym) | Binding::Input(i, sym) => {
+                let is_param = matches!(b, Binding::Param(..));
+                let d = if is_param {
+                    self.params[i].clone()
+                } else {
+                    self.inputs[i].clone()
+                };
+                let kind = if is_param {
+                    SymbolKind::Param
+                } else {
+                    SymbolKind::Input
+                };
+                let (r, c) = d.shape.dims();
+                let g = &mut self.g;
+                // A symmetric matrix reads its upper triangle only.
+                let m = Matrix::from_fn(r, c, |i, j| {
+                    let (i, j) = if sym { (i.min(j), i.max(j)) } else { (i, j) };
+                    g.sym(kind, &d.name, (i * c + j) as u32)
+                });
+                let deps = if is_param {
+                    Deps::default()
+                } else {
+                    Deps {
+                        input: Some(loc),
+                        ..Deps::default()
+                    }
+                };
+                Some(Val::new(m, deps))
+            }
+            Binding::Let(v) => Some(Val {
+                bare_zero: false,
+                ..v
+            }),
+            Binding::Poisoned => None,
+        }
+    }
+
+    fn binary(&mut self, op: BinOp, a: Val, b: Val, e: &Expr) -> Option<Val> {
+        let deps = a.deps.merge(b.deps);
+        let g = &mut self.g;
+        let (ar, ac, br, bc) = (a.m.rows(), a.m.cols(), b.m.rows(), b.m.cols());
+        let m = match op {
+            BinOp::Add | BinOp::Sub => {
+                if (ar, ac) != (br, bc) {
+                    let verb = if op == BinOp::Add { "add" } else { "subtract" };
+                    let (x, y) = (shape_of(&a), shape_of(&b));
+                    let prep = if op == BinOp::Add { "to" } else { "from" };
+                    self.err(
+                        e.loc,
+                        format!(
+                            "cannot {verb} {y} {prep} {x}: both sides must have the same shape"
+                        ),
+                    );
+                    return None;
+                }
+                if op == BinOp::Add {
+                    a.m.add(g, &b.m)
+                } else {
+                    a.m.sub(g, &b.m)
+                }
+            }
+            BinOp::Mul => {
+                if a.is_scalar() {
+                    b.m.scale(g, a.scalar())
+                } else if b.is_scalar() {
+                    a.m.scale(g, b.scalar())
+                } else if ac == br {
+                    a.m.matmul(g, &b.m)
+                } else {
+                    let hint = if ac == 1 && bc == 1 && ar == br {
+                        "; for vectors use `dot(a, b)`, `cross(a, b)` or `outer(a, b)`"
+                    } else {
+                        ""
+                    };
+                    self.err(
+                        e.loc,
+                        format!(
+                            "cannot multiply {} by {}: the inner dimensions {ac} and {br} differ{hint}",
+                            shape_of(&a),
+                            shape_of(&b)
+                        ),
+                    );
+                    return None;
+                }
+            }
+            BinOp::Div => {
+                if !b.is_scalar() {
+                    self.err(e.loc, format!("cannot divide by {}: the divisor must be a scalar (use `inv(m)` for matrices)", shape_of(&b)));
+                    return None;
+                }
+                if g.is_zero(b.scalar()) {
+                    self.err(e.loc, "division by zero");
+                    return None;
+                }
+                let r = g.recip(b.scalar());
+                a.m.scale(g, r)
+            }
+        };
+        Some(Val::new(m, deps))
+    }
+
+    fn index(&mut self, v: Val, idx: &[Expr], e: &Expr) -> Option<Val> {
+        let mut ix = Vec::new();
+        for i in idx {
+            match &i.kind {
+                ExprKind::Lit { int: Some(d), .. } => match d.parse::<usize>() {
+                    Ok(k) => ix.push(k),
+                    Err(_) => {
+                        self.err(i.loc, "index out of range");
+                        return None;
+                    }
+                },
+                _ => {
+                    self.err(
+                        i.loc,
+                        "indices must be integer literals (0-based), like `v[0]` or `m[(1, 2)]`",
+                    );
+                    return None;
+                }
+            }
+        }
+        let (r, c) = (v.m.rows(), v.m.cols());
+        let id = match ix.as_slice() {
+            [k] if c == 1 && r > 1 => {
+                if *k >= r {
+                    self.err(
+                        idx[0].loc,
+                        format!(
+                            "index {k} is out of range for {} (0-based, at most {})",
+                            shape_of(&v),
+                            r - 1
+                        ),
+                    );
+                    return None;
+                }
+                v.m.at(*k)
+            }
+            [_] => {
+                let msg = if r == 1 && c == 1 {
+                    "cannot index a scalar".to_string()
+                } else {
+                    format!(
+                        "index a matrix with a pair: `m[(i, j)]` ({} is not a vector)",
+                        shape_of(&v)
+                    )
+                };
+                self.err(e.loc, msg);
+                return None;
+            }
+            [i, j] if !(r == 1 && c == 1) => {
+                if *i >= r || *j >= c {
+                    self.err(
+                        e.loc,
+                        format!(
+                            "index ({i}, {j}) is out of range for {} (0-based)",
+                            shape_of(&v)
+                        ),
+                    );
+                    return None;
+                }
+                v.m.get(*i, *j)
+            }
+            _ => {
+                let msg = if r == 1 && c == 1 {
+                    "cannot index a scalar"
+                } else {
+                    "use one index for a vector (`v[i]`) or a pair for a matrix (`m[(i, j)]`)"
+                };
+                self.err(e.loc, msg);
+                return None;
+            }
+        };
+        Some(self.scalar(id, v.deps))
+    }
+
+    fn int_arg(&mut self, a: &Expr, what: &str) -> Option<i128> {
+        match &a.kind {
+            ExprKind::Lit { int: Some(d), .. } => match d.parse::<i128>() {
+                Ok(v) => Some(v),
+                Err(_) => {
+                    self.err(a.loc, format!("{what}: integer overflow"));
+                    None
+                }
+            },
+            ExprKind::Neg(inner) => match &inner.kind {
+                ExprKind::Lit { int: Some(d), .. } => match d.parse::<i128>() {
+                    Ok(v) => Some(-v),
+                    Err(_) => {
+                        self.err(a.loc, format!("{what}: integer overflow"));
+                        None
+                    }
+                },
+                _ => {
+                    self.err(a.loc, format!("{what} must be an integer literal"));
+                    None
+                }
+            },
+            _ => {
+                self.err(a.loc, format!("{what} must be an integer literal"));
+                None
+            }
+        }
+    }
+
+    fn dim_arg(&mut self, a: &Expr, f: &str) -> Option<usize> {
+        let v = self.int_arg(a, &format!("the size in `{f}`"))?;
+        if !(1..=64).contains(&v) {
+            self.err(
+                a.loc,
+                format!("the size in `{f}` must be between 1 and 64, found {v}"),
+            );
+            return None;
+        }
+        Some(v as usize)
+    }
+
+    fn arity(&mut self, f: &str, floc: Loc, got: usize, want: &[usize], method: bool) -> bool {
+        if want.contains(&got) {
+            return true;
+        }
+        let w: Vec<String> = want.iter().map(|w| w.to_string()).collect();
+        let (got, w) = if method {
+            (
+                got - 1,
+                want.iter().map(|w| (w - 1).to_string()).collect::<Vec<_>>(),
+            )
+        } else {
+            (got, w)
+        };
+        let plural = if w.len() == 1 && w[0] == "1" { "" } else { "s" };
+        self.err(
+            floc,
+            format!(
+                "`{f}` takes {} argument{plural}, found {got}",
+                w.join(" or ")
+            ),
+        );
+        false
+    }
+
+    fn call(
+        &mut self,
+        f: &str,
+        floc: Loc,
+        args: &[Expr],
+        recv: Option<&Expr>,
+        e: &Expr,
+    ) -> Option<Val> {
+        let all: Vec<&Expr> = recv.into_iter().chain(args.iter()).collect();
+        let method = recv.is_some();
+        let n = all.len();
+        // Functions whose arguments are not (all) values.
+        match f {
+            "eye3" => {
+                if !self.arity(f, floc, n, &[0], method) {
+                    return None;
+                }
+                let m = Matrix::identity(&mut self.g, 3);
+                return Some(Val::new(m, Deps::default()));
+            }
+            "eye" => {
+                if !self.arity(f, floc, n, &[1], method) {
+                    return None;
+                }
+                let k = self.dim_arg(all[0], f)?;
+                let m = Matrix::identity(&mut self.g, k);
+                return Some(Val::new(m, Deps::default()));
+            }
+            "zeros" => {
+                if !self.arity(f, floc, n, &[1, 2], method) {
+                    return None;
+                }
+                let r = self.dim_arg(all[0], f);
+                let c = if n == 2 {
+                    self.dim_arg(all[1], f)
+                } else {
+                    Some(1)
+                };
+                let m = Matrix::zeros(&mut self.g, r?, c?);
+                return Some(Val::new(m, Deps::default()));
+            }
+            "powi" => {
+                if !self.arity(f, floc, n, &[2], method) {
+                    return None;
+                }
+                let x = self.expr(all[0]);
+                let k = self.int_arg(all[1], "the exponent of `powi`");
+                let (x, k) = (x?, k?);
+                let Ok(k) = i32::try_from(k) else {
+                    self.err(
+                        all[1].loc,
+                        format!("the exponent {k} of `powi` overflows i32"),
+                    );
+                    return None;
+                };
+                if !x.is_scalar() {
+                    self.err(
+                        all[0].loc,
+                        format!("`powi` needs a scalar, found {}", shape_of(&x)),
+                    );
+                    return None;
+                }
+                if k < 0 && self.g.is_zero(x.scalar()) {
+                    self.err(e.loc, "division by zero");
+                    return None;
+                }
+                let id = self.g.powi(x.scalar(), k);
+                return Some(self.scalar(id, x.deps));
+            }
+            "block" => return self.block(floc, &all, e, method),
+            "der" => {
+                if !self.arity(f, floc, n, &[1], method) {
+                    return None;
+                }
+                return self.der(all[0], e);
+            }
+            _ => {}
+        }
+        if !ALL_FUNCS.contains(&f) {
+            let h = match hint(f) {
+                "" => closest(f, ALL_FUNCS.iter().copied())
+                    .map_or(String::new(), |c| format!("; did you mean `{c}`?")),
+                h => h.to_string(),
+            };
+            self.err(floc, format!("unknown function `{f}`{h}"));
+            return None;
+        }
+        // Value arguments.
+        let mut vals = Vec::with_capacity(n);
+        let mut ok = true;
+        for a in &all {
+            match self.expr(a) {
+                Some(v) => vals.push(v),
+                None => ok = false,
+            }
+        }
+        if !ok {
+            return None;
+        }
+        let deps = vals.iter().fold(Deps::default(), |d, v| d.merge(v.deps));
+        // Check that every value argument satisfies `pred`, reporting the first that does not.
+        let need_all = |lw: &mut Self, pred: &dyn Fn(&Val) -> bool, what: &str| -> bool {
+            match all.iter().zip(&vals).find(|(_, v)| !pred(v)) {
+                Some((a, v)) => {
+                    lw.err(a.loc, format!("`{f}` needs {what}, found {}", shape_of(v)));
+                    false
+                }
+                None => true,
+            }
+        };
+        let m = match f {
+            "vec3" | "vec" => {
+                let want: &[usize] = if f == "vec3" { &[3] } else { &[] };
+                if f == "vec3" && !self.arity(f, floc, n, want, method) {
+                    return None;
+                }
+                if n == 0 {
+                    self.err(floc, "`vec` needs at least one entry");
+                    return None;
+                }
+                if !need_all(self, &Val::is_scalar, "scalar entries") {
+                    return None;
+                }
+                Matrix::column(vals.iter().map(|v| v.scalar()).collect())
+            }
+            "diag" => {
+                if n == 0 {
+                    self.err(floc, "`diag` needs at least one entry");
+                    return None;
+                }
+                if !need_all(self, &Val::is_scalar, "scalar entries") {
+                    return None;
+                }
+                let z = self.g.zero();
+                Matrix::from_fn(n, n, |r, c| if r == c { vals[r].scalar() } else { z })
+            }
+            "concat" => {
+                if n == 0 {
+                    self.err(floc, "`concat` needs at least one vector");
+                    return None;
+                }
+                if !need_all(self, &Val::is_vector, "vectors or scalars") {
+                    return None;
+                }
+                let parts: Vec<&Matrix> = vals.iter().map(|v| &v.m).collect();
+                Matrix::concat(&parts)
+            }
+            "dot" | "cross" | "outer" => {
+                if !self.arity(f, floc, n, &[2], method) {
+                    return None;
+                }
+                let what = if f == "cross" { "3-vectors" } else { "vectors" };
+                let cross = f == "cross";
+                let pred = |v: &Val| v.is_vector() && !v.is_scalar() && (!cross || v.m.rows() == 3);
+                if !need_all(self, &pred, what) {
+                    return None;
+                }
+                if f == "dot" && vals[0].m.rows() != vals[1].m.rows() {
+                    self.err(
+                        e.loc,
+                        format!(
+                            "`dot` needs vectors of the same length, found {} and {}",
+                            shape_of(&vals[0]),
+                            shape_of(&vals[1])
+                        ),
+                    );
+                    return None;
+                }
+                let g = &mut self.g;
+                match f {
+                    "dot" => {
+                        let d = vals[0].m.dot(g, &vals[1].m);
+                        Matrix::from_vec(1, 1, vec![d])
+                    }
+                    "cross" => vals[0].m.cross(g, &vals[1].m),
+                    _ => vals[0].m.outer(g, &vals[1].m),
+                }
+            }
+            "skew" => {
+                if !self.arity(f, floc, n, &[1], method)
+                    || !need_all(self, &|v| v.is_vector() && v.m.rows() == 3, "a 3-vector")
+                {
+                    return None;
+                }
+                vals[0].m.skew3(&mut self.g)
+            }
+            "transpose" => {
+                if !self.arity(f, floc, n, &[1], method) {
+                    return None;
+                }
+                vals[0].m.transpose()
+            }
+            "norm" => {
+                if !self.arity(f, floc, n, &[1], method)
+                    || !need_all(self, &|v| v.is_vector() && !v.is_scalar(), "a vector")
+                {
+                    return None;
+                }
+                let id = vals[0].m.norm(&mut self.g);
+                Matrix::from_vec(1, 1, vec![id])
+            }
+            "trace" | "det" | "inv" => {
+                if !self.arity(f, floc, n, &[1], method) {
+                    return None;
+                }
+                let (r, c) = (vals[0].m.rows(), vals[0].m.cols());
+                let max = if f == "trace" { 64 } else { 3 };
+                if r != c || r > max {
+                    let what = if f == "trace" {
+                        "a square matrix".to_string()
+                    } else {
+                        format!("a square matrix of size at most {max}×{max}")
+                    };
+                    need_all(self, &|_| false, &what);
+                    return None;
+                }
+                let g = &mut self.g;
+                match f {
+                    "trace" => {
+                        let d: Vec<Id> = (0..r).map(|i| vals[0].m.get(i, i)).collect();
+                        Matrix::from_vec(1, 1, vec![g.sum(&d)])
+                    }
+                    "det" => Matrix::from_vec(1, 1, vec![det(g, &vals[0].m)]),
+                    _ => {
+                        let d = det(g, &vals[0].m);
+                        if g.is_zero(d) {
+                            self.err(
+                                all[0].loc,
+                                "`inv` of a singular matrix (its determinant is zero)",
+                            );
+                            return None;
+                        }
+                        inverse(g, &vals[0].m, d)
+                    }
+                }
+            }
+            "atan2" => {
+                if !self.arity(f, floc, n, &[2], method) {
+                    return None;
+                }
+                if !need_all(self, &Val::is_scalar, "scalars") {
+                    return None;
+                }
+                let id = self.g.atan2(vals[0].scalar(), vals[1].scalar());
+                Matrix::from_vec(1, 1, vec![id])
+            }
+            _ if SCALAR_FUNCS.contains(&f) => {
+                if !self.arity(f, floc, n, &[1], method)
+                    || !need_all(self, &Val::is_scalar, "a scalar")
+                {
+                    return None;
+                }
+                let func = crate::expr::Func::from_name(f)?;
+                let id = self.g.unary(func, vals[0].scalar());
+                Matrix::from_vec(1, 1, vec![id])
+            }
+            _ => {
+                self.err(floc, format!("unknown function `{f}`"));
+                return None;
+            }
+        };
+        Some(Val::new(m, deps))
+    }
+
+    fn der(&mut self, a: &Expr, e: &Expr) -> Option<Val> {
+        if let ExprKind::Name(n) = &a.kind {
+            match self.env.get(n).map(|b| &b.0) {
+                Some(Binding::Param(..)) => {
+                    self.err(a.loc, format!("`{n}` is a parameter, not a coordinate: `der` takes coordinates (or expressions of them)"));
+                    return None;
+                }
+                Some(Binding::Input(..)) => {
+                    self.err(a.loc, format!("`{n}` is an input, not a coordinate: `der` takes coordinates (or expressions of them)"));
+                    return None;
+                }
+                _ => {}
+            }
+        }
+        let v = self.expr(a)?;
+        if let Some(l) = v.deps.velocity {
+            self.err(l, "`der` of a velocity: second derivatives are not part of a model (the generator derives accelerations)");
+            return None;
+        }
+        if let Some(l) = v.deps.input {
+            self.err(
+                l,
+                "`der` of an expression with an input: the rates of inputs are unknown",
+            );
+            return None;
+        }
+        if !v.deps.coord && v.deps.time.is_none() {
+            self.err(a.loc, "`der` of an expression that depends on no coordinate (parameters and numbers are constant)");
+            return None;
+        }
+        let g = &mut self.g;
+        let (q, qd, t) = (self.q.clone(), self.qdot.clone(), self.t);
+        let m = v.m.map(g, |g, x| {
+            let mut terms = Vec::new();
+            for (&qi, &qdi) in q.iter().zip(&qd) {
+                let d = g.diff(x, qi);
+                if !g.is_zero(d) {
+                    terms.push(g.mul(d, qdi));
+                }
+            }
+            let dt = g.diff(x, t);
+            terms.push(dt);
+            g.sum(&terms)
+        });
+        let deps = Deps {
+            velocity: Some(e.loc),
+            coord: v.deps.coord,
+            time: v.deps.time,
+            input: None,
+        };
+        Some(Val::new(m, deps))
+    }
+
+    fn block(&mut self, floc: Loc, all: &[&Expr], e: &Expr, method: bool) -> Option<Val> {
+        if !self.arity("block", floc, all.len(), &[1], method) {
+            return None;
+        }
+        let shape_msg = "`block` takes rows of blocks: `block([[a, b], [c, d]])`";
+        let ExprKind::Array(rows) = &all[0].kind else {
+            self.err(all[0].loc, shape_msg);
+            return None;
+        };
+        if rows.is_empty() {
+            self.err(all[0].loc, "`block` needs at least one row");
+            return None;
+        }
+        let mut grid: Vec<Vec<Val>> = Vec::new();
+        let mut ok = true;
+        for r in rows {
+            let ExprKind::Array(items) = &r.kind else {
+                self.err(r.loc, shape_msg);
+                return None;
+            };
+            if items.is_empty() {
+                self.err(r.loc, "a row of `block` needs at least one block");
+                return None;
+            }
+            let mut row = Vec::new();
+            for it in items {
+                match self.expr(it) {
+                    Some(v) => row.push(v),
+                    None => ok = false,
+                }
+            }
+            grid.push(row);
+        }
+        if !ok {
+            return None;
+        }
+        let deps = grid
+            .iter()
+            .flatten()
+            .fold(Deps::default(), |d, v| d.merge(v.deps));
+        // Row heights and (for grids) column widths from the blocks that are not bare zeros.
+        let is_grid = grid.iter().all(|r| r.len() == grid[0].len());
+        // A row of bare zeros has an unknown height (0 here, reported below); outside a grid a
+        // bare zero is an ordinary 1 × 1 block.
+        let heights: Vec<usize> = grid
+            .iter()
+            .map(|row| {
+                row.iter()
+                    .find(|v| !v.bare_zero)
+                    .map_or(if is_grid { 0 } else { 1 }, |v| v.m.rows())
+            })
+            .collect();
+        let widths: Vec<usize> = if is_grid {
+            (0..grid[0].len())
+                .map(|c| {
+                    grid.iter()
+                        .map(|r| &r[c])
+                        .find(|v| !v.bare_zero)
+                        .map_or(0, |v| v.m.cols())
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
+        for (ri, h) in heights.iter().enumerate() {
+            if *h == 0 {
+                self.err(rows[ri].loc, "cannot infer the height of this `block` row: all its blocks are `0`; use `zeros(r, c)`");
+                return None;
+            }
+        }
+        for (ci, w) in widths.iter().enumerate() {
+            if *w == 0 {
+                self.err(e.loc, format!("cannot infer the width of `block` column {ci}: all its blocks are `0`; use `zeros(r, c)`"));
+                return None;
+            }
+        }
+        let mut built: Vec<Vec<Matrix>> = Vec::new();
+        for (ri, row) in grid.iter().enumerate() {
+            let ExprKind::Array(items) = &rows[ri].kind else {
+                return None;
+            };
+            let mut brow = Vec::new();
+            for (ci, v) in row.iter().enumerate() {
+                let (h, w) = (heights[ri], if is_grid { widths[ci] } else { v.m.cols() });
+                if v.bare_zero && is_grid {
+                    brow.push(Matrix::zeros(&mut self.g, h, w));
+                    continue;
+                }
+                if v.m.rows() != h {
+                    self.err(
+                        items[ci].loc,
+                        format!(
+                            "this block has {} rows, but the other blocks of its row have {h}",
+                            v.m.rows()
+                        ),
+                    );
+                    return None;
+                }
+                if v.m.cols() != w {
+                    self.err(items[ci].loc, format!("this block has {} columns, but the other blocks of its column have {w}", v.m.cols()));
+                    return None;
+                }
+                brow.push(v.m.clone());
+            }
+            built.push(brow);
+        }
+        let width0: usize = built[0].iter().map(|b| b.cols()).sum();
+        for (ri, brow) in built.iter().enumerate() {
+            let w: usize = brow.iter().map(|b| b.cols()).sum();
+            if w != width0 {
+                self.err(
+                    rows[ri].loc,
+                    format!("this `block` row is {w} wide, but the first row is {width0} wide"),
+                );
+                return None;
+            }
+        }
+        let refs: Vec<Vec<&Matrix>> = built.iter().map(|r| r.iter().collect()).collect();
+        let refs2: Vec<&[&Matrix]> = refs.iter().map(|r| r.as_slice()).collect();
+        Some(Val::new(Matrix::block(&refs2), deps))
+    }
+}
+
+/// The candidate closest to `name` by edit distance, if it is close (names of 3+ characters,
+/// at most one edit per three characters); ties go to the alphabetically first.
+fn closest<'a>(name: &str, candidates: impl Iterator<Item = &'a str>) -> Option<&'a str> {
+    let n = name.chars().count();
+    if n < 3 {
+        return None;
+    }
+    let max = n / 3;
+    candidates
+        .filter(|c| *c != name)
+        .map(|c| (levenshtein(name, c), c))
+        .filter(|&(d, _)| d <= max)
+        .min()
+        .map(|(_, c)| c)
+}
+
+/// Edit distance (insertions, deletions, substitutions) between two strings.
+fn levenshtein(a: &str, b: &str) -> usize {
+    let b: Vec<char> = b.chars().collect();
+    let mut row: Vec<usize> = (0..=b.len()).collect();
+    for (i, ca) in a.chars().enumerate() {
+        let mut diag = row[0];
+        row[0] = i + 1;
+        for (j, &cb) in b.iter().enumerate() {
+            let next = (diag + usize::from(ca != cb))
+                .min(row[j] + 1)
+                .min(row[j + 1] + 1);
+            diag = row[j + 1];
+            row[j + 1] = next;
+        }
+    }
+    row[b.len()]
+}
+
+/// A hint for an unsupported function or method name.
+fn hint(f: &str) -> &'static str {
+    match f {
+        "abs" | "min" | "max" | "signum" | "floor" | "ceil" | "round" => {
+            " (model expressions must be smooth)"
+        }
+        "powf" | "pow" => " (use `powi(x, k)` with an integer literal, or `exp`/`ln`/`sqrt`)",
+        "d" | "dt" | "diff" | "rate" | "vel" => " (the velocity of a coordinate is `der(q)`)",
+        "mat3" | "mat" | "matrix" => " (build matrices with `block([[a, b], [c, d]])`)",
+        "identity" | "eye4" => " (identities are `eye3()` and `eye(n)`)",
+        _ => "",
+    }
+}
+
+/// Determinant of a square matrix up to 3 × 3 (cofactor expansion).
+fn det(g: &mut Graph, m: &Matrix) -> Id {
+    let a = |i, j| m.get(i, j);
+    match m.rows() {
+        1 => a(0, 0),
+        2 => {
+            let x = g.mul(a(0, 0), a(1, 1));
+            let y = g.mul(a(0, 1), a(1, 0));
+            g.sub(x, y)
+        }
+        _ => {
+            let mut terms = Vec::new();
+            for (j, s) in [(0, 1.0), (1, -1.0), (2, 1.0)] {
+                let c = cofactor_minor(g, m, 0, j);
+                let p = g.mul(a(0, j), c);
+                terms.push(g.scale(s, p));
+            }
+            g.sum(&terms)
+        }
+    }
+}
+
+/// The 2 × 2 minor of a 3 × 3 matrix without row `r` and column `c`.
+fn cofactor_minor(g: &mut Graph, m: &Matrix, r: usize, c: usize) -> Id {
+    let rs: Vec<usize> = (0..3).filter(|&i| i != r).collect();
+    let cs: Vec<usize> = (0..3).filter(|&j| j != c).collect();
+    let x = g.mul(m.get(rs[0], cs[0]), m.get(rs[1], cs[1]));
+    let y = g.mul(m.get(rs[0], cs[1]), m.get(rs[1], cs[0]));
+    g.sub(x, y)
+}
+
+/// Inverse by adjugate / determinant (exact closed form for sizes 1 to 3).
+fn inverse(g: &mut Graph, m: &Matrix, d: Id) -> Matrix {
+    let rd = g.recip(d);
+    match m.rows() {
+        1 => Matrix::from_vec(1, 1, vec![rd]),
+        2 => {
+            let (a, b, c, e) = (m.get(0, 0), m.get(0, 1), m.get(1, 0), m.get(1, 1));
+            let (nb, nc) = (g.neg(b), g.neg(c));
+            let adj = Matrix::from_vec(2, 2, vec![e, nb, nc, a]);
+            adj.scale(g, rd)
+        }
+        _ => {
+            let mut data = Vec::with_capacity(9);
+            for i in 0..3 {
+                for j in 0..3 {
+                    // adj(i, j) = (−1)^(i+j) · minor(j, i)
+                    let c = cofactor_minor(g, m, j, i);
+                    let c = if (i + j) % 2 == 1 { g.neg(c) } else { c };
+                    data.push(g.mul(c, rd));
+                }
+            }
+            Matrix::from_vec(3, 3, data)
+        }
+    }
+}

@@ -1,0 +1,525 @@
+//! Straight-line programs: the expression DAG lowered to a schedule of instructions.
+//!
+//! [`Program::build`] takes the output expressions and
+//! - keeps only the nodes they reach (dead-code elimination),
+//! - gives every shared node one temporary (common-subexpression elimination: the hash-consed DAG
+//!   already stores each subexpression once; in addition integer powers of one base share a chain,
+//!   `x², x³ = x²·x, x⁴ = (x²)²`, and a base that is divided by in several places gets one
+//!   reciprocal, so `a/d, b/d` become `r = 1/d; a·r, b·r`),
+//! - factors equal coefficients out of sums (`k·a − k·b + c` → `k·(a − b) + c`, the inner signed
+//!   sums shared between nodes), which saves one multiplication per repeated coefficient,
+//! - schedules the instructions in the DAG's topological order (children before parents).
+//!
+//! Each instruction is one n-ary operation whose evaluation order is fixed and documented, so that
+//! [`Program::eval`] and the emitted Rust and C compute the same floating-point operations in the
+//! same order:
+//! - [`Instr::Sum`]: `c + k₁·t₁ + k₂·t₂ …` left to right; a term with `k = −1` is subtracted, with
+//!   `k < 0` it is `acc − |k|·t`; when `c = 0` the first term starts the chain (as `t`, `−t` or `k·t`).
+//! - [`Instr::Product`]: `(n₁·n₂·…) / (d₁·d₂·…)` left to right, `1 / (d₁·…)` without numerator.
+
+use crate::expr::{Func, Graph, Id, Node, Symbol};
+use std::collections::HashMap;
+
+/// An operand of an instruction.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub enum Operand {
+    /// The result of instruction `i`.
+    Temp(u32),
+    /// Input `i` of [`Program::inputs`].
+    Input(u32),
+    /// A number.
+    Const(f64),
+}
+
+/// One instruction of a straight-line program; its result is the next temporary.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Instr {
+    /// `constant + Σ k·t` (see the module docs for the order).
+    Sum {
+        /// The constant part (0 when absent).
+        constant: f64,
+        /// `(operand, coefficient)` pairs, coefficients non-zero.
+        terms: Vec<(Operand, f64)>,
+    },
+    /// `Π num / Π den` (see the module docs for the order); at least one operand.
+    Product {
+        /// Numerator factors.
+        num: Vec<Operand>,
+        /// Denominator factors.
+        den: Vec<Operand>,
+    },
+    /// An elementary function.
+    Call(Func, Operand),
+    /// `atan2(y, x)`.
+    Atan2(Operand, Operand),
+}
+
+impl Instr {
+    /// Calls `f` on every operand.
+    pub fn for_each_operand(&self, mut f: impl FnMut(Operand)) {
+        match self {
+            Instr::Sum { terms, .. } => terms.iter().for_each(|t| f(t.0)),
+            Instr::Product { num, den } => num.iter().chain(den).for_each(|&o| f(o)),
+            Instr::Call(_, a) => f(*a),
+            Instr::Atan2(y, x) => {
+                f(*y);
+                f(*x)
+            }
+        }
+    }
+}
+
+/// Operation counts of a program by kind.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+pub struct OpCounts {
+    /// Additions and subtractions.
+    pub add: usize,
+    /// Multiplications (including those by constant coefficients and of power chains).
+    pub mul: usize,
+    /// Divisions (including reciprocals).
+    pub div: usize,
+    /// Negations (sign flips; free on most hardware, not part of [`OpCounts::flops`]).
+    pub neg: usize,
+    /// Square roots.
+    pub sqrt: usize,
+    /// Trigonometric functions and their inverses (`sin, cos, tan, asin, acos, atan, atan2`).
+    pub trig: usize,
+    /// Other functions (`exp, ln, sinh, cosh, tanh`).
+    pub other: usize,
+}
+
+impl OpCounts {
+    /// `add + mul + div + sqrt + trig + other`: every operation counts 1, negations count 0.
+    pub fn flops(&self) -> usize {
+        self.add + self.mul + self.div + self.sqrt + self.trig + self.other
+    }
+}
+
+impl std::fmt::Display for OpCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} add, {} mul, {} div, {} sqrt, {} trig, {} other ({} flops)",
+            self.add,
+            self.mul,
+            self.div,
+            self.sqrt,
+            self.trig,
+            self.other,
+            self.flops()
+        )
+    }
+}
+
+/// A straight-line program computing a list of outputs from a list of input symbols.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Program {
+    inputs: Vec<Symbol>,
+    instrs: Vec<Instr>,
+    outputs: Vec<Operand>,
+}
+
+struct Lowering<'g> {
+    g: &'g Graph,
+    instrs: Vec<Instr>,
+    val: HashMap<Id, Operand>,
+    /// `(base operand bits, exponent) → temp` for power chains.
+    powers: HashMap<(OperandKey, i32), Operand>,
+    recips: HashMap<Id, Operand>,
+    shared_recip: std::collections::HashSet<Id>,
+    /// `±t₁ ± t₂ …` sums created by coefficient factoring, shared across nodes.
+    signed_sums: HashMap<Vec<(OperandKey, bool)>, Operand>,
+}
+
+#[derive(Copy, Clone, PartialEq, Eq, Hash)]
+enum OperandKey {
+    Temp(u32),
+    Input(u32),
+    Const(u64),
+}
+
+fn key(o: Operand) -> OperandKey {
+    match o {
+        Operand::Temp(t) => OperandKey::Temp(t),
+        Operand::Input(i) => OperandKey::Input(i),
+        Operand::Const(c) => OperandKey::Const(c.to_bits()),
+    }
+}
+
+impl Lowering<'_> {
+    fn push(&mut self, i: Instr) -> Operand {
+        self.instrs.push(i);
+        Operand::Temp((self.instrs.len() - 1) as u32)
+    }
+
+    /// `b^n` for `n ≥ 1`, sharing the chain `b² = b·b`, `b^(2k) = (b^k)²`, `b^(2k+1) = b^(2k)·b`.
+    fn power(&mut self, b: Operand, n: i32) -> Operand {
+        if n == 1 {
+            return b;
+        }
+        if let Some(&p) = self.powers.get(&(key(b), n)) {
+            return p;
+        }
+        let p = if n % 2 == 0 {
+            let h = self.power(b, n / 2);
+            self.push(Instr::Product {
+                num: vec![h, h],
+                den: vec![],
+            })
+        } else {
+            let h = self.power(b, n - 1);
+            self.push(Instr::Product {
+                num: vec![h, b],
+                den: vec![],
+            })
+        };
+        self.powers.insert((key(b), n), p);
+        p
+    }
+
+    /// Factors equal coefficients out of a sum: `k·a − k·b + c` becomes `k·(a − b) + c` (one
+    /// multiplication per distinct |k| instead of one per term). The inner `±a ± b` sums are
+    /// instructions of their own, shared between all sums that contain them.
+    fn factor_coefficients(&mut self, terms: Vec<(Operand, f64)>) -> Vec<(Operand, f64)> {
+        let mut groups: Vec<(f64, Vec<(Operand, f64)>)> = Vec::new();
+        for &(o, k) in &terms {
+            let m = k.abs();
+            if m == 1.0 {
+                continue;
+            }
+            match groups.iter_mut().find(|g| g.0.to_bits() == m.to_bits()) {
+                Some(g) => g.1.push((o, k.signum())),
+                None => groups.push((m, vec![(o, k.signum())])),
+            }
+        }
+        if groups.iter().all(|g| g.1.len() < 2) {
+            return terms;
+        }
+        let mut out = Vec::with_capacity(terms.len());
+        let mut done: Vec<u64> = Vec::new();
+        for &(o, k) in &terms {
+            let m = k.abs();
+            let group = groups
+                .iter()
+                .find(|g| g.0.to_bits() == m.to_bits() && g.1.len() > 1);
+            match group {
+                None => out.push((o, k)),
+                Some(_) if done.contains(&m.to_bits()) => {}
+                Some((m, members)) => {
+                    done.push(m.to_bits());
+                    // Normalize so that the inner sum starts with a positive term.
+                    let s0 = members[0].1;
+                    let inner: Vec<(Operand, f64)> =
+                        members.iter().map(|&(o, sg)| (o, sg * s0)).collect();
+                    let key: Vec<(OperandKey, bool)> =
+                        inner.iter().map(|&(o, sg)| (key(o), sg > 0.0)).collect();
+                    let t = match self.signed_sums.get(&key) {
+                        Some(&t) => t,
+                        None => {
+                            let t = self.push(Instr::Sum {
+                                constant: 0.0,
+                                terms: inner,
+                            });
+                            self.signed_sums.insert(key, t);
+                            t
+                        }
+                    };
+                    out.push((t, s0 * m));
+                }
+            }
+        }
+        out
+    }
+
+    fn lower(&mut self, id: Id, inputs: &HashMap<&Symbol, u32>) -> Operand {
+        match self.g.node(id) {
+            Node::Const(v) => Operand::Const(v.0),
+            Node::Sym(s) => Operand::Input(inputs[s]),
+            Node::Add { constant, terms } => {
+                let terms: Vec<(Operand, f64)> =
+                    terms.iter().map(|&(t, k)| (self.val[&t], k.0)).collect();
+                let terms = self.factor_coefficients(terms);
+                self.push(Instr::Sum {
+                    constant: constant.0,
+                    terms,
+                })
+            }
+            Node::Mul { factors } => {
+                let mut num = Vec::new();
+                let mut den = Vec::new();
+                for &(b, e) in factors {
+                    let bo = self.val[&b];
+                    if e > 0 {
+                        num.push(self.power(bo, e));
+                    } else if self.shared_recip.contains(&b) {
+                        let r = match self.recips.get(&b) {
+                            Some(&r) => r,
+                            None => {
+                                let r = self.push(Instr::Product {
+                                    num: vec![],
+                                    den: vec![bo],
+                                });
+                                self.recips.insert(b, r);
+                                r
+                            }
+                        };
+                        num.push(self.power(r, -e));
+                    } else {
+                        den.push(self.power(bo, -e));
+                    }
+                }
+                if num.len() == 1 && den.is_empty() {
+                    num[0]
+                } else {
+                    self.push(Instr::Product { num, den })
+                }
+            }
+            Node::Unary(f, a) => {
+                let a = self.val[a];
+                self.push(Instr::Call(*f, a))
+            }
+            Node::Atan2(y, x) => {
+                let (y, x) = (self.val[y], self.val[x]);
+                self.push(Instr::Atan2(y, x))
+            }
+        }
+    }
+}
+
+impl Program {
+    /// Lowers the expressions `outputs` of `g` to a straight-line program.
+    pub fn build(g: &Graph, outputs: &[Id]) -> Program {
+        let order = g.reachable(outputs);
+        let inputs: Vec<Symbol> = {
+            let mut v: Vec<Symbol> = order
+                .iter()
+                .filter_map(|&id| g.as_symbol(id).cloned())
+                .collect();
+            v.sort();
+            v
+        };
+        let index: HashMap<&Symbol, u32> = inputs
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (s, i as u32))
+            .collect();
+        // Bases divided by in more than one product get a shared reciprocal.
+        let mut neg_uses: HashMap<Id, usize> = HashMap::new();
+        for &id in &order {
+            if let Node::Mul { factors } = g.node(id) {
+                for &(b, e) in factors {
+                    if e < 0 {
+                        *neg_uses.entry(b).or_insert(0) += 1;
+                    }
+                }
+            }
+        }
+        let shared_recip = neg_uses
+            .into_iter()
+            .filter(|&(_, n)| n > 1)
+            .map(|(b, _)| b)
+            .collect();
+        let mut l = Lowering {
+            g,
+            instrs: Vec::new(),
+            val: HashMap::with_capacity(order.len()),
+            powers: HashMap::new(),
+            recips: HashMap::new(),
+            shared_recip,
+            signed_sums: HashMap::new(),
+        };
+        for &id in &order {
+            let o = l.lower(id, &index);
+            l.val.insert(id, o);
+        }
+        let outputs = outputs.iter().map(|o| l.val[o]).collect();
+        Program {
+            inputs,
+            instrs: l.instrs,
+            outputs,
+        }
+    }
+
+    /// The input symbols, sorted; [`Operand::Input`]`(i)` is `inputs()[i]`.
+    pub fn inputs(&self) -> &[Symbol] {
+        &self.inputs
+    }
+
+    /// The instructions in execution order; instruction `i` defines [`Operand::Temp`]`(i)`.
+    pub fn instrs(&self) -> &[Instr] {
+        &self.instrs
+    }
+
+    /// The outputs, in the order given to [`Program::build`].
+    pub fn outputs(&self) -> &[Operand] {
+        &self.outputs
+    }
+
+    /// For every temporary, the index of the last instruction that reads it (`usize::MAX` when only
+    /// an output reads it, `None` when nothing reads it).
+    pub fn last_uses(&self) -> Vec<Option<usize>> {
+        let mut last = vec![None; self.instrs.len()];
+        for (i, ins) in self.instrs.iter().enumerate() {
+            ins.for_each_operand(|o| {
+                if let Operand::Temp(t) = o {
+                    last[t as usize] = Some(i);
+                }
+            });
+        }
+        for o in &self.outputs {
+            if let Operand::Temp(t) = *o {
+                last[t as usize] = Some(usize::MAX);
+            }
+        }
+        last
+    }
+
+    /// Operation counts by kind.
+    pub fn op_counts(&self) -> OpCounts {
+        let mut c = OpCounts::default();
+        for ins in &self.instrs {
+            match ins {
+                Instr::Sum { constant, terms } => {
+                    c.add += terms.len() - 1 + usize::from(*constant != 0.0);
+                    c.mul += terms.iter().filter(|t| t.1.abs() != 1.0).count();
+                    if *constant == 0.0 && terms[0].1 == -1.0 {
+                        c.neg += 1;
+                    }
+                }
+                Instr::Product { num, den } => {
+                    c.mul += num.len().saturating_sub(1) + den.len().saturating_sub(1);
+                    c.div += usize::from(!den.is_empty());
+                }
+                Instr::Call(f, _) => match f {
+                    Func::Sqrt => c.sqrt += 1,
+                    Func::Sin | Func::Cos | Func::Tan | Func::Asin | Func::Acos | Func::Atan => {
+                        c.trig += 1
+                    }
+                    Func::Exp | Func::Ln | Func::Sinh | Func::Cosh | Func::Tanh => c.other += 1,
+                },
+                Instr::Atan2(..) => c.trig += 1,
+            }
+        }
+        c
+    }
+
+    /// Evaluates the program in the documented operation order, with `env` giving the inputs.
+    pub fn eval(&self, env: &dyn Fn(&Symbol) -> f64) -> Vec<f64> {
+        let inputs: Vec<f64> = self.inputs.iter().map(env).collect();
+        self.eval_inputs(&inputs)
+    }
+
+    /// Evaluates the program with the inputs given in the order of [`Program::inputs`].
+    pub fn eval_inputs(&self, inputs: &[f64]) -> Vec<f64> {
+        let mut t = Vec::with_capacity(self.instrs.len());
+        let get = |t: &Vec<f64>, o: Operand| match o {
+            Operand::Temp(i) => t[i as usize],
+            Operand::Input(i) => inputs[i as usize],
+            Operand::Const(c) => c,
+        };
+        for ins in &self.instrs {
+            let v = match ins {
+                Instr::Sum { constant, terms } => {
+                    let mut it = terms.iter();
+                    let mut acc = if *constant != 0.0 {
+                        *constant
+                    } else {
+                        let &(o, k) = it.next().expect("sum without terms");
+                        let x = get(&t, o);
+                        if k == 1.0 {
+                            x
+                        } else if k == -1.0 {
+                            -x
+                        } else {
+                            k * x
+                        }
+                    };
+                    for &(o, k) in it {
+                        let x = get(&t, o);
+                        acc = if k == 1.0 {
+                            acc + x
+                        } else if k == -1.0 {
+                            acc - x
+                        } else if k > 0.0 {
+                            acc + k * x
+                        } else {
+                            acc - (-k) * x
+                        };
+                    }
+                    acc
+                }
+                Instr::Product { num, den } => {
+                    let n = num.iter().map(|&o| get(&t, o)).reduce(|a, b| a * b);
+                    let d = den.iter().map(|&o| get(&t, o)).reduce(|a, b| a * b);
+                    match (n, d) {
+                        (Some(n), None) => n,
+                        (Some(n), Some(d)) => n / d,
+                        (None, Some(d)) => 1.0 / d,
+                        (None, None) => 1.0,
+                    }
+                }
+                Instr::Call(f, a) => f.apply(get(&t, *a)),
+                Instr::Atan2(y, x) => get(&t, *y).atan2(get(&t, *x)),
+            };
+            t.push(v);
+        }
+        self.outputs.iter().map(|&o| get(&t, o)).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::expr::SymbolKind;
+
+    #[test]
+    fn powers_share_a_chain() {
+        let mut g = Graph::new();
+        let x = g.sym(SymbolKind::Coord, "q", 0);
+        let x2 = g.powi(x, 2);
+        let x3 = g.powi(x, 3);
+        let p = Program::build(&g, &[x2, x3]);
+        assert_eq!(p.op_counts().mul, 2);
+        assert_eq!(p.eval(&|_| 3.0), vec![9.0, 27.0]);
+    }
+
+    #[test]
+    fn shared_reciprocal() {
+        let mut g = Graph::new();
+        let a = g.sym(SymbolKind::Coord, "q", 0);
+        let b = g.sym(SymbolKind::Coord, "q", 1);
+        let d = g.sym(SymbolKind::Coord, "q", 2);
+        let x = g.div(a, d);
+        let y = g.div(b, d);
+        let p = Program::build(&g, &[x, y]);
+        let c = p.op_counts();
+        assert_eq!((c.div, c.mul), (1, 2));
+    }
+
+    #[test]
+    fn equal_coefficients_are_factored_and_shared() {
+        // y0 = 0.5a − 0.5b + c, y1 = 0.5a − 0.5b + 2c: one shared (a − b), one mul by 0.5 each.
+        let mut g = Graph::new();
+        let a = g.sym(SymbolKind::Coord, "q", 0);
+        let b = g.sym(SymbolKind::Coord, "q", 1);
+        let c = g.sym(SymbolKind::Coord, "q", 2);
+        let y0 = g.linear_combination(0.0, &[(a, 0.5), (b, -0.5), (c, 1.0)]);
+        let y1 = g.linear_combination(0.0, &[(a, 0.5), (b, -0.5), (c, 2.0)]);
+        let p = Program::build(&g, &[y0, y1]);
+        let k = p.op_counts();
+        assert_eq!((k.add, k.mul), (3, 3), "{k}");
+        let v = p.eval(&|s| [3.0, 1.0, 10.0][s.index as usize]);
+        assert_eq!(v, vec![11.0, 21.0]);
+    }
+
+    #[test]
+    fn dead_code_is_dropped() {
+        let mut g = Graph::new();
+        let a = g.sym(SymbolKind::Coord, "q", 0);
+        let _unused = g.sin(a);
+        let c = g.cos(a);
+        let p = Program::build(&g, &[c]);
+        assert_eq!(p.instrs().len(), 1);
+        assert_eq!(p.inputs().len(), 1);
+    }
+}

@@ -1,0 +1,171 @@
+//! `cayley_codegen::dynamics::generate` on small hand-built models: determinism, the report, and
+//! the typed errors for models that break the `SymbolicModel` contract.
+
+use cayley_codegen::dynamics::{generate, DynamicsError};
+use cayley_codegen::expr::{Graph, SymbolKind};
+use cayley_codegen::linalg::Matrix;
+use cayley_codegen::model::{Decl, Shape, SymbolicModel, Visibility};
+
+/// A 3-DOF model (N = 3): J = diag(m, m, m) + c·qqᵀ, K = 0, T0 = 0, f = u.
+fn model() -> SymbolicModel {
+    let mut g = Graph::new();
+    let q: Vec<_> = (0..3).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+    let qd: Vec<_> = (0..3)
+        .map(|i| g.sym(SymbolKind::Velocity, "qd", i))
+        .collect();
+    let t = g.sym(SymbolKind::Time, "t", 0);
+    let m = g.sym(SymbolKind::Param, "m", 0);
+    let c = g.sym(SymbolKind::Param, "c", 0);
+    let qv = Matrix::column(q.clone());
+    let qqt = qv.outer(&mut g, &qv).scale(&mut g, c);
+    let j = Matrix::identity(&mut g, 3)
+        .scale(&mut g, m)
+        .add(&mut g, &qqt);
+    let k = Matrix::zeros(&mut g, 3, 1);
+    let f = Matrix::symbols(&mut g, SymbolKind::Input, "u", 3);
+    let z = g.zero();
+    SymbolicModel {
+        name: "Bead".into(),
+        vis: Visibility::Public,
+        docs: vec!["A test model.".into()],
+        m: 3,
+        n: 3,
+        coords: vec!["a".into(), "b".into(), "c".into()],
+        params: vec![
+            Decl {
+                name: "m".into(),
+                shape: Shape::Scalar,
+            },
+            Decl {
+                name: "c".into(),
+                shape: Shape::Scalar,
+            },
+        ],
+        inputs: vec![Decl {
+            name: "u".into(),
+            shape: Shape::Vector(3),
+        }],
+        graph: g,
+        q,
+        qdot: qd,
+        t,
+        j,
+        k,
+        t0: z,
+        f,
+        notes: vec![],
+    }
+}
+
+#[test]
+fn generation_is_deterministic_and_reports_every_function() {
+    let a = generate(&model()).unwrap();
+    let b = generate(&model()).unwrap();
+    let code = &a.code;
+    assert_eq!(code, &b.code);
+    assert_eq!(a.tokens.to_string(), b.tokens.to_string());
+    for f in [
+        "qdot_from_omega",
+        "omega_from_qdot",
+        "kinetic_energy",
+        "kinetic_energy_cayley",
+        "momentum",
+        "generalized_force",
+        "gyroscopic",
+        "rhs_table2",
+        "rhs",
+        "lagrange_rhs",
+    ] {
+        let ops = a.ops(f).unwrap_or_else(|| panic!("no report for {f}"));
+        assert!(a.report().contains(f));
+        assert!(code.contains(&format!("pub fn {f}(")), "{f} not generated");
+        if f != "gyroscopic" {
+            assert!(ops.flops() > 0, "{f}");
+        }
+    }
+    assert!(code.starts_with("// @generated"));
+    // The proc-macro tokens: no comment markers left, and a valid file.
+    syn::parse2::<syn::File>(a.tokens.clone()).expect("tokens parse as a file");
+    assert!(!a.tokens.to_string().contains("cayley_codegen_"));
+    assert!(code.contains("pub struct BeadParams"));
+    assert!(code.contains("pub struct BeadInputs"));
+    assert!(a
+        .code
+        .contains("impl ::cayley_runtime::OdeSystem<6> for Bead"));
+}
+
+#[test]
+fn wrong_shapes_are_typed_errors() {
+    let mut m = model();
+    m.j = Matrix::zeros(&mut m.graph, 3, 2);
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::Shape { what: "J", .. })
+    ));
+    let mut m = model();
+    m.f = Matrix::zeros(&mut m.graph, 2, 1);
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::Shape { what: "f", .. })
+    ));
+    let mut m = model();
+    m.n = 4;
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::Dimension {
+            n: 4,
+            expected: 6,
+            ..
+        })
+    ));
+    let mut m = model();
+    m.q.swap(0, 1);
+    assert!(matches!(generate(&m), Err(DynamicsError::Dimension { .. })));
+}
+
+#[test]
+fn forbidden_and_unknown_symbols_are_typed_errors() {
+    // J may not depend on q̇.
+    let mut m = model();
+    let v = m.qdot[0];
+    let e = m.j.get(0, 0);
+    let e = m.graph.add(e, v);
+    m.j.set(0, 0, e);
+    match generate(&m) {
+        Err(DynamicsError::ForbiddenDependency {
+            what: "J", symbol, ..
+        }) => assert_eq!(symbol, "vel:qd:0"),
+        other => panic!("{other:?}"),
+    }
+    // T0 may not depend on time.
+    let mut m = model();
+    m.t0 = m.t;
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::ForbiddenDependency { what: "T0", .. })
+    ));
+    // An undeclared parameter, and an element beyond a declared shape.
+    for (name, index) in [("nope", 0), ("u", 3)] {
+        let mut m = model();
+        let kind = if name == "u" {
+            SymbolKind::Input
+        } else {
+            SymbolKind::Param
+        };
+        let s = m.graph.sym(kind, name, index);
+        let e = m.f.get(1, 0);
+        let e = m.graph.add(e, s);
+        m.f.set(1, 0, e);
+        assert!(
+            matches!(generate(&m), Err(DynamicsError::UnknownSymbol { .. })),
+            "{name}"
+        );
+    }
+    // A type name that is not an identifier.
+    let mut m = model();
+    m.name = "not an ident".into();
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::InvalidName { .. })
+    ));
+}

@@ -1,0 +1,117 @@
+//! Both front ends (macro tokens and TOML files) produce the same lowered model and byte-identical
+//! generated code for the same model.
+
+use std::str::FromStr;
+
+use cayley_codegen::model::{
+    compile_model_file, generate_model_str, generate_tokens, lower_model_str, lower_tokens,
+    SymbolicModel,
+};
+use proc_macro2::TokenStream;
+
+fn texts(name: &str) -> (String, String) {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let toml = std::fs::read_to_string(format!("{dir}/../models/models/{name}.toml")).unwrap();
+    let body = std::fs::read_to_string(format!("{dir}/tests/model_fixtures/{name}.body")).unwrap();
+    (toml, body)
+}
+
+/// Everything of a lowered model, as text: header fields and the s-expressions of J, K, T0, f.
+fn fingerprint(m: &SymbolicModel) -> String {
+    let mut s = format!(
+        "{} {:?} {:?} m={} n={} {:?} {:?} {:?}\n",
+        m.name, m.vis, m.docs, m.m, m.n, m.coords, m.params, m.inputs
+    );
+    for (what, ids) in [
+        ("J", m.j.data()),
+        ("K", m.k.data()),
+        ("f", m.f.data()),
+        ("T0", &[m.t0][..]),
+    ] {
+        for &id in ids {
+            s.push_str(&format!("{what} {}\n", m.graph.display(id)));
+        }
+    }
+    s
+}
+
+fn check(name: &str) {
+    let (toml, body) = texts(name);
+    let a = lower_model_str(&toml, "x.toml").unwrap_or_else(|e| panic!("{e}"));
+    let b = lower_tokens(TokenStream::from_str(&body).unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(fingerprint(&a), fingerprint(&b));
+    let ga = generate_model_str(&toml, "x.toml").unwrap_or_else(|e| panic!("{e}"));
+    let gb =
+        generate_tokens(TokenStream::from_str(&body).unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    assert!(
+        ga.code.contains(&format!("pub struct {} {{", a.name)),
+        "the type is generated"
+    );
+    assert_eq!(ga.code, gb.code, "byte-identical generated code");
+    assert_eq!(ga.tokens.to_string(), gb.tokens.to_string());
+    // What the macro expands to is what build.rs writes, comments and doc whitespace aside (both
+    // re-printed by prettyplease).
+    let from_code: TokenStream = ga.code.parse().unwrap();
+    assert_eq!(
+        normalized(from_code),
+        normalized(gb.tokens),
+        "macro tokens = file code"
+    );
+}
+
+fn normalized(ts: TokenStream) -> String {
+    prettyplease::unparse(&syn::parse2::<syn::File>(strip_docs(ts)).unwrap())
+}
+
+/// The tokens without `#[doc = …]` attributes (prettyplease re-spaces doc comments).
+fn strip_docs(ts: TokenStream) -> TokenStream {
+    use proc_macro2::{Group, TokenTree};
+    let toks: Vec<TokenTree> = ts.into_iter().collect();
+    let mut out = Vec::new();
+    let mut i = 0;
+    while i < toks.len() {
+        if let (TokenTree::Punct(p), Some(TokenTree::Group(g))) = (&toks[i], toks.get(i + 1)) {
+            let is_doc = g
+                .stream()
+                .into_iter()
+                .next()
+                .is_some_and(|t| t.to_string() == "doc");
+            if p.as_char() == '#' && is_doc {
+                i += 2;
+                continue;
+            }
+        }
+        match &toks[i] {
+            TokenTree::Group(g) => out.push(TokenTree::Group(Group::new(
+                g.delimiter(),
+                strip_docs(g.stream()),
+            ))),
+            t => out.push(t.clone()),
+        }
+        i += 1;
+    }
+    out.into_iter().collect()
+}
+
+#[test]
+fn wheels_front_ends_agree_byte_for_byte() {
+    check("wheels");
+}
+
+#[test]
+fn spacecraft_front_ends_agree_byte_for_byte() {
+    check("spacecraft");
+}
+
+#[test]
+fn compile_model_file_returns_formatted_generated_code() {
+    let p = format!(
+        "{}/../models/models/wheels.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let code = compile_model_file(&p).unwrap_or_else(|e| panic!("{e}"));
+    assert!(code.contains("@generated"));
+    assert!(syn::parse_file(&code).is_ok(), "the output parses as Rust");
+    // User text reaches the output only as doc strings and validated identifiers.
+    assert!(code.contains("Satellite with three momentum wheels"));
+}

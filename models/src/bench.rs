@@ -1,0 +1,222 @@
+//! `cayley bench`: nanoseconds per evaluation of the generated, generic and traditional right-hand
+//! sides of one model at a fixed realistic state, measured interleaved in one process (round-robin
+//! batches, median over rounds) so that the ratios are robust to frequency changes and noise.
+//!
+//! The state is the paper's default case 30 min into the orbit (spacecraft) or 5 s into the run
+//! (wheels), obtained by integrating the traditional equations; the Cayley implementations are
+//! evaluated at the same physical state converted to [q, ω].
+
+use std::hint::black_box;
+use std::time::Instant;
+
+use cayley_runtime::ode::{ode45, Options};
+use cayley_runtime::OdeSystem;
+use serde_json::json;
+
+use crate::generated::ops::{SPACECRAFT_RHS_FLOPS, WHEELS_RHS_FLOPS};
+use crate::run::{spacecraft_generic, wheels_generic, RunError};
+use crate::spacecraft::{Spacecraft, SpacecraftParams};
+use crate::wheels::{Wheels, WheelsParams};
+
+/// Which model `cayley bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum BenchModel {
+    /// The spacecraft (orbit + attitude, N = 4).
+    Spacecraft,
+    /// The satellite with three momentum wheels (N = 4).
+    Wheels,
+}
+
+impl BenchModel {
+    /// The model's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            BenchModel::Spacecraft => "spacecraft",
+            BenchModel::Wheels => "wheels",
+        }
+    }
+}
+
+/// Measured ns per evaluation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BenchReport {
+    /// The model.
+    pub model: BenchModel,
+    /// Generated Cayley-form RHS (fast route).
+    pub generated: f64,
+    /// Generic runtime-N Cayley-form RHS (automatic differentiation).
+    pub generic: f64,
+    /// Hand-written traditional equations.
+    pub traditional: f64,
+    /// Floating-point operations of the generated RHS, counted from its straight-line program.
+    pub generated_flops: usize,
+    /// The CPU model (from /proc/cpuinfo).
+    pub machine: String,
+}
+
+/// The CPU's model name from /proc/cpuinfo, or "unknown".
+pub fn machine() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown".to_string())
+}
+
+/// Times `n` evaluations of `sys` at `y`; returns ns per evaluation.
+fn batch<const D: usize, S: OdeSystem<D>>(sys: &S, y: &[f64; D], n: usize) -> f64 {
+    let mut dy = [0.0; D];
+    let start = Instant::now();
+    for _ in 0..n {
+        // An error cannot occur at the benchmark state; its result is consumed by black_box.
+        let r = sys.rhs(0.0, black_box(y), black_box(&mut dy));
+        black_box(&r);
+    }
+    start.elapsed().as_nanos() as f64 / n as f64
+}
+
+/// Evaluations per batch so that one batch takes about `target_ns`.
+fn calibrate<const D: usize, S: OdeSystem<D>>(sys: &S, y: &[f64; D], target_ns: f64) -> usize {
+    let mut n = 1;
+    loop {
+        let per = batch(sys, y, n);
+        if per * n as f64 > 0.2 * target_ns || n > 1 << 24 {
+            return ((target_ns / per.max(0.1)) as usize).max(1);
+        }
+        n *= 4;
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// A right-hand side to measure, behind a uniform interface.
+trait Bench {
+    fn calibrate(&self, target_ns: f64) -> usize;
+    fn batch(&self, n: usize) -> f64;
+}
+
+struct Case<'a, const D: usize, S> {
+    sys: &'a S,
+    y: [f64; D],
+}
+
+impl<const D: usize, S: OdeSystem<D>> Bench for Case<'_, D, S> {
+    fn calibrate(&self, target_ns: f64) -> usize {
+        calibrate(self.sys, &self.y, target_ns)
+    }
+    fn batch(&self, n: usize) -> f64 {
+        batch(self.sys, &self.y, n)
+    }
+}
+
+/// Measures the cases round-robin: `rounds` rounds, one ~1 ms batch of each per round.
+fn measure(cases: &[&dyn Bench], rounds: usize) -> Vec<f64> {
+    let sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(1e6)).collect();
+    let mut samples = vec![Vec::with_capacity(rounds); cases.len()];
+    for _ in 0..rounds {
+        for (k, c) in cases.iter().enumerate() {
+            samples[k].push(c.batch(sizes[k]));
+        }
+    }
+    samples.into_iter().map(median).collect()
+}
+
+/// The traditional state of a model's default case after integrating to `t`.
+fn state_at<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], t: f64) -> Result<[f64; 12], RunError> {
+    let sol = ode45(sys, 0.0, t, y0, &Options::with_tolerances(1e-10, 1e-12))?;
+    Ok(*sol.y.last().unwrap_or(&y0))
+}
+
+/// Runs the benchmark of one model.
+pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
+    const ROUNDS: usize = 41;
+    let (ns, flops) = match model {
+        BenchModel::Spacecraft => {
+            let m = Spacecraft::new(&SpacecraftParams::default())?;
+            let y = state_at(&m, m.initial, 1800.0)?;
+            let (generated, generic) = (m.generated(), spacecraft_generic(&m)?);
+            let z = m.to_cayley(&y);
+            let cases: [&dyn Bench; 3] = [
+                &Case {
+                    sys: &generated,
+                    y: z,
+                },
+                &Case {
+                    sys: &generic,
+                    y: z,
+                },
+                &Case { sys: &m, y },
+            ];
+            (measure(&cases, ROUNDS), SPACECRAFT_RHS_FLOPS)
+        }
+        BenchModel::Wheels => {
+            let m = Wheels::new(&WheelsParams::default())?;
+            let y = state_at(&m, m.initial, 5.0)?;
+            let (generated, generic) = (m.generated(), wheels_generic(&m)?);
+            let z = m.to_cayley(&y);
+            let cases: [&dyn Bench; 3] = [
+                &Case {
+                    sys: &generated,
+                    y: z,
+                },
+                &Case {
+                    sys: &generic,
+                    y: z,
+                },
+                &Case { sys: &m, y },
+            ];
+            (measure(&cases, ROUNDS), WHEELS_RHS_FLOPS)
+        }
+    };
+    Ok(BenchReport {
+        model,
+        generated: ns[0],
+        generic: ns[1],
+        traditional: ns[2],
+        generated_flops: flops,
+        machine: machine(),
+    })
+}
+
+impl BenchReport {
+    /// `{"model", "ns_per_eval": {"generated", "generic", "traditional"}, "flops": {"generated"},
+    /// "machine"}`.
+    pub fn to_json(&self) -> String {
+        json!({
+            "model": self.model.name(),
+            "ns_per_eval": {
+                "generated": self.generated,
+                "generic": self.generic,
+                "traditional": self.traditional,
+            },
+            "flops": { "generated": self.generated_flops },
+            "machine": self.machine,
+        })
+        .to_string()
+    }
+
+    /// A small table with the ratios.
+    pub fn to_table(&self) -> String {
+        format!(
+            "{} right-hand side, ns per evaluation (median of interleaved batches) on {}\n\
+             \x20 generated   {:>12.1}   ({} flops)\n\
+             \x20 generic     {:>12.1}   ({:.0}x the generated)\n\
+             \x20 traditional {:>12.1}   (generated = {:.2}x this)\n",
+            self.model.name(),
+            self.machine,
+            self.generated,
+            self.generated_flops,
+            self.generic,
+            self.generic / self.generated,
+            self.traditional,
+            self.generated / self.traditional,
+        )
+    }
+}

@@ -1,0 +1,215 @@
+//! The paper's satellite with three identical momentum wheels on the body axes (six DOF, N = 4), in
+//! its traditional formulation written by hand, with the conversions to and from the Cayley state.
+//!
+//! - Traditional state y = [q', ω_b, θ, θ̇] (12): classical Rodrigues parameters of the body
+//!   relative to inertial, body rate (rad/s, body axes), wheel angles and rates relative to the body.
+//! - With T = ½ω_bᵀJ'ω_b + J_a ω_bᵀθ̇ + ½J_a θ̇ᵀθ̇ (Eq. (39)), J' = J_b + (J_a + 2J_t)I, the
+//!   Boltzmann–Hamel equation of ω_b and the Lagrange equations of θ read
+//!   J'ω̇_b + J_a θ̈ = M − ω_b × (J'ω_b + J_a θ̇) and J_a(ω̇_b + θ̈) = u, hence
+//!   (J_b + 2J_t I) ω̇_b = M − u − ω_b × (J'ω_b + J_a θ̇), θ̈ = u/J_a − ω̇_b;
+//!   q̇' = ½(I + [q'×] + q'q'ᵀ) ω_b.
+//! - Cayley state z = [q, ω] (12): q = [q', θ], ω = A(q)⁻¹ q̇ with q̇ = [q̇', θ̇] (N = 4).
+
+use nalgebra::{Matrix3, Vector3, Vector6};
+use serde::Deserialize;
+
+use cayley_runtime::{OdeSystem, RhsError};
+
+use crate::error::{finite3, positive, spd3, ParamError};
+use crate::kinematics::{cayley_omega, cayley_qdot, crp_a, crp_b};
+
+/// The scenario's `[wheels]` table. The defaults are the paper's case plus the project's choice of
+/// the initial spin (0.1 rad/s about b̂1, `CONVENTIONS.md`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct WheelsParams {
+    /// J_b, kg m², body principal axes (rows).
+    pub body_inertia: [[f64; 3]; 3],
+    /// J_a, axial inertia of each wheel, kg m².
+    pub axial_inertia: f64,
+    /// J_t, transverse inertia of each wheel, kg m².
+    pub transverse_inertia: f64,
+    /// u, internal wheel torques, N m, constant.
+    pub wheel_torque: [f64; 3],
+    /// M, external torque, N m, body axes, constant.
+    pub external_torque: [f64; 3],
+    /// q'(0), classical Rodrigues parameters of the body relative to inertial.
+    pub attitude_crp: [f64; 3],
+    /// ω_b(0), rad/s, body axes.
+    pub body_rate: [f64; 3],
+    /// θ(0), rad.
+    pub wheel_angles: [f64; 3],
+    /// θ̇(0), rad/s, relative to the body.
+    pub wheel_rates: [f64; 3],
+}
+
+impl Default for WheelsParams {
+    fn default() -> Self {
+        Self {
+            body_inertia: [[100.0, 0.0, 0.0], [0.0, 100.0, 0.0], [0.0, 0.0, 100.0]],
+            axial_inertia: 10.0,
+            transverse_inertia: 1.0,
+            wheel_torque: [0.0, 5.0, 0.0],
+            external_torque: [0.0, 0.0, 0.0],
+            attitude_crp: [0.0, 0.0, 0.0],
+            body_rate: [0.1, 0.0, 0.0],
+            wheel_angles: [0.0, 0.0, 0.0],
+            wheel_rates: [0.0, 0.0, 0.0],
+        }
+    }
+}
+
+/// The validated wheel-satellite model. As an [`OdeSystem<12>`] it is the traditional formulation
+/// on the state [q', ω_b, θ, θ̇].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Wheels {
+    /// J_b, kg m².
+    pub body_inertia: Matrix3<f64>,
+    /// J' = J_b + (J_a + 2J_t)I, kg m².
+    pub total_inertia: Matrix3<f64>,
+    /// (J_b + 2J_t I)⁻¹.
+    pub reduced_inv: Matrix3<f64>,
+    /// J_a, kg m².
+    pub axial: f64,
+    /// J_t, kg m².
+    pub transverse: f64,
+    /// u, N m.
+    pub wheel_torque: Vector3<f64>,
+    /// M, N m.
+    pub external_torque: Vector3<f64>,
+    /// Initial traditional state [q', ω_b, θ, θ̇].
+    pub initial: [f64; 12],
+}
+
+impl Wheels {
+    /// Validates the parameters (keys as in the scenario's `[wheels]` table).
+    pub fn new(p: &WheelsParams) -> Result<Self, ParamError> {
+        let (jb, _) = spd3("wheels.body_inertia", p.body_inertia)?;
+        let ja = positive("wheels.axial_inertia", p.axial_inertia)?;
+        let jt = positive("wheels.transverse_inertia", p.transverse_inertia)?;
+        let u = finite3("wheels.wheel_torque", p.wheel_torque)?;
+        let m = finite3("wheels.external_torque", p.external_torque)?;
+        let q0 = finite3("wheels.attitude_crp", p.attitude_crp)?;
+        let w0 = finite3("wheels.body_rate", p.body_rate)?;
+        let th0 = finite3("wheels.wheel_angles", p.wheel_angles)?;
+        let thd0 = finite3("wheels.wheel_rates", p.wheel_rates)?;
+        let reduced = jb + Matrix3::identity() * (2.0 * jt);
+        let reduced_inv = reduced
+            .try_inverse()
+            .ok_or_else(|| ParamError::new("wheels.body_inertia", "J_b + 2 J_t I is singular"))?;
+        let mut initial = [0.0; 12];
+        initial[0..3].copy_from_slice(q0.as_slice());
+        initial[3..6].copy_from_slice(w0.as_slice());
+        initial[6..9].copy_from_slice(th0.as_slice());
+        initial[9..12].copy_from_slice(thd0.as_slice());
+        Ok(Self {
+            body_inertia: jb,
+            total_inertia: jb + Matrix3::identity() * (ja + 2.0 * jt),
+            reduced_inv,
+            axial: ja,
+            transverse: jt,
+            wheel_torque: u,
+            external_torque: m,
+            initial,
+        })
+    }
+
+    /// The generated Cayley-form model (`build.rs` from `models/wheels.toml`,
+    /// [`crate::generated::wheels`]) with these parameters and inputs.
+    pub fn generated(&self) -> crate::generated::wheels::Wheels {
+        use crate::generated::wheels as g;
+        g::Wheels {
+            params: g::WheelsParams {
+                jb: self.body_inertia.transpose().into(),
+                ja: self.axial,
+                jt: self.transverse,
+            },
+            inputs: g::WheelsInputs {
+                u: self.wheel_torque.into(),
+                m_ext: self.external_torque.into(),
+            },
+        }
+    }
+
+    /// Traditional state → Cayley state [q, ω] (q = [q', θ], ω = A⁻¹[q̇', θ̇]).
+    pub fn to_cayley(&self, y: &[f64; 12]) -> [f64; 12] {
+        let qd = self.qdot(y);
+        let q = Vector6::new(y[0], y[1], y[2], y[6], y[7], y[8]);
+        let om = cayley_omega(&q, &Vector6::from_column_slice(&qd));
+        let mut z = [0.0; 12];
+        z[0..6].copy_from_slice(q.as_slice());
+        z[6..12].copy_from_slice(om.as_slice());
+        z
+    }
+
+    /// Cayley state → traditional state (ω_b = B'q̇', θ̇ from q̇).
+    pub fn from_cayley(&self, z: &[f64; 12]) -> [f64; 12] {
+        let q = Vector6::from_column_slice(&z[0..6]);
+        let qd = cayley_qdot(&q, &Vector6::from_column_slice(&z[6..12]));
+        let qa = Vector3::new(q[0], q[1], q[2]);
+        let w = crp_b(&qa) * Vector3::new(qd[0], qd[1], qd[2]);
+        [
+            q[0], q[1], q[2], w.x, w.y, w.z, q[3], q[4], q[5], qd[3], qd[4], qd[5],
+        ]
+    }
+
+    /// The generalized velocity q̇ = [q̇', θ̇] of a traditional state.
+    pub fn qdot(&self, y: &[f64; 12]) -> [f64; 6] {
+        let qa = Vector3::new(y[0], y[1], y[2]);
+        let qd = crp_a(&qa) * Vector3::new(y[3], y[4], y[5]);
+        [qd.x, qd.y, qd.z, y[9], y[10], y[11]]
+    }
+
+    /// Kinetic energy T of Eq. (39), J.
+    pub fn energy(&self, y: &[f64; 12]) -> f64 {
+        let w = Vector3::new(y[3], y[4], y[5]);
+        let thd = Vector3::new(y[9], y[10], y[11]);
+        0.5 * w.dot(&(self.total_inertia * w))
+            + self.axial * w.dot(&thd)
+            + 0.5 * self.axial * thd.dot(&thd)
+    }
+}
+
+impl OdeSystem<12> for Wheels {
+    /// The traditional equations on [q', ω_b, θ, θ̇] (see the module docs).
+    fn rhs(&self, _t: f64, y: &[f64; 12], dydt: &mut [f64; 12]) -> Result<(), RhsError> {
+        let qa = Vector3::new(y[0], y[1], y[2]);
+        let w = Vector3::new(y[3], y[4], y[5]);
+        let thd = Vector3::new(y[9], y[10], y[11]);
+        let h = self.total_inertia * w + thd * self.axial;
+        let wdot = self.reduced_inv * (self.external_torque - self.wheel_torque - w.cross(&h));
+        let thdd = self.wheel_torque / self.axial - wdot;
+        let qd = crp_a(&qa) * w;
+        dydt[0..3].copy_from_slice(qd.as_slice());
+        dydt[3..6].copy_from_slice(wdot.as_slice());
+        dydt[6..9].copy_from_slice(&y[9..12]);
+        dydt[9..12].copy_from_slice(thdd.as_slice());
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_and_angular_momentum_rate() {
+        let wh = Wheels::new(&WheelsParams::default()).unwrap();
+        let y = [
+            0.2, -0.1, 0.4, 0.1, 0.03, -0.05, 0.5, 1.0, -0.3, 0.2, 0.7, -0.1,
+        ];
+        let back = wh.from_cayley(&wh.to_cayley(&y));
+        for i in 0..12 {
+            assert!((back[i] - y[i]).abs() < 1e-14, "{i}");
+        }
+        // Without external torque, the inertial angular momentum is constant: in body axes
+        // ḣ = −ω × h with h = J'ω + J_a θ̇.
+        let mut d = [0.0; 12];
+        wh.rhs(0.0, &y, &mut d).unwrap();
+        let w = Vector3::new(y[3], y[4], y[5]);
+        let h = wh.total_inertia * w + Vector3::new(y[9], y[10], y[11]) * wh.axial;
+        let hdot = wh.total_inertia * Vector3::new(d[3], d[4], d[5])
+            + Vector3::new(d[9], d[10], d[11]) * wh.axial;
+        assert!((hdot + w.cross(&h)).norm() < 1e-14);
+    }
+}

@@ -1,0 +1,464 @@
+//! Generates the Cayley-form code of the test models into `OUT_DIR`, built by hand on the
+//! expression DAG (independent of the model front ends): the one-DOF example (N = 2), a random
+//! 3-DOF model (N = 3) with q-dependent J, K, T0, and the paper's spacecraft and momentum-wheel
+//! models (N = 4). `tests/tests/dynamics_*.rs` include the generated files and compare them with
+//! the runtime's automatic-differentiation reference. Also writes `dynamics_ops.rs` (operation
+//! counts of every generated function, for the op-count test) and `dynamics_report.txt`.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+
+use cayley_codegen::dynamics::generate;
+use cayley_codegen::expr::{Graph, Id, SymbolKind};
+use cayley_codegen::linalg::Matrix;
+use cayley_codegen::model::{Decl, Shape, SymbolicModel, Visibility};
+
+/// The symbols every model needs, and the graph.
+struct Ctx {
+    g: Graph,
+    q: Vec<Id>,
+    qd: Vec<Id>,
+    t: Id,
+    params: Vec<Decl>,
+    inputs: Vec<Decl>,
+}
+
+impl Ctx {
+    fn new(m: usize) -> Self {
+        let mut g = Graph::new();
+        let q = (0..m)
+            .map(|i| g.sym(SymbolKind::Coord, "q", i as u32))
+            .collect();
+        let qd = (0..m)
+            .map(|i| g.sym(SymbolKind::Velocity, "qd", i as u32))
+            .collect();
+        let t = g.sym(SymbolKind::Time, "t", 0);
+        Ctx {
+            g,
+            q,
+            qd,
+            t,
+            params: Vec::new(),
+            inputs: Vec::new(),
+        }
+    }
+
+    fn decl(&mut self, kind: SymbolKind, name: &str, shape: Shape) -> Matrix {
+        let d = Decl {
+            name: name.to_string(),
+            shape,
+        };
+        if kind == SymbolKind::Param {
+            self.params.push(d);
+        } else {
+            self.inputs.push(d);
+        }
+        let (r, c) = shape.dims();
+        Matrix::symbol_matrix(&mut self.g, kind, name, r, c)
+    }
+
+    fn param(&mut self, name: &str, shape: Shape) -> Matrix {
+        self.decl(SymbolKind::Param, name, shape)
+    }
+
+    fn input(&mut self, name: &str, shape: Shape) -> Matrix {
+        self.decl(SymbolKind::Input, name, shape)
+    }
+
+    fn qvec(&self, start: usize, len: usize) -> Matrix {
+        Matrix::column(self.q[start..start + len].to_vec())
+    }
+
+    fn qdvec(&self, start: usize, len: usize) -> Matrix {
+        Matrix::column(self.qd[start..start + len].to_vec())
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn finish(
+        self,
+        name: &str,
+        doc: &str,
+        n: usize,
+        coords: &[&str],
+        j: Matrix,
+        k: Matrix,
+        t0: Id,
+        f: Matrix,
+    ) -> SymbolicModel {
+        SymbolicModel {
+            name: name.to_string(),
+            vis: Visibility::Public,
+            docs: vec![doc.to_string()],
+            m: coords.len(),
+            n,
+            coords: coords.iter().map(|s| s.to_string()).collect(),
+            params: self.params,
+            inputs: self.inputs,
+            graph: self.g,
+            q: self.q,
+            qdot: self.qd,
+            t: self.t,
+            j,
+            k,
+            t0,
+            f,
+            notes: Vec::new(),
+        }
+    }
+}
+
+/// m q̈ = f: J = [m], K = 0, T0 = 0, f = input.
+fn one_dof() -> SymbolicModel {
+    let mut c = Ctx::new(1);
+    let m = c.param("mass", Shape::Scalar);
+    let f = c.input("force", Shape::Scalar);
+    let z = c.g.zero();
+    let k = Matrix::column(vec![z]);
+    c.finish(
+        "OneDof",
+        "A particle on a line, m q̈ = f (the paper's N = 2 example).",
+        2,
+        &["x"],
+        m,
+        k,
+        z,
+        f,
+    )
+}
+
+/// J = G Gᵀ + d I with G_ij = a_ij + b_ij sin(q_j + c_i) (SPD for d > 0),
+/// K_i = Σ_j kk_ij cos(q_j) + e_i q_i², T0 = Σ_i e_i sin(q_i) q_{i+1} + ½ d q·q,
+/// f_i = −s_i q_i − Σ_j damp_ij q̇_j + e_i sin(t) + u_i + q̇_i q̇_{i+1}.
+fn random3() -> SymbolicModel {
+    let mut c = Ctx::new(3);
+    let a = c.param("a", Shape::Matrix(3, 3));
+    let b = c.param("b", Shape::Matrix(3, 3));
+    let cc = c.param("c", Shape::Vector(3));
+    let d = c.param("d", Shape::Scalar);
+    let kk = c.param("kk", Shape::Matrix(3, 3));
+    let e = c.param("e", Shape::Vector(3));
+    let damp = c.param("damp", Shape::Matrix(3, 3));
+    let s = c.param("s", Shape::Vector(3));
+    let u = c.input("u", Shape::Vector(3));
+    let g = &mut c.g;
+    let q = c.q.clone();
+    let qd = c.qd.clone();
+    let gm = Matrix::from_fn(3, 3, |i, j| {
+        let arg = g.add(q[j], cc.at(i));
+        let sn = g.sin(arg);
+        let bs = g.mul(b.get(i, j), sn);
+        g.add(a.get(i, j), bs)
+    });
+    let ggt = gm.matmul(g, &gm.transpose());
+    let eye = Matrix::identity(g, 3);
+    let di = eye.scale(g, d.at(0));
+    let j = ggt.add(g, &di);
+    let mut k = Vec::new();
+    for i in 0..3 {
+        let mut terms = Vec::new();
+        for (jj, &qj) in q.iter().enumerate() {
+            let cs = g.cos(qj);
+            terms.push(g.mul(kk.get(i, jj), cs));
+        }
+        let q2 = g.powi(q[i], 2);
+        terms.push(g.mul(e.at(i), q2));
+        k.push(g.sum(&terms));
+    }
+    let mut t0_terms = Vec::new();
+    for i in 0..3 {
+        let sn = g.sin(q[i]);
+        t0_terms.push(g.product(&[e.at(i), sn, q[(i + 1) % 3]]));
+    }
+    let qv = Matrix::column(q.clone());
+    let qq = qv.dot(g, &qv);
+    let half_d = g.scale(0.5, d.at(0));
+    t0_terms.push(g.mul(half_d, qq));
+    let t0 = g.sum(&t0_terms);
+    let st = g.sin(c.t);
+    let mut f = Vec::new();
+    for i in 0..3 {
+        let mut terms = vec![];
+        let sq = g.mul(s.at(i), q[i]);
+        terms.push(g.neg(sq));
+        for (jj, &v) in qd.iter().enumerate() {
+            let dv = g.mul(damp.get(i, jj), v);
+            terms.push(g.neg(dv));
+        }
+        terms.push(g.mul(e.at(i), st));
+        terms.push(u.at(i));
+        terms.push(g.mul(qd[i], qd[(i + 1) % 3]));
+        f.push(g.sum(&terms));
+    }
+    c.finish(
+        "Random3",
+        "A random 3-DOF model with q-dependent J, K and T0 and q̇-, t- and input-dependent forces.",
+        3,
+        &["q1", "q2", "q3"],
+        j,
+        Matrix::column(k),
+        t0,
+        Matrix::column(f),
+    )
+}
+
+/// The paper's spacecraft (Eqs. 13–36, CONVENTIONS.md): MRPs s' relative to LVLH and the
+/// inertial position x.
+fn spacecraft() -> SymbolicModel {
+    let mut c = Ctx::new(6);
+    let jp = c.param("jp", Shape::Matrix(3, 3));
+    let mass = c.param("mass", Shape::Scalar).at(0);
+    let mu = c.param("mu", Shape::Scalar).at(0);
+    let nm = c.param("n", Shape::Scalar).at(0);
+    let kd = c.param("kd", Shape::Scalar).at(0);
+    let s = c.qvec(0, 3);
+    let x = c.qvec(3, 3);
+    let sd = c.qdvec(0, 3);
+    let v = c.qdvec(3, 3);
+    let g = &mut c.g;
+    let eye = Matrix::identity(g, 3);
+    let ss = s.dot(g, &s);
+    let sk = s.skew3(g);
+    let sk2 = sk.matmul(g, &sk);
+    // C1 = I + (8S² − 4(1 − s·s)S)/(1 + s·s)².
+    let one = g.one();
+    let one_m = g.sub(one, ss);
+    let one_p = g.add(one, ss);
+    let den = g.powi(one_p, -2);
+    let t1 = sk2.scale_num(g, 8.0);
+    let four_om = g.scale(4.0, one_m);
+    let t2 = sk.scale(g, four_om);
+    let num = t1.sub(g, &t2);
+    let frac = num.scale(g, den);
+    let c1 = eye.add(g, &frac);
+    // ω̄' = n C1 e3.
+    let wbar = c1.submatrix(0, 2, 3, 1).scale(g, nm);
+    // B' = 4/(1+s·s)² ((1 − s·s)I − 2[s×] + 2ssᵀ).
+    let sst = s.outer(g, &s).scale_num(g, 2.0);
+    let sk2x = sk.scale_num(g, 2.0);
+    let b_in = eye.scale(g, one_m).sub(g, &sk2x).add(g, &sst);
+    let four_den = g.scale(4.0, den);
+    let bp = b_in.scale(g, four_den);
+    let bpt = bp.transpose();
+    let jb = jp.matmul(g, &bp);
+    let jrot = bpt.matmul(g, &jb);
+    let z3 = Matrix::zeros(g, 3, 3);
+    let mi = eye.scale(g, mass);
+    let j = Matrix::block(&[&[&jrot, &z3], &[&z3, &mi]]);
+    let jw = jp.mul_vec(g, &wbar);
+    let krot = bpt.mul_vec(g, &jw);
+    let z31 = Matrix::zeros(g, 3, 1);
+    let k = Matrix::concat(&[&krot, &z31]);
+    let wjw = wbar.dot(g, &jw);
+    let t0 = g.scale(0.5, wjw);
+    // Forces, Eqs. (32)–(36).
+    let r2 = x.dot(g, &x);
+    let r = g.sqrt(r2);
+    let rinv = g.recip(r);
+    let a1 = x.scale(g, rinv);
+    let rxv = x.cross(g, &v);
+    let nrxv = rxv.norm(g);
+    let inv_h = g.recip(nrxv);
+    let a3 = rxv.scale(g, inv_h);
+    let a2 = a3.cross(g, &a1);
+    let c2 = Matrix::block(&[&[&a1.transpose()], &[&a2.transpose()], &[&a3.transpose()]]);
+    let c2x = c2.mul_vec(g, &a1);
+    let a = c1.mul_vec(g, &c2x);
+    let r3 = g.powi(r, 3);
+    let mu_r3 = g.div(mu, r3);
+    let ja = jp.mul_vec(g, &a);
+    let axja = a.cross(g, &ja);
+    let three_mu_r3 = g.scale(3.0, mu_r3);
+    let gg = axja.scale(g, three_mu_r3);
+    let bsd = bp.mul_vec(g, &sd);
+    let wp = bsd.add(g, &wbar);
+    let damp = wp.scale(g, kd);
+    let torque = gg.sub(g, &damp);
+    let fm = bpt.mul_vec(g, &torque);
+    let mu_m = g.mul(mu_r3, mass);
+    let nmu = g.neg(mu_m);
+    let force = x.scale(g, nmu);
+    let f = Matrix::concat(&[&fm, &force]);
+    c.finish(
+        "Spacecraft",
+        "The paper's spacecraft: attitude (MRPs relative to LVLH) and orbit as one 4-D rotation.",
+        4,
+        &["s1", "s2", "s3", "x1", "x2", "x3"],
+        j,
+        k,
+        t0,
+        f,
+    )
+}
+
+/// The paper's satellite with three momentum wheels (Eqs. 37–44): CRPs q' and wheel angles θ.
+fn wheels() -> SymbolicModel {
+    let mut c = Ctx::new(6);
+    let jbody = c.param("jb", Shape::Matrix(3, 3));
+    let ja = c.param("ja", Shape::Scalar).at(0);
+    let jt = c.param("jt", Shape::Scalar).at(0);
+    let m_ext = c.input("m_ext", Shape::Vector(3));
+    let u = c.input("u", Shape::Vector(3));
+    let qp = c.qvec(0, 3);
+    let g = &mut c.g;
+    let eye = Matrix::identity(g, 3);
+    let qq = qp.dot(g, &qp);
+    let one = g.one();
+    let den = g.add(one, qq);
+    let two_den = {
+        let r = g.recip(den);
+        g.scale(2.0, r)
+    };
+    let sk = qp.skew3(g);
+    let bp = eye.sub(g, &sk).scale(g, two_den);
+    let bpt = bp.transpose();
+    let ja2 = {
+        let t = g.scale(2.0, jt);
+        g.add(ja, t)
+    };
+    let ja2i = eye.scale(g, ja2);
+    let jprime = jbody.add(g, &ja2i);
+    let jb = jprime.matmul(g, &bp);
+    let j11 = bpt.matmul(g, &jb);
+    let j12 = bpt.scale(g, ja);
+    let j21 = bp.scale(g, ja);
+    let j22 = eye.scale(g, ja);
+    let j = Matrix::block(&[&[&j11, &j12], &[&j21, &j22]]);
+    let z = g.zero();
+    let k = Matrix::column(vec![z; 6]);
+    let fm = bpt.mul_vec(g, &m_ext);
+    let f = Matrix::concat(&[&fm, &u]);
+    c.finish(
+        "Wheels",
+        "The paper's satellite with three momentum wheels (CRPs of the body and wheel angles).",
+        4,
+        &["q1", "q2", "q3", "th1", "th2", "th3"],
+        j,
+        k,
+        z,
+        f,
+    )
+}
+
+/// A 2-DOF model padded to N = 3 (one fictitious coordinate, the paper's suggestion):
+/// J = [[m₁ + c q₂², c q₁q₂], [c q₁q₂, m₂ + c q₁²]] ⊕ [1], K = [k q₂, 0, 0], T0 = ½ k q₁²,
+/// f = [−s q₁ − q̇₁, −s q₂ + u, 0].
+fn padded2() -> SymbolicModel {
+    let mut c = Ctx::new(3);
+    let m1 = c.param("m1", Shape::Scalar).at(0);
+    let m2 = c.param("m2", Shape::Scalar).at(0);
+    let cc = c.param("c", Shape::Scalar).at(0);
+    let k = c.param("k", Shape::Scalar).at(0);
+    let s = c.param("s", Shape::Scalar).at(0);
+    let u = c.input("u", Shape::Scalar).at(0);
+    let (q, qd) = (c.q.clone(), c.qd.clone());
+    let g = &mut c.g;
+    let q1s = g.powi(q[0], 2);
+    let q2s = g.powi(q[1], 2);
+    let cq2 = g.mul(cc, q2s);
+    let cq1 = g.mul(cc, q1s);
+    let j00 = g.add(m1, cq2);
+    let j11 = g.add(m2, cq1);
+    let j01 = g.product(&[cc, q[0], q[1]]);
+    let (z, o) = (g.zero(), g.one());
+    let j = Matrix::from_vec(3, 3, vec![j00, j01, z, j01, j11, z, z, z, o]);
+    let k0 = g.mul(k, q[1]);
+    let kv = Matrix::column(vec![k0, z, z]);
+    let t0 = {
+        let kq = g.mul(k, q1s);
+        g.scale(0.5, kq)
+    };
+    let sq1 = g.mul(s, q[0]);
+    let f0 = g.linear_combination(0.0, &[(sq1, -1.0), (qd[0], -1.0)]);
+    let sq2 = g.mul(s, q[1]);
+    let f1 = g.sub(u, sq2);
+    let f = Matrix::column(vec![f0, f1, z]);
+    let mut m = c.finish(
+        "Padded2",
+        "A 2-DOF model padded to N = 3 with one fictitious coordinate.",
+        3,
+        &["a", "b"],
+        j,
+        kv,
+        t0,
+        f,
+    );
+    m.notes
+        .push("padded with one fictitious coordinate".to_string());
+    m
+}
+
+/// Ten uncoupled oscillators as an N = 5 body (M = 10): J = diag(m), f = −k q. Exercises the
+/// N ≥ 5 kinematics (A⁻¹ through (I + Q)⁻¹ by elimination).
+fn free5() -> SymbolicModel {
+    let mut c = Ctx::new(10);
+    let m = c.param("m", Shape::Vector(10));
+    let k = c.param("k", Shape::Scalar).at(0);
+    let q = c.q.clone();
+    let g = &mut c.g;
+    let z = g.zero();
+    let j = Matrix::from_fn(10, 10, |i, jj| if i == jj { m.at(i) } else { z });
+    let kv = Matrix::column(vec![z; 10]);
+    let f = Matrix::column(
+        q.iter()
+            .map(|&x| {
+                let t = g.mul(k, x);
+                g.neg(t)
+            })
+            .collect(),
+    );
+    let names = ["c0", "c1", "c2", "c3", "c4", "c5", "c6", "c7", "c8", "c9"];
+    c.finish(
+        "Free5",
+        "Ten oscillators as one 5-D rotation.",
+        5,
+        &names,
+        j,
+        kv,
+        z,
+        f,
+    )
+}
+
+fn main() {
+    println!("cargo:rerun-if-changed=build.rs");
+    let out = PathBuf::from(std::env::var("OUT_DIR").expect("OUT_DIR"));
+    let mut ops = String::from(
+        "/// `(model, function, flops)` of every generated function (counted at generation).\n\
+         pub const OPS: &[(&str, &str, usize)] = &[\n",
+    );
+    let mut report = String::new();
+    for (file, model) in [
+        ("one_dof", one_dof()),
+        ("random3", random3()),
+        ("spacecraft", spacecraft()),
+        ("wheels", wheels()),
+        ("padded2", padded2()),
+        ("free5", free5()),
+    ] {
+        let start = std::time::Instant::now();
+        let gen = generate(&model).unwrap_or_else(|e| panic!("generating {file}: {e}"));
+        let secs = start.elapsed().as_secs_f64();
+        let code = &gen.code;
+        std::fs::write(out.join(format!("{file}.rs")), code).expect("write generated code");
+        for f in &gen.functions {
+            writeln!(
+                ops,
+                "    ({:?}, {:?}, {}),",
+                gen.name,
+                f.name,
+                f.ops.flops()
+            )
+            .unwrap();
+        }
+        writeln!(
+            report,
+            "{}  (generated in {:.3} s, debug build)",
+            gen.report(),
+            secs
+        )
+        .unwrap();
+    }
+    ops.push_str("];\n");
+    std::fs::write(out.join("dynamics_ops.rs"), ops).expect("write ops");
+    std::fs::write(out.join("dynamics_report.txt"), report).expect("write report");
+}

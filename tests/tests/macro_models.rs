@@ -1,0 +1,187 @@
+//! `cayley_model!` end to end: the paper's models written with the macro expand to working types
+//! whose kinetic energy and right-hand side match independent formulas.
+
+use cayley_macros::cayley_model;
+use nalgebra::{Matrix3, Vector3};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+cayley_model! {
+    /// Satellite with three momentum wheels (the paper's second example, Eqs. (37)–(44)).
+    pub struct Wheels;
+    coords: [q1, q2, q3, th1, th2, th3];
+    params: { jb: Sym3, ja: f64, jt: f64 }
+    inputs: { u: Vec3, m_ext: Vec3 }
+    let q = vec3(q1, q2, q3);
+    let b = 2.0 / (1.0 + dot(q, q)) * (eye3() - skew(q));
+    let jp = jb + (ja + 2.0 * jt) * eye3();
+    mass_matrix: block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]]);
+    forces: concat(b.t() * m_ext, u);
+}
+
+cayley_model! {
+    /// Spacecraft orbit and attitude as one 4-D rotation (the paper's first example).
+    pub struct Spacecraft;
+    coords: [s1, s2, s3, x1, x2, x3];
+    params: { jp: Sym3, m: f64, mu: f64, mean_motion: f64, damping: f64 }
+    let s = vec3(s1, s2, s3);
+    let x = vec3(x1, x2, x3);
+    let ss = dot(s, s);
+    let sk = skew(s);
+    let b = 4.0 / (1.0 + ss).powi(2) * ((1.0 - ss) * eye3() - 2.0 * sk + 2.0 * outer(s, s));
+    let c1 = eye3() + (8.0 * sk * sk - 4.0 * (1.0 - ss) * sk) / (1.0 + ss).powi(2);
+    let wbar = mean_motion * c1 * vec3(0.0, 0.0, 1.0);
+    let w = b * der(s) + wbar;
+    let r = norm(x);
+    let a = c1 * vec3(1.0, 0.0, 0.0);
+    let torque = 3.0 * mu / r.powi(3) * cross(a, jp * a) - damping * w;
+    let force = -mu * m / r.powi(3) * x;
+    mass_matrix: block([[b.t() * jp * b, 0], [0, m * eye3()]]);
+    gyroscopic: concat(b.t() * jp * wbar, zeros(3));
+    t0: 0.5 * dot(wbar, jp * wbar);
+    forces: concat(b.t() * torque, force);
+}
+
+cayley_model! {
+    /// One-DOF translation as a planar rotation (N = 2).
+    pub(crate) struct OneDof;
+    coords: [x];
+    params: { m: f64 }
+    inputs: { f: f64 }
+    mass_matrix: m;
+    forces: f;
+}
+
+cayley_model! {
+    /// Five masses on springs with a damper: padded to N = 4 with one fictitious coordinate.
+    struct Five;
+    coords: [a, b, c, d, e];
+    params: { k: f64, damping: f64 }
+    mass_matrix: diag(1.0 + a.powi(2), 2.0, 3.0, 4.0, 5.0);
+    forces: -k * vec(a, b, c, d, e) - damping * der(vec(a, b, c, d, e));
+}
+
+fn sym3(rng: &mut ChaCha8Rng) -> [[f64; 3]; 3] {
+    let a = Matrix3::from_fn(|_, _| rng.gen_range(-1.0..1.0));
+    let j = a * a.transpose() + Matrix3::identity() * 50.0;
+    [0, 1, 2].map(|i| [0, 1, 2].map(|k| j[(i, k)]))
+}
+
+fn to_mat(a: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, k| a[i][k])
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1.0)
+}
+
+/// Eq. (39): T = ½ ω_bᵀ J' ω_b + J_a ω_bᵀ θ̇ + ½ J_a θ̇ᵀ θ̇, ω_b = B' q̇' with B' = A'⁻¹.
+#[test]
+fn wheels_kinetic_energy_is_eq_39() {
+    let mut rng = ChaCha8Rng::seed_from_u64(39);
+    for _ in 0..20 {
+        let params = WheelsParams {
+            jb: sym3(&mut rng),
+            ja: rng.gen_range(1.0..20.0),
+            jt: rng.gen_range(0.5..2.0),
+        };
+        let model = Wheels::new(params, WheelsInputs::default());
+        let q: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let qd: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let qv = Vector3::new(q[0], q[1], q[2]);
+        let a = 0.5 * (Matrix3::identity() + qv.cross_matrix() + qv * qv.transpose());
+        let wb = a.try_inverse().unwrap() * Vector3::new(qd[0], qd[1], qd[2]);
+        let thd = Vector3::new(qd[3], qd[4], qd[5]);
+        let jp = to_mat(&params.jb) + (params.ja + 2.0 * params.jt) * Matrix3::identity();
+        let t =
+            0.5 * wb.dot(&(jp * wb)) + params.ja * wb.dot(&thd) + 0.5 * params.ja * thd.dot(&thd);
+        let got = model.kinetic_energy(&q, &qd);
+        assert!(rel(got, t) < 1e-13, "{got} vs {t}");
+    }
+}
+
+/// Eqs. (13), (15): T = ½ ω'ᵀ J' ω' + ½ m vᵀ v with ω' = B' ṡ' + n C1 â3.
+#[test]
+fn spacecraft_kinetic_energy_is_eq_13() {
+    let mut rng = ChaCha8Rng::seed_from_u64(13);
+    for _ in 0..20 {
+        let params = SpacecraftParams {
+            jp: sym3(&mut rng),
+            m: rng.gen_range(1.0..500.0),
+            mu: rng.gen_range(1e-3..2e-3),
+            mean_motion: rng.gen_range(1e-4..1e-3),
+            damping: 0.1,
+        };
+        let model = Spacecraft::new(params, SpacecraftInputs::default());
+        let q: [f64; 6] =
+            std::array::from_fn(|i| rng.gen_range(-0.5..0.5) + if i == 3 { 1.3 } else { 0.0 });
+        let qd: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-0.01..0.01));
+        let s = Vector3::new(q[0], q[1], q[2]);
+        let (s1, s2, s3) = (s[0], s[1], s[2]);
+        #[rustfmt::skip]
+        let a = 0.25 * Matrix3::new(
+            1.0 + s1 * s1 - s2 * s2 - s3 * s3, 2.0 * (s1 * s2 - s3), 2.0 * (s1 * s3 + s2),
+            2.0 * (s1 * s2 + s3), 1.0 - s1 * s1 + s2 * s2 - s3 * s3, 2.0 * (s2 * s3 - s1),
+            2.0 * (s1 * s3 - s2), 2.0 * (s2 * s3 + s1), 1.0 - s1 * s1 - s2 * s2 + s3 * s3,
+        );
+        let sm = s.cross_matrix();
+        let ss = s.dot(&s);
+        let c1 = Matrix3::identity() + (8.0 * sm * sm - 4.0 * (1.0 - ss) * sm) / (1.0 + ss).powi(2);
+        let w = a.try_inverse().unwrap() * Vector3::new(qd[0], qd[1], qd[2])
+            + params.mean_motion * c1 * Vector3::z();
+        let v = Vector3::new(qd[3], qd[4], qd[5]);
+        let t = 0.5 * w.dot(&(to_mat(&params.jp) * w)) + 0.5 * params.m * v.dot(&v);
+        let got = model.kinetic_energy(&q, &qd);
+        assert!(rel(got, t) < 1e-13, "{got} vs {t}");
+    }
+}
+
+/// CONVENTIONS.md: q̇ = ω(1 + q²)/2, ω̇ = 2f/[m(1 + q²)] − ω²q.
+#[test]
+fn one_dof_macro_model_reproduces_the_closed_form() {
+    let model = OneDof::new(OneDofParams { m: 2.5 }, OneDofInputs { f: 0.7 });
+    for (q, w) in [(0.3, -1.2), (-2.0, 0.5), (0.0, 3.0)] {
+        let mut dydt = [0.0; 2];
+        model.rhs(0.0, &[q, w], &mut dydt).unwrap();
+        let qd = w * (1.0 + q * q) / 2.0;
+        let wd = 2.0 * 0.7 / (2.5 * (1.0 + q * q)) - w * w * q;
+        assert!(
+            rel(dydt[0], qd) < 1e-14 && rel(dydt[1], wd) < 1e-13,
+            "{dydt:?} vs {qd}, {wd}"
+        );
+    }
+}
+
+/// The fictitious coordinate of a padded model stays at rest at zero: q̇₅ = 0 and q̈₅ = 0.
+#[test]
+fn padded_model_holds_the_fictitious_coordinate_at_zero() {
+    assert_eq!((Five::N, Five::M, Five::DOF), (4, 6, 5));
+    let model = Five::new(
+        FiveParams {
+            k: 3.0,
+            damping: 0.2,
+        },
+        FiveInputs::default(),
+    );
+    let q = [0.3, -0.2, 0.1, 0.5, -0.4, 0.0];
+    let qd = [0.1, 0.2, -0.3, 0.4, 0.5, 0.0];
+    let mut dl = [0.0; 12];
+    let mut y = [0.0; 12];
+    y[..6].copy_from_slice(&q);
+    y[6..].copy_from_slice(&qd);
+    model.lagrange_rhs(0.0, &y, &mut dl).unwrap();
+    assert_eq!(dl[5], 0.0);
+    assert_eq!(dl[11], 0.0);
+    // Real coordinates: m q̈ = −k q − c q̇ (+ ½ ∂J/∂a a'² − J̇ a' for the first).
+    for (i, m) in [(1, 2.0), (2, 3.0), (3, 4.0), (4, 5.0)] {
+        let want = (-3.0 * q[i] - 0.2 * qd[i]) / m;
+        assert!(rel(dl[6 + i], want) < 1e-14, "{i}: {} vs {want}", dl[6 + i]);
+    }
+    let w = model.omega_from_qdot(&q, &qd);
+    let mut yc = [0.0; 12];
+    yc[..6].copy_from_slice(&q);
+    yc[6..].copy_from_slice(&w);
+    let mut dc = [0.0; 12];
+    model.rhs(0.0, &yc, &mut dc).unwrap();
+    assert!(dc[5].abs() < 1e-15, "q̇₅ = {}", dc[5]);
+}
