@@ -11,8 +11,9 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use cayley_codegen::builder::Builder;
 use cayley_codegen::dynamics::Generated;
-use cayley_codegen::model::{generate_tokens, ModelBuild};
+use cayley_codegen::model::generate_tokens;
 
 /// The `cayley_model!` bodies in `src/generated.rs`, generated as the macro does: (module, code).
 fn macro_models(manifest: &Path) -> Result<Vec<(String, Generated)>, String> {
@@ -46,14 +47,16 @@ fn run() -> Result<(), String> {
     let manifest = PathBuf::from(std::env::var("CARGO_MANIFEST_DIR").map_err(|e| e.to_string())?);
     let out = PathBuf::from(std::env::var("OUT_DIR").map_err(|e| e.to_string())?);
     // The build.rs path of the generator: writes `wheels.rs` into OUT_DIR.
-    let compiled = ModelBuild::new()
+    let report = Builder::new()
         .model(manifest.join("models/wheels.toml"))
         .generate()
         .map_err(|e| e.to_string())?;
-    let wheels = compiled
-        .first()
-        .map(|c| &c.generated)
-        .ok_or("models/wheels.toml: nothing generated")?;
+    let wheels_flops = report
+        .functions
+        .iter()
+        .find(|f| f.file == "wheels.rs" && f.name == "rhs")
+        .map(|f| f.ops.flops())
+        .ok_or("models/wheels.toml: no `rhs` generated")?;
     let flops = |g: &Generated| {
         g.ops("rhs")
             .map(|o| o.flops())
@@ -62,7 +65,7 @@ fn run() -> Result<(), String> {
     let mut ops = format!(
         "/// Floating-point operations of the generated fast `rhs` of `models/wheels.toml`.\n\
          pub const WHEELS_RHS_FLOPS: usize = {};\n",
-        flops(wheels)?
+        wheels_flops
     );
     for (module, g) in macro_models(&manifest)? {
         ops.push_str(&format!(

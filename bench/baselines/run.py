@@ -544,7 +544,6 @@ def alternate_rounds(rounds, cayley_cmds):
 # (a) CasADi
 # ----------------------------------------------------------------------------------------------
 
-CASADI_OPS = None
 
 
 def casadi_op_counts(fun):

@@ -32,7 +32,7 @@ fn main() {
             println!(
                 "| {n} | {} | {} | {} | {} | {} | {} |",
                 f.name,
-                f.instrs,
+                f.instrs.unwrap_or_default(),
                 f.ops.add,
                 f.ops.mul,
                 f.ops.div,

@@ -8,7 +8,10 @@
 //!     .expect("cayley code generation");
 //! ```
 //!
-//! and in the crate (the runtime never depends on the generator, so the include is a plain
+//! Models are jobs too: `.model("models/wheels.toml")` compiles a model file (see
+//! [`crate::model`]) into `OUT_DIR/wheels.rs`.
+//!
+//! In the crate (the runtime never depends on the generator, so the include is a plain
 //! `include!`, not a macro of this crate):
 //!
 //! ```ignore
@@ -22,13 +25,14 @@
 //!   so an unchanged generation does not trigger recompilation.
 //! - [`Builder::generate`] prints `cargo:rerun-if-changed` for `build.rs` and for every input file
 //!   of a job, so the build script reruns exactly when its inputs change.
-//! - Each request is a [`Job`]; a job renders to [`GeneratedFile`]s. New kinds of generated code
-//!   (for example models) are new job kinds with their own rendering, next to [`KinematicsJob`].
+//! - Each request is a [`Job`] (kinematics for one N, or one model file); a job renders to
+//!   [`GeneratedFile`]s. Every failing model file is reported, not just the first.
 
 use crate::emit::c::{self as cemit, COptions};
 use crate::emit::rust::{self as remit, RustOptions};
 use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
+use crate::model::{compile_model, BuildErrors, ModelErrors};
 use crate::program::OpCounts;
 use proc_macro2::TokenStream;
 use quote::quote;
@@ -46,6 +50,9 @@ pub enum BuildError {
     /// Emission failed.
     #[error(transparent)]
     Emit(#[from] EmitError),
+    /// One or more model files are invalid (every failing file, with line and column).
+    #[error(transparent)]
+    Models(#[from] BuildErrors),
     /// Writing a file failed.
     #[error("writing {path}: {source}")]
     Io {
@@ -72,8 +79,9 @@ pub struct FunctionReport {
     pub file: String,
     /// The function name.
     pub name: String,
-    /// Number of straight-line instructions.
-    pub instrs: usize,
+    /// Number of straight-line instructions (known for kinematics functions; model functions
+    /// report their operation counts only).
+    pub instrs: Option<usize>,
     /// Operation counts.
     pub ops: OpCounts,
 }
@@ -87,6 +95,9 @@ pub struct Report {
     pub functions: Vec<FunctionReport>,
     /// Names of the files whose content changed (and were written) by [`Builder::generate`].
     pub written: Vec<String>,
+    /// Notes for the user (e.g. a model padded with fictitious coordinates), printed as
+    /// `cargo:warning` lines by [`Builder::generate`].
+    pub notes: Vec<String>,
 }
 
 /// A request for the Cayley kinematics of one dimension.
@@ -137,7 +148,7 @@ impl KinematicsJob {
             reports.push(FunctionReport {
                 file: rs_name.clone(),
                 name: f.spec.name.clone(),
-                instrs: f.program.instrs().len(),
+                instrs: Some(f.program.instrs().len()),
                 ops: f.program.op_counts(),
             });
         }
@@ -231,6 +242,8 @@ fn hamel_text(n: usize) -> String {
 pub enum Job {
     /// Cayley kinematics for one N.
     Kinematics(KinematicsJob),
+    /// A model file (TOML, see [`crate::model`]), compiled into `<stem>.rs`.
+    Model(PathBuf),
 }
 
 impl Job {
@@ -238,17 +251,51 @@ impl Job {
     pub fn input_files(&self) -> Vec<PathBuf> {
         match self {
             Job::Kinematics(_) => Vec::new(),
+            Job::Model(path) => vec![path.clone()],
         }
     }
 
-    /// Renders the job.
-    pub fn render(
-        &self,
-        opts: &RustOptions,
-    ) -> Result<(Vec<GeneratedFile>, Vec<FunctionReport>), BuildError> {
+    /// Renders the job into `report`. A model file's errors are returned as they are, so that
+    /// the builder can collect those of every file.
+    fn render_into(&self, opts: &RustOptions, report: &mut Report) -> Result<(), JobError> {
         match self {
-            Job::Kinematics(k) => k.render(opts),
+            Job::Kinematics(k) => {
+                let (files, fns) = k.render(opts)?;
+                report.files.extend(files);
+                report.functions.extend(fns);
+            }
+            Job::Model(path) => {
+                let compiled = compile_model(path).map_err(JobError::Model)?;
+                report
+                    .functions
+                    .extend(compiled.generated.functions.iter().map(|f| FunctionReport {
+                        file: compiled.file.name.clone(),
+                        name: f.name.to_string(),
+                        instrs: None,
+                        ops: f.ops,
+                    }));
+                report.notes.extend(
+                    compiled
+                        .notes
+                        .iter()
+                        .map(|n| format!("{}: {n}", path.display())),
+                );
+                report.files.push(compiled.file);
+            }
         }
+        Ok(())
+    }
+}
+
+/// Why one job failed: model errors are collected across jobs, anything else stops the build.
+enum JobError {
+    Model(ModelErrors),
+    Other(BuildError),
+}
+
+impl From<BuildError> for JobError {
+    fn from(e: BuildError) -> Self {
+        JobError::Other(e)
     }
 }
 
@@ -277,6 +324,13 @@ impl Builder {
     /// Generates all kinematics items for dimension `n` (2..=10).
     pub fn kinematics(self, n: usize) -> Self {
         self.kinematics_items(n, &Item::ALL)
+    }
+
+    /// Compiles the model file at `path` (TOML, see [`crate::model`]) into `<stem>.rs`. Relative
+    /// paths are relative to the build script's working directory, the package root.
+    pub fn model(mut self, path: impl Into<PathBuf>) -> Self {
+        self.jobs.push(Job::Model(path.into()));
+        self
     }
 
     /// Generates the given kinematics items for dimension `n` (2..=10).
@@ -322,19 +376,27 @@ impl Builder {
                     c: k.c || self.c,
                     ..k.clone()
                 }),
+                other => other.clone(),
             })
             .collect()
     }
 
-    /// Renders every job in memory.
+    /// Renders every job in memory. The errors of all invalid model files are returned together.
     pub fn render(&self) -> Result<Report, BuildError> {
         let mut report = Report::default();
+        let mut model_errors = Vec::new();
         for job in self.jobs() {
-            let (files, fns) = job.render(&self.rust)?;
-            report.files.extend(files);
-            report.functions.extend(fns);
+            match job.render_into(&self.rust, &mut report) {
+                Ok(()) => {}
+                Err(JobError::Model(e)) => model_errors.push(e),
+                Err(JobError::Other(e)) => return Err(e),
+            }
         }
-        Ok(report)
+        if model_errors.is_empty() {
+            Ok(report)
+        } else {
+            Err(BuildError::Models(BuildErrors(model_errors)))
+        }
     }
 
     /// Renders every job, writes the files whose content changed, prints the `cargo:` lines.
@@ -345,6 +407,15 @@ impl Builder {
                 .map(PathBuf::from)
                 .ok_or(BuildError::NoOutDir)?,
         };
+        if !self.quiet {
+            // Printed before rendering, so that cargo reruns the script when a broken model file
+            // is fixed.
+            for job in &self.jobs {
+                for p in job.input_files() {
+                    println!("cargo:rerun-if-changed={}", p.display());
+                }
+            }
+        }
         let mut report = self.render()?;
         std::fs::create_dir_all(&dir).map_err(|source| BuildError::Io {
             path: dir.clone(),
@@ -363,10 +434,8 @@ impl Builder {
                     println!("cargo:rerun-if-changed={}", build_rs.display());
                 }
             }
-            for job in &self.jobs {
-                for p in job.input_files() {
-                    println!("cargo:rerun-if-changed={}", p.display());
-                }
+            for note in &report.notes {
+                println!("cargo:warning={note}");
             }
         }
         Ok(report)

@@ -8,7 +8,14 @@
 //!   reciprocal, so `a/d, b/d` become `r = 1/d; a·r, b·r`),
 //! - factors equal coefficients out of sums (`k·a − k·b + c` → `k·(a − b) + c`, the inner signed
 //!   sums shared between nodes), which saves one multiplication per repeated coefficient,
-//! - schedules the instructions in the DAG's topological order (children before parents).
+//! - shares sub-products and sub-sums between instructions (the DAG's canonical products and sums
+//!   are flat, so `a·b·c` and `a·b·d` would each multiply `a·b`): a greedy pairwise CSE, most
+//!   frequent pair first, gives `t = a·b` (or `t = a ± b`) one instruction used by all of them;
+//!   and a multivariate Horner step `x·a + x·b → x·(a + b)` on sums of products used nowhere else,
+//!   kept only when the whole program gets cheaper; then identical instructions are merged (value
+//!   numbering),
+//! - schedules the instructions in the DAG's topological order (children before parents, new
+//!   instructions right before their first use).
 //!
 //! Each instruction is one n-ary operation whose evaluation order is fixed and documented, so that
 //! [`Program::eval`] and the emitted Rust and C compute the same floating-point operations in the
@@ -131,7 +138,7 @@ struct Lowering<'g> {
     signed_sums: HashMap<Vec<(OperandKey, bool)>, Operand>,
 }
 
-#[derive(Copy, Clone, PartialEq, Eq, Hash)]
+#[derive(Copy, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
 enum OperandKey {
     Temp(u32),
     Input(u32),
@@ -332,10 +339,11 @@ impl Program {
             let o = l.lower(id, &index);
             l.val.insert(id, o);
         }
-        let outputs = outputs.iter().map(|o| l.val[o]).collect();
+        let outputs: Vec<Operand> = outputs.iter().map(|o| l.val[o]).collect();
+        let (instrs, outputs) = cse::run(l.instrs, outputs);
         Program {
             inputs,
-            instrs: l.instrs,
+            instrs,
             outputs,
         }
     }
@@ -376,31 +384,7 @@ impl Program {
 
     /// Operation counts by kind.
     pub fn op_counts(&self) -> OpCounts {
-        let mut c = OpCounts::default();
-        for ins in &self.instrs {
-            match ins {
-                Instr::Sum { constant, terms } => {
-                    c.add += terms.len() - 1 + usize::from(*constant != 0.0);
-                    c.mul += terms.iter().filter(|t| t.1.abs() != 1.0).count();
-                    if *constant == 0.0 && terms[0].1 == -1.0 {
-                        c.neg += 1;
-                    }
-                }
-                Instr::Product { num, den } => {
-                    c.mul += num.len().saturating_sub(1) + den.len().saturating_sub(1);
-                    c.div += usize::from(!den.is_empty());
-                }
-                Instr::Call(f, _) => match f {
-                    Func::Sqrt => c.sqrt += 1,
-                    Func::Sin | Func::Cos | Func::Tan | Func::Asin | Func::Acos | Func::Atan => {
-                        c.trig += 1
-                    }
-                    Func::Exp | Func::Ln | Func::Sinh | Func::Cosh | Func::Tanh => c.other += 1,
-                },
-                Instr::Atan2(..) => c.trig += 1,
-            }
-        }
-        c
+        op_counts_of(&self.instrs)
     }
 
     /// Evaluates the program in the documented operation order, with `env` giving the inputs.
@@ -467,6 +451,483 @@ impl Program {
     }
 }
 
+/// Operation counts of a list of instructions (see [`Program::op_counts`]).
+fn op_counts_of(instrs: &[Instr]) -> OpCounts {
+    let mut c = OpCounts::default();
+    for ins in instrs {
+        match ins {
+            Instr::Sum { constant, terms } => {
+                c.add += terms.len() - 1 + usize::from(*constant != 0.0);
+                c.mul += terms.iter().filter(|t| t.1.abs() != 1.0).count();
+                if *constant == 0.0 && terms[0].1 == -1.0 {
+                    c.neg += 1;
+                }
+            }
+            Instr::Product { num, den } => {
+                c.mul += num.len().saturating_sub(1) + den.len().saturating_sub(1);
+                c.div += usize::from(!den.is_empty());
+            }
+            Instr::Call(f, _) => match f {
+                Func::Sqrt => c.sqrt += 1,
+                Func::Sin | Func::Cos | Func::Tan | Func::Asin | Func::Acos | Func::Atan => {
+                    c.trig += 1
+                }
+                Func::Exp | Func::Ln | Func::Sinh | Func::Cosh | Func::Tanh => c.other += 1,
+            },
+            Instr::Atan2(..) => c.trig += 1,
+        }
+    }
+    c
+}
+
+/// Pairwise common-subexpression elimination across instructions, run after lowering.
+///
+/// The DAG's canonical products and sums are flat (`a·b·c` is one three-factor product), so a
+/// sub-product `a·b` that several products contain, or a sub-sum `±(a ± b)` that several sums
+/// contain, is computed again in each. This pass finds them greedily, most frequent first: every
+/// product containing both `a` and `b` gets one new factor `t = a·b` instead (a pair present in
+/// `c` products saves `c − 1` multiplications); every sum containing `k·a` and `±k·b` gets the
+/// term `k·t` with `t = a ± b` (saves `c − 1` additions and, for `|k| ≠ 1`, `c` multiplications).
+/// New pairs may contain earlier ones (`(a·b)·c`), so shared sub-products of any length are found.
+/// An instruction that already is exactly the pair is reused. Ties are broken by operand order,
+/// so the result is deterministic. Finally the instructions are re-scheduled (dependencies first,
+/// otherwise in the original order), renumbered, and unused ones dropped.
+mod cse {
+    use super::{key, op_counts_of, Instr, Operand, OperandKey};
+    use std::cmp::Reverse;
+    use std::collections::{BTreeSet, BinaryHeap, HashMap};
+
+    /// `(smaller operand, larger operand, same sign)`.
+    type PairKey = (OperandKey, OperandKey, bool);
+
+    /// Which instructions the pass rewrites.
+    #[derive(Copy, Clone, PartialEq, Eq)]
+    enum Kind {
+        Product,
+        Sum,
+    }
+
+    /// The operands (with coefficients; 1 for products) of one instruction being rewritten.
+    struct Bag {
+        instr: usize,
+        items: Vec<(Operand, f64)>,
+        /// Whether the instruction is nothing but its items (no denominator / no constant).
+        pure: bool,
+    }
+
+    fn pairs_of(items: &[(Operand, f64)]) -> Vec<PairKey> {
+        let mut v = Vec::new();
+        for i in 0..items.len() {
+            for j in i + 1..items.len() {
+                let ((a, ka), (b, kb)) = (items[i], items[j]);
+                if ka.abs().to_bits() != kb.abs().to_bits() {
+                    continue;
+                }
+                let (x, y) = (key(a), key(b));
+                if x == y {
+                    continue;
+                }
+                let same = (ka > 0.0) == (kb > 0.0);
+                v.push(if x < y { (x, y, same) } else { (y, x, same) });
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    fn greedy(instrs: &mut Vec<Instr>, kind: Kind) {
+        let mut bags: Vec<Bag> = Vec::new();
+        for (i, ins) in instrs.iter().enumerate() {
+            match (kind, ins) {
+                (Kind::Product, Instr::Product { num, den }) if num.len() >= 2 => bags.push(Bag {
+                    instr: i,
+                    items: num.iter().map(|&o| (o, 1.0)).collect(),
+                    pure: den.is_empty(),
+                }),
+                (Kind::Sum, Instr::Sum { constant, terms }) if terms.len() >= 2 => bags.push(Bag {
+                    instr: i,
+                    items: terms.clone(),
+                    pure: *constant == 0.0,
+                }),
+                _ => {}
+            }
+        }
+        let mut members: HashMap<PairKey, BTreeSet<usize>> = HashMap::new();
+        for (b, bag) in bags.iter().enumerate() {
+            for p in pairs_of(&bag.items) {
+                members.entry(p).or_default().insert(b);
+            }
+        }
+        let mut heap: BinaryHeap<(usize, Reverse<PairKey>)> = members
+            .iter()
+            .filter(|(_, m)| m.len() >= 2)
+            .map(|(&p, m)| (m.len(), Reverse(p)))
+            .collect();
+        let mut dirty = vec![false; bags.len()];
+        while let Some((c, Reverse(pk))) = heap.pop() {
+            let now = members.get(&pk).map_or(0, BTreeSet::len);
+            if now != c {
+                if now >= 2 {
+                    heap.push((now, Reverse(pk)));
+                }
+                continue;
+            }
+            let users: Vec<usize> = members[&pk].iter().copied().collect();
+            let find = |items: &[(Operand, f64)], k: OperandKey, skip: Option<usize>| {
+                items
+                    .iter()
+                    .enumerate()
+                    .position(|(i, &(o, _))| Some(i) != skip && key(o) == k)
+            };
+            // An instruction that is exactly the pair (unit coefficient) is the shared value.
+            let exact = users.iter().copied().find(|&b| {
+                let bag = &bags[b];
+                let first = bag.items.iter().position(|&(o, _)| key(o) == pk.0);
+                bag.pure && bag.items.len() == 2 && first.is_some_and(|i| bag.items[i].1 == 1.0)
+            });
+            let t = match exact {
+                Some(b) => Operand::Temp(bags[b].instr as u32),
+                None => {
+                    let b0 = &bags[users[0]];
+                    let ia = find(&b0.items, pk.0, None).expect("pair member");
+                    let ib = find(&b0.items, pk.1, Some(ia)).expect("pair member");
+                    let (a, _) = b0.items[ia];
+                    let (bo, _) = b0.items[ib];
+                    let ins = match kind {
+                        Kind::Product => Instr::Product {
+                            num: vec![a, bo],
+                            den: vec![],
+                        },
+                        Kind::Sum => Instr::Sum {
+                            constant: 0.0,
+                            terms: vec![(a, 1.0), (bo, if pk.2 { 1.0 } else { -1.0 })],
+                        },
+                    };
+                    instrs.push(ins);
+                    Operand::Temp((instrs.len() - 1) as u32)
+                }
+            };
+            for b in users {
+                if Some(b) == exact {
+                    continue;
+                }
+                let old = pairs_of(&bags[b].items);
+                let items = &mut bags[b].items;
+                let ia = find(items, pk.0, None).expect("pair member");
+                let ka = items[ia].1;
+                items.remove(ia);
+                let ib = find(items, pk.1, None).expect("pair member");
+                items.remove(ib);
+                items.push((t, ka));
+                dirty[b] = true;
+                let new = pairs_of(&bags[b].items);
+                for p in &old {
+                    if new.binary_search(p).is_err() {
+                        if let Some(m) = members.get_mut(p) {
+                            m.remove(&b);
+                        }
+                    }
+                }
+                for p in new {
+                    if old.binary_search(&p).is_err() {
+                        let m = members.entry(p).or_default();
+                        m.insert(b);
+                        if m.len() >= 2 {
+                            heap.push((m.len(), Reverse(p)));
+                        }
+                    }
+                }
+            }
+        }
+        for (b, bag) in bags.into_iter().enumerate() {
+            if !dirty[b] {
+                continue;
+            }
+            match &mut instrs[bag.instr] {
+                Instr::Product { num, .. } => *num = bag.items.into_iter().map(|i| i.0).collect(),
+                Instr::Sum { terms, .. } => *terms = bag.items,
+                _ => {}
+            }
+        }
+    }
+
+    /// Multivariate Horner: in a sum, the products used nowhere else that share a factor `x` are
+    /// rewritten as one product, `k₁·x·a + k₂·x·b → x·(k₁·a + k₂·b)` (saves one multiplication per
+    /// product but one), most frequent factor first, repeated on the inner sums.
+    fn horner(instrs: &mut Vec<Instr>, outputs: &[Operand]) {
+        let mut uses = vec![0usize; instrs.len()];
+        let count = |uses: &mut Vec<usize>, o: Operand, d: isize| {
+            if let Operand::Temp(t) = o {
+                let u = &mut uses[t as usize];
+                *u = (*u as isize + d) as usize;
+            }
+        };
+        for ins in instrs.iter() {
+            ins.for_each_operand(|o| count(&mut uses, o, 1));
+        }
+        for &o in outputs {
+            count(&mut uses, o, 1);
+        }
+        let mut s = 0;
+        while s < instrs.len() {
+            while let Instr::Sum { terms, .. } = &instrs[s] {
+                // Factor → the terms (positions) whose single-use products contain it.
+                let mut by_factor: HashMap<OperandKey, (Operand, Vec<usize>)> = HashMap::new();
+                for (pos, &(o, _)) in terms.iter().enumerate() {
+                    let Operand::Temp(p) = o else { continue };
+                    if uses[p as usize] != 1 {
+                        continue;
+                    }
+                    let Instr::Product { num, .. } = &instrs[p as usize] else {
+                        continue;
+                    };
+                    let mut seen: Vec<OperandKey> = Vec::new();
+                    for &f in num {
+                        let k = key(f);
+                        if !seen.contains(&k) {
+                            seen.push(k);
+                            by_factor.entry(k).or_insert((f, Vec::new())).1.push(pos);
+                        }
+                    }
+                }
+                let best = by_factor
+                    .into_iter()
+                    .filter(|(_, (_, v))| v.len() >= 2)
+                    .max_by(|a, b| a.1 .1.len().cmp(&b.1 .1.len()).then(b.0.cmp(&a.0)));
+                let Some((xk, (x, positions))) = best else {
+                    break;
+                };
+                let terms = terms.clone();
+                let mut inner = Vec::with_capacity(positions.len());
+                for &pos in &positions {
+                    let (o, k) = terms[pos];
+                    let Operand::Temp(p) = o else { unreachable!() };
+                    if let Instr::Product { num, .. } = &mut instrs[p as usize] {
+                        let i = num.iter().position(|&f| key(f) == xk).expect("factor");
+                        num.remove(i);
+                    }
+                    count(&mut uses, x, -1);
+                    inner.push((o, k));
+                }
+                instrs.push(Instr::Sum {
+                    constant: 0.0,
+                    terms: inner,
+                });
+                uses.push(1);
+                let inner_sum = Operand::Temp((instrs.len() - 1) as u32);
+                instrs.push(Instr::Product {
+                    num: vec![x, inner_sum],
+                    den: vec![],
+                });
+                count(&mut uses, x, 1);
+                uses.push(1);
+                let prod = Operand::Temp((instrs.len() - 1) as u32);
+                let mut rest: Vec<(Operand, f64)> = terms
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| !positions.contains(i))
+                    .map(|(_, &t)| t)
+                    .collect();
+                rest.push((prod, 1.0));
+                if let Instr::Sum { terms, .. } = &mut instrs[s] {
+                    *terms = rest;
+                }
+            }
+            s += 1;
+        }
+    }
+
+    /// The operand an instruction merely copies (`Π [x]`, `0 + 1·x`), if any.
+    fn alias_of(ins: &Instr) -> Option<Operand> {
+        match ins {
+            Instr::Product { num, den } if num.len() == 1 && den.is_empty() => Some(num[0]),
+            Instr::Sum { constant, terms }
+                if *constant == 0.0 && terms.len() == 1 && terms[0].1 == 1.0 =>
+            {
+                Some(terms[0].0)
+            }
+            _ => None,
+        }
+    }
+
+    fn map_operands(ins: &mut Instr, f: &impl Fn(Operand) -> Operand) {
+        match ins {
+            Instr::Sum { terms, .. } => terms.iter_mut().for_each(|t| t.0 = f(t.0)),
+            Instr::Product { num, den } => num.iter_mut().chain(den).for_each(|o| *o = f(*o)),
+            Instr::Call(_, a) => *a = f(*a),
+            Instr::Atan2(y, x) => {
+                *y = f(*y);
+                *x = f(*x)
+            }
+        }
+    }
+
+    /// Resolves copies, schedules dependencies first (otherwise in index order), drops unused
+    /// instructions and renumbers the temporaries.
+    fn finish(mut instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
+        let n = instrs.len();
+        let mut alias: Vec<Option<Operand>> = instrs.iter().map(alias_of).collect();
+        // Follow alias chains (they are acyclic: a copy's value is a strict sub-expression).
+        let resolve = |alias: &Vec<Option<Operand>>, mut o: Operand| {
+            while let Operand::Temp(t) = o {
+                match alias[t as usize] {
+                    Some(a) => o = a,
+                    None => break,
+                }
+            }
+            o
+        };
+        for i in 0..n {
+            if let Some(a) = alias[i] {
+                alias[i] = Some(resolve(&alias, a));
+            }
+        }
+        let r = |o: Operand| resolve(&alias, o);
+        for ins in &mut instrs {
+            map_operands(ins, &r);
+        }
+        let outputs: Vec<Operand> = outputs.into_iter().map(r).collect();
+        // Which instructions are needed.
+        let mut needed = vec![false; n];
+        let mut stack: Vec<usize> = outputs
+            .iter()
+            .filter_map(|o| match o {
+                Operand::Temp(t) => Some(*t as usize),
+                _ => None,
+            })
+            .collect();
+        while let Some(i) = stack.pop() {
+            if needed[i] {
+                continue;
+            }
+            needed[i] = true;
+            instrs[i].for_each_operand(|o| {
+                if let Operand::Temp(t) = o {
+                    stack.push(t as usize);
+                }
+            });
+        }
+        // Schedule: in index order, each instruction after its (not yet placed) dependencies.
+        let mut placed: Vec<Option<u32>> = vec![None; n];
+        let mut order: Vec<usize> = Vec::with_capacity(n);
+        for root in 0..n {
+            if !needed[root] || placed[root].is_some() {
+                continue;
+            }
+            let mut stack = vec![(root, false)];
+            while let Some((i, expanded)) = stack.pop() {
+                if placed[i].is_some() {
+                    continue;
+                }
+                if expanded {
+                    placed[i] = Some(order.len() as u32);
+                    order.push(i);
+                    continue;
+                }
+                stack.push((i, true));
+                let mut deps = Vec::new();
+                instrs[i].for_each_operand(|o| {
+                    if let Operand::Temp(t) = o {
+                        deps.push(t as usize);
+                    }
+                });
+                for d in deps.into_iter().rev() {
+                    if placed[d].is_none() {
+                        stack.push((d, false));
+                    }
+                }
+            }
+        }
+        let renum = |o: Operand| match o {
+            Operand::Temp(t) => Operand::Temp(placed[t as usize].expect("scheduled")),
+            o => o,
+        };
+        let mut out = Vec::with_capacity(order.len());
+        for &i in &order {
+            let mut ins = instrs[i].clone();
+            map_operands(&mut ins, &renum);
+            out.push(ins);
+        }
+        let outputs = outputs.into_iter().map(renum).collect();
+        value_numbering(out, outputs)
+    }
+
+    /// Merges instructions that compute the same operation on the same operands (up to the order
+    /// of commutative operands) into the first of them; the input is in schedule order.
+    fn value_numbering(instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
+        #[derive(PartialEq, Eq, Hash)]
+        enum Key {
+            Sum(u64, Vec<(OperandKey, u64)>),
+            Product(Vec<OperandKey>, Vec<OperandKey>),
+            Call(crate::expr::Func, OperandKey),
+            Atan2(OperandKey, OperandKey),
+        }
+        let mut map: Vec<Operand> = Vec::with_capacity(instrs.len());
+        let mut seen: HashMap<Key, u32> = HashMap::new();
+        let mut out: Vec<Instr> = Vec::with_capacity(instrs.len());
+        for mut ins in instrs {
+            map_operands(&mut ins, &|o| match o {
+                Operand::Temp(t) => map[t as usize],
+                o => o,
+            });
+            let k = match &ins {
+                Instr::Sum { constant, terms } => {
+                    let mut v: Vec<(OperandKey, u64)> =
+                        terms.iter().map(|&(o, c)| (key(o), c.to_bits())).collect();
+                    v.sort_unstable();
+                    Key::Sum(constant.to_bits(), v)
+                }
+                Instr::Product { num, den } => {
+                    let mut a: Vec<OperandKey> = num.iter().map(|&o| key(o)).collect();
+                    let mut b: Vec<OperandKey> = den.iter().map(|&o| key(o)).collect();
+                    a.sort_unstable();
+                    b.sort_unstable();
+                    Key::Product(a, b)
+                }
+                Instr::Call(f, a) => Key::Call(*f, key(*a)),
+                Instr::Atan2(y, x) => Key::Atan2(key(*y), key(*x)),
+            };
+            match seen.get(&k) {
+                Some(&t) => map.push(Operand::Temp(t)),
+                None => {
+                    let t = out.len() as u32;
+                    seen.insert(k, t);
+                    out.push(ins);
+                    map.push(Operand::Temp(t));
+                }
+            }
+        }
+        let outputs = outputs
+            .into_iter()
+            .map(|o| match o {
+                Operand::Temp(t) => map[t as usize],
+                o => o,
+            })
+            .collect();
+        (out, outputs)
+    }
+
+    /// Runs the pass (products, then sums) and re-schedules.
+    pub(super) fn run(mut instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
+        let plain = {
+            let mut instrs = instrs.clone();
+            greedy(&mut instrs, Kind::Product);
+            greedy(&mut instrs, Kind::Sum);
+            finish(instrs, outputs.clone())
+        };
+        horner(&mut instrs, &outputs);
+        greedy(&mut instrs, Kind::Product);
+        greedy(&mut instrs, Kind::Sum);
+        let factored = finish(instrs, outputs);
+        if op_counts_of(&factored.0).flops() < op_counts_of(&plain.0).flops() {
+            factored
+        } else {
+            plain
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -510,6 +971,41 @@ mod tests {
         assert_eq!((k.add, k.mul), (3, 3), "{k}");
         let v = p.eval(&|s| [3.0, 1.0, 10.0][s.index as usize]);
         assert_eq!(v, vec![11.0, 21.0]);
+    }
+
+    #[test]
+    fn shared_sub_products_and_sub_sums_are_computed_once() {
+        // a·b·c and a·b·d share a·b; (a + b + c) and (a + b − d)·… share a + b.
+        let mut g = Graph::new();
+        let v: Vec<Id> = (0..4).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+        let (a, b, c, d) = (v[0], v[1], v[2], v[3]);
+        let p0 = g.product(&[a, b, c]);
+        let p1 = g.product(&[a, b, d]);
+        let s0 = g.sum(&[a, b, c]);
+        let s1 = g.linear_combination(0.0, &[(a, 1.0), (b, 1.0), (d, -1.0)]);
+        let outs = [p0, p1, s0, s1];
+        let p = Program::build(&g, &outs);
+        let k = p.op_counts();
+        assert_eq!((k.mul, k.add), (3, 3), "{k}");
+        let env = |s: &Symbol| [1.5, -2.0, 0.25, 3.0][s.index as usize];
+        let want: Vec<f64> = outs.iter().map(|&o| g.eval(o, &env)).collect();
+        assert_eq!(p.eval(&env), want);
+    }
+
+    #[test]
+    fn horner_factoring_keeps_values() {
+        // x·a + x·b + x·c·d + e: x is factored out of the three products.
+        let mut g = Graph::new();
+        let v: Vec<Id> = (0..6).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+        let t0 = g.mul(v[0], v[1]);
+        let t1 = g.mul(v[0], v[2]);
+        let t2 = g.product(&[v[0], v[3], v[4]]);
+        let s = g.sum(&[t0, t1, t2, v[5]]);
+        let p = Program::build(&g, &[s]);
+        assert!(p.op_counts().mul <= 3, "{}", p.op_counts());
+        let env = |s: &Symbol| [0.5, 1.25, -3.0, 2.0, 0.75, -1.0][s.index as usize];
+        let (u, w) = (p.eval(&env)[0], g.eval(s, &env));
+        assert!((u - w).abs() <= 1e-15 * w.abs().max(1.0), "{u} vs {w}");
     }
 
     #[test]

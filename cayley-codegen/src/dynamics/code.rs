@@ -2,10 +2,12 @@
 //! [`crate::emit::rust`]), the parameter / input / model types, the public wrappers with the
 //! pivot checks, and the `OdeSystem` implementation.
 
+extern crate proc_macro;
+
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::emit::rust::{emit_function, format_file, RustOptions};
+use crate::emit::rust::{emit_function, format_items, header as file_header, RustOptions};
 use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
@@ -314,10 +316,10 @@ const R_GYRO: &str = "−vec([P, Ω]), P = skew(p), Ω = skew(ω) (Table 2, Eq. 
 const R_TABLE2: &str = "Table 2 assembled faithfully: ṗ by Eqs. (25)–(26), (28), (31), \
 g by Eqs. (12), (23), gyroscopic term −vec([P, Ω]); (AᵀJA) ω̇ solved by an unrolled LDLᵀ";
 const R_FAST: &str = "fast route: Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ at q̇ = Aω \
-(∂T/∂q by reverse mode, J̇q̇ + K̇ by forward mode, unrolled LDLᵀ of J with structural zeros \
-pruned), then ω̇ = A⁻¹(q̈ − Ȧω), Ȧω by forward mode, A⁻¹ applied as in `omega_from_qdot`";
+(∂T/∂q by reverse mode, J̇q̇ + K̇ by forward mode, unrolled LDLᵀ of J in a minimum-degree \
+order with structural zeros pruned), then ω̇ = A⁻¹(q̈ − Ȧω), Ȧω by forward mode, A⁻¹ applied as in `omega_from_qdot`";
 const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ \
-(unrolled LDLᵀ of J), state (q, q̇)";
+(unrolled LDLᵀ of J in a minimum-degree order), state (q, q̇)";
 
 /// Builds the whole generated file.
 pub(crate) fn emit(
@@ -642,15 +644,22 @@ pub(crate) fn emit(
             }
         }
 
+    };
+    let check_pivots = quote! {
+        /// The first LDLᵀ pivot that is not a positive finite number, as an error.
+        pub fn check_pivots(p: &[f64; #ml]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+            #(#checks)*
+            Ok(())
+        }
+    };
+    kernel_items.insert(0, check_pivots);
+    let outer = items.clone();
+    let items = quote! {
+        #items
+
         #[doc = #kdoc]
         #[doc(hidden)]
         mod #kmod {
-            /// The first LDLᵀ pivot that is not a positive finite number, as an error.
-            pub fn check_pivots(p: &[f64; #ml]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
-                #(#checks)*
-                Ok(())
-            }
-
             #(#kernel_items)*
         }
     };
@@ -660,8 +669,18 @@ pub(crate) fn emit(
         .map(|r| format!("{}: {} flops ({})", r.name, r.ops.flops(), r.ops))
         .collect();
     let summary_refs: Vec<&str> = summary.iter().map(String::as_str).collect();
-    let tokens = strip_comment_markers(items.clone());
-    let code = format_file(&header, &summary_refs, items).map_err(|e| DynamicsError::Emit {
+    let tokens = strip_comment_markers(items);
+    let code = format_in_parts(
+        &file_header(&header, &summary_refs),
+        outer,
+        quote! {
+            #[doc = #kdoc]
+            #[doc(hidden)]
+            mod #kmod {}
+        },
+        kernel_items,
+    )
+    .map_err(|e| DynamicsError::Emit {
         model: name.clone(),
         function: "file".to_string(),
         message: e.to_string(),
@@ -672,6 +691,94 @@ pub(crate) fn emit(
         code,
         functions: reports,
     })
+}
+
+/// Formats the file exactly as prettyplease formats it whole, but the kernels (most of the text)
+/// one by one on the available cores: `header`, the `outer` items, then the empty kernel module
+/// `module` with the formatted `kernels` put into it.
+fn format_in_parts(
+    header: &str,
+    outer: TokenStream,
+    module: TokenStream,
+    kernels: Vec<TokenStream>,
+) -> Result<String, crate::emit::EmitError> {
+    // Inside a proc-macro, proc-macro2 talks to the compiler, which other threads cannot do.
+    let threads = if proc_macro::is_available() {
+        1
+    } else {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+            .clamp(1, kernels.len().max(1))
+    };
+    let n = kernels.len();
+    let mut parts: Vec<Option<Result<String, crate::emit::EmitError>>> =
+        (0..n).map(|_| None).collect();
+    // Token streams are not `Send`: the kernels cross to the other threads as text.
+    let kernels: Vec<(usize, String)> = kernels
+        .into_iter()
+        .map(|k| k.to_string())
+        .enumerate()
+        .collect();
+    let format_text = |text: String| -> Result<String, crate::emit::EmitError> {
+        // Inside a module, as in the whole file, so that the line widths come out the same;
+        // the module's first and last lines are dropped again.
+        let ts: TokenStream =
+            format!("mod m {{ {text} }}")
+                .parse()
+                .map_err(|e: proc_macro2::LexError| {
+                    syn::Error::new(proc_macro2::Span::call_site(), e)
+                })?;
+        let f = format_items(ts)?;
+        let body: Vec<&str> = f.trim_end().lines().collect();
+        let inner = body
+            .get(1..body.len().saturating_sub(1))
+            .unwrap_or_default();
+        Ok(inner.iter().flat_map(|l| [*l, "\n"]).collect())
+    };
+    let (first, rest) = std::thread::scope(|scope| {
+        let mut handles = Vec::new();
+        for t in 1..threads {
+            let mine: Vec<(usize, String)> =
+                kernels.iter().skip(t).step_by(threads).cloned().collect();
+            handles.push(scope.spawn(move || {
+                mine.into_iter()
+                    .map(|(i, k)| (i, format_text(k)))
+                    .collect::<Vec<_>>()
+            }));
+        }
+        let mut done: Vec<(usize, Result<String, crate::emit::EmitError>)> = kernels
+            .iter()
+            .step_by(threads)
+            .cloned()
+            .map(|(i, k)| (i, format_text(k)))
+            .collect();
+        let first = (format_items(outer), format_items(module));
+        for h in handles {
+            match h.join() {
+                Ok(v) => done.extend(v),
+                Err(e) => std::panic::resume_unwind(e),
+            }
+        }
+        (first, done)
+    });
+    for (i, r) in rest {
+        parts[i] = Some(r);
+    }
+    let (outer, module) = (first.0?, first.1?);
+    let mut out = String::from(header);
+    out.push_str(&outer);
+    let open = module
+        .trim_end()
+        .strip_suffix("{}")
+        .unwrap_or(module.trim_end());
+    out.push_str(open);
+    out.push_str("{\n");
+    for p in parts {
+        out.push_str(&p.expect("every kernel formatted")?);
+    }
+    out.push_str("}\n");
+    Ok(out)
 }
 
 /// Prefix of the marker statements (`cayley_codegen_…!("…");`) that [`crate::emit::rust`] writes

@@ -11,7 +11,7 @@ use crate::model::SymbolicModel;
 
 use super::derivative::{directional, gradient};
 use super::factor::factor_sums;
-use super::ldlt::{ldlt_solve, Ldlt};
+use super::ldlt::{elimination_order, ldlt_solve, ldlt_solve_in_order, Ldlt};
 
 /// Name of the quasi-velocity symbols ω (kind [`SymbolKind::QuasiVelocity`]).
 pub(crate) const OMEGA: &str = "w";
@@ -264,7 +264,9 @@ impl Equations {
         let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
         // Common factors out of h as well (see the module docs).
         let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
-        let lagrange = ldlt_solve(&mut g, &model.j, &h_lag);
+        // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
+        let order = elimination_order(&g, &model.j);
+        let lagrange = ldlt_solve_in_order(&mut g, &model.j, &h_lag, &order);
 
         // q̇ → Aω.
         let sigma: HashMap<Id, Id> = qd
@@ -275,7 +277,7 @@ impl Equations {
 
         // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω).
         let h_fast = Matrix::column(g.substitute_many(h_lag.data(), &sigma));
-        let fast = ldlt_solve(&mut g, &model.j, &h_fast);
+        let fast = ldlt_solve_in_order(&mut g, &model.j, &h_fast, &order);
         let adot_w = directional(&mut g, &qdot_of_w, &q, &qdot_of_w);
         let acc = fast.solution.sub(&mut g, &adot_w);
         let fast_wdot = a_inverse(&mut g, n, &qv, &qm, &acc);

@@ -6,7 +6,11 @@
 //! whose column of `H` below the diagonal is zero (a block-diagonal `J`, say) stays the constant
 //! 0 and every product with it disappears from the program.
 //!
-//! The pivots `dₖ` are returned as expressions. The generated code checks them, in order, after the
+//! The unknowns can be eliminated in any order ([`ldlt_solve_in_order`]);
+//! [`elimination_order`] picks a minimum-degree order of the structural sparsity, so that a
+//! diagonal block is eliminated first and its coupling costs almost nothing.
+//!
+//! The pivots `dₖ` are returned as expressions, in elimination order. The generated code checks them, in order, after the
 //! straight-line program: the first pivot that is not `> 0` (or is not finite) is reported as
 //! `RhsError::NotPositiveDefinite { pivot, value }` and nothing is written to the output. A failed
 //! pivot can only make later values `inf`/NaN, never a panic (floating-point division does not
@@ -26,6 +30,67 @@ pub(crate) struct Ldlt {
 /// Solves `h · x = b` for a symmetric `h` (lower triangle read) by an unrolled LDLᵀ factorization.
 pub(crate) fn ldlt_solve(g: &mut Graph, h: &Matrix, b: &Matrix) -> Ldlt {
     let n = h.rows();
+    let order: Vec<usize> = (0..n).collect();
+    ldlt_solve_in_order(g, h, b, &order)
+}
+
+/// A minimum-degree elimination order of the symmetric `h` (lower triangle read): repeatedly the
+/// unknown with the fewest structurally non-zero couplings to the remaining ones (the first on
+/// ties), the fill of each elimination added. A coupled block whose other diagonal block is
+/// diagonal (the wheel model: J = [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]]) is then eliminated through
+/// the diagonal block, which costs almost nothing; a structurally dense matrix keeps `0..n`.
+pub(crate) fn elimination_order(g: &Graph, h: &Matrix) -> Vec<usize> {
+    let n = h.rows();
+    let mut adj = vec![vec![false; n]; n];
+    for (i, j) in (0..n).flat_map(|i| (0..i).map(move |j| (i, j))) {
+        if !g.is_zero(h.get(i, j)) {
+            adj[i][j] = true;
+            adj[j][i] = true;
+        }
+    }
+    let mut done = vec![false; n];
+    let mut order = Vec::with_capacity(n);
+    for _ in 0..n {
+        let degree = |i: usize| (0..n).filter(|&j| !done[j] && adj[i][j]).count();
+        let next = (0..n)
+            .filter(|&i| !done[i])
+            .min_by_key(|&i| (degree(i), i))
+            .expect("an unknown left");
+        done[next] = true;
+        let nb: Vec<usize> = (0..n).filter(|&j| !done[j] && adj[next][j]).collect();
+        for &a in &nb {
+            for &b in &nb {
+                if a != b {
+                    adj[a][b] = true;
+                }
+            }
+        }
+        order.push(next);
+    }
+    order
+}
+
+/// [`ldlt_solve`] eliminating the unknowns in the order `order` (a permutation of `0..n`): the
+/// factorization of `P H Pᵀ`; pivot `k` is the one of unknown `order[k]`, the solution is in the
+/// original order.
+pub(crate) fn ldlt_solve_in_order(
+    g: &mut Graph,
+    h0: &Matrix,
+    b0: &Matrix,
+    order: &[usize],
+) -> Ldlt {
+    let n = h0.rows();
+    let mut hv = Vec::with_capacity(n * n);
+    for i in 0..n {
+        for j in 0..n {
+            let (a, c) = (order[i], order[j]);
+            // lower triangle of the permuted matrix = the lower triangle of h where possible
+            let (r, k) = if a >= c { (a, c) } else { (c, a) };
+            hv.push(h0.get(r, k));
+        }
+    }
+    let h = &Matrix::from_vec(n, n, hv);
+    let b = &Matrix::column(order.iter().map(|&i| b0.at(i)).collect());
     // w[i][j] = L_ij·d_j (i > j), l[i][j] = L_ij.
     let zero = g.zero();
     let mut w = vec![vec![zero; n]; n];
@@ -81,9 +146,13 @@ pub(crate) fn ldlt_solve(g: &mut Graph, h: &Matrix, b: &Matrix) -> Ldlt {
         }
         x[i] = g.linear_combination(0.0, &terms);
     }
+    let mut solution = vec![zero; n];
+    for (k, &i) in order.iter().enumerate() {
+        solution[i] = x[k];
+    }
     Ldlt {
         pivots,
-        solution: Matrix::column(x),
+        solution: Matrix::column(solution),
     }
 }
 
@@ -118,6 +187,47 @@ mod tests {
         assert_eq!(d[0], 4.0);
         assert_eq!(d[1], 4.0);
         assert!((d[2] - 67.0 / 16.0).abs() < 1e-14);
+    }
+
+    #[test]
+    fn any_elimination_order_solves_and_min_degree_takes_the_diagonal_block_first() {
+        let mut g = Graph::new();
+        let h = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "h", 3, 3);
+        let b = Matrix::symbols(&mut g, SymbolKind::Aux, "b", 3);
+        let hv = [4.0, 2.0, 1.0, 2.0, 5.0, 3.0, 1.0, 3.0, 6.0];
+        let bv = [1.0, 2.0, 3.0];
+        let env = |sy: &crate::expr::Symbol| {
+            if sy.name == "h" {
+                hv[sy.index as usize]
+            } else {
+                bv[sy.index as usize]
+            }
+        };
+        for order in [[2, 0, 1], [1, 2, 0], [2, 1, 0]] {
+            let s = ldlt_solve_in_order(&mut g, &h, &b, &order);
+            let x: Vec<f64> = (0..3).map(|i| g.eval(s.solution.at(i), &env)).collect();
+            for i in 0..3 {
+                let r: f64 = (0..3).map(|j| hv[3 * i + j] * x[j]).sum();
+                assert!((r - bv[i]).abs() < 1e-14, "order {order:?}, row {i}: {r}");
+            }
+            // The first pivot is the diagonal entry of the first unknown eliminated.
+            assert_eq!(g.eval(s.pivots[0], &env), hv[4 * order[0]]);
+        }
+        // [[a, b, c], [b, d, 0], [c, 0, e]]: unknowns 1 and 2 are coupled only to 0, so 1 goes
+        // first; then 0 and 2 have one coupling each and the first index wins.
+        let z = g.zero();
+        let e = |g: &mut Graph, i| g.sym(SymbolKind::Aux, "e", i);
+        let (a, bb, c, d, ee) = (
+            e(&mut g, 0),
+            e(&mut g, 1),
+            e(&mut g, 2),
+            e(&mut g, 3),
+            e(&mut g, 4),
+        );
+        let m = Matrix::from_vec(3, 3, vec![a, bb, c, bb, d, z, c, z, ee]);
+        assert_eq!(elimination_order(&g, &m), vec![1, 0, 2]);
+        let dense = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "f", 3, 3);
+        assert_eq!(elimination_order(&g, &dense), vec![0, 1, 2]);
     }
 
     #[test]

@@ -103,22 +103,46 @@
 //!
 //! | model | `rhs` (fast) | `rhs_table2` | `lagrange_rhs` | `qdot_from_omega` | `omega_from_qdot` |
 //! |---|---|---|---|---|---|
-//! | one-DOF (N = 2) | 11 | 19 | 1 | 4 | 4 |
-//! | random 3-DOF (N = 3) | 511 | 780 | 402 | 30 | 25 |
-//! | spacecraft (N = 4) | 1 718 | 2 984 | 1 294 | 100 | 136 |
-//! | momentum wheels (N = 4) | 1 329 | 2 854 | 879 | 100 | 136 |
+//! | one-DOF (N = 2) | 11 | 17 | 1 | 4 | 4 |
+//! | random 3-DOF (N = 3) | 415 | 684 | 321 | 28 | 25 |
+//! | spacecraft (N = 4) | 1 379 | 2 490 | 1 021 | 90 | 123 |
+//! | momentum wheels (N = 4) | 972 | 2 292 | 610 | 90 | 123 |
 //!
-//! CasADi's C for the same spacecraft RHS needs about 2 800 flops: the fast route needs 1.6× fewer,
-//! but the issue-6 target of ≤ 1 000 is **not** reached. What is left (spacecraft `rhs`): the
-//! model's own J and f are a third of it, ∂T/∂q and J̇q̇ + K̇ (each ≈ 3× the cost of what they
-//! differentiate) most of the rest. The DAG's canonical products are flat (x·(y·z) is one
-//! three-factor product), so a sub-product shared by many products is multiplied again in each;
-//! a greedy pairwise product CSE in [`crate::program::Program::build`] would remove ≈ 180 more
-//! multiplications (counted on the generated code).
+//! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
+//! already simplified) give `rhs` 1 301 and 968 flops. Before issue 6's work on the program
+//! builder the table read 1 718 / 2 984 / 1 294 (spacecraft) and 1 329 / 2 854 / 879 (wheels).
+//! What made the difference (spacecraft `rhs` / wheels `rhs`, model files):
 //!
-//! Generation time (release build, the whole 10-function spacecraft file): ≈ 0.08–0.14 s on the
-//! shared 2-core machine, of which derivation ≈ 4 ms, programs and tokens ≈ 20 ms and the rest
-//! is prettyplease formatting the file.
+//! - pairwise product and sum CSE in [`crate::program::Program::build`] (shared sub-products
+//!   `a·b` of the flat canonical products and shared sub-sums `a ± b`, greedy, most frequent
+//!   first): 1 699 → 1 348 and 1 302 → 1 054;
+//! - multivariate Horner factoring of sums of single-use products (`x·a + x·b → x·(a + b)`),
+//!   kept only where it lowers the count, plus value numbering of the rewritten program:
+//!   → 1 301 and → 1 008;
+//! - a minimum-degree elimination order for the LDLᵀ of J (below): the wheel model's J =
+//!   [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]] is eliminated through its diagonal block first:
+//!   → 968 (wheels; the spacecraft's block-diagonal J gains nothing).
+//!
+//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. The wheel model meets the
+//! issue-6 target of ≤ 1 000; the spacecraft does **not** (1 301–1 379). What is left there: the
+//! Lagrange part (`lagrange_rhs`, ≈ 950–1 020) dominates — the model's J = B'ᵀJ'B' and f, ∂T/∂q by
+//! reverse mode and J̇q̇ + K̇ by forward mode each differentiate the MRP matrix B' again; q̇ = Aω,
+//! Ȧω and A⁻¹ add ≈ 350. A route that keeps the model's ω' = B'ṡ + ω̄ as a quantity (Euler's
+//! equations in the body frame) would avoid differentiating B'ᵀJ'B', but the lowered model (J, K,
+//! T0, f) does not carry that structure.
+//!
+//! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
+//! of its structural sparsity (`0..M` for a structurally dense J, the last three
+//! coordinates first for the spacecraft and the wheels); the `pivot` index of
+//! `RhsError::NotPositiveDefinite` counts the pivots in that elimination order. `rhs_table2`
+//! factors the dense AᵀJA in the order `0..M`.
+//!
+//! Generation time (release build, the whole 10-function spacecraft file, measured by calling
+//! `generate_model_str` on `models/models/spacecraft.toml`): ≈ 0.08 s on the shared 2-core machine
+//! at a load average of 3 (0.13–0.4 s at a load average of 7): lowering ≈ 1 ms, derivation ≈ 4 ms,
+//! programs (with the CSE passes, ≈ 20 ms) and their tokens ≈ 37 ms, comment stripping for the
+//! token output ≈ 5 ms, prettyplease ≈ 35 ms. The formatting runs per kernel on the available
+//! cores (outside proc-macros; the text is identical to formatting the file whole).
 
 mod code;
 mod derivative;

@@ -11,7 +11,7 @@
 //!
 //! Pipeline: [`lower_tokens`] / [`lower_model_str`] / [`lower_model_file`] (→ [`SymbolicModel`]),
 //! [`generate_tokens`] / [`generate_model_str`] / [`compile_model_file`] (→ code), [`expand_macro`]
-//! (the macro), [`ModelBuild`] (build.rs).
+//! (the macro), [`crate::builder::Builder::model`] (build.rs).
 //!
 //! # The language
 //!
@@ -134,7 +134,7 @@
 //!
 //! When N(N−1)/2 > M the model is padded with fictitious coordinates (unit mass, no coupling, no
 //! forces, nothing depends on them): started at rest at zero they stay there. The front end says
-//! so in the generated type's docs and in [`SymbolicModel::notes`] (printed by [`ModelBuild`] as
+//! so in the generated type's docs and in [`SymbolicModel::notes`] (printed by [`crate::builder::Builder`] as
 //! `cargo:warning`). [`SymbolicModel`]'s docs give the exact layout.
 
 mod ast;
@@ -145,7 +145,7 @@ mod lower;
 mod symbolic;
 mod tokens;
 
-pub use build::{BuildErrors, CompiledModel, ModelBuild};
+pub use build::{compile_model, BuildErrors, CompiledModel};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
 
