@@ -9,13 +9,11 @@
 use cayley_runtime::ode::{
     dop853, ode45, solve, Options, OutputMode, Rk4, Solution, Stats, Tolerance,
 };
-use cayley_runtime::reference::{CayleyRhs, ReferenceError};
+use cayley_runtime::reference::{qdot_from_omega, CayleyRhs, ReferenceError};
 use cayley_runtime::OdeSystem;
-use nalgebra::Vector6;
 use thiserror::Error;
 
 use crate::error::ParamError;
-use crate::kinematics::{cayley2_a, cayley_qdot};
 use crate::scenario::{Method, ModelKind, Scenario};
 use crate::spacecraft::Spacecraft;
 use crate::translation::Translation;
@@ -143,24 +141,70 @@ pub fn translation_generic(tr: &Translation) -> Result<CayleyRhs<Translation, 2>
     Ok(CayleyRhs::new(*tr)?)
 }
 
-/// Integrates the Cayley form of a model with the chosen implementation.
-fn integrate_cayley<const D: usize, G: OdeSystem<D>, R: OdeSystem<D>>(
-    imp: CayleyImpl,
-    generated: impl FnOnce() -> G,
-    generic: impl FnOnce() -> Result<R, RunError>,
-    z0: [f64; D],
-    sc: &Scenario,
-) -> Result<Solution<D>, RunError> {
-    match imp {
-        CayleyImpl::Generated => integrate(&generated(), z0, sc),
-        CayleyImpl::Generic => integrate(&generic()?, z0, sc),
-    }
-}
-
 /// Runs a scenario in the given formulation, the Cayley form with the generated code.
 pub fn simulate(sc: &Scenario, formulation: Formulation) -> Result<Trajectory, RunError> {
     simulate_with(sc, formulation, CayleyImpl::Generated)
 }
+
+/// What the driver needs of one of the paper's models: its traditional equations (the
+/// [`OdeSystem`] itself, state of length `D`), the conversions to and from the Cayley state
+/// [q; ω] (also of length `D` = 2M), its energy, and its two Cayley-form right-hand sides.
+pub trait PaperModel<const D: usize>: OdeSystem<D> {
+    /// The generated Cayley-form right-hand side.
+    type Generated: OdeSystem<D>;
+    /// The traditional initial state.
+    fn initial_state(&self) -> [f64; D];
+    /// Traditional state → Cayley state [q; ω].
+    fn cayley_state(&self, y: &[f64; D]) -> [f64; D];
+    /// Cayley state [q; ω] → traditional state.
+    fn traditional_state(&self, z: &[f64; D]) -> [f64; D];
+    /// The energy of a traditional state (J).
+    fn energy_of(&self, y: &[f64; D]) -> f64;
+    /// The generated Cayley-form right-hand side of this model.
+    fn generated_rhs(&self) -> Self::Generated;
+    /// The runtime's generic (AD) Cayley-form right-hand side of this model.
+    fn generic_rhs(&self) -> Result<impl OdeSystem<D>, RunError>;
+}
+
+macro_rules! paper_model {
+    ($ty:ty, $d:literal, $generated:ty, $generic:expr) => {
+        impl PaperModel<$d> for $ty {
+            type Generated = $generated;
+            fn initial_state(&self) -> [f64; $d] {
+                self.initial
+            }
+            fn cayley_state(&self, y: &[f64; $d]) -> [f64; $d] {
+                self.to_cayley(y)
+            }
+            fn traditional_state(&self, z: &[f64; $d]) -> [f64; $d] {
+                self.from_cayley(z)
+            }
+            fn energy_of(&self, y: &[f64; $d]) -> f64 {
+                self.energy(y)
+            }
+            fn generated_rhs(&self) -> Self::Generated {
+                self.generated()
+            }
+            fn generic_rhs(&self) -> Result<impl OdeSystem<$d>, RunError> {
+                $generic(self)
+            }
+        }
+    };
+}
+
+paper_model!(
+    Spacecraft,
+    12,
+    crate::generated::spacecraft::Spacecraft,
+    spacecraft_generic
+);
+paper_model!(Wheels, 12, crate::generated::wheels::Wheels, wheels_generic);
+paper_model!(
+    Translation,
+    2,
+    crate::generated::translation::Translation,
+    translation_generic
+);
 
 /// Runs a scenario in the given formulation; `imp` selects the Cayley-form implementation.
 pub fn simulate_with(
@@ -169,137 +213,64 @@ pub fn simulate_with(
     imp: CayleyImpl,
 ) -> Result<Trajectory, RunError> {
     match sc.model {
-        ModelKind::Spacecraft => {
-            let m = Spacecraft::new(&sc.spacecraft)?;
-            let (sol, trad): (Solution<12>, Vec<[f64; 12]>) = match formulation {
-                Formulation::Traditional => {
-                    let sol = integrate(&m, m.initial, sc)?;
-                    let trad = sol.y.clone();
-                    (sol, trad)
-                }
-                Formulation::Cayley => {
-                    let z0 = m.to_cayley(&m.initial);
-                    let sol =
-                        integrate_cayley(imp, || m.generated(), || spacecraft_generic(&m), z0, sc)?;
-                    let trad = sol.y.iter().map(|z| m.from_cayley(z)).collect();
-                    (sol, trad)
-                }
-            };
-            Ok(six_dof(
-                sc.model,
-                formulation,
-                implementation_name(formulation, imp),
-                sol,
-                trad,
-                |y| m.to_cayley(y),
-                |y| m.energy(y),
-            ))
-        }
-        ModelKind::Wheels => {
-            let m = Wheels::new(&sc.wheels)?;
-            let (sol, trad): (Solution<12>, Vec<[f64; 12]>) = match formulation {
-                Formulation::Traditional => {
-                    let sol = integrate(&m, m.initial, sc)?;
-                    let trad = sol.y.clone();
-                    (sol, trad)
-                }
-                Formulation::Cayley => {
-                    let z0 = m.to_cayley(&m.initial);
-                    let sol =
-                        integrate_cayley(imp, || m.generated(), || wheels_generic(&m), z0, sc)?;
-                    let trad = sol.y.iter().map(|z| m.from_cayley(z)).collect();
-                    (sol, trad)
-                }
-            };
-            Ok(six_dof(
-                sc.model,
-                formulation,
-                implementation_name(formulation, imp),
-                sol,
-                trad,
-                |y| m.to_cayley(y),
-                |y| m.energy(y),
-            ))
-        }
+        ModelKind::Spacecraft => run_model(&Spacecraft::new(&sc.spacecraft)?, sc, formulation, imp),
+        ModelKind::Wheels => run_model(&Wheels::new(&sc.wheels)?, sc, formulation, imp),
         ModelKind::Translation => {
-            let m = Translation::new(&sc.translation)?;
-            let (sol, trad): (Solution<2>, Vec<[f64; 2]>) = match formulation {
-                Formulation::Traditional => {
-                    let sol = integrate(&m, m.initial, sc)?;
-                    let trad = sol.y.clone();
-                    (sol, trad)
-                }
-                Formulation::Cayley => {
-                    let z0 = m.to_cayley(&m.initial);
-                    let sol = integrate_cayley(
-                        imp,
-                        || m.generated(),
-                        || translation_generic(&m),
-                        z0,
-                        sc,
-                    )?;
-                    let trad = sol.y.iter().map(|z| m.from_cayley(z)).collect();
-                    (sol, trad)
-                }
-            };
-            let z: Vec<[f64; 2]> = trad.iter().map(|y| m.to_cayley(y)).collect();
-            Ok(Trajectory {
-                model: sc.model,
-                formulation,
-                implementation: implementation_name(formulation, imp),
-                t: sol.t.clone(),
-                q: z.iter().map(|z| vec![z[0]]).collect(),
-                w: z.iter().map(|z| vec![z[1]]).collect(),
-                qd: z.iter().map(|z| vec![z[1] * cayley2_a(z[0])]).collect(),
-                energy: trad.iter().map(|y| m.energy(y)).collect(),
-                traditional: trad.iter().map(|y| y.to_vec()).collect(),
-                stats: sol.stats,
-            })
+            run_model(&Translation::new(&sc.translation)?, sc, formulation, imp)
         }
     }
+}
+
+/// Integrates one model in the chosen formulation and assembles its trajectory in both
+/// descriptions.
+fn run_model<const D: usize, P: PaperModel<D>>(
+    m: &P,
+    sc: &Scenario,
+    formulation: Formulation,
+    imp: CayleyImpl,
+) -> Result<Trajectory, RunError> {
+    let y0 = m.initial_state();
+    // `z`: the Cayley states [q; ω]; `trad`: the traditional states, at the output points.
+    let (sol, z, trad): (Solution<D>, Vec<[f64; D]>, Vec<[f64; D]>) = match formulation {
+        Formulation::Traditional => {
+            let sol = integrate(m, y0, sc)?;
+            let z = sol.y.iter().map(|y| m.cayley_state(y)).collect();
+            let trad = sol.y.clone();
+            (sol, z, trad)
+        }
+        Formulation::Cayley => {
+            let z0 = m.cayley_state(&y0);
+            let sol = match imp {
+                CayleyImpl::Generated => integrate(&m.generated_rhs(), z0, sc)?,
+                CayleyImpl::Generic => integrate(&m.generic_rhs()?, z0, sc)?,
+            };
+            let trad = sol.y.iter().map(|z| m.traditional_state(z)).collect();
+            (sol.clone(), sol.y, trad)
+        }
+    };
+    let dof = D / 2;
+    let qd = z
+        .iter()
+        .map(|z| Ok(qdot_from_omega(&z[..dof], &z[dof..])?.as_slice().to_vec()))
+        .collect::<Result<_, RunError>>()?;
+    Ok(Trajectory {
+        model: sc.model,
+        formulation,
+        implementation: implementation_name(formulation, imp),
+        t: sol.t,
+        q: z.iter().map(|z| z[..dof].to_vec()).collect(),
+        w: z.iter().map(|z| z[dof..].to_vec()).collect(),
+        qd,
+        energy: trad.iter().map(|y| m.energy_of(y)).collect(),
+        traditional: trad.iter().map(|y| y.to_vec()).collect(),
+        stats: sol.stats,
+    })
 }
 
 fn implementation_name(f: Formulation, imp: CayleyImpl) -> &'static str {
     match f {
         Formulation::Cayley => imp.name(),
         Formulation::Traditional => "hand-written traditional equations",
-    }
-}
-
-/// Assembles the trajectory of a six-DOF model from the traditional states at the output points.
-fn six_dof(
-    model: ModelKind,
-    formulation: Formulation,
-    implementation: &'static str,
-    sol: Solution<12>,
-    trad: Vec<[f64; 12]>,
-    to_cayley: impl Fn(&[f64; 12]) -> [f64; 12],
-    energy: impl Fn(&[f64; 12]) -> f64,
-) -> Trajectory {
-    // The Cayley state: the integrated one, or converted from the traditional one.
-    let z: Vec<[f64; 12]> = match formulation {
-        Formulation::Cayley => sol.y.clone(),
-        Formulation::Traditional => trad.iter().map(&to_cayley).collect(),
-    };
-    let qd = z
-        .iter()
-        .map(|z| {
-            let q = Vector6::from_column_slice(&z[0..6]);
-            let w = Vector6::from_column_slice(&z[6..12]);
-            cayley_qdot(&q, &w).as_slice().to_vec()
-        })
-        .collect();
-    Trajectory {
-        model,
-        formulation,
-        implementation,
-        t: sol.t,
-        q: z.iter().map(|z| z[0..6].to_vec()).collect(),
-        w: z.iter().map(|z| z[6..12].to_vec()).collect(),
-        qd,
-        energy: trad.iter().map(&energy).collect(),
-        traditional: trad.iter().map(|y| y.to_vec()).collect(),
-        stats: sol.stats,
     }
 }
 
