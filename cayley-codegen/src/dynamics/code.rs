@@ -317,7 +317,7 @@ const R_TABLE2: &str = "Table 2 assembled faithfully: ṗ by Eqs. (25)–(26), (
 g by Eqs. (12), (23), gyroscopic term −vec([P, Ω]); (AᵀJA) ω̇ solved by an unrolled LDLᵀ";
 const R_FAST: &str = "fast route: Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ at q̇ = Aω \
 (∂T/∂q by reverse mode, J̇q̇ + K̇ by forward mode, unrolled LDLᵀ of J in a minimum-degree \
-order with structural zeros pruned), then ω̇ = A⁻¹(q̈ − Ȧω), Ȧω by forward mode, A⁻¹ applied as in `omega_from_qdot`";
+order with structural zeros pruned), then ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ), A⁻¹ applied as in `omega_from_qdot`";
 const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ \
 (unrolled LDLᵀ of J in a minimum-degree order), state (q, q̇)";
 

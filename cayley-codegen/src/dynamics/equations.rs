@@ -92,7 +92,7 @@ pub(crate) struct Equations {
     pub(crate) lagrange: Ldlt,
     /// Table 2 route: (AᵀJA) ω̇ = g − gyro − (ṗ − AᵀJAω̇), in (t, q, ω).
     pub(crate) table2: Ldlt,
-    /// Fast route: the pivots of J and ω̇ = A⁻¹(q̈ − Ȧω), in (t, q, ω).
+    /// Fast route: the pivots of J and ω̇ = A⁻¹q̈ + vec(ΩQΩ) (= A⁻¹(q̈ − Ȧω)), in (t, q, ω).
     pub(crate) fast_pivots: Vec<Id>,
     /// Fast route ω̇.
     pub(crate) fast_wdot: Matrix,
@@ -275,12 +275,13 @@ impl Equations {
             .zip(qdot_of_w.data().iter().copied())
             .collect();
 
-        // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω).
+        // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ) (module docs).
         let h_fast = Matrix::column(g.substitute_many(h_lag.data(), &sigma));
         let fast = ldlt_solve_in_order(&mut g, &model.j, &h_fast, &order);
-        let adot_w = directional(&mut g, &qdot_of_w, &q, &qdot_of_w);
-        let acc = fast.solution.sub(&mut g, &adot_w);
-        let fast_wdot = a_inverse(&mut g, n, &qv, &qm, &acc);
+        let wdot_acc = a_inverse(&mut g, n, &qv, &qm, &fast.solution);
+        let oq = om.matmul(&mut g, &qm);
+        let oqo = vec_of_skew(&mut g, n, |g, i, k| product_entry(g, &oq, &om, i, k));
+        let fast_wdot = wdot_acc.add(&mut g, &oqo);
 
         // Table 2, in (q, ω).
         let sigma_a: HashMap<Id, Id> = qd

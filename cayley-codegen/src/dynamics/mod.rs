@@ -71,11 +71,16 @@
 //! **Fast route** (`rhs`, issue 6). Table 2 is the Lagrange equations written in the quasi
 //! velocities ω = A⁻¹q̇ (CONVENTIONS.md), and q̈ = Ȧω + Aω̇, so
 //!
-//! q̈ = J⁻¹ h(q, Aω),   ω̇ = A⁻¹(q̈ − Ȧω),   Ȧω = Σ_s ∂(Aω)/∂q_s (Aω)_s.
+//! q̈ = J⁻¹ h(q, Aω),   ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ).
+//!
+//! The last form needs no derivative of A: differentiating Q̇ = ½(I+Q)Ω(I−Q) (Eq. 8) gives
+//! Q̈ = ½[Q̇Ω(I−Q) + (I+Q)Ω̇(I−Q) − (I+Q)ΩQ̇], and with (I+Q)⁻¹Q̇ = ½Ω(I−Q),
+//! Q̇(I−Q)⁻¹ = ½(I+Q)Ω (Eq. 8 again) this is Ω̇ = 2(I+Q)⁻¹Q̈(I−Q)⁻¹ + ΩQΩ, where the first term
+//! is A⁻¹q̈ (Eq. 7) and ΩQΩ is skew. So −A⁻¹Ȧω = vec(ΩQΩ) for every N (N = 2: −ω²q).
 //!
 //! It never forms AᵀJA (a dense M×M triple product and a dense factorization): it factors J
 //! itself, whose block sparsity survives (spacecraft: J = diag(B'ᵀJ'B', mI), one 3×3 block and
-//! three divisions); Ȧω is one forward tangent sweep of the bilinear q̇ = Aω (∂A/∂q is linear);
+//! three divisions); Ȧω is never formed (vec(ΩQΩ), one skew product, replaces A⁻¹Ȧω);
 //! A⁻¹ is applied in the closed form above. Everything shared between the terms (Q, q̇, J and its
 //! pivots, the forces) is computed once: the route is a single straight-line program.
 //!
@@ -109,7 +114,7 @@
 //! | momentum wheels (N = 4) | 972 | 2 292 | 610 | 90 | 123 |
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
-//! already simplified) give `rhs` 1 301 and 968 flops. Before issue 6's work on the program
+//! already simplified) give `rhs` 1 180 and 867 flops. Before issue 6's work on the program
 //! builder the table read 1 718 / 2 984 / 1 294 (spacecraft) and 1 329 / 2 854 / 879 (wheels).
 //! What made the difference (spacecraft `rhs` / wheels `rhs`, model files):
 //!
@@ -121,15 +126,19 @@
 //!   → 1 301 and → 1 008;
 //! - a minimum-degree elimination order for the LDLᵀ of J (below): the wheel model's J =
 //!   [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]] is eliminated through its diagonal block first:
-//!   → 968 (wheels; the spacecraft's block-diagonal J gains nothing).
+//!   → 968 (wheels; the spacecraft's block-diagonal J gains nothing);
+//! - ω̇ = A⁻¹q̈ + vec(ΩQΩ) instead of A⁻¹(q̈ − Ȧω) with Ȧω by a forward sweep of q̇ = Aω:
+//!   → 1 180 and → 867.
 //!
 //! CasADi's C for the same spacecraft RHS needs about 2 800 flops. The wheel model meets the
-//! issue-6 target of ≤ 1 000; the spacecraft does **not** (1 301–1 379). What is left there: the
-//! Lagrange part (`lagrange_rhs`, ≈ 950–1 020) dominates — the model's J = B'ᵀJ'B' and f, ∂T/∂q by
-//! reverse mode and J̇q̇ + K̇ by forward mode each differentiate the MRP matrix B' again; q̇ = Aω,
-//! Ȧω and A⁻¹ add ≈ 350. A route that keeps the model's ω' = B'ṡ + ω̄ as a quantity (Euler's
-//! equations in the body frame) would avoid differentiating B'ᵀJ'B', but the lowered model (J, K,
-//! T0, f) does not carry that structure.
+//! issue-6 target of ≤ 1 000; the spacecraft does **not** (1 180 from the model file). Where its
+//! flops go (programs of the intermediate results, each counted alone, so shared work is counted
+//! in each): q̇ = Aω 90; T(q, Aω) 306; ∂T/∂q by reverse mode 609; J̇q̇ + K̇ by forward mode 494;
+//! f 206; all of h 960; q̈ 996 (the LDLᵀ of the 3×3 block adds 36); A⁻¹q̈ 1 101; vec(ΩQΩ) 66.
+//! The Lagrange part dominates: the model's J = B'ᵀJ'B' and f, ∂T/∂q and J̇q̇ + K̇ each
+//! differentiate the MRP matrix B' again. A route that keeps the model's ω' = B'ṡ + ω̄ as a
+//! quantity (Euler's equations in the body frame) would avoid differentiating B'ᵀJ'B', but the
+//! lowered model (J, K, T0, f) does not carry that structure.
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
