@@ -261,6 +261,9 @@ impl Equations {
         let energy = g.sum(&[half_quad, lin, model.t0]);
         let dt_dq = Matrix::column(gradient(&mut g, energy, &q));
         let pi_rate = directional(&mut g, &pi, &q, &qdv);
+        // Common factors out of each term of h before they are combined (see the module docs).
+        let dt_dq = Matrix::column(factor_sums(&mut g, dt_dq.data()));
+        let pi_rate = Matrix::column(factor_sums(&mut g, pi_rate.data()));
         let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
         // Common factors out of h as well (see the module docs).
         let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));

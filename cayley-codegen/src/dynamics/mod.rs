@@ -114,7 +114,7 @@
 //! | momentum wheels (N = 4) | 972 | 2 292 | 610 | 90 | 123 |
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
-//! already simplified) give `rhs` 1 180 and 867 flops. Before issue 6's work on the program
+//! already simplified) give `rhs` 1 180 and 865 flops. Before issue 6's work on the program
 //! builder the table read 1 718 / 2 984 / 1 294 (spacecraft) and 1 329 / 2 854 / 879 (wheels).
 //! What made the difference (spacecraft `rhs` / wheels `rhs`, model files):
 //!
@@ -128,7 +128,9 @@
 //!   [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]] is eliminated through its diagonal block first:
 //!   → 968 (wheels; the spacecraft's block-diagonal J gains nothing);
 //! - ω̇ = A⁻¹q̈ + vec(ΩQΩ) instead of A⁻¹(q̈ − Ȧω) with Ȧω by a forward sweep of q̇ = Aω:
-//!   → 1 180 and → 867.
+//!   → 1 180 and → 867;
+//! - common factors pulled out of ∂T/∂q and of J̇q̇ + K̇ separately, before h combines them:
+//!   → 1 180 and → 865.
 //!
 //! CasADi's C for the same spacecraft RHS needs about 2 800 flops. The wheel model meets the
 //! issue-6 target of ≤ 1 000; the spacecraft does **not** (1 180 from the model file). Where its
