@@ -109,9 +109,9 @@
 //! | model | `rhs` (fast) | `rhs_table2` | `lagrange_rhs` | `qdot_from_omega` | `omega_from_qdot` |
 //! |---|---|---|---|---|---|
 //! | one-DOF (N = 2) | 11 | 17 | 1 | 4 | 4 |
-//! | random 3-DOF (N = 3) | 415 | 684 | 321 | 28 | 25 |
-//! | spacecraft (N = 4) | 1 379 | 2 490 | 1 021 | 90 | 123 |
-//! | momentum wheels (N = 4) | 972 | 2 292 | 610 | 90 | 123 |
+//! | random 3-DOF (N = 3) | 382 | 684 | 321 | 28 | 25 |
+//! | spacecraft (N = 4) | 1 258 | 2 490 | 1 021 | 90 | 123 |
+//! | momentum wheels (N = 4) | 868 | 2 292 | 605 | 90 | 123 |
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
 //! already simplified) give `rhs` 1 180 and 865 flops. Before issue 6's work on the program
