@@ -2,6 +2,8 @@
 //! whose kinetic energy and right-hand side match independent formulas.
 
 use cayley_macros::cayley_model;
+// The spacecraft is the `cayley_model!` of the models crate itself (the code the CLI runs).
+use cayley_models::generated::spacecraft::{Spacecraft, SpacecraftInputs, SpacecraftParams};
 use nalgebra::{Matrix3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -17,29 +19,6 @@ cayley_model! {
     let jp = jb + (ja + 2.0 * jt) * eye3();
     mass_matrix: block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]]);
     forces: concat(b.t() * m_ext, u);
-}
-
-cayley_model! {
-    /// Spacecraft orbit and attitude as one 4-D rotation (the paper's first example).
-    pub struct Spacecraft;
-    coords: [s1, s2, s3, x1, x2, x3];
-    params: { jp: Sym3, m: f64, mu: f64, mean_motion: f64, damping: f64 }
-    let s = vec3(s1, s2, s3);
-    let x = vec3(x1, x2, x3);
-    let ss = dot(s, s);
-    let sk = skew(s);
-    let b = 4.0 / (1.0 + ss).powi(2) * ((1.0 - ss) * eye3() - 2.0 * sk + 2.0 * outer(s, s));
-    let c1 = eye3() + (8.0 * sk * sk - 4.0 * (1.0 - ss) * sk) / (1.0 + ss).powi(2);
-    let wbar = mean_motion * c1 * vec3(0.0, 0.0, 1.0);
-    let w = b * der(s) + wbar;
-    let r = norm(x);
-    let a = c1 * vec3(1.0, 0.0, 0.0);
-    let torque = 3.0 * mu / r.powi(3) * cross(a, jp * a) - damping * w;
-    let force = -mu * m / r.powi(3) * x;
-    mass_matrix: block([[b.t() * jp * b, 0], [0, m * eye3()]]);
-    gyroscopic: concat(b.t() * jp * wbar, zeros(3));
-    t0: 0.5 * dot(wbar, jp * wbar);
-    forces: concat(b.t() * torque, force);
 }
 
 cayley_model! {
