@@ -101,6 +101,7 @@ impl Ctx {
             j,
             k,
             t0,
+            energy: None,
             f,
             notes: Vec::new(),
         }

@@ -52,6 +52,7 @@ fn model() -> SymbolicModel {
         j,
         k,
         t0: z,
+        energy: None,
         f,
         notes: vec![],
     }
@@ -167,5 +168,49 @@ fn forbidden_and_unknown_symbols_are_typed_errors() {
     assert!(matches!(
         generate(&m),
         Err(DynamicsError::InvalidName { .. })
+    ));
+}
+
+/// T = ½ m q̇·q̇ + ½ c (q·q̇)², the energy of [`model`]'s J = m I + c q qᵀ (K = 0, T0 = 0), or
+/// without the `c` term when `complete` is false.
+fn bead_energy(m: &mut SymbolicModel, complete: bool) -> cayley_codegen::expr::Id {
+    let g = &mut m.graph;
+    let mass = g.sym(SymbolKind::Param, "m", 0);
+    let c = g.sym(SymbolKind::Param, "c", 0);
+    let qv = Matrix::column(m.q.clone());
+    let qdv = Matrix::column(m.qdot.clone());
+    let v2 = qdv.dot(g, &qdv);
+    let p = qv.dot(g, &qdv);
+    let p2 = g.powi(p, 2);
+    let a = g.product(&[mass, v2]);
+    let b = g.product(&[c, p2]);
+    let terms = if complete {
+        vec![(a, 0.5), (b, 0.5)]
+    } else {
+        vec![(a, 0.5)]
+    };
+    g.linear_combination(0.0, &terms)
+}
+
+#[test]
+fn a_kinetic_energy_must_match_j_k_and_t0() {
+    let mut m = model();
+    m.energy = Some(bead_energy(&mut m, true));
+    assert!(generate(&m).is_ok());
+    // Missing the ½ c (q·q̇)² term: J says otherwise.
+    let mut m = model();
+    m.energy = Some(bead_energy(&mut m, false));
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::InconsistentEnergy { .. })
+    ));
+    // T may not depend on the inputs.
+    let mut m = model();
+    let t = bead_energy(&mut m, true);
+    let u = m.graph.sym(SymbolKind::Input, "u", 0);
+    m.energy = Some(m.graph.add(t, u));
+    assert!(matches!(
+        generate(&m),
+        Err(DynamicsError::ForbiddenDependency { what: "T", .. })
     ));
 }

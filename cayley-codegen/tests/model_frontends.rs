@@ -27,6 +27,7 @@ fn fingerprint(m: &SymbolicModel) -> String {
         ("K", m.k.data()),
         ("f", m.f.data()),
         ("T0", &[m.t0][..]),
+        ("T", &m.energy.into_iter().collect::<Vec<_>>()[..]),
     ] {
         for &id in ids {
             s.push_str(&format!("{what} {}\n", m.graph.display(id)));

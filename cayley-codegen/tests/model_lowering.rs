@@ -1,6 +1,9 @@
 //! Lowering is right: J, K, T0 and f of the paper's wheel and spacecraft models (as written in
 //! `models/models/*.toml` and the macro fixtures) evaluated by the interpreter at random points
 //! equal an independent nalgebra computation of the paper's formulas (CONVENTIONS.md) to 1e-13.
+//! The model files and the macro fixtures `<model>.body` give T itself (`kinetic_energy`; J, K,
+//! T0 derived from it), the fixtures `<model>_parts.body` give J, K and T0: both forms are
+//! checked against the same formulas, and T against ½ q̇ᵀJq̇ + q̇ᵀK + T0 of the nalgebra J, K, T0.
 
 use std::collections::HashMap;
 use std::str::FromStr;
@@ -90,9 +93,10 @@ fn check_wheels(model: &SymbolicModel) {
         let (ja, jt) = (rng.gen_range(1.0..20.0), rng.gen_range(0.5..2.0));
         let u = Vector3::from_fn(|_, _| rng.gen_range(-5.0..5.0));
         let mext = Vector3::from_fn(|_, _| rng.gen_range(-5.0..5.0));
+        let qd: Vec<f64> = (0..6).map(|_| rng.gen_range(-1.0..1.0)).collect();
         let mut env = Env {
             q: q.iter().chain(th.iter()).copied().collect(),
-            qd: vec![0.0; 6],
+            qd: qd.clone(),
             ..Env::default()
         };
         env.set(SymbolKind::Param, "jb", flat(&jb));
@@ -127,6 +131,15 @@ fn check_wheels(model: &SymbolicModel) {
             &DMatrix::zeros(1, 1),
         );
         assert_close("wheels f", &eval_mat(model, model.f.data(), 6, &env), &f);
+        if let Some(t) = model.energy {
+            let qd = DVector::from_vec(qd);
+            let want = 0.5 * qd.dot(&(&j * &qd));
+            assert_close(
+                "wheels T",
+                &eval_mat(model, &[t], 1, &env),
+                &DMatrix::from_element(1, 1, want),
+            );
+        }
     }
 }
 
@@ -218,27 +231,78 @@ fn check_spacecraft(model: &SymbolicModel) {
             &eval_mat(model, model.f.data(), 6, &env),
             &f,
         );
+        if let Some(t) = model.energy {
+            let qd = DVector::from_iterator(6, sd.iter().chain(v.iter()).copied());
+            let want = 0.5 * qd.dot(&(&j * &qd)) + qd.dot(&kk) + t0;
+            assert_close(
+                "spacecraft T",
+                &eval_mat(model, &[t], 1, &env),
+                &DMatrix::from_element(1, 1, want),
+            );
+        }
     }
 }
 
 #[test]
 fn wheels_file_lowers_to_the_papers_j_and_f() {
-    check_wheels(&toml_model("wheels"));
+    let model = toml_model("wheels");
+    assert!(model.energy.is_some(), "the file gives T");
+    check_wheels(&model);
 }
 
 #[test]
 fn wheels_macro_lowers_to_the_papers_j_and_f() {
-    check_wheels(&macro_model("wheels"));
+    let model = macro_model("wheels");
+    assert!(model.energy.is_some(), "the fixture gives T");
+    check_wheels(&model);
+    let model = macro_model("wheels_parts");
+    assert!(model.energy.is_none(), "the fixture gives J");
+    check_wheels(&model);
 }
 
 #[test]
 fn spacecraft_file_lowers_to_the_papers_j_k_t0_and_f() {
-    check_spacecraft(&toml_model("spacecraft"));
+    let model = toml_model("spacecraft");
+    assert!(model.energy.is_some(), "the file gives T");
+    check_spacecraft(&model);
 }
 
 #[test]
 fn spacecraft_macro_lowers_to_the_papers_j_k_t0_and_f() {
-    check_spacecraft(&macro_model("spacecraft"));
+    let model = macro_model("spacecraft");
+    assert!(model.energy.is_some(), "the fixture gives T");
+    check_spacecraft(&model);
+    let model = macro_model("spacecraft_parts");
+    assert!(model.energy.is_none(), "the fixture gives J, K and T0");
+    check_spacecraft(&model);
+}
+
+/// The same padded model with T given as `kinetic_energy`: T gains ½ q̇₆² for the fictitious
+/// coordinate, J its unit mass, and the generator accepts T as consistent with J, K and T0.
+#[test]
+fn padding_a_kinetic_energy_adds_the_fictitious_coordinates_energy() {
+    let body = "pub struct Five; coords: [a, b, c, d, e]; params: { k: f64 }
+        let v = der(vec(a, b, c, d, e));
+        kinetic_energy: 0.5 * dot(v, diag(1.0 + a * a, 2.0, 3.0, 4.0, 5.0) * v) + a * der(a);
+        forces: -k * vec(a, b, c, d, e) - v;";
+    let m = lower_tokens(TokenStream::from_str(body).unwrap()).unwrap();
+    let mut env = Env {
+        q: vec![0.3, 0.1, 0.2, 0.4, 0.5, 0.0],
+        qd: vec![1.0, 2.0, 3.0, 4.0, 5.0, 7.0],
+        ..Env::default()
+    };
+    env.set(SymbolKind::Param, "k", vec![2.0]);
+    let j = eval_mat(&m, m.j.data(), 6, &env);
+    let want = DMatrix::from_diagonal(&DVector::from_vec(vec![1.09, 2.0, 3.0, 4.0, 5.0, 1.0]));
+    assert_close("padded J from T", &j, &want);
+    let k = eval_mat(&m, m.k.data(), 6, &env);
+    let kw = DMatrix::from_column_slice(6, 1, &[0.3, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_close("padded K from T", &k, &kw);
+    // ½ Σ Jᵢᵢ q̇ᵢ² + a ȧ with the fictitious ½ · 7².
+    let t = m.graph.eval(m.energy.unwrap(), &|s| env.get(s));
+    let tw = 0.5 * (1.09 + 8.0 + 27.0 + 64.0 + 125.0 + 49.0) + 0.3;
+    assert!((t - tw).abs() <= 1e-13 * tw, "{t} vs {tw}");
+    assert!(cayley_codegen::dynamics::generate(&m).is_ok());
 }
 
 /// A 5-coordinate model is padded to N = 4 (M = 6): unit mass, zero K and f on the fictitious

@@ -61,10 +61,8 @@ pub mod spacecraft {
         let a = c1 * vec3(1.0, 0.0, 0.0);
         let torque = 3.0 * mu / r.powi(3) * cross(a, jp * a) - damping * w;
         let force = -mu * m / r.powi(3) * x;
-        // Eq. (21)
-        mass_matrix: block([[b.t() * jp * b, 0], [0, m * eye3()]]);
-        gyroscopic: concat(b.t() * jp * wbar, zeros(3));
-        t0: 0.5 * dot(wbar, jp * wbar);
+        // Eq. (20): T = ½ ω'ᵀJ'ω' + ½ m ẋᵀẋ
+        kinetic_energy: 0.5 * dot(w, jp * w) + 0.5 * m * dot(der(x), der(x));
         // Eq. (36)
         forces: concat(b.t() * torque, force);
     }

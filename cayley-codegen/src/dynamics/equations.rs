@@ -207,13 +207,20 @@ fn factored(g: &mut Graph, model: &SymbolicModel) -> SymbolicModel {
     roots.extend_from_slice(model.k.data());
     roots.push(model.t0);
     roots.extend_from_slice(model.f.data());
+    roots.extend(model.energy);
     let new = factor_sums(g, &roots);
     let mut out = model.clone();
     let (mj, mk) = (model.j.data().len(), model.k.data().len());
     out.j = Matrix::from_vec(model.j.rows(), model.j.cols(), new[..mj].to_vec());
     out.k = Matrix::from_vec(model.k.rows(), model.k.cols(), new[mj..mj + mk].to_vec());
     out.t0 = new[mj + mk];
-    out.f = Matrix::from_vec(model.f.rows(), model.f.cols(), new[mj + mk + 1..].to_vec());
+    let mf = model.f.data().len();
+    out.f = Matrix::from_vec(
+        model.f.rows(),
+        model.f.cols(),
+        new[mj + mk + 1..][..mf].to_vec(),
+    );
+    out.energy = model.energy.map(|_| new[mj + mk + 1 + mf]);
     out
 }
 
@@ -252,14 +259,27 @@ impl Equations {
         });
         let w_of_qdot = a_inverse(&mut g, n, &qv, &qm, &qdv);
 
-        // Lagrange side, in (q, q̇).
-        let jqd = model.j.mul_vec(&mut g, &qdv);
-        let pi = jqd.add(&mut g, &model.k);
-        let quad = qdv.dot(&mut g, &jqd);
-        let lin = qdv.dot(&mut g, &model.k);
-        let half_quad = g.scale(0.5, quad);
-        let energy = g.sum(&[half_quad, lin, model.t0]);
-        let dt_dq = Matrix::column(gradient(&mut g, energy, &q));
+        // Lagrange side, in (q, q̇). With T as the model wrote it, ∂T/∂q and π = ∂T/∂q̇ come from
+        // one reverse sweep over T; otherwise T and π are assembled from J, K and T0.
+        let (energy, dt_dq, pi) = if let Some(t) = model.energy {
+            let mut vars = q.clone();
+            vars.extend_from_slice(&qd);
+            let grad = gradient(&mut g, t, &vars);
+            (
+                t,
+                Matrix::column(grad[..m].to_vec()),
+                Matrix::column(grad[m..].to_vec()),
+            )
+        } else {
+            let jqd = model.j.mul_vec(&mut g, &qdv);
+            let pi = jqd.add(&mut g, &model.k);
+            let quad = qdv.dot(&mut g, &jqd);
+            let lin = qdv.dot(&mut g, &model.k);
+            let half_quad = g.scale(0.5, quad);
+            let energy = g.sum(&[half_quad, lin, model.t0]);
+            let dt_dq = Matrix::column(gradient(&mut g, energy, &q));
+            (energy, dt_dq, pi)
+        };
         let pi_rate = directional(&mut g, &pi, &q, &qdv);
         // Common factors out of each term of h before they are combined (see the module docs).
         let dt_dq = Matrix::column(factor_sums(&mut g, dt_dq.data()));

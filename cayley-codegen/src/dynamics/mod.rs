@@ -54,7 +54,11 @@
 //!
 //! ∂T/∂q by one **reverse-mode** sweep over T (all M partials at once, ≈ 3× the cost of T instead
 //! of M×), and J̇q̇ + K̇ by one **forward-mode** tangent sweep over π along q̇ (q → q + εq̇,
-//! ∂/∂ε, ε = 0). q̈ by an unrolled LDLᵀ of J (no square roots; structural zeros pruned, so a
+//! ∂/∂ε, ε = 0). T is the model's own expression when it gives one
+//! ([`SymbolicModel::energy`], `kinetic_energy` of the model language: ½ ω'ᵀJ'ω' + ½ m ẋᵀẋ for
+//! the spacecraft), and then the same reverse sweep gives π = ∂T/∂q̇ as well, so the whole of h
+//! is differentiated from the structure the model wrote (ω' = B'ṡ + ω̄' computed once, its
+//! derivatives sharing B' and ω̄'); otherwise T = ½ q̇ᵀJq̇ + q̇ᵀK + T0 and π = Jq̇ + K. q̈ by an unrolled LDLᵀ of J (no square roots; structural zeros pruned, so a
 //! block-diagonal J costs only its blocks).
 //!
 //! **Table 2, faithful** (`rhs_table2`, state (q, ω)): p = Aᵀ(JAω + K) (Eq. 24);
@@ -161,7 +165,7 @@ mod equations;
 mod factor;
 mod ldlt;
 
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 
 use proc_macro2::TokenStream;
 
@@ -212,6 +216,18 @@ pub enum DynamicsError {
         what: &'static str,
         /// The symbol (`kind:name:index`).
         symbol: String,
+    },
+    /// The model's T(q, q̇) differs from ½ q̇ᵀJq̇ + q̇ᵀK + T0 (checked at pseudo-random points).
+    #[error(
+        "model `{model}`: T(q, q̇) = {energy} but ½ q̇ᵀJq̇ + q̇ᵀK + T0 = {assembled} at a test point"
+    )]
+    InconsistentEnergy {
+        /// The model.
+        model: String,
+        /// T as given (formatted).
+        energy: String,
+        /// T from J, K and T0 (formatted).
+        assembled: String,
     },
     /// A parameter or input symbol that is not a declared element.
     #[error("model `{model}`: `{symbol}` is not an element of a declared parameter or input")]
@@ -347,11 +363,12 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
             .iter()
             .any(|d| d.name == s.name && (s.index as usize) < d.shape.len())
     };
-    let check = |what: &'static str, roots: &[Id], allow_dynamic: bool| {
+    // `allow_velocity`: T may use q̇; `allow_dynamic`: f may use q̇, t and the inputs.
+    let check = |what: &'static str, roots: &[Id], allow_velocity: bool, allow_dynamic: bool| {
         for s in g.symbols(roots) {
             let allowed = match s.kind {
                 SymbolKind::Coord => coords.contains(&s),
-                SymbolKind::Velocity => allow_dynamic && vels.contains(&s),
+                SymbolKind::Velocity => (allow_velocity || allow_dynamic) && vels.contains(&s),
                 SymbolKind::Time => allow_dynamic && time.contains(&s),
                 SymbolKind::Param => {
                     if !declared(&s, &model.params) {
@@ -386,10 +403,14 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
         }
         Ok(())
     };
-    check("J", model.j.data(), false)?;
-    check("K", model.k.data(), false)?;
-    check("T0", &[model.t0], false)?;
-    check("f", model.f.data(), true)?;
+    check("J", model.j.data(), false, false)?;
+    check("K", model.k.data(), false, false)?;
+    check("T0", &[model.t0], false, false)?;
+    check("f", model.f.data(), true, true)?;
+    if let Some(t) = model.energy {
+        check("T", &[t], true, false)?;
+        check_energy(model, t)?;
+    }
     let mut out = model.clone();
     for i in 0..mp {
         for k in i + 1..mp {
@@ -397,4 +418,56 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
         }
     }
     Ok(out)
+}
+
+/// Checks that the model's T equals ½ q̇ᵀJq̇ + q̇ᵀK + T0 at three pseudo-random points (relative
+/// 1e-9: a wrong T differs at order one, rounding at order 1e-15).
+fn check_energy(model: &SymbolicModel, t: Id) -> Result<(), DynamicsError> {
+    let g = &model.graph;
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut roots: Vec<Id> = vec![t, model.t0];
+    roots.extend_from_slice(model.j.data());
+    roots.extend_from_slice(model.k.data());
+    let symbols = g.symbols(&roots);
+    for _ in 0..3 {
+        let vals: HashMap<Symbol, f64> = symbols
+            .iter()
+            .map(|s| {
+                state ^= state << 13;
+                state ^= state >> 7;
+                state ^= state << 17;
+                (
+                    s.clone(),
+                    0.2 + 0.6 * ((state >> 11) as f64 / (1u64 << 53) as f64),
+                )
+            })
+            .collect();
+        let env = |s: &Symbol| vals.get(s).copied().unwrap_or(0.5);
+        let qd: Vec<f64> = model.qdot.iter().map(|&v| g.eval(v, &env)).collect();
+        let mp = qd.len();
+        let mut assembled = g.eval(model.t0, &env);
+        let mut scale = assembled.abs();
+        for r in 0..mp {
+            let kr = g.eval(model.k.at(r), &env) * qd[r];
+            assembled += kr;
+            scale += kr.abs();
+            for c in 0..mp {
+                let jrc = 0.5 * qd[r] * g.eval(model.j.get(r, c), &env) * qd[c];
+                assembled += jrc;
+                scale += jrc.abs();
+            }
+        }
+        let energy = g.eval(t, &env);
+        if !(energy.is_finite() && assembled.is_finite()) {
+            continue;
+        }
+        if (energy - assembled).abs() > 1e-9 * scale.max(f64::MIN_POSITIVE) {
+            return Err(DynamicsError::InconsistentEnergy {
+                model: model.name.clone(),
+                energy: format!("{energy:e}"),
+                assembled: format!("{assembled:e}"),
+            });
+        }
+    }
+    Ok(())
 }

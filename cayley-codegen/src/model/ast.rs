@@ -101,6 +101,8 @@ pub struct ModelSource {
     pub inputs: Vec<DeclSrc>,
     /// `let` bindings, in order.
     pub lets: Vec<(Name, Expr)>,
+    /// T(q, q̇), the kinetic energy (instead of `mass_matrix`, `gyroscopic` and `t0`).
+    pub kinetic_energy: Option<Expr>,
     /// J(q).
     pub mass_matrix: Option<Expr>,
     /// K(q).
@@ -128,6 +130,7 @@ impl ModelSource {
             params: Vec::new(),
             inputs: Vec::new(),
             lets: Vec::new(),
+            kinetic_energy: None,
             mass_matrix: None,
             gyroscopic: None,
             t0: None,

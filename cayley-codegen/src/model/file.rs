@@ -24,8 +24,8 @@
 //! q = "vec3(q1, q2, q3)"
 //!
 //! [dynamics]
-//! mass_matrix = "..."
-//! gyroscopic = "..."             # optional
+//! mass_matrix = "..."            # J(q); or instead of these three lines
+//! gyroscopic = "..."             # optional          kinetic_energy = "..."  (T(q, q̇))
 //! t0 = "..."                     # optional
 //! forces = "..."
 //! ```
@@ -63,6 +63,7 @@ struct FileModel {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Dynamics {
+    kinetic_energy: Option<Spanned<String>>,
     mass_matrix: Option<Spanned<String>>,
     gyroscopic: Option<Spanned<String>>,
     t0: Option<Spanned<String>>,
@@ -285,7 +286,7 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
         None => {
             errors.push(ModelError::new(
                 Loc::File(0, 0),
-                "missing table `[dynamics]` (with `mass_matrix` and `forces`)",
+                "missing table `[dynamics]` (with `kinetic_energy` or `mass_matrix`, and `forces`)",
             ));
             model
                 .failed
@@ -295,6 +296,11 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
             model.loc = file_loc(&d.span());
             let d = d.get_ref();
             for (key, value, slot) in [
+                (
+                    "kinetic_energy",
+                    &d.kinetic_energy,
+                    &mut model.kinetic_energy,
+                ),
                 ("mass_matrix", &d.mass_matrix, &mut model.mass_matrix),
                 ("gyroscopic", &d.gyroscopic, &mut model.gyroscopic),
                 ("t0", &d.t0, &mut model.t0),

@@ -8,7 +8,7 @@
 
 use std::collections::HashMap;
 
-use crate::expr::{Graph, Id, Symbol, SymbolKind};
+use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
 use crate::linalg::Matrix;
 
 use super::ast::{BinOp, Expr, ExprKind, ModelSource, Name};
@@ -374,15 +374,57 @@ impl Lowerer<'_> {
             let b = v.map_or(Binding::Poisoned, Binding::Let);
             self.declare(name, "`let`", b);
         }
-        // Outputs.
+        // Outputs. The kinetic energy is given either as T(q, q̇) or as J, K and T0.
         let missing = |k: &str| !src.failed.iter().any(|f| f == k);
+        let energy = src
+            .kinetic_energy
+            .as_ref()
+            .and_then(|e| self.output(e, "kinetic_energy", 1, 1, Output::Energy))
+            .map(|v| v.at(0));
+        if let Some(e) = &src.kinetic_energy {
+            for (key, given) in [
+                ("mass_matrix", src.mass_matrix.as_ref()),
+                ("gyroscopic", src.gyroscopic.as_ref()),
+                ("t0", src.t0.as_ref()),
+            ] {
+                if let Some(other) = given {
+                    self.err(
+                        other.loc,
+                        format!(
+                            "`{key}` given together with `kinetic_energy`: give either T(q, q̇) as \
+                             `kinetic_energy`, or J, K and T0 as `mass_matrix`, `gyroscopic`, `t0`"
+                        ),
+                    );
+                }
+            }
+            if let Some(t) = energy {
+                if let Err(l) = velocity_degree(&self.g, t) {
+                    let what = match l {
+                        NotQuadratic::Degree(d) => format!("it has terms of degree {d}"),
+                        NotQuadratic::Function => {
+                            "a velocity appears inside a function, a division or a negative power"
+                                .to_string()
+                        }
+                    };
+                    self.err(
+                        e.loc,
+                        format!(
+                            "`kinetic_energy` must be a polynomial of degree at most 2 in the \
+                             velocities (T = ½ q̇ᵀJ(q)q̇ + q̇ᵀK(q) + T0(q)), but {what}"
+                        ),
+                    );
+                }
+            }
+        }
         let j = match &src.mass_matrix {
-            Some(e) => self.output(e, "mass_matrix", m, m, false),
+            Some(e) => self.output(e, "mass_matrix", m, m, Output::Configuration),
+            None if src.kinetic_energy.is_some() => None,
             None => {
-                if missing("mass_matrix") {
+                if missing("mass_matrix") && missing("kinetic_energy") {
                     self.err(
                         src.loc,
-                        "missing `mass_matrix: ...` (J(q), one row and column per coordinate)",
+                        "missing `mass_matrix: ...` (J(q), one row and column per coordinate) or \
+                         `kinetic_energy: ...` (T(q, q̇))",
                     );
                 }
                 None
@@ -391,13 +433,13 @@ impl Lowerer<'_> {
         let k = src
             .gyroscopic
             .as_ref()
-            .and_then(|e| self.output(e, "gyroscopic", m, 1, false));
+            .and_then(|e| self.output(e, "gyroscopic", m, 1, Output::Configuration));
         let t0 = src
             .t0
             .as_ref()
-            .and_then(|e| self.output(e, "t0", 1, 1, false));
+            .and_then(|e| self.output(e, "t0", 1, 1, Output::Configuration));
         let f = match &src.forces {
-            Some(e) => self.output(e, "forces", m, 1, true),
+            Some(e) => self.output(e, "forces", m, 1, Output::Forces),
             None => {
                 if missing("forces") {
                     self.err(
@@ -407,6 +449,15 @@ impl Lowerer<'_> {
                 }
                 None
             }
+        };
+        // J, K and T0 from T: the Hessian, the gradient at q̇ = 0 and the value at q̇ = 0 (exact,
+        // T being quadratic in q̇).
+        let (j, k, t0) = match energy {
+            Some(t) if self.errors.is_empty() && m > 0 => {
+                let (j, k, t0) = split_energy(&mut self.g, t, &self.qdot[..m]);
+                (Some(j), Some(k), Some(Matrix::from_vec(1, 1, vec![t0])))
+            }
+            _ => (j, k, t0),
         };
         // (Without coordinates J's size was not checked: only a square J is tested for symmetry.)
         let jloc = src.mass_matrix.as_ref().map_or(src.loc, |e| e.loc);
@@ -420,6 +471,15 @@ impl Lowerer<'_> {
         let g = &mut self.g;
         let k = k.unwrap_or_else(|| Matrix::zeros(g, m, 1));
         let t0 = t0.map_or_else(|| g.zero(), |v| v.at(0));
+        // The fictitious coordinates have unit mass: ½ q̇ᵢ² each in T.
+        let energy = energy.map(|t| {
+            let mut terms = vec![(t, 1.0)];
+            for &qd in &self.qdot[m..mp] {
+                let sq = g.powi(qd, 2);
+                terms.push((sq, 0.5));
+            }
+            g.linear_combination(0.0, &terms)
+        });
         // Padding with fictitious coordinates (see `symbolic` module docs).
         let (j, k, f) = if mp > m {
             let (z, o) = (g.zero(), g.one());
@@ -494,6 +554,7 @@ impl Lowerer<'_> {
             j,
             k,
             t0,
+            energy,
             f,
             notes,
         })
@@ -506,7 +567,7 @@ impl Lowerer<'_> {
         key: &str,
         rows: usize,
         cols: usize,
-        forces: bool,
+        kind: Output,
     ) -> Option<Matrix> {
         let v = self.expr(e)?;
         let mut ok = true;
@@ -516,7 +577,7 @@ impl Lowerer<'_> {
                 "mass_matrix" => {
                     format!("{rows}×{rows} (one row and column per coordinate, M = {rows})")
                 }
-                "t0" => "a scalar".to_string(),
+                "t0" | "kinetic_energy" => "a scalar".to_string(),
                 _ => format!("a vector of length M = {rows} (one entry per coordinate)"),
             };
             self.err(
@@ -525,24 +586,34 @@ impl Lowerer<'_> {
             );
             ok = false;
         }
-        if !forces {
-            let what = if key == "mass_matrix" {
-                "the mass matrix J"
-            } else if key == "t0" {
-                "T0"
-            } else {
-                "K"
+        if kind != Output::Forces {
+            let what = match key {
+                "mass_matrix" => "the mass matrix J",
+                "t0" => "T0",
+                "kinetic_energy" => "the kinetic energy T",
+                _ => "K",
             };
-            if let Some(l) = v.deps.velocity {
-                self.err(l, format!("`{key}` uses a velocity, but {what} must depend on the coordinates and parameters only"));
+            let deps = if kind == Output::Energy {
+                "the coordinates, velocities and parameters"
+            } else {
+                "the coordinates and parameters"
+            };
+            if let (Output::Configuration, Some(l)) = (kind, v.deps.velocity) {
+                self.err(
+                    l,
+                    format!("`{key}` uses a velocity, but {what} must depend on {deps} only"),
+                );
                 ok = false;
             }
             if let Some(l) = v.deps.input {
-                self.err(l, format!("`{key}` uses an input, but {what} must depend on the coordinates and parameters only (inputs belong in `forces`)"));
+                self.err(l, format!("`{key}` uses an input, but {what} must depend on {deps} only (inputs belong in `forces`)"));
                 ok = false;
             }
             if let Some(l) = v.deps.time {
-                self.err(l, format!("`{key}` uses the time `t`, but {what} must depend on the coordinates and parameters only"));
+                self.err(
+                    l,
+                    format!("`{key}` uses the time `t`, but {what} must depend on {deps} only"),
+                );
                 ok = false;
             }
         }
@@ -1493,4 +1564,91 @@ fn inverse(g: &mut Graph, m: &Matrix, d: Id) -> Matrix {
             Matrix::from_vec(3, 3, data)
         }
     }
+}
+
+/// Which output item is lowered: what it may depend on.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Output {
+    /// J, K, T0: coordinates and parameters only.
+    Configuration,
+    /// T: coordinates, velocities and parameters.
+    Energy,
+    /// f: anything.
+    Forces,
+}
+
+/// Why an expression is not a polynomial of degree ≤ 2 in the velocities.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum NotQuadratic {
+    /// A polynomial of this (higher) degree.
+    Degree(u32),
+    /// A velocity under a function, a division or a negative power.
+    Function,
+}
+
+/// The degree of `e` as a polynomial in the velocity symbols, or why it is not one of degree ≤ 2.
+///
+/// Structural and exact on the DAG: a sum has the largest degree of its terms, a product the sum
+/// of its factors' degrees times their exponents; a velocity under a function, `atan2` or a
+/// negative power makes it no polynomial at all. (So `ṡ·ṡ/(1 + s²)` is accepted and
+/// `1/(1 + ṡ²)` is not.)
+fn velocity_degree(g: &Graph, e: Id) -> Result<u32, NotQuadratic> {
+    let mut degree: HashMap<Id, u32> = HashMap::new();
+    for id in g.reachable(&[e]) {
+        let d = match g.node(id) {
+            Node::Const(_) => 0,
+            Node::Sym(s) => u32::from(s.kind == SymbolKind::Velocity),
+            Node::Add { terms, .. } => terms.iter().map(|(t, _)| degree[t]).max().unwrap_or(0),
+            Node::Mul { factors } => {
+                let mut d = 0u32;
+                for &(b, p) in factors {
+                    let db = degree[&b];
+                    if db > 0 && p < 0 {
+                        return Err(NotQuadratic::Function);
+                    }
+                    d = d.saturating_add(db.saturating_mul(p.unsigned_abs()));
+                }
+                d
+            }
+            Node::Unary(_, x) => {
+                if degree[x] > 0 {
+                    return Err(NotQuadratic::Function);
+                }
+                0
+            }
+            Node::Atan2(y, x) => {
+                if degree[y] > 0 || degree[x] > 0 {
+                    return Err(NotQuadratic::Function);
+                }
+                0
+            }
+        };
+        degree.insert(id, d);
+    }
+    match degree[&e] {
+        d if d > 2 => Err(NotQuadratic::Degree(d)),
+        d => Ok(d),
+    }
+}
+
+/// J, K and T0 of a kinetic energy `t` quadratic in the velocities `qdot`: J = ∂²T/∂q̇² (lower
+/// triangle derived, upper mirrored), K = ∂T/∂q̇ at q̇ = 0, T0 = T at q̇ = 0. Exact for a
+/// quadratic T (its Taylor series in q̇ stops at the second term).
+fn split_energy(g: &mut Graph, t: Id, qdot: &[Id]) -> (Matrix, Matrix, Id) {
+    let m = qdot.len();
+    let zero = g.zero();
+    let at_rest: HashMap<Id, Id> = qdot.iter().map(|&v| (v, zero)).collect();
+    let grad: Vec<Id> = qdot.iter().map(|&v| g.diff(t, v)).collect();
+    let mut j = Matrix::zeros(g, m, m);
+    for (r, &gr) in grad.iter().enumerate() {
+        for (c, &qc) in qdot.iter().enumerate().take(r + 1) {
+            let h = g.diff(gr, qc);
+            let h = g.substitute(h, &at_rest);
+            j.set(r, c, h);
+            j.set(c, r, h);
+        }
+    }
+    let k = Matrix::column(g.substitute_many(&grad, &at_rest));
+    let t0 = g.substitute(t, &at_rest);
+    (j, k, t0)
 }

@@ -3,6 +3,11 @@
 //!
 //! A model describes a mechanical system by its kinetic energy
 //! T = ½ q̇ᵀ J(q) q̇ + q̇ᵀ K(q) + T0(q) and its generalized forces f(q, q̇, t, params, inputs).
+//! T is given either as the expression T(q, q̇) itself (`kinetic_energy`, e.g. ½ ω'ᵀJ'ω' with
+//! ω' = B'ṡ + ω̄', as the paper writes it) or by its three parts J, K and T0 (`mass_matrix`,
+//! `gyroscopic`, `t0`). Both describe the same system; the first is usually shorter and gives
+//! faster code (the generated `rhs` differentiates T as written, ½ ω'ᵀJ'ω' costs a few dozen
+//! flops where ½ q̇ᵀ(B'ᵀJ'B')q̇ costs hundreds), and J, K, T0 are derived from it exactly.
 //! It is written either as the body of the `cayley_model!` proc-macro or as a TOML file (whose
 //! expressions are strings in the same syntax). Both front ends produce the same front-end
 //! independent description, validated and lowered by the same code into a [`SymbolicModel`],
@@ -28,11 +33,19 @@
 //!     let q = vec3(q1, q2, q3);                // named intermediate quantities, in order
 //!     let b = 2.0 / (1.0 + dot(q, q)) * (eye3() - skew(q));
 //!     let jp = jb + (ja + 2.0 * jt) * eye3();
+//!     let w = b * der(q);                      // body rate ω = B'q̇'
+//!     let thd = vec3(der(th1), der(th2), der(th3));
+//!     kinetic_energy: 0.5 * dot(w, jp * w) + ja * dot(w, thd) + 0.5 * ja * dot(thd, thd);
+//!     forces: concat(b.t() * m_ext, u);        // f, length M
+//! }
+//! ```
+//!
+//! or, with the same meaning, T by its parts instead of `kinetic_energy`:
+//!
+//! ```text
 //!     mass_matrix: block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]]);   // J(q), M×M
 //!     gyroscopic: zeros(6);                    // optional: K(q), length M
 //!     t0: 0.0;                                 // optional: T0(q), a scalar
-//!     forces: concat(b.t() * m_ext, u);        // f, length M
-//! }
 //! ```
 //!
 //! Items end with `;` (the `{ … }` of `params` / `inputs` needs none) and may come in any order,
@@ -58,9 +71,8 @@
 //! q = "vec3(q1, q2, q3)"
 //!
 //! [dynamics]
-//! mass_matrix = "block([[b.t() * jp * b, ja * b.t()], [ja * b, ja * eye3()]])"
-//! gyroscopic = "..."                    # optional
-//! t0 = "..."                            # optional
+//! kinetic_energy = "0.5 * dot(w, jp * w) + ja * dot(w, thd) + 0.5 * ja * dot(thd, thd)"
+//! # or instead: mass_matrix = "...", gyroscopic = "..." (optional), t0 = "..." (optional)
 //! forces = "concat(b.t() * m_ext, u)"
 //! ```
 //!
@@ -90,7 +102,7 @@
 //! - Indexing, 0-based with integer literals: `v[0]`, `m[(1, 2)]`.
 //! - Velocities: `der(x)` is the total time derivative of `x`: for a coordinate its velocity q̇,
 //!   for an expression of coordinates and `t` the chain rule Σ ∂x/∂qᵢ q̇ᵢ + ∂x/∂t (so
-//!   `der(vec3(s1, s2, s3))` is ṡ). Velocities may appear only in `forces`.
+//!   `der(vec3(s1, s2, s3))` is ṡ). Velocities may appear only in `kinetic_energy` and `forces`.
 //! - Functions; a method call `x.f(args)` means `f(x, args)` for the value functions, `x.t()` is
 //!   the transpose and `x.inverse()` is `inv(x)`:
 //!
@@ -113,11 +125,15 @@
 //!   `t` and `pi`, raw identifiers, keywords (files), `_`.
 //! - Shapes: every operation (`Mat3 * Vec2`, `dot` of a scalar, adding different shapes,
 //!   division by a non-scalar, indices out of range, ragged `block`s, …).
-//! - Outputs: `mass_matrix` M×M and symmetric (checked at pseudo-random points; J is then made
-//!   exactly symmetric from its upper triangle), `gyroscopic` and `forces` of length M, `t0`
-//!   scalar; `mass_matrix` and `forces` required; `coords` required and non-empty.
-//! - Dependencies: J, K and T0 depend on coordinates and parameters only (no velocity, input or
-//!   `t`); `der` of a parameter, an input, a velocity or a constant is an error.
+//! - Outputs: either `kinetic_energy` (a scalar, a polynomial of degree ≤ 2 in the velocities,
+//!   checked structurally: no velocity under a function, a division or a negative power; J, K
+//!   and T0 are then its Hessian in q̇, its gradient at q̇ = 0 and its value at q̇ = 0) or
+//!   `mass_matrix` (M×M and symmetric, checked at pseudo-random points; J is then made exactly
+//!   symmetric from its upper triangle) with the optional `gyroscopic` (length M) and `t0`
+//!   (scalar), never both; `forces` of length M, required; `coords` required and non-empty.
+//! - Dependencies: T depends on coordinates, velocities and parameters, J, K and T0 on
+//!   coordinates and parameters only (no input or `t` in either); `der` of a parameter, an
+//!   input, a velocity or a constant is an error.
 //! - N: 2 ≤ N ≤ 10 and N(N−1)/2 ≥ M.
 //! - Syntax: unsupported operators (`^ % == && …`), macros, paths (`std::f64::consts::PI`),
 //!   blocks, closures, casts, references, field access, `if`/`match`, non-numeric literals,

@@ -140,6 +140,11 @@ pub struct SymbolicModel {
     pub k: Matrix,
     /// T0(q) (zero if the model gives none).
     pub t0: Id,
+    /// T(q, q̇) exactly as the model wrote it (`kinetic_energy`), if it did; it equals
+    /// ½ q̇ᵀJq̇ + q̇ᵀK + T0 (the front end derives J, K and T0 from it) and plays no other role than
+    /// being a cheaper way to evaluate and differentiate T in the Lagrange equations. `None`: T is
+    /// assembled from J, K and T0.
+    pub energy: Option<Id>,
     /// Generalized forces f(q, q̇, t, params, inputs), `M × 1`.
     pub f: Matrix,
     /// Notes for the user (e.g. the padding note); not errors.

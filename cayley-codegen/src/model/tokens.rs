@@ -19,6 +19,7 @@ pub const ITEM_KEYS: &[&str] = &[
     "coords",
     "params",
     "inputs",
+    "kinetic_energy",
     "mass_matrix",
     "gyroscopic",
     "t0",
@@ -219,7 +220,7 @@ fn parse_keyed(
         syn::Error::new(
             e.span(),
             "expected a model item: `pub struct Name;`, `coords: [...]`, `params: {...}`, `let x = ...;`, \
-             `mass_matrix: ...;`, `forces: ...;`",
+             `kinetic_energy: ...;` or `mass_matrix: ...;`, `forces: ...;`",
         )
     })?;
     input.parse::<Token![:]>()?;
@@ -304,12 +305,13 @@ fn parse_keyed(
                 *target = list;
             }
         }
-        "mass_matrix" | "gyroscopic" | "t0" | "forces" => {
+        "kinetic_energy" | "mass_matrix" | "gyroscopic" | "t0" | "forces" => {
             model.failed.push(k.clone());
             let value: syn::Expr = input.parse()?;
             next = next_item(input, errors)?;
             let map = |a, b| Loc::Tokens(a, b);
             let slot = match k.as_str() {
+                "kinetic_energy" => &mut model.kinetic_energy,
                 "mass_matrix" => &mut model.mass_matrix,
                 "gyroscopic" => &mut model.gyroscopic,
                 "t0" => &mut model.t0,
