@@ -10,6 +10,17 @@
 //! [`elimination_order`] picks a minimum-degree order of the structural sparsity, so that a
 //! diagonal block is eliminated first and its coupling costs almost nothing.
 //!
+//! **The last block by its adjugate.** When the last (up to three) unknowns of the order form a
+//! structurally dense block of the Schur complement S (the spacecraft's attitude block, the
+//! wheels' B'ᵀ(J' − j_a I)B', a dense 3×3 J), that block is not factored further: its inverse is
+//! adj(S)/det(S) in closed form. It depends on the matrix only, so it is computed alongside the
+//! right-hand side b, and b then enters through one matrix–vector product instead of the
+//! sequential forward and back substitutions through S (each step waits for the previous one's
+//! multiply–add; the adjugate has one division instead of three in a chain). This shortens the
+//! critical path of the generated RHS, which an integrator's dependent stages wait on, for about
+//! 15 more flops. Its pivots are the ratios of leading principal minors, dₖ = Δₖ₊₁/Δₖ
+//! (Δ₁ = S₀₀, Δ₂ = S₀₀S₁₁ − S₁₀², Δ₃ = det S), the same numbers LDLᵀ would give.
+//!
 //! The pivots `dₖ` are returned as expressions, in elimination order. The generated code checks them, in order, after the
 //! straight-line program: the first pivot that is not `> 0` (or is not finite) is reported as
 //! `RhsError::NotPositiveDefinite { pivot, value }` and nothing is written to the output. A failed
@@ -97,25 +108,35 @@ pub(crate) fn ldlt_solve_in_order(
     let mut l = vec![vec![zero; n]; n];
     let mut pivots = Vec::with_capacity(n);
     let mut inv_pivots = Vec::with_capacity(n);
-    for j in 0..n {
-        let mut terms = vec![(h.get(j, j), 1.0)];
-        for k in 0..j {
-            if !g.is_zero(l[j][k]) {
-                terms.push((g.mul(w[j][k], l[j][k]), -1.0));
+    // The Schur complement entry (i, j), i ≥ j ≥ k, after eliminating the first k unknowns.
+    let schur = |g: &mut Graph, w: &[Vec<Id>], l: &[Vec<Id>], i: usize, j: usize, k: usize| {
+        let mut terms = vec![(h.get(i, j), 1.0)];
+        for m in 0..k {
+            if !g.is_zero(w[i][m]) && !g.is_zero(l[j][m]) {
+                terms.push((g.mul(w[i][m], l[j][m]), -1.0));
             }
         }
-        let d = g.linear_combination(0.0, &terms);
+        g.linear_combination(0.0, &terms)
+    };
+    let mut k = 0;
+    let mut last_block = None;
+    while k < n {
+        if n - k <= 3 {
+            let s: Vec<Vec<Id>> = (k..n)
+                .map(|i| (k..=i).map(|j| schur(g, &w, &l, i, j, k)).collect())
+                .collect();
+            if s.iter().flatten().all(|&e| !g.is_zero(e)) {
+                last_block = Some(s);
+                break;
+            }
+        }
+        let j = k;
+        let d = schur(g, &w, &l, j, j, j);
         let inv = g.recip(d);
         pivots.push(d);
         inv_pivots.push(inv);
         for i in j + 1..n {
-            let mut terms = vec![(h.get(i, j), 1.0)];
-            for k in 0..j {
-                if !g.is_zero(w[i][k]) && !g.is_zero(l[j][k]) {
-                    terms.push((g.mul(w[i][k], l[j][k]), -1.0));
-                }
-            }
-            let wij = g.linear_combination(0.0, &terms);
+            let wij = schur(g, &w, &l, i, j, j);
             w[i][j] = wij;
             l[i][j] = if g.is_zero(wij) {
                 zero
@@ -123,36 +144,104 @@ pub(crate) fn ldlt_solve_in_order(
                 g.mul(wij, inv)
             };
         }
+        k += 1;
     }
-    // L z = b, then y = D⁻¹ z, then Lᵀ x = y.
+    // L z = b for the factored unknowns; the reduced right-hand side of the last block.
     let mut z = Vec::with_capacity(n);
     for (i, li) in l.iter().enumerate() {
         let mut terms = vec![(b.at(i), 1.0)];
-        for (k, &zk) in z.iter().enumerate() {
-            if !g.is_zero(li[k]) && !g.is_zero(zk) {
-                terms.push((g.mul(li[k], zk), -1.0));
+        for (m, &zm) in z.iter().enumerate().take(k) {
+            if !g.is_zero(li[m]) && !g.is_zero(zm) {
+                terms.push((g.mul(li[m], zm), -1.0));
             }
         }
         z.push(g.linear_combination(0.0, &terms));
     }
     let mut x = vec![zero; n];
-    for i in (0..n).rev() {
+    if let Some(s) = last_block {
+        let (inv, minors) = adjugate_inverse(g, &s);
+        // dₚ = Δₚ₊₁/Δₚ (d₀ = Δ₁): the pivots LDLᵀ would give, for the checks only.
+        for p in 0..minors.len() {
+            pivots.push(if p == 0 {
+                minors[0]
+            } else {
+                g.div(minors[p], minors[p - 1])
+            });
+        }
+        for r in 0..n - k {
+            let mut terms = Vec::with_capacity(n - k);
+            for c in 0..n - k {
+                let e = inv[r.max(c)][r.min(c)];
+                terms.push((g.mul(e, z[k + c]), 1.0));
+            }
+            x[k + r] = g.linear_combination(0.0, &terms);
+        }
+    }
+    // y = D⁻¹ z, then Lᵀ x = y for the factored unknowns.
+    for i in (0..k).rev() {
         let yi = g.mul(z[i], inv_pivots[i]);
         let mut terms = vec![(yi, 1.0)];
-        for k in i + 1..n {
-            if !g.is_zero(l[k][i]) && !g.is_zero(x[k]) {
-                terms.push((g.mul(l[k][i], x[k]), -1.0));
+        for m in i + 1..n {
+            if !g.is_zero(l[m][i]) && !g.is_zero(x[m]) {
+                terms.push((g.mul(l[m][i], x[m]), -1.0));
             }
         }
         x[i] = g.linear_combination(0.0, &terms);
     }
     let mut solution = vec![zero; n];
-    for (k, &i) in order.iter().enumerate() {
-        solution[i] = x[k];
+    for (p, &i) in order.iter().enumerate() {
+        solution[i] = x[p];
     }
     Ldlt {
         pivots,
         solution: Matrix::column(solution),
+    }
+}
+
+/// The inverse of the symmetric 1×1, 2×2 or 3×3 matrix `s` (lower triangle, `s[i][j]` for
+/// `j ≤ i`) as adj(s)/det(s) (lower triangle, same layout), and its leading principal minors
+/// Δ₁, …, Δₙ (Δₙ = det s).
+fn adjugate_inverse(g: &mut Graph, s: &[Vec<Id>]) -> (Vec<Vec<Id>>, Vec<Id>) {
+    let e = |i: usize, j: usize| s[i.max(j)][i.min(j)];
+    // a·b − c·d
+    let cross = |g: &mut Graph, a: Id, b: Id, c: Id, d: Id| {
+        let p = g.mul(a, b);
+        let q = g.mul(c, d);
+        g.sub(p, q)
+    };
+    match s.len() {
+        1 => {
+            let inv = g.recip(e(0, 0));
+            (vec![vec![inv]], vec![e(0, 0)])
+        }
+        2 => {
+            let det = cross(g, e(0, 0), e(1, 1), e(1, 0), e(1, 0));
+            let r = g.recip(det);
+            let i00 = g.mul(e(1, 1), r);
+            let i11 = g.mul(e(0, 0), r);
+            let m = g.mul(e(1, 0), r);
+            let i10 = g.neg(m);
+            (vec![vec![i00], vec![i10, i11]], vec![e(0, 0), det])
+        }
+        _ => {
+            // Cofactors of the symmetric 3×3 matrix (lower triangle).
+            let c00 = cross(g, e(1, 1), e(2, 2), e(2, 1), e(2, 1));
+            let c10 = cross(g, e(2, 0), e(2, 1), e(1, 0), e(2, 2));
+            let c20 = cross(g, e(1, 0), e(2, 1), e(2, 0), e(1, 1));
+            let c11 = cross(g, e(0, 0), e(2, 2), e(2, 0), e(2, 0));
+            let c21 = cross(g, e(1, 0), e(2, 0), e(0, 0), e(2, 1));
+            let c22 = cross(g, e(0, 0), e(1, 1), e(1, 0), e(1, 0));
+            let t0 = g.mul(e(0, 0), c00);
+            let t1 = g.mul(e(1, 0), c10);
+            let t2 = g.mul(e(2, 0), c20);
+            let det = g.sum(&[t0, t1, t2]);
+            let r = g.recip(det);
+            let inv: Vec<Vec<Id>> = [vec![c00], vec![c10, c11], vec![c20, c21, c22]]
+                .into_iter()
+                .map(|row| row.into_iter().map(|c| g.mul(c, r)).collect())
+                .collect();
+            (inv, vec![e(0, 0), c22, det])
+        }
     }
 }
 
@@ -228,6 +317,66 @@ mod tests {
         assert_eq!(elimination_order(&g, &m), vec![1, 0, 2]);
         let dense = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "f", 3, 3);
         assert_eq!(elimination_order(&g, &dense), vec![0, 1, 2]);
+    }
+
+    /// A dense 5×5 SPD system: two unknowns by LDLᵀ, the last three by the adjugate. The solution
+    /// has a small residual and the pivots equal a plain numerical LDLᵀ's.
+    #[test]
+    fn factored_unknowns_and_the_adjugate_block_together() {
+        let mut g = Graph::new();
+        let h = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "h", 5, 5);
+        let b = Matrix::symbols(&mut g, SymbolKind::Aux, "b", 5);
+        // H = G Gᵀ + I with a fixed G (lower triangle read), b = [1, −2, 3, −4, 5].
+        let gm = [
+            [1.0, 0.3, -0.2, 0.5, 0.1],
+            [0.4, 1.2, 0.7, -0.3, 0.2],
+            [-0.6, 0.1, 0.9, 0.4, -0.5],
+            [0.2, -0.8, 0.3, 1.1, 0.6],
+            [0.5, 0.2, -0.4, 0.3, 0.8],
+        ];
+        let mut hv = [[0.0; 5]; 5];
+        for i in 0..5 {
+            for j in 0..5 {
+                hv[i][j] = (0..5).map(|k| gm[i][k] * gm[j][k]).sum::<f64>()
+                    + if i == j { 1.0 } else { 0.0 };
+            }
+        }
+        let bv = [1.0, -2.0, 3.0, -4.0, 5.0];
+        let env = |sy: &crate::expr::Symbol| {
+            let i = sy.index as usize;
+            if sy.name == "h" {
+                hv[i / 5][i % 5]
+            } else {
+                bv[i]
+            }
+        };
+        let s = ldlt_solve(&mut g, &h, &b);
+        let x: Vec<f64> = (0..5).map(|i| g.eval(s.solution.at(i), &env)).collect();
+        for i in 0..5 {
+            let r: f64 = (0..5).map(|j| hv[i][j] * x[j]).sum();
+            assert!((r - bv[i]).abs() < 1e-13, "row {i}: {r} vs {}", bv[i]);
+        }
+        // Plain LDLᵀ, numerically.
+        let mut a = hv;
+        let mut d = [0.0; 5];
+        for j in 0..5 {
+            d[j] = a[j][j];
+            let l: Vec<f64> = (0..5).map(|i| a[i][j] / d[j]).collect();
+            for i in j + 1..5 {
+                for k in j + 1..=i {
+                    a[i][k] -= l[i] * d[j] * l[k];
+                }
+            }
+        }
+        let p: Vec<f64> = s.pivots.iter().map(|&e| g.eval(e, &env)).collect();
+        for j in 0..5 {
+            assert!(
+                (p[j] - d[j]).abs() < 1e-13 * d[j],
+                "pivot {j}: {} vs {}",
+                p[j],
+                d[j]
+            );
+        }
     }
 
     #[test]

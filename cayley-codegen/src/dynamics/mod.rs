@@ -118,9 +118,10 @@
 //! | momentum wheels (N = 4) | 868 | 2 292 | 605 | 90 | 123 |
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
-//! already simplified) give `rhs` 1 180 and 865 flops. Before issue 6's work on the program
-//! builder the table read 1 718 / 2 984 / 1 294 (spacecraft) and 1 329 / 2 854 / 879 (wheels).
-//! What made the difference (spacecraft `rhs` / wheels `rhs`, model files):
+//! already simplified, both giving T as the paper writes it: `kinetic_energy`) give `rhs` **875**
+//! and **723** flops (`rhs_table2` 2 675 and 2 322). Before issue 6's work the spacecraft's `rhs`
+//! needed 1 718 flops and the wheels' 1 329. What made the difference (spacecraft `rhs` / wheels
+//! `rhs`, model files):
 //!
 //! - pairwise product and sum CSE in [`crate::program::Program::build`] (shared sub-products
 //!   `a·b` of the flat canonical products and shared sub-sums `a ± b`, greedy, most frequent
@@ -134,17 +135,18 @@
 //! - ω̇ = A⁻¹q̈ + vec(ΩQΩ) instead of A⁻¹(q̈ − Ȧω) with Ȧω by a forward sweep of q̇ = Aω:
 //!   → 1 180 and → 867;
 //! - common factors pulled out of ∂T/∂q and of J̇q̇ + K̇ separately, before h combines them:
-//!   → 1 180 and → 865.
+//!   → 1 180 and → 865;
+//! - T as the model writes it (½ ω'ᵀJ'ω' + ½ m ẋᵀẋ with ω' = B'ṡ + ω̄', instead of
+//!   ½ ṡᵀ(B'ᵀJ'B')ṡ + ṡᵀB'ᵀJ'ω̄' + ½ ω̄'ᵀJ'ω̄' + …), differentiated by one reverse sweep for ∂T/∂q
+//!   and π together and one forward sweep for π̇: → 875 and → 723. T alone costs 98 flops instead
+//!   of 216; ∂T/∂q 268 instead of 609 (spacecraft).
 //!
-//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. The wheel model meets the
-//! issue-6 target of ≤ 1 000; the spacecraft does **not** (1 180 from the model file). Where its
-//! flops go (programs of the intermediate results, each counted alone, so shared work is counted
-//! in each): q̇ = Aω 90; T(q, Aω) 306; ∂T/∂q by reverse mode 609; J̇q̇ + K̇ by forward mode 494;
-//! f 206; all of h 960; q̈ 996 (the LDLᵀ of the 3×3 block adds 36); A⁻¹q̈ 1 101; vec(ΩQΩ) 66.
-//! The Lagrange part dominates: the model's J = B'ᵀJ'B' and f, ∂T/∂q and J̇q̇ + K̇ each
-//! differentiate the MRP matrix B' again. A route that keeps the model's ω' = B'ṡ + ω̄ as a
-//! quantity (Euler's equations in the body frame) would avoid differentiating B'ᵀJ'B', but the
-//! lowered model (J, K, T0, f) does not carry that structure.
+//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. Where the spacecraft's 875 go
+//! (programs of the intermediate results, each counted alone, so shared work is counted in
+//! each): q̇ = Aω 90; f 206 (with B', C1 and ω'); ∂T/∂q 268; J̇q̇ + K̇ 352; all of h 547; J alone
+//! 145; q̈ 691 (J, its LDLᵀ and the solve add 144 to h); A⁻¹q̈ 796; vec(ΩQΩ) 66. The wheels:
+//! h 295, q̈ 546 (the 6×6 J, eliminated through its wheel block, is the largest single part),
+//! A⁻¹q̈ 681.
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
