@@ -11,7 +11,10 @@ fn the_papers_models_need_at_most_1000_flops_per_rhs() {
         ("wheels", WHEELS_RHS_FLOPS),
     ] {
         println!("{model}: rhs {flops} flops");
-        assert!(flops > 100, "{model}: {flops} flops cannot be the whole RHS");
+        assert!(
+            flops > 100,
+            "{model}: {flops} flops cannot be the whole RHS"
+        );
         assert!(flops <= 1000, "{model}: rhs needs {flops} flops (> 1 000)");
     }
 }
