@@ -25,7 +25,7 @@
 //! - [`Instr::Product`]: `(n₁·n₂·…) / (d₁·d₂·…)` left to right, `1 / (d₁·…)` without numerator.
 
 use crate::expr::{Func, Graph, Id, Node, Symbol};
-use std::collections::HashMap;
+use rustc_hash::{FxHashMap, FxHashSet};
 
 /// An operand of an instruction.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -129,13 +129,13 @@ pub struct Program {
 struct Lowering<'g> {
     g: &'g Graph,
     instrs: Vec<Instr>,
-    val: HashMap<Id, Operand>,
+    val: FxHashMap<Id, Operand>,
     /// `(base operand bits, exponent) → temp` for power chains.
-    powers: HashMap<(OperandKey, i32), Operand>,
-    recips: HashMap<Id, Operand>,
-    shared_recip: std::collections::HashSet<Id>,
+    powers: FxHashMap<(OperandKey, i32), Operand>,
+    recips: FxHashMap<Id, Operand>,
+    shared_recip: FxHashSet<Id>,
     /// `±t₁ ± t₂ …` sums created by coefficient factoring, shared across nodes.
-    signed_sums: HashMap<Vec<(OperandKey, bool)>, Operand>,
+    signed_sums: FxHashMap<Vec<(OperandKey, bool)>, Operand>,
 }
 
 #[derive(Copy, Clone, PartialEq, Eq, Hash, PartialOrd, Ord, Debug)]
@@ -238,7 +238,7 @@ impl Lowering<'_> {
         out
     }
 
-    fn lower(&mut self, id: Id, inputs: &HashMap<&Symbol, u32>) -> Operand {
+    fn lower(&mut self, id: Id, inputs: &FxHashMap<&Symbol, u32>) -> Operand {
         match self.g.node(id) {
             Node::Const(v) => Operand::Const(v.0),
             Node::Sym(s) => Operand::Input(inputs[s]),
@@ -305,13 +305,13 @@ impl Program {
             v.sort();
             v
         };
-        let index: HashMap<&Symbol, u32> = inputs
+        let index: FxHashMap<&Symbol, u32> = inputs
             .iter()
             .enumerate()
             .map(|(i, s)| (s, i as u32))
             .collect();
         // Bases divided by in more than one product get a shared reciprocal.
-        let mut neg_uses: HashMap<Id, usize> = HashMap::new();
+        let mut neg_uses: FxHashMap<Id, usize> = FxHashMap::default();
         for &id in &order {
             if let Node::Mul { factors } = g.node(id) {
                 for &(b, e) in factors {
@@ -329,11 +329,11 @@ impl Program {
         let mut l = Lowering {
             g,
             instrs: Vec::new(),
-            val: HashMap::with_capacity(order.len()),
-            powers: HashMap::new(),
-            recips: HashMap::new(),
+            val: FxHashMap::with_capacity_and_hasher(order.len(), Default::default()),
+            powers: FxHashMap::default(),
+            recips: FxHashMap::default(),
             shared_recip,
-            signed_sums: HashMap::new(),
+            signed_sums: FxHashMap::default(),
         };
         for &id in &order {
             let o = l.lower(id, &index);
@@ -494,8 +494,9 @@ fn op_counts_of(instrs: &[Instr]) -> OpCounts {
 /// otherwise in the original order), renumbered, and unused ones dropped.
 mod cse {
     use super::{key, op_counts_of, Instr, Operand, OperandKey};
+    use rustc_hash::FxHashMap;
     use std::cmp::Reverse;
-    use std::collections::{BTreeSet, BinaryHeap, HashMap};
+    use std::collections::BinaryHeap;
 
     /// `(smaller operand, larger operand, same sign)`.
     type PairKey = (OperandKey, OperandKey, bool);
@@ -536,6 +537,98 @@ mod cse {
         v
     }
 
+    /// The pairs of `items` that involve position `i`, as `pairs_of` forms them (unsorted).
+    fn pairs_with(items: &[(Operand, f64)], i: usize, out: &mut Vec<PairKey>) {
+        let (a, ka) = items[i];
+        let x = key(a);
+        for (j, &(b, kb)) in items.iter().enumerate() {
+            if j == i || ka.abs().to_bits() != kb.abs().to_bits() {
+                continue;
+            }
+            let y = key(b);
+            if x == y {
+                continue;
+            }
+            let same = (ka > 0.0) == (kb > 0.0);
+            out.push(if x < y { (x, y, same) } else { (y, x, same) });
+        }
+    }
+
+    /// True when no two items have the same operand.
+    fn distinct_operands(items: &[(Operand, f64)]) -> bool {
+        let mut k: Vec<OperandKey> = items.iter().map(|&(o, _)| key(o)).collect();
+        k.sort_unstable();
+        k.windows(2).all(|w| w[0] != w[1])
+    }
+
+    /// The bags containing one pair, ascending (most pairs are in one bag only: no allocation).
+    enum Members {
+        One(u32),
+        Many(Vec<u32>),
+    }
+
+    impl Members {
+        fn as_slice(&self) -> &[u32] {
+            match self {
+                Members::One(b) => std::slice::from_ref(b),
+                Members::Many(v) => v,
+            }
+        }
+
+        fn len(&self) -> usize {
+            self.as_slice().len()
+        }
+    }
+
+    /// Every distinct pair gets a dense id; `members[id]` lists the bags containing it.
+    #[derive(Default)]
+    struct PairTable {
+        ids: FxHashMap<PairKey, u32>,
+        members: Vec<Members>,
+    }
+
+    impl PairTable {
+        /// Adds bag `b` to the members of `p`; returns the pair's id and its new member count.
+        fn insert(&mut self, p: PairKey, b: usize) -> (usize, usize) {
+            let b = b as u32;
+            let next = self.members.len() as u32;
+            let id = *self.ids.entry(p).or_insert(next) as usize;
+            if id == next as usize {
+                self.members.push(Members::One(b));
+                return (id, 1);
+            }
+            let m = &mut self.members[id];
+            match m {
+                Members::One(a) if *a == b => {}
+                Members::One(a) => {
+                    let a = *a;
+                    *m = Members::Many(if a < b { vec![a, b] } else { vec![b, a] });
+                }
+                Members::Many(v) => {
+                    if let Err(pos) = v.binary_search(&b) {
+                        v.insert(pos, b);
+                    }
+                }
+            }
+            (id, m.len())
+        }
+
+        fn remove(&mut self, p: &PairKey, b: usize) {
+            let b = b as u32;
+            if let Some(&id) = self.ids.get(p) {
+                match &mut self.members[id as usize] {
+                    m @ Members::One(_) if m.as_slice() == [b] => *m = Members::Many(Vec::new()),
+                    Members::One(_) => {}
+                    Members::Many(v) => {
+                        if let Ok(pos) = v.binary_search(&b) {
+                            v.remove(pos);
+                        }
+                    }
+                }
+            }
+        }
+    }
+
     fn greedy(instrs: &mut Vec<Instr>, kind: Kind) {
         let mut bags: Vec<Bag> = Vec::new();
         for (i, ins) in instrs.iter().enumerate() {
@@ -553,27 +646,36 @@ mod cse {
                 _ => {}
             }
         }
-        let mut members: HashMap<PairKey, BTreeSet<usize>> = HashMap::new();
+        let mut table = PairTable::default();
         for (b, bag) in bags.iter().enumerate() {
             for p in pairs_of(&bag.items) {
-                members.entry(p).or_default().insert(b);
+                table.insert(p, b);
             }
         }
-        let mut heap: BinaryHeap<(usize, Reverse<PairKey>)> = members
+        // Bags whose operands are all different are updated incrementally (only the pairs of the
+        // removed and added items change); the others recompute their pairs.
+        let mut distinct: Vec<bool> = bags.iter().map(|b| distinct_operands(&b.items)).collect();
+        let mut heap: BinaryHeap<(usize, Reverse<PairKey>, usize)> = table
+            .ids
             .iter()
-            .filter(|(_, m)| m.len() >= 2)
-            .map(|(&p, m)| (m.len(), Reverse(p)))
+            .map(|(&p, &id)| (table.members[id as usize].len(), Reverse(p), id as usize))
+            .filter(|e| e.0 >= 2)
             .collect();
         let mut dirty = vec![false; bags.len()];
-        while let Some((c, Reverse(pk))) = heap.pop() {
-            let now = members.get(&pk).map_or(0, BTreeSet::len);
+        let (mut gone, mut added) = (Vec::new(), Vec::new());
+        while let Some((c, Reverse(pk), pid)) = heap.pop() {
+            let now = table.members[pid].len();
             if now != c {
                 if now >= 2 {
-                    heap.push((now, Reverse(pk)));
+                    heap.push((now, Reverse(pk), pid));
                 }
                 continue;
             }
-            let users: Vec<usize> = members[&pk].iter().copied().collect();
+            let users: Vec<usize> = table.members[pid]
+                .as_slice()
+                .iter()
+                .map(|&b| b as usize)
+                .collect();
             let find = |items: &[(Operand, f64)], k: OperandKey, skip: Option<usize>| {
                 items
                     .iter()
@@ -608,34 +710,48 @@ mod cse {
                     Operand::Temp((instrs.len() - 1) as u32)
                 }
             };
+            let tk = key(t);
             for b in users {
                 if Some(b) == exact {
                     continue;
                 }
-                let old = pairs_of(&bags[b].items);
-                let items = &mut bags[b].items;
-                let ia = find(items, pk.0, None).expect("pair member");
-                let ka = items[ia].1;
-                items.remove(ia);
-                let ib = find(items, pk.1, None).expect("pair member");
-                items.remove(ib);
-                items.push((t, ka));
                 dirty[b] = true;
-                let new = pairs_of(&bags[b].items);
-                for p in &old {
-                    if new.binary_search(p).is_err() {
-                        if let Some(m) = members.get_mut(p) {
-                            m.remove(&b);
-                        }
-                    }
+                let items = &mut bags[b].items;
+                let incremental = distinct[b] && find(items, tk, None).is_none();
+                gone.clear();
+                added.clear();
+                let ia = find(items, pk.0, None).expect("pair member");
+                if incremental {
+                    // All operands differ and `t` is new: the pairs of the two removed items go,
+                    // the pairs of `t` come.
+                    let ib = find(items, pk.1, None).expect("pair member");
+                    pairs_with(items, ia, &mut gone);
+                    pairs_with(items, ib, &mut gone);
+                    let ka = items[ia].1;
+                    items.remove(ia);
+                    let ib = find(items, pk.1, None).expect("pair member");
+                    items.remove(ib);
+                    items.push((t, ka));
+                    pairs_with(items, items.len() - 1, &mut added);
+                } else {
+                    let old = pairs_of(items);
+                    let ka = items[ia].1;
+                    items.remove(ia);
+                    let ib = find(items, pk.1, None).expect("pair member");
+                    items.remove(ib);
+                    items.push((t, ka));
+                    distinct[b] = false;
+                    let new = pairs_of(items);
+                    gone.extend(old.iter().filter(|p| new.binary_search(p).is_err()));
+                    added.extend(new.iter().filter(|p| old.binary_search(p).is_err()));
                 }
-                for p in new {
-                    if old.binary_search(&p).is_err() {
-                        let m = members.entry(p).or_default();
-                        m.insert(b);
-                        if m.len() >= 2 {
-                            heap.push((m.len(), Reverse(p)));
-                        }
+                for p in &gone {
+                    table.remove(p, b);
+                }
+                for &p in &added {
+                    let (id, n) = table.insert(p, b);
+                    if n >= 2 {
+                        heap.push((n, Reverse(p), id));
                     }
                 }
             }
@@ -673,7 +789,8 @@ mod cse {
         while s < instrs.len() {
             while let Instr::Sum { terms, .. } = &instrs[s] {
                 // Factor → the terms (positions) whose single-use products contain it.
-                let mut by_factor: HashMap<OperandKey, (Operand, Vec<usize>)> = HashMap::new();
+                let mut by_factor: FxHashMap<OperandKey, (Operand, Vec<usize>)> =
+                    FxHashMap::default();
                 for (pos, &(o, _)) in terms.iter().enumerate() {
                     let Operand::Temp(p) = o else { continue };
                     if uses[p as usize] != 1 {
@@ -811,6 +928,7 @@ mod cse {
         // Schedule: in index order, each instruction after its (not yet placed) dependencies.
         let mut placed: Vec<Option<u32>> = vec![None; n];
         let mut order: Vec<usize> = Vec::with_capacity(n);
+        let mut deps = Vec::new();
         for root in 0..n {
             if !needed[root] || placed[root].is_some() {
                 continue;
@@ -826,13 +944,13 @@ mod cse {
                     continue;
                 }
                 stack.push((i, true));
-                let mut deps = Vec::new();
+                deps.clear();
                 instrs[i].for_each_operand(|o| {
                     if let Operand::Temp(t) = o {
                         deps.push(t as usize);
                     }
                 });
-                for d in deps.into_iter().rev() {
+                for &d in deps.iter().rev() {
                     if placed[d].is_none() {
                         stack.push((d, false));
                     }
@@ -843,9 +961,10 @@ mod cse {
             Operand::Temp(t) => Operand::Temp(placed[t as usize].expect("scheduled")),
             o => o,
         };
+        let mut slots: Vec<Option<Instr>> = instrs.into_iter().map(Some).collect();
         let mut out = Vec::with_capacity(order.len());
         for &i in &order {
-            let mut ins = instrs[i].clone();
+            let mut ins = slots[i].take().expect("each instruction is scheduled once");
             map_operands(&mut ins, &renum);
             out.push(ins);
         }
@@ -864,7 +983,7 @@ mod cse {
             Atan2(OperandKey, OperandKey),
         }
         let mut map: Vec<Operand> = Vec::with_capacity(instrs.len());
-        let mut seen: HashMap<Key, u32> = HashMap::new();
+        let mut seen: FxHashMap<Key, u32> = FxHashMap::default();
         let mut out: Vec<Instr> = Vec::with_capacity(instrs.len());
         for mut ins in instrs {
             map_operands(&mut ins, &|o| match o {
@@ -908,7 +1027,8 @@ mod cse {
         (out, outputs)
     }
 
-    /// Runs the pass (products, then sums) and re-schedules.
+    /// Runs the pass (products, then sums) and re-schedules, with and without the Horner step;
+    /// the cheaper program wins (the one without on a tie).
     pub(super) fn run(mut instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
         let plain = {
             let mut instrs = instrs.clone();

@@ -15,6 +15,15 @@
 //! syn, so the emitter writes marker statements `cayley_codegen_lines!("…")` holding preformatted
 //! lines (the comment, and the block's `out[..] = tN;` stores), which [`format_items`] expands
 //! after prettyplease has formatted the rest.
+//!
+//! The `let` statements travel the same way, as the lines of one `cayley_codegen_stmts!(r"…")`
+//! marker per function body: parsing thousands of statements with syn and printing them with
+//! prettyplease dominated the generation time. The emitter writes each statement on one line
+//! exactly as prettyplease prints it; [`format_items`] keeps a line as it is when prettyplease
+//! surely prints it on one line at its indentation, and has prettyplease format the (few) longer
+//! statements on their own, so the text is the same as formatting everything with prettyplease
+//! (checked by a test on random programs at several indentations). Without markers
+//! ([`RustOptions::markers`] off) statements are plain tokens.
 
 use super::{input_accesses, output_targets, Access, EmitError, FunctionSpec, ParamType};
 use crate::program::{Instr, Operand, Program};
@@ -30,8 +39,9 @@ pub struct RustOptions {
     /// Emit `pub fn` (otherwise private `fn`).
     pub public: bool,
     /// Write the equation comments and the output stores as `cayley_codegen_lines!("…")` marker
-    /// statements that [`format_items`] expands (default). Turn off for token consumers that do not
-    /// format (proc-macros): stores become plain statements and the comments are dropped.
+    /// statements, and the `let` statements as `cayley_codegen_stmts!(r"…")` markers, that
+    /// [`format_items`] expands (default). Turn off for token consumers that do not format
+    /// (proc-macros): statements and stores become plain tokens and the comments are dropped.
     pub markers: bool,
 }
 
@@ -46,6 +56,10 @@ impl Default for RustOptions {
 }
 
 const COMMENT_MARKER: &str = "cayley_codegen_lines";
+
+/// The marker of preformatted `let` statements (one per line): [`format_items`] writes a line as
+/// it is when it surely fits prettyplease's line width and has prettyplease format it otherwise.
+const STATEMENTS_MARKER: &str = "cayley_codegen_stmts";
 
 fn ident(s: &str) -> Result<Ident, EmitError> {
     syn::parse_str::<Ident>(s).map_err(|_| EmitError::InvalidIdent(s.to_string()))
@@ -197,6 +211,8 @@ fn access_text(a: &Access, deref_scalar: bool) -> Result<String, EmitError> {
 struct Ctx {
     /// How each program input is read.
     inputs: Vec<TokenStream>,
+    /// The same reads as text (as prettyplease prints them), for the statement markers.
+    input_text: Vec<String>,
 }
 
 impl Ctx {
@@ -301,6 +317,130 @@ impl Ctx {
         let e = self.instr(ins);
         quote!(let #t = #e;)
     }
+
+    /// Appends the text of an operand, as prettyplease prints [`Ctx::operand`].
+    fn operand_text(&self, out: &mut String, o: Operand) {
+        match o {
+            Operand::Temp(t) => {
+                out.push('t');
+                push_usize(out, t as usize);
+            }
+            Operand::Input(i) => out.push_str(&self.input_text[i as usize]),
+            Operand::Const(c) => out.push_str(&float_text(c)),
+        }
+    }
+
+    /// Appends `let tI = …;` on one line: the text prettyplease prints for [`Ctx::statement`]
+    /// when the statement fits on one line (see [`format_items`] for the longer ones).
+    fn statement_text(&self, out: &mut String, i: usize, ins: &Instr) {
+        out.push_str("let t");
+        push_usize(out, i);
+        out.push_str(" = ");
+        match ins {
+            Instr::Sum { constant, terms } => {
+                let mut it = terms.iter();
+                if *constant != 0.0 {
+                    out.push_str(&float_text(*constant));
+                } else {
+                    let &(o, k) = it.next().expect("sum without terms");
+                    if k == -1.0 {
+                        out.push('-');
+                    } else if k != 1.0 {
+                        out.push_str(&float_text(k));
+                        out.push_str(" * ");
+                    }
+                    self.operand_text(out, o);
+                }
+                for &(o, k) in it {
+                    out.push_str(if k > 0.0 { " + " } else { " - " });
+                    let mag = k.abs();
+                    if mag != 1.0 {
+                        out.push_str(&float_text(mag));
+                        out.push_str(" * ");
+                    }
+                    self.operand_text(out, o);
+                }
+            }
+            Instr::Product { num, den } => {
+                if num.is_empty() {
+                    out.push_str("1.0");
+                }
+                for (j, &o) in num.iter().enumerate() {
+                    if j > 0 {
+                        out.push_str(" * ");
+                    }
+                    self.operand_text(out, o);
+                }
+                if !den.is_empty() {
+                    out.push_str(if den.len() == 1 { " / " } else { " / (" });
+                    for (j, &o) in den.iter().enumerate() {
+                        if j > 0 {
+                            out.push_str(" * ");
+                        }
+                        self.operand_text(out, o);
+                    }
+                    if den.len() > 1 {
+                        out.push(')');
+                    }
+                }
+            }
+            Instr::Call(f, a) => {
+                out.push_str("f64::");
+                out.push_str(f.name());
+                out.push('(');
+                self.operand_text(out, *a);
+                out.push(')');
+            }
+            Instr::Atan2(y, x) => {
+                out.push_str("f64::atan2(");
+                self.operand_text(out, *y);
+                out.push_str(", ");
+                self.operand_text(out, *x);
+                out.push(')');
+            }
+        }
+        out.push(';');
+    }
+
+    /// The `let` statements of the instructions `range`: with markers one
+    /// [`STATEMENTS_MARKER`] statement holding their text in a raw string literal (parsing
+    /// thousands of statements with syn would dominate the generation time; a raw literal needs
+    /// no escaping), otherwise plain tokens.
+    fn statements(
+        &self,
+        instrs: &[Instr],
+        range: std::ops::Range<usize>,
+        markers: bool,
+    ) -> Result<Vec<TokenStream>, EmitError> {
+        if !markers {
+            return Ok(range.map(|i| self.statement(i, &instrs[i])).collect());
+        }
+        if range.is_empty() {
+            return Ok(Vec::new());
+        }
+        let mut text = String::with_capacity(range.len() * 32 + 3);
+        text.push_str("r\"");
+        for i in range {
+            if text.len() > 2 {
+                text.push('\n');
+            }
+            self.statement_text(&mut text, i, &instrs[i]);
+        }
+        text.push('"');
+        // Statements are names, numbers and operators: never a `"` that would end the literal.
+        debug_assert_eq!(text.matches('"').count(), 2);
+        let lit: proc_macro2::Literal = text
+            .parse()
+            .map_err(|e| syn::Error::new(Span::call_site(), e))?;
+        let m = format_ident!("{}", STATEMENTS_MARKER);
+        Ok(vec![quote!(#m!(#lit);)])
+    }
+}
+
+/// Appends the decimal digits of `n`.
+fn push_usize(out: &mut String, n: usize) {
+    use std::fmt::Write;
+    write!(out, "{n}").expect("writing to a String");
 }
 
 fn signature_params(spec: &FunctionSpec) -> Result<Vec<TokenStream>, EmitError> {
@@ -330,7 +470,11 @@ pub fn emit_function(
         .iter()
         .map(|a| access_tokens(a, false))
         .collect::<Result<Vec<_>, _>>()?;
-    let ctx = Ctx { inputs };
+    let input_text = accesses
+        .iter()
+        .map(|a| access_text(a, false))
+        .collect::<Result<Vec<_>, _>>()?;
+    let ctx = Ctx { inputs, input_text };
     let name = ident(&spec.name)?;
     let vis = if opts.public { quote!(pub) } else { quote!() };
     let doc: Vec<TokenStream> = spec
@@ -481,12 +625,7 @@ pub fn emit_function(
         let used: std::collections::HashSet<&str> = accesses.iter().map(|a| a.base()).collect();
         let consume = unused_inputs(&used)?;
         let stmts: Vec<TokenStream> = std::iter::once(consume)
-            .chain(
-                instrs
-                    .iter()
-                    .enumerate()
-                    .map(|(i, ins)| ctx.statement(i, ins)),
-            )
+            .chain(ctx.statements(instrs, 0..instrs.len(), opts.markers)?)
             .collect();
         let body = match &spec.ret {
             Some(ParamType::Scalar) => {
@@ -636,7 +775,7 @@ pub fn emit_function(
             consume.extend(quote!(let _ = w;));
         }
         let stmts: Vec<TokenStream> = std::iter::once(consume)
-            .chain(range.clone().map(|i| ctx.statement(i, &instrs[i])))
+            .chain(ctx.statements(instrs, range.clone(), opts.markers)?)
             .collect();
         let stores: Vec<TokenStream> = range
             .clone()
@@ -695,24 +834,95 @@ pub fn header(inputs: &str, preamble: &[&str]) -> String {
     out
 }
 
-/// Formats items with prettyplease and turns the equation markers into comments.
+/// prettyplease's line width (`MARGIN`) and the least room it leaves after an indentation
+/// (`MIN_SPACE`).
+const PRETTYPLEASE_MARGIN: usize = 89;
+const PRETTYPLEASE_MIN_SPACE: usize = 60;
+
+/// True when prettyplease surely prints a statement of `len` bytes at `indent` on one line:
+/// it has `max(MARGIN − indent, MIN_SPACE)` bytes of room, two are kept in reserve.
+fn fits_one_line(indent: usize, len: usize) -> bool {
+    len + 2
+        <= PRETTYPLEASE_MARGIN
+            .saturating_sub(indent)
+            .max(PRETTYPLEASE_MIN_SPACE)
+}
+
+/// Appends `stmt` as prettyplease formats it inside a function body at `indent` spaces.
+fn push_formatted_statement(out: &mut String, indent: &str, stmt: &str) -> Result<(), EmitError> {
+    // A statement is formatted the same wherever its line starts at the same indentation: nest
+    // it in as many modules as needed to get there.
+    let depth = (indent.len() / 4).max(1);
+    let mut src = "mod m {".repeat(depth - 1);
+    src.push_str("fn f() {");
+    src.push_str(stmt);
+    src.push_str(&"}".repeat(depth));
+    let file: syn::File = syn::parse_str(&src)?;
+    let text = prettyplease::unparse(&file);
+    let lines: Vec<&str> = text.lines().collect();
+    let inner = lines
+        .get(depth..lines.len().saturating_sub(depth))
+        .unwrap_or_default();
+    for l in inner {
+        out.push_str(indent);
+        out.push_str(l.get(depth * 4..).unwrap_or_else(|| l.trim_start()));
+        out.push('\n');
+    }
+    Ok(())
+}
+
+/// The text of the raw string literal `r"…"` that `s` starts with (after white space), and
+/// what follows its closing quote.
+fn raw_literal(s: &str) -> Option<(&str, &str)> {
+    let body = s.trim_start().strip_prefix("r\"")?;
+    let end = body.find('"')?;
+    Some((&body[..end], &body[end + 1..]))
+}
+
+/// The first line of `s` and the text after it.
+fn first_line(s: &str) -> (&str, &str) {
+    s.split_once('\n').unwrap_or((s, ""))
+}
+
+/// Formats items with prettyplease and turns the equation markers into comments and the
+/// statement markers into statements.
 pub fn format_items(items: TokenStream) -> Result<String, EmitError> {
     let file: syn::File = syn::parse2(items)?;
     let text = prettyplease::unparse(&file);
     let mut out = String::with_capacity(text.len());
     let marker = format!("{COMMENT_MARKER}!(");
-    let mut lines = text.lines();
-    while let Some(line) = lines.next() {
+    let stmts_marker = format!("{STATEMENTS_MARKER}!(");
+    let mut rest = text.as_str();
+    while !rest.is_empty() {
+        let (line, mut next) = first_line(rest);
         let trimmed = line.trim_start();
-        if let Some(rest) = trimmed.strip_prefix(&marker) {
-            // prettyplease may wrap a long marker over several lines; collect up to `);`.
-            let indent = &line[..line.len() - trimmed.len()];
-            let mut lit = rest.trim().to_string();
-            while !lit.ends_with(");") {
-                match lines.next() {
-                    Some(l) => lit.push_str(l.trim()),
-                    None => break,
+        let indent = &line[..line.len() - trimmed.len()];
+        if trimmed.starts_with(&stmts_marker) {
+            // `marker!(r"…");`: the literal spans lines (its statements are separated by line
+            // breaks) and prettyplease may break the call around it.
+            let call = &rest[indent.len() + stmts_marker.len()..];
+            let (body, after) = raw_literal(call).ok_or_else(|| {
+                syn::Error::new(Span::call_site(), "statement marker without its literal")
+            })?;
+            for v in body.lines() {
+                if fits_one_line(indent.len(), v.len()) {
+                    out.push_str(indent);
+                    out.push_str(v);
+                    out.push('\n');
+                } else {
+                    push_formatted_statement(&mut out, indent, v)?;
                 }
+            }
+            // Past the line holding the marker statement's `;`.
+            let after = &after[after.find(';').map_or(after.len(), |i| i + 1)..];
+            rest = first_line(after).1;
+        } else if let Some(r) = trimmed.strip_prefix(&marker) {
+            // prettyplease may wrap a long marker over several lines; collect up to `);`.
+            let mut lit = r.trim().to_string();
+            while !lit.ends_with(");") && !next.is_empty() {
+                let (l, n) = first_line(next);
+                lit.push_str(l.trim());
+                next = n;
             }
             let lit = lit.trim_end_matches(';').trim_end_matches(')');
             let lit = lit.trim_end_matches(',');
@@ -724,9 +934,11 @@ pub fn format_items(items: TokenStream) -> Result<String, EmitError> {
                 out.push_str(v);
                 out.push('\n');
             }
+            rest = next;
         } else {
             out.push_str(line);
             out.push('\n');
+            rest = next;
         }
     }
     Ok(out)
@@ -787,4 +999,121 @@ pub fn render_functions(
         .into_iter()
         .map(|r| r.expect("every function rendered"))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::emit::{OutputBlock, Param};
+    use crate::expr::{Graph, Id, Symbol, SymbolKind};
+    use rand::{Rng, SeedableRng};
+
+    /// Random sums, products and calls of inputs with names of several lengths, so that the
+    /// statements come in every length around prettyplease's line width.
+    fn random_program(seed: u64) -> (Program, FunctionSpec) {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut g = Graph::new();
+        let names = ["x", "par_mass", "inp_torque_long"];
+        let mut inputs = Vec::new();
+        let mut leaves: Vec<Id> = Vec::new();
+        for (k, name) in names.iter().enumerate() {
+            for i in 0..8u32 {
+                let kind = [SymbolKind::Coord, SymbolKind::Param, SymbolKind::Input][k];
+                leaves.push(g.sym(kind, name, i));
+                inputs.push((
+                    Symbol::new(kind, name, i),
+                    Access::Index {
+                        base: name.to_string(),
+                        index: i as usize,
+                    },
+                ));
+            }
+        }
+        let coefs = [1.0, -1.0, 0.5, -2.0, 0.123456789, -1e-7, 3.0];
+        let mut outs = Vec::new();
+        for _ in 0..40 {
+            let n = rng.gen_range(1..14);
+            let terms: Vec<(Id, f64)> = (0..n)
+                .map(|_| {
+                    let a = leaves[rng.gen_range(0..leaves.len())];
+                    let t = match rng.gen_range(0..4) {
+                        0 => a,
+                        1 => {
+                            let b = leaves[rng.gen_range(0..leaves.len())];
+                            g.mul(a, b)
+                        }
+                        2 => {
+                            let b = leaves[rng.gen_range(0..leaves.len())];
+                            g.div(a, b)
+                        }
+                        _ => g.sin(a),
+                    };
+                    (t, coefs[rng.gen_range(0..coefs.len())])
+                })
+                .collect();
+            let c = if rng.gen_bool(0.3) { 1.5 } else { 0.0 };
+            outs.push(g.linear_combination(c, &terms));
+        }
+        let p = Program::build(&g, &outs);
+        let spec = FunctionSpec {
+            name: "f".into(),
+            doc: vec![],
+            params: names
+                .iter()
+                .map(|n| Param::input(n, ParamType::Array(8)))
+                .collect(),
+            ret: Some(ParamType::Array(outs.len())),
+            blocks: vec![OutputBlock {
+                equation: "Eq. (0)".into(),
+                targets: (0..outs.len())
+                    .map(|i| Access::Index {
+                        base: FunctionSpec::RETURN.into(),
+                        index: i,
+                    })
+                    .collect(),
+            }],
+            inputs,
+        };
+        (p, spec)
+    }
+
+    /// The preformatted statements come out exactly as prettyplease formats the same statements
+    /// as tokens, at several indentations (the long ones included).
+    #[test]
+    fn statement_markers_format_like_prettyplease() {
+        let mut long = 0;
+        for seed in 0..12 {
+            let (p, spec) = random_program(seed);
+            for depth in 0..4 {
+                let wrap = |f: TokenStream| (0..depth).fold(f, |f, _| quote!(mod m { #f }));
+                let fast_opts = RustOptions {
+                    max_instrs_per_fn: 30,
+                    ..RustOptions::default()
+                };
+                let plain_opts = RustOptions {
+                    markers: false,
+                    ..fast_opts.clone()
+                };
+                let fast =
+                    format_items(wrap(emit_function(&p, &spec, &fast_opts).unwrap())).unwrap();
+                let plain =
+                    format_items(wrap(emit_function(&p, &spec, &plain_opts).unwrap())).unwrap();
+                // Without markers the equation comments are dropped.
+                let fast: String = fast
+                    .lines()
+                    .filter(|l| !l.trim_start().starts_with("// "))
+                    .flat_map(|l| [l, "\n"])
+                    .collect();
+                assert_eq!(fast, plain, "seed {seed}, depth {depth}");
+                long += plain
+                    .lines()
+                    .filter(|l| l.starts_with(&" ".repeat(4 * depth + 8)))
+                    .count();
+            }
+        }
+        assert!(
+            long > 10,
+            "only {long} wrapped lines: the long path is not exercised"
+        );
+    }
 }

@@ -16,7 +16,7 @@ impl Graph {
         }
         // Collect the nodes below `e` whose derivative is not memoized.
         let mut todo = Vec::new();
-        let mut seen = std::collections::HashSet::new();
+        let mut seen = rustc_hash::FxHashSet::default();
         let mut stack = vec![e];
         while let Some(id) = stack.pop() {
             if self.diff_memo.contains_key(&(id, x)) || !seen.insert(id) {

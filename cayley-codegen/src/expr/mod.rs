@@ -71,7 +71,8 @@ mod sexpr;
 
 pub use sexpr::ParseError;
 
-use std::collections::{BTreeMap, HashMap};
+use rustc_hash::FxHashMap;
+use std::collections::HashMap;
 use std::fmt;
 
 /// Typed index of a node in a [`Graph`].
@@ -350,8 +351,8 @@ pub const FLATTEN_LIMIT: usize = 64;
 #[derive(Clone, Default)]
 pub struct Graph {
     nodes: Vec<Node>,
-    memo: HashMap<Node, Id>,
-    diff_memo: HashMap<(Id, Id), Id>,
+    memo: FxHashMap<Node, Id>,
+    diff_memo: FxHashMap<(Id, Id), Id>,
 }
 
 impl fmt::Debug for Graph {
@@ -390,14 +391,19 @@ impl Graph {
 
     /// Interns a node that is already in canonical form (children must exist).
     fn intern(&mut self, node: Node) -> Id {
-        if let Some(&id) = self.memo.get(&node) {
-            return id;
+        match self.memo.entry(node) {
+            std::collections::hash_map::Entry::Occupied(e) => *e.get(),
+            std::collections::hash_map::Entry::Vacant(e) => {
+                let id =
+                    Id(u32::try_from(self.nodes.len())
+                        .expect("expression graph exceeds 2^32 nodes"));
+                let node = e.key().clone();
+                node.for_each_child(|c| assert!(c < id, "child {c:?} does not precede its parent"));
+                self.nodes.push(node);
+                e.insert(id);
+                id
+            }
         }
-        let id = Id(u32::try_from(self.nodes.len()).expect("expression graph exceeds 2^32 nodes"));
-        node.for_each_child(|c| assert!(c < id, "child {c:?} does not precede its parent"));
-        self.nodes.push(node.clone());
-        self.memo.insert(node, id);
-        id
     }
 
     /// A constant.
@@ -464,7 +470,7 @@ impl Graph {
     /// `constant + Σ k·t` in canonical form (flattening, like-term collection, constant folding).
     pub fn linear_combination(&mut self, constant: f64, terms: &[(Id, f64)]) -> Id {
         let mut c = constant;
-        let mut acc: BTreeMap<Id, f64> = BTreeMap::new();
+        let mut acc: Vec<(Id, f64)> = Vec::with_capacity(terms.len());
         for &(t, k) in terms {
             if k == 0.0 {
                 continue;
@@ -478,18 +484,21 @@ impl Graph {
                     terms: ts,
                 } if ts.len() <= FLATTEN_LIMIT && k.is_finite() => {
                     c += k * c2.0;
-                    for &(ti, ki) in ts {
-                        *acc.entry(ti).or_insert(0.0) += k * ki.0;
-                    }
+                    acc.extend(ts.iter().map(|&(ti, ki)| (ti, k * ki.0)));
                 }
-                _ => *acc.entry(t).or_insert(0.0) += k,
+                _ => acc.push((t, k)),
             }
         }
-        let terms: Vec<(Id, Real)> = acc
-            .into_iter()
-            .filter(|&(_, k)| k != 0.0)
-            .map(|(t, k)| (t, Real::new(k)))
-            .collect();
+        // Like terms are collected in their order of appearance (a stable sort by term), each
+        // coefficient summed as `0 + k₁ + k₂ + …`.
+        acc.sort_by_key(|&(t, _)| t);
+        let mut terms: Vec<(Id, Real)> = Vec::with_capacity(acc.len());
+        for run in acc.chunk_by(|a, b| a.0 == b.0) {
+            let k = run.iter().fold(0.0, |s, &(_, k)| s + k);
+            if k != 0.0 {
+                terms.push((run[0].0, Real::new(k)));
+            }
+        }
         if terms.is_empty() {
             return self.num(c);
         }
@@ -531,7 +540,7 @@ impl Graph {
     /// `Π base^exponent` in canonical form (constant factors pulled out, like bases merged).
     pub fn product_pow(&mut self, factors: &[(Id, i32)]) -> Id {
         let mut coef = 1.0f64;
-        let mut acc: BTreeMap<Id, i64> = BTreeMap::new();
+        let mut acc: Vec<(Id, i64)> = Vec::with_capacity(factors.len());
         let mut stack: Vec<(Id, i64)> = factors.iter().map(|&(b, e)| (b, i64::from(e))).collect();
         while let Some((f, e)) = stack.pop() {
             if e == 0 {
@@ -540,22 +549,23 @@ impl Graph {
             match self.node(f) {
                 Node::Const(v) => coef *= powi_f64(v.0, e),
                 Node::Mul { factors } => {
-                    for &(b, e2) in factors {
-                        *acc.entry(b).or_insert(0) += i64::from(e2) * e;
-                    }
+                    acc.extend(factors.iter().map(|&(b, e2)| (b, i64::from(e2) * e)));
                 }
                 Node::Add { constant, terms } if constant.0 == 0.0 && terms.len() == 1 => {
                     coef *= powi_f64(terms[0].1 .0, e);
                     stack.push((terms[0].0, e));
                 }
-                _ => *acc.entry(f).or_insert(0) += e,
+                _ => acc.push((f, e)),
             }
         }
         if coef == 0.0 {
             return self.zero();
         }
+        // Like bases are merged (exponents summed).
+        acc.sort_unstable_by_key(|&(b, _)| b);
         let factors: Vec<(Id, i32)> = acc
-            .into_iter()
+            .chunk_by(|a, b| a.0 == b.0)
+            .map(|run| (run[0].0, run.iter().map(|&(_, e)| e).sum::<i64>()))
             .filter(|&(_, e)| e != 0)
             .map(|(b, e)| (b, e.clamp(i64::from(i32::MIN), i64::from(i32::MAX)) as i32))
             .collect();
@@ -673,15 +683,18 @@ impl Graph {
     /// [`Graph::substitute`] for several roots sharing one memo table.
     pub fn substitute_many(&mut self, roots: &[Id], map: &HashMap<Id, Id>) -> Vec<Id> {
         let order = self.reachable(roots);
-        let mut new: HashMap<Id, Id> = HashMap::with_capacity(order.len());
+        let mut new: FxHashMap<Id, Id> =
+            FxHashMap::with_capacity_and_hasher(order.len(), Default::default());
         for id in order {
             let r = if let Some(&m) = map.get(&id) {
                 m
             } else {
-                let node = self.node(id).clone();
-                if node.children().iter().all(|c| new[c] == *c) {
+                let mut same = true;
+                self.node(id).for_each_child(|c| same &= new[&c] == c);
+                if same {
                     id
                 } else {
+                    let node = self.node(id).clone();
                     self.rebuild(&node, |c| new[&c])
                 }
             };
@@ -692,16 +705,28 @@ impl Graph {
 
     /// The nodes reachable from `roots`, ascending (children before parents).
     pub fn reachable(&self, roots: &[Id]) -> Vec<Id> {
-        let mut seen = std::collections::HashSet::new();
-        let mut stack: Vec<Id> = roots.to_vec();
+        // Children precede their parents: one sweep down from the highest root over a bit set,
+        // each marked node marking its children, visits every reachable node once, descending.
+        let Some(top) = roots.iter().max() else {
+            return Vec::new();
+        };
+        let mut marked = vec![0u64; top.index() / 64 + 1];
+        let mark =
+            |marked: &mut Vec<u64>, id: Id| marked[id.index() / 64] |= 1 << (id.index() % 64);
+        for &r in roots {
+            mark(&mut marked, r);
+        }
         let mut out = Vec::new();
-        while let Some(id) = stack.pop() {
-            if seen.insert(id) {
+        for w in (0..marked.len()).rev() {
+            while marked[w] != 0 {
+                let bit = 63 - marked[w].leading_zeros() as usize;
+                marked[w] &= !(1 << bit);
+                let id = Id((w * 64 + bit) as u32);
                 out.push(id);
-                self.node(id).for_each_child(|c| stack.push(c));
+                self.node(id).for_each_child(|c| mark(&mut marked, c));
             }
         }
-        out.sort_unstable();
+        out.reverse();
         out
     }
 
