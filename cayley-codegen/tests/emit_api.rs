@@ -77,9 +77,9 @@ fn rust_text_of_a_small_function() {
     .unwrap();
     let body = text.split_once("pub fn").unwrap().1;
     let expected = r#" sample(p: &Params, x: &[f64; 2], t: f64, z: &mut f64) -> f64 {
-    let t0 = 1.0 + t;
-    let t1 = x[1] * x[1];
-    let t2 = p.m * t1 / t0;
+    let t0 = x[1] * x[1];
+    let t1 = 1.0 + t;
+    let t2 = p.m * t0 / t1;
     let t3 = f64::sin(x[1]);
     let t4 = -p.m + t3;
     // Eq. (2): z
