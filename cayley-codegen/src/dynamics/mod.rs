@@ -154,12 +154,14 @@
 //! `RhsError::NotPositiveDefinite` counts the pivots in that elimination order. `rhs_table2`
 //! factors the dense AᵀJA in the order `0..M`.
 //!
-//! Generation time (release build, the whole 10-function spacecraft file, measured by calling
-//! `generate_model_str` on `models/models/spacecraft.toml`): ≈ 0.08 s on the shared 2-core machine
-//! at a load average of 3 (0.13–0.4 s at a load average of 7): lowering ≈ 1 ms, derivation ≈ 4 ms,
-//! programs (with the CSE passes, ≈ 20 ms) and their tokens ≈ 37 ms, comment stripping for the
-//! token output ≈ 5 ms, prettyplease ≈ 35 ms. The formatting runs per kernel on the available
-//! cores (outside proc-macros; the text is identical to formatting the file whole).
+//! Generation time (optimized generator, the whole 10-function spacecraft file from
+//! `models/models/spacecraft.toml`, `cargo bench -p cayley-codegen --bench generation`):
+//! ≈ 27–33 ms on the shared 2-core machine (103 ms before issue 6's work on the emitter and the
+//! program builder): front end ≈ 0.7 ms, derivation ≈ 2 ms, programs (with the CSE passes)
+//! ≈ 10 ms, tokens ≈ 2 ms, comment-marker stripping for the token output ≈ 5 ms, formatting
+//! ≈ 5 ms (statements are written as text in prettyplease's own layout; only the ≈ 100 long ones
+//! go through prettyplease). In a release build the build scripts and the proc-macro run the
+//! generator at opt-level 0 (see the root `Cargo.toml`), ≈ 0.15 s per model.
 
 mod code;
 mod derivative;
