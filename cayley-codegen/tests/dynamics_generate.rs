@@ -64,7 +64,7 @@ fn generation_is_deterministic_and_reports_every_function() {
     let b = generate(&model()).unwrap();
     let code = &a.code;
     assert_eq!(code, &b.code);
-    assert_eq!(a.tokens.to_string(), b.tokens.to_string());
+    assert_eq!(a.tokens().to_string(), b.tokens().to_string());
     for f in [
         "qdot_from_omega",
         "omega_from_qdot",
@@ -86,8 +86,8 @@ fn generation_is_deterministic_and_reports_every_function() {
     }
     assert!(code.starts_with("// @generated"));
     // The proc-macro tokens: no comment markers left, and a valid file.
-    syn::parse2::<syn::File>(a.tokens.clone()).expect("tokens parse as a file");
-    assert!(!a.tokens.to_string().contains("cayley_codegen_"));
+    syn::parse2::<syn::File>(a.tokens()).expect("tokens parse as a file");
+    assert!(!a.tokens().to_string().contains("cayley_codegen_"));
     assert!(code.contains("pub struct BeadParams"));
     assert!(code.contains("pub struct BeadInputs"));
     assert!(a

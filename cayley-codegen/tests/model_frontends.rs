@@ -49,13 +49,13 @@ fn check(name: &str) {
         "the type is generated"
     );
     assert_eq!(ga.code, gb.code, "byte-identical generated code");
-    assert_eq!(ga.tokens.to_string(), gb.tokens.to_string());
+    assert_eq!(ga.tokens().to_string(), gb.tokens().to_string());
     // What the macro expands to is what build.rs writes, comments and doc whitespace aside (both
     // re-printed by prettyplease).
     let from_code: TokenStream = ga.code.parse().unwrap();
     assert_eq!(
         normalized(from_code),
-        normalized(gb.tokens),
+        normalized(gb.tokens()),
         "macro tokens = file code"
     );
 }

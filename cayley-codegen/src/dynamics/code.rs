@@ -669,7 +669,6 @@ pub(crate) fn emit(
         .map(|r| format!("{}: {} flops ({})", r.name, r.ops.flops(), r.ops))
         .collect();
     let summary_refs: Vec<&str> = summary.iter().map(String::as_str).collect();
-    let tokens = strip_comment_markers(items);
     let code = format_in_parts(
         &file_header(&header, &summary_refs),
         outer,
@@ -687,7 +686,7 @@ pub(crate) fn emit(
     })?;
     Ok(super::Generated {
         name: name.clone(),
-        tokens,
+        marked: items,
         code,
         functions: reports,
     })
@@ -786,7 +785,7 @@ fn format_in_parts(
 const MARKER_PREFIX: &str = "cayley_codegen_";
 
 /// Removes the comment markers from a token stream (for the proc-macro path, which never formats).
-fn strip_comment_markers(ts: TokenStream) -> TokenStream {
+pub(super) fn strip_comment_markers(ts: TokenStream) -> TokenStream {
     use proc_macro2::{Group, TokenTree};
     let toks: Vec<TokenTree> = ts.into_iter().collect();
     let mut out = Vec::with_capacity(toks.len());

@@ -288,8 +288,37 @@ impl Equations {
         // Common factors out of h as well (see the module docs).
         let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
         // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
-        let order = elimination_order(&g, &model.j);
-        let lagrange = ldlt_solve_in_order(&mut g, &model.j, &h_lag, &order);
+        // J of the solves: with T as the model wrote it, J = ∂π/∂q̇ (π is linear in q̇), which
+        // shares π's structure (B'ᵀ(J'B')… instead of the Hessian's symmetrized sums; −7 and −18
+        // flops for the spacecraft and the wheels), common factors pulled out as for J.
+        let j_solve = match model.energy {
+            Some(_) => {
+                let mut ids = Vec::with_capacity(m * (m + 1) / 2);
+                for r in 0..m {
+                    for c in 0..=r {
+                        let e = model.j.get(r, c);
+                        ids.push(if g.is_zero(e) {
+                            e
+                        } else {
+                            g.diff(pi.at(r), qd[c])
+                        });
+                    }
+                }
+                let mut ids = factor_sums(&mut g, &ids).into_iter();
+                let mut j = model.j.clone();
+                for r in 0..m {
+                    for c in 0..=r {
+                        let e = ids.next().expect("one entry per lower-triangle position");
+                        j.set(r, c, e);
+                        j.set(c, r, e);
+                    }
+                }
+                j
+            }
+            None => model.j.clone(),
+        };
+        let order = elimination_order(&g, &j_solve);
+        let lagrange = ldlt_solve_in_order(&mut g, &j_solve, &h_lag, &order);
 
         // q̇ → Aω.
         let sigma: HashMap<Id, Id> = qd
@@ -300,7 +329,7 @@ impl Equations {
 
         // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ) (module docs).
         let h_fast = Matrix::column(g.substitute_many(h_lag.data(), &sigma));
-        let fast = ldlt_solve_in_order(&mut g, &model.j, &h_fast, &order);
+        let fast = ldlt_solve_in_order(&mut g, &j_solve, &h_fast, &order);
         let wdot_acc = a_inverse(&mut g, n, &qv, &qm, &fast.solution);
         let oq = om.matmul(&mut g, &qm);
         let oqo = vec_of_skew(&mut g, n, |g, i, k| product_entry(g, &oq, &om, i, k));

@@ -158,10 +158,11 @@
 //! `models/models/spacecraft.toml`, `cargo bench -p cayley-codegen --bench generation`):
 //! ≈ 27–33 ms on the shared 2-core machine (103 ms before issue 6's work on the emitter and the
 //! program builder): front end ≈ 0.7 ms, derivation ≈ 2 ms, programs (with the CSE passes)
-//! ≈ 10 ms, tokens ≈ 2 ms, comment-marker stripping for the token output ≈ 5 ms, formatting
-//! ≈ 5 ms (statements are written as text in prettyplease's own layout; only the ≈ 100 long ones
-//! go through prettyplease). In a release build the build scripts and the proc-macro run the
-//! generator at opt-level 0 (see the root `Cargo.toml`), ≈ 0.15 s per model.
+//! ≈ 10 ms, tokens ≈ 2 ms, formatting ≈ 5 ms (statements are written as text in prettyplease's
+//! own layout; only the ≈ 100 long ones go through prettyplease). The token output for
+//! proc-macros, [`Generated::tokens`], is made on demand (≈ 5 ms more). In a release build the
+//! build scripts and the proc-macro run the generator at opt-level 0 (see the root
+//! `Cargo.toml`), ≈ 0.15 s per model.
 
 mod code;
 mod derivative;
@@ -266,8 +267,8 @@ pub enum DynamicsError {
 pub struct Generated {
     /// The model's type name.
     pub name: String,
-    /// The code as tokens, ready for a proc-macro (no formatting, no comments).
-    pub tokens: TokenStream,
+    /// The code as tokens with the emitter's comment markers (see [`Generated::tokens`]).
+    pub(crate) marked: TokenStream,
     /// The code formatted by prettyplease, with the `@generated` header, the per-function
     /// operation counts and the equation comments (what build.rs writes to a file).
     pub code: String,
@@ -276,6 +277,17 @@ pub struct Generated {
 }
 
 impl Generated {
+    /// The code as tokens, ready for a proc-macro (no formatting, no comments). Made on demand
+    /// (build.rs only needs [`Generated::code`]).
+    pub fn tokens(&self) -> TokenStream {
+        code::strip_comment_markers(self.marked.clone())
+    }
+
+    /// [`Generated::tokens`], consuming `self`.
+    pub fn into_tokens(self) -> TokenStream {
+        code::strip_comment_markers(self.marked)
+    }
+
     /// The operation counts of the generated function `name` (e.g. `"rhs"`).
     pub fn ops(&self, name: &str) -> Option<OpCounts> {
         self.functions

@@ -249,7 +249,7 @@ pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
 /// mistake at its span (no generated tokens at all when there is any mistake).
 pub fn expand_macro(body: TokenStream) -> TokenStream {
     match generate_tokens(body) {
-        Ok(g) => g.tokens,
+        Ok(g) => g.into_tokens(),
         Err(e) => e.to_compile_errors(),
     }
 }
