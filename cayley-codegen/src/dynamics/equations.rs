@@ -287,7 +287,6 @@ impl Equations {
         let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
         // Common factors out of h as well (see the module docs).
         let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
-        // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
         // J of the solves: with T as the model wrote it, J = ∂π/∂q̇ (π is linear in q̇), which
         // shares π's structure (B'ᵀ(J'B')… instead of the Hessian's symmetrized sums; −7 and −18
         // flops for the spacecraft and the wheels), common factors pulled out as for J.
@@ -295,12 +294,12 @@ impl Equations {
             Some(_) => {
                 let mut ids = Vec::with_capacity(m * (m + 1) / 2);
                 for r in 0..m {
-                    for c in 0..=r {
+                    for (c, &qdc) in qd.iter().enumerate().take(r + 1) {
                         let e = model.j.get(r, c);
                         ids.push(if g.is_zero(e) {
                             e
                         } else {
-                            g.diff(pi.at(r), qd[c])
+                            g.diff(pi.at(r), qdc)
                         });
                     }
                 }
@@ -317,6 +316,7 @@ impl Equations {
             }
             None => model.j.clone(),
         };
+        // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
         let order = elimination_order(&g, &j_solve);
         let lagrange = ldlt_solve_in_order(&mut g, &j_solve, &h_lag, &order);
 
