@@ -118,8 +118,8 @@
 //! | momentum wheels (N = 4) | 868 | 2 292 | 605 | 90 | 123 |
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
-//! already simplified, both giving T as the paper writes it: `kinetic_energy`) give `rhs` **875**
-//! and **723** flops (`rhs_table2` 2 675 and 2 322). Before issue 6's work the spacecraft's `rhs`
+//! already simplified, both giving T as the paper writes it: `kinetic_energy`) give `rhs` **868**
+//! and **720** flops (`rhs_table2` 2 687 and 2 334). Before issue 6's work the spacecraft's `rhs`
 //! needed 1 718 flops and the wheels' 1 329. What made the difference (spacecraft `rhs` / wheels
 //! `rhs`, model files):
 //!
@@ -139,11 +139,14 @@
 //! - T as the model writes it (½ ω'ᵀJ'ω' + ½ m ẋᵀẋ with ω' = B'ṡ + ω̄', instead of
 //!   ½ ṡᵀ(B'ᵀJ'B')ṡ + ṡᵀB'ᵀJ'ω̄' + ½ ω̄'ᵀJ'ω̄' + …), differentiated by one reverse sweep for ∂T/∂q
 //!   and π together and one forward sweep for π̇: → 875 and → 723. T alone costs 98 flops instead
-//!   of 216; ∂T/∂q 268 instead of 609 (spacecraft).
+//!   of 216; ∂T/∂q 268 instead of 609 (spacecraft);
+//! - the adjugate for the wheels' coupled 3×3 Schur complement (`ldlt`): → 738 (wheels; fewer
+//!   flops do not pay there, a shorter critical path does);
+//! - J of the solves as ∂π/∂q̇ of the reverse sweep's π (shares π's terms): → 868 and → 720.
 //!
-//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. Where the spacecraft's 875 go
-//! (programs of the intermediate results, each counted alone, so shared work is counted in
-//! each): q̇ = Aω 90; f 206 (with B', C1 and ω'); ∂T/∂q 268; J̇q̇ + K̇ 352; all of h 547; J alone
+//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. Where the spacecraft's 875 went
+//! before the last step (programs of the intermediate results, each counted alone, so shared
+//! work is counted in each): q̇ = Aω 90; f 206 (with B', C1 and ω'); ∂T/∂q 268; J̇q̇ + K̇ 352; all of h 547; J alone
 //! 145; q̈ 691 (J, its LDLᵀ and the solve add 144 to h); A⁻¹q̈ 796; vec(ΩQΩ) 66. The wheels:
 //! h 295, q̈ 546 (the 6×6 J, eliminated through its wheel block, is the largest single part),
 //! A⁻¹q̈ 681.
