@@ -22,7 +22,7 @@ use super::dop853_coefficients::{A, A_DENSE, B, BHH, C, C_DENSE, D_DENSE, ER};
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::Options;
 use super::solution::Stats;
-use super::stepper::{finished_error, Stepper};
+use super::stepper::{finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Unit round-off used by Hairer's code.
@@ -247,25 +247,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
 }
 
 impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
-    fn t(&self) -> f64 {
-        self.tnew
-    }
-
-    fn y(&self) -> &[f64; D] {
-        &self.ynew
-    }
-
-    fn t_prev(&self) -> f64 {
-        self.t_old
-    }
-
-    fn y_prev(&self) -> &[f64; D] {
-        &self.y_old
-    }
-
-    fn t_final(&self) -> f64 {
-        self.tf
-    }
+    step_state_accessors!();
 
     fn is_finished(&self) -> bool {
         self.done

@@ -25,7 +25,7 @@
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::Options;
 use super::solution::Stats;
-use super::stepper::{finished_error, Stepper};
+use super::stepper::{finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Stage times (MATLAB's `A`): c2..c5; stages 6 and 7 are at `t + h`.
@@ -265,25 +265,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
 }
 
 impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Ode45<'_, D, S> {
-    fn t(&self) -> f64 {
-        self.tnew
-    }
-
-    fn y(&self) -> &[f64; D] {
-        &self.ynew
-    }
-
-    fn t_prev(&self) -> f64 {
-        self.t_old
-    }
-
-    fn y_prev(&self) -> &[f64; D] {
-        &self.y_old
-    }
-
-    fn t_final(&self) -> f64 {
-        self.tf
-    }
+    step_state_accessors!();
 
     fn is_finished(&self) -> bool {
         self.done

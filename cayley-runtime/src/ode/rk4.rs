@@ -6,7 +6,7 @@
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::validate_interval;
 use super::solution::Stats;
-use super::stepper::{finished_error, Stepper};
+use super::stepper::{finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// The fixed-step RK4 stepper.
@@ -84,25 +84,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Rk4<'s, D, S> {
 }
 
 impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Rk4<'_, D, S> {
-    fn t(&self) -> f64 {
-        self.tnew
-    }
-
-    fn y(&self) -> &[f64; D] {
-        &self.ynew
-    }
-
-    fn t_prev(&self) -> f64 {
-        self.t_old
-    }
-
-    fn y_prev(&self) -> &[f64; D] {
-        &self.y_old
-    }
-
-    fn t_final(&self) -> f64 {
-        self.tf
-    }
+    step_state_accessors!();
 
     fn is_finished(&self) -> bool {
         self.stats.accepted_steps == self.n_steps

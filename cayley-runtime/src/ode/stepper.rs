@@ -53,6 +53,34 @@ pub trait Stepper<const D: usize> {
     fn stats(&self) -> Stats;
 }
 
+/// The five state accessors of [`Stepper`] (`t`, `y`, `t_prev`, `y_prev`, `t_final`), for a
+/// stepper that keeps the last step in the fields `t_old`, `y_old`, `tnew`, `ynew` and its final
+/// time in `tf` (every integrator of this module does). Expands inside an `impl Stepper<D>`.
+macro_rules! step_state_accessors {
+    () => {
+        fn t(&self) -> f64 {
+            self.tnew
+        }
+
+        fn y(&self) -> &[f64; D] {
+            &self.ynew
+        }
+
+        fn t_prev(&self) -> f64 {
+            self.t_old
+        }
+
+        fn y_prev(&self) -> &[f64; D] {
+            &self.y_old
+        }
+
+        fn t_final(&self) -> f64 {
+            self.tf
+        }
+    };
+}
+pub(crate) use step_state_accessors;
+
 /// The error returned by [`Stepper::step`] once the integration has finished.
 pub(crate) fn finished_error() -> IntegrationError {
     IntegrationError::InvalidInput("step() called after the integration reached t_final".into())
