@@ -339,3 +339,24 @@ fn missing_coordinates_do_not_cascade() {
     assert_eq!(e.errors.len(), 1, "{e}");
     assert!(e.errors[0].message.contains("missing `coords"), "{e}");
 }
+
+#[test]
+fn kinetic_energy_errors_point_into_the_string() {
+    let file =
+        |dynamics: &str| format!("{HEAD}\n[dynamics]\n{dynamics}\nforces = '-k * vec(x, y)'\n");
+    // A valid T is accepted: ½ (ẋ² + ẏ²).
+    let ok = file("kinetic_energy = '0.5 * dot(der(vec(x, y)), der(vec(x, y)))'");
+    lower_model_str(&ok, "model.toml").unwrap_or_else(|e| panic!("{e}"));
+    // Cubic in the velocities.
+    let text = file("kinetic_energy = '0.5 * der(y).powi(2) + der(x).powi(3)'");
+    expect(&text, &[("degree at most 2", "0.5 * der(y)", 0)]);
+    // The time in T.
+    let text = file("kinetic_energy = '0.5 * der(x).powi(2) + t * der(y)'");
+    expect(&text, &[("uses the time `t`", "t * der(y)", 0)]);
+    // T and J together.
+    let text = file("kinetic_energy = '0.5 * der(x).powi(2)'\nmass_matrix = 'eye(2)'");
+    expect(
+        &text,
+        &[("given together with `kinetic_energy`", "eye(2)", 0)],
+    );
+}
