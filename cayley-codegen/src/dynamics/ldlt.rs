@@ -46,8 +46,8 @@ pub(crate) fn ldlt_solve(g: &mut Graph, h: &Matrix, b: &Matrix) -> Ldlt {
 }
 
 /// A minimum-degree elimination order of the symmetric `h` (lower triangle read): repeatedly the
-/// unknown with the fewest structurally non-zero couplings to the remaining ones (the first on
-/// ties), the fill of each elimination added. A coupled block whose other diagonal block is
+/// unknown with the fewest structurally non-zero couplings to the remaining ones (on ties the one
+/// with the simplest diagonal entry, then the first), the fill of each elimination added. A coupled block whose other diagonal block is
 /// diagonal (the wheel model: J = [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]]) is then eliminated through
 /// the diagonal block, which costs almost nothing; a structurally dense matrix keeps `0..n`.
 pub(crate) fn elimination_order(g: &Graph, h: &Matrix) -> Vec<usize> {
@@ -59,13 +59,17 @@ pub(crate) fn elimination_order(g: &Graph, h: &Matrix) -> Vec<usize> {
             adj[j][i] = true;
         }
     }
+    // Ties go to the unknown with the simplest diagonal entry (fewest DAG nodes): a diagonal block
+    // of parameters (the wheels' j_a I) before an equally coupled block of configuration-dependent
+    // entries, then to the first index.
+    let size: Vec<usize> = (0..n).map(|i| g.reachable(&[h.get(i, i)]).len()).collect();
     let mut done = vec![false; n];
     let mut order = Vec::with_capacity(n);
     for _ in 0..n {
         let degree = |i: usize| (0..n).filter(|&j| !done[j] && adj[i][j]).count();
         let next = (0..n)
             .filter(|&i| !done[i])
-            .min_by_key(|&i| (degree(i), i))
+            .min_by_key(|&i| (degree(i), size[i], i))
             .expect("an unknown left");
         done[next] = true;
         let nb: Vec<usize> = (0..n).filter(|&j| !done[j] && adj[next][j]).collect();
