@@ -119,7 +119,7 @@
 //!
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
 //! already simplified, both giving T as the paper writes it: `kinetic_energy`) give `rhs` **868**
-//! and **720** flops (`rhs_table2` 2 687 and 2 334). Before issue 6's work the spacecraft's `rhs`
+//! and **685** flops (`rhs_table2` 2 687 and 2 334). Before issue 6's work the spacecraft's `rhs`
 //! needed 1 718 flops and the wheels' 1 329. What made the difference (spacecraft `rhs` / wheels
 //! `rhs`, model files):
 //!
@@ -142,7 +142,9 @@
 //!   of 216; ∂T/∂q 268 instead of 609 (spacecraft);
 //! - the adjugate for the wheels' coupled 3×3 Schur complement (`ldlt`): → 738 (wheels; fewer
 //!   flops do not pay there, a shorter critical path does);
-//! - J of the solves as ∂π/∂q̇ of the reverse sweep's π (shares π's terms): → 868 and → 720.
+//! - J of the solves as ∂π/∂q̇ of the reverse sweep's π (shares π's terms): → 868 and → 720;
+//! - minimum-degree ties broken by the simplest diagonal entry (the wheels' whole j_a I block
+//!   before the attitude block, whose Schur complement then goes by its adjugate): → 685.
 //!
 //! CasADi's C for the same spacecraft RHS needs about 2 800 flops. Where the spacecraft's 875 went
 //! before the last step (programs of the intermediate results, each counted alone, so shared
