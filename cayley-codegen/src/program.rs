@@ -855,9 +855,13 @@ mod cse {
         }
     }
 
-    /// The operand an instruction merely copies (`Π [x]`, `0 + 1·x`), if any.
+    /// The operand an instruction merely copies (`Π [x]`, `0 + 1·x`), if any; an empty product
+    /// (left by the Horner step when it takes a product's only factor) is the constant 1.
     fn alias_of(ins: &Instr) -> Option<Operand> {
         match ins {
+            Instr::Product { num, den } if num.is_empty() && den.is_empty() => {
+                Some(Operand::Const(1.0))
+            }
             Instr::Product { num, den } if num.len() == 1 && den.is_empty() => Some(num[0]),
             Instr::Sum { constant, terms }
                 if *constant == 0.0 && terms.len() == 1 && terms[0].1 == 1.0 =>
