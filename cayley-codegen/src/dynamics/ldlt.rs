@@ -130,8 +130,7 @@ pub(crate) fn ldlt_solve_in_order(
         // (its solve is on the critical path), while for the spacecraft's attitude block, a
         // diagonal block of J itself, the adjugate's extra operations cost more than the
         // shorter chain saves (8 % slower).
-        let coupled = (k..n).any(|i| (0..k).any(|m| !g.is_zero(l[i][m])));
-        if n - k == n.min(3) && coupled {
+        if n - k == n.min(3) && (k..n).any(|i| (0..k).any(|m| !g.is_zero(l[i][m]))) {
             let s: Vec<Vec<Id>> = (k..n)
                 .map(|i| (k..=i).map(|j| schur(g, &w, &l, i, j, k)).collect())
                 .collect();

@@ -175,7 +175,7 @@ mod equations;
 mod factor;
 mod ldlt;
 
-use std::collections::{HashMap, HashSet};
+use std::collections::HashSet;
 
 use proc_macro2::TokenStream;
 
@@ -445,24 +445,10 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
 /// 1e-9: a wrong T differs at order one, rounding at order 1e-15).
 fn check_energy(model: &SymbolicModel, t: Id) -> Result<(), DynamicsError> {
     let g = &model.graph;
-    let mut state = 0x2545_F491_4F6C_DD1Du64;
     let mut roots: Vec<Id> = vec![t, model.t0];
     roots.extend_from_slice(model.j.data());
     roots.extend_from_slice(model.k.data());
-    let symbols = g.symbols(&roots);
-    for _ in 0..3 {
-        let vals: HashMap<Symbol, f64> = symbols
-            .iter()
-            .map(|s| {
-                state ^= state << 13;
-                state ^= state >> 7;
-                state ^= state << 17;
-                (
-                    s.clone(),
-                    0.2 + 0.6 * ((state >> 11) as f64 / (1u64 << 53) as f64),
-                )
-            })
-            .collect();
+    for vals in g.sample_points(&roots, 3, 0x2545_F491_4F6C_DD1D) {
         let env = |s: &Symbol| vals.get(s).copied().unwrap_or(0.5);
         let qd: Vec<f64> = model.qdot.iter().map(|&v| g.eval(v, &env)).collect();
         let mp = qd.len();

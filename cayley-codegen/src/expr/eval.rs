@@ -8,6 +8,28 @@
 use super::{Graph, Id, Node, Symbol};
 
 impl Graph {
+    /// `count` deterministic pseudo-random assignments of the symbols reachable from `roots`,
+    /// each value in [0.2, 0.8) (xorshift64 from `seed`): the points at which the generator checks
+    /// numerical identities of a model (symmetry of J, T against J, K and T0).
+    pub(crate) fn sample_points(
+        &self,
+        roots: &[Id],
+        count: usize,
+        seed: u64,
+    ) -> Vec<std::collections::HashMap<Symbol, f64>> {
+        let symbols = self.symbols(roots);
+        let mut state = seed;
+        let mut rnd = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            0.2 + 0.6 * ((state >> 11) as f64 / (1u64 << 53) as f64)
+        };
+        (0..count)
+            .map(|_| symbols.iter().map(|s| (s.clone(), rnd())).collect())
+            .collect()
+    }
+
     /// The value of `e` when every symbol `s` has the value `env(s)`.
     pub fn eval(&self, e: Id, env: &dyn Fn(&Symbol) -> f64) -> f64 {
         self.eval_many(&[e], env)[0]

@@ -624,19 +624,7 @@ impl Lowerer<'_> {
     /// symmetric by using its upper triangle for both halves.
     fn symmetric(&mut self, j: Matrix, loc: Loc) -> Option<Matrix> {
         let n = j.rows();
-        let mut state = 0x9E37_79B9_7F4A_7C15u64;
-        let mut rnd = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            0.2 + 0.6 * ((state >> 11) as f64 / (1u64 << 53) as f64)
-        };
-        for _ in 0..3 {
-            let mut vals: HashMap<Symbol, f64> = HashMap::new();
-            for s in self.g.symbols(j.data()) {
-                let v = rnd();
-                vals.insert(s, v);
-            }
+        for vals in self.g.sample_points(j.data(), 3, 0x9E37_79B9_7F4A_7C15) {
             let env = |s: &Symbol| vals.get(s).copied().unwrap_or(0.5);
             for r in 0..n {
                 for c in r + 1..n {
