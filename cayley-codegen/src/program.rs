@@ -17,6 +17,9 @@
 //! - schedules the instructions depth-first from the outputs (children before parents, each
 //!   instruction right before its first use in that order), which keeps live ranges short.
 //!
+//! For kernels that run with hardware FMA, [`Program::fuse_multiply_adds`] (module [`fuse`])
+//! then turns sums of products into chains of multiply-adds.
+//!
 //! Each instruction is one n-ary operation whose evaluation order is fixed and documented, so that
 //! [`Program::eval`] and the emitted Rust and C compute the same floating-point operations in the
 //! same order:
@@ -26,6 +29,8 @@
 
 use crate::expr::{Func, Graph, Id, Node, Symbol};
 use rustc_hash::{FxHashMap, FxHashSet};
+
+mod fuse;
 
 /// An operand of an instruction.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -59,6 +64,18 @@ pub enum Instr {
     Call(Func, Operand),
     /// `atan2(y, x)`.
     Atan2(Operand, Operand),
+    /// `±a·b + c` as one multiply-add (`F::fma(±a, b, c)` in emitted Rust); only made by
+    /// [`Program::fuse_multiply_adds`], never by [`Program::build`].
+    MulAdd {
+        /// First factor.
+        a: Operand,
+        /// Second factor.
+        b: Operand,
+        /// Addend.
+        c: Operand,
+        /// Whether the product is subtracted (`c − a·b`).
+        negate: bool,
+    },
 }
 
 impl Instr {
@@ -71,6 +88,11 @@ impl Instr {
             Instr::Atan2(y, x) => {
                 f(*y);
                 f(*x)
+            }
+            Instr::MulAdd { a, b, c, .. } => {
+                f(*a);
+                f(*b);
+                f(*c)
             }
         }
     }
@@ -93,12 +115,20 @@ pub struct OpCounts {
     pub trig: usize,
     /// Other functions (`exp, ln, sinh, cosh, tanh`).
     pub other: usize,
+    /// Fused multiply-adds `±a·b + c` (two flops, one instruction).
+    pub fma: usize,
 }
 
 impl OpCounts {
-    /// `add + mul + div + sqrt + trig + other`: every operation counts 1, negations count 0.
+    /// `add + mul + div + sqrt + trig + other + 2·fma`: every operation counts 1 (a multiply-add
+    /// is a multiplication and an addition), negations count 0.
     pub fn flops(&self) -> usize {
-        self.add + self.mul + self.div + self.sqrt + self.trig + self.other
+        self.add + self.mul + self.div + self.sqrt + self.trig + self.other + 2 * self.fma
+    }
+
+    /// Floating-point instructions: like [`OpCounts::flops`], but a multiply-add counts 1.
+    pub fn instructions(&self) -> usize {
+        self.flops() - self.fma
     }
 }
 
@@ -106,15 +136,13 @@ impl std::fmt::Display for OpCounts {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
-            "{} add, {} mul, {} div, {} sqrt, {} trig, {} other ({} flops)",
-            self.add,
-            self.mul,
-            self.div,
-            self.sqrt,
-            self.trig,
-            self.other,
-            self.flops()
-        )
+            "{} add, {} mul, {} div, {} sqrt, {} trig, {} other",
+            self.add, self.mul, self.div, self.sqrt, self.trig, self.other,
+        )?;
+        if self.fma > 0 {
+            write!(f, ", {} fma", self.fma)?;
+        }
+        write!(f, " ({} flops)", self.flops())
     }
 }
 
@@ -393,8 +421,15 @@ impl Program {
         self.eval_inputs(&inputs)
     }
 
-    /// Evaluates the program with the inputs given in the order of [`Program::inputs`].
+    /// Evaluates the program with the inputs given in the order of [`Program::inputs`]; a
+    /// [`Instr::MulAdd`] rounds twice, as `a * b + c` (the `Unfused` kernels).
     pub fn eval_inputs(&self, inputs: &[f64]) -> Vec<f64> {
+        self.eval_inputs_with(inputs, false)
+    }
+
+    /// Like [`Program::eval_inputs`], with [`Instr::MulAdd`] rounded once ([`f64::mul_add`]) when
+    /// `fused` (the `Fused` kernels).
+    pub fn eval_inputs_with(&self, inputs: &[f64], fused: bool) -> Vec<f64> {
         let mut t = Vec::with_capacity(self.instrs.len());
         let get = |t: &Vec<f64>, o: Operand| match o {
             Operand::Temp(i) => t[i as usize],
@@ -444,6 +479,14 @@ impl Program {
                 }
                 Instr::Call(f, a) => f.apply(get(&t, *a)),
                 Instr::Atan2(y, x) => get(&t, *y).atan2(get(&t, *x)),
+                Instr::MulAdd { a, b, c, negate } => {
+                    let a = if *negate { -get(&t, *a) } else { get(&t, *a) };
+                    if fused {
+                        a.mul_add(get(&t, *b), get(&t, *c))
+                    } else {
+                        a * get(&t, *b) + get(&t, *c)
+                    }
+                }
             };
             t.push(v);
         }
@@ -475,6 +518,7 @@ fn op_counts_of(instrs: &[Instr]) -> OpCounts {
                 Func::Exp | Func::Ln | Func::Sinh | Func::Cosh | Func::Tanh => c.other += 1,
             },
             Instr::Atan2(..) => c.trig += 1,
+            Instr::MulAdd { .. } => c.fma += 1,
         }
     }
     c
@@ -872,7 +916,7 @@ mod cse {
         }
     }
 
-    fn map_operands(ins: &mut Instr, f: &impl Fn(Operand) -> Operand) {
+    pub(super) fn map_operands(ins: &mut Instr, f: &impl Fn(Operand) -> Operand) {
         match ins {
             Instr::Sum { terms, .. } => terms.iter_mut().for_each(|t| t.0 = f(t.0)),
             Instr::Product { num, den } => num.iter_mut().chain(den).for_each(|o| *o = f(*o)),
@@ -880,6 +924,11 @@ mod cse {
             Instr::Atan2(y, x) => {
                 *y = f(*y);
                 *x = f(*x)
+            }
+            Instr::MulAdd { a, b, c, .. } => {
+                *a = f(*a);
+                *b = f(*b);
+                *c = f(*c)
             }
         }
     }
@@ -996,6 +1045,7 @@ mod cse {
             Product(Vec<OperandKey>, Vec<OperandKey>),
             Call(crate::expr::Func, OperandKey),
             Atan2(OperandKey, OperandKey),
+            MulAdd(OperandKey, OperandKey, OperandKey, bool),
         }
         let mut map: Vec<Operand> = Vec::with_capacity(instrs.len());
         let mut seen: FxHashMap<Key, u32> = FxHashMap::default();
@@ -1021,6 +1071,10 @@ mod cse {
                 }
                 Instr::Call(f, a) => Key::Call(*f, key(*a)),
                 Instr::Atan2(y, x) => Key::Atan2(key(*y), key(*x)),
+                Instr::MulAdd { a, b, c, negate } => {
+                    let (a, b) = (key(*a).min(key(*b)), key(*a).max(key(*b)));
+                    Key::MulAdd(a, b, key(*c), *negate)
+                }
             };
             match seen.get(&k) {
                 Some(&t) => map.push(Operand::Temp(t)),

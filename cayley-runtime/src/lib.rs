@@ -9,7 +9,9 @@
 //! - [`reference`](mod@reference): the generic, runtime-N nalgebra implementation of the paper's equations
 //!   (χ tensor, Cayley transform, A(q), Hamel coefficients, Table 2). It is the oracle the generated
 //!   code is tested against and the "generic code" it is benchmarked against.
+//! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
 
+pub mod fma;
 pub mod ode;
 pub mod reference;
 pub mod system;

@@ -7,7 +7,9 @@ extern crate proc_macro;
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
-use crate::emit::rust::{emit_function, format_items, header as file_header, RustOptions};
+use crate::emit::rust::{
+    emit_function, fma_program, format_items, header as file_header, RustOptions,
+};
 use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
@@ -25,6 +27,9 @@ pub struct FunctionReport {
     pub route: &'static str,
     /// Operations of its straight-line program (pivot checks are comparisons, not counted).
     pub ops: OpCounts,
+    /// The operations after multiply-add fusion, for the right-hand sides, which run with
+    /// hardware FMA when the CPU has it (`cayley_runtime::fma`); `None` for the other functions.
+    pub fused: Option<OpCounts>,
 }
 
 /// How the coordinates and velocities reach a kernel.
@@ -60,6 +65,7 @@ struct Kernel<'a> {
 struct EmittedKernel {
     tokens: TokenStream,
     ops: OpCounts,
+    fused: Option<OpCounts>,
     /// Whether the kernel takes `t`.
     uses_t: bool,
     /// The call arguments after the state arrays and `t`, e.g. `&self.params.jp`.
@@ -286,16 +292,20 @@ impl Emitter<'_> {
             blocks,
             inputs,
         };
-        let tokens = emit_function(&program, &spec, &RustOptions::default()).map_err(|e| {
-            DynamicsError::Emit {
-                model: self.model.name.clone(),
-                function: k.name.to_string(),
-                message: e.to_string(),
-            }
+        // The right-hand sides are the hot functions: they get multiply-add fusion.
+        let opts = RustOptions {
+            fma: matches!(k.state, StateArgs::Stacked),
+            ..RustOptions::default()
+        };
+        let tokens = emit_function(&program, &spec, &opts).map_err(|e| DynamicsError::Emit {
+            model: self.model.name.clone(),
+            function: k.name.to_string(),
+            message: e.to_string(),
         })?;
         Ok(EmittedKernel {
             tokens,
             ops: program.op_counts(),
+            fused: fma_program(&program, &opts).map(|f| f.op_counts()),
             uses_t,
             extra_args,
         })
@@ -480,6 +490,7 @@ pub(crate) fn emit(
             name: k.name,
             route: k.route,
             ops: ek.ops,
+            fused: ek.fused,
         });
         let fname = format_ident!("{}", k.name);
         let extra = &ek.extra_args;

@@ -231,6 +231,14 @@ impl Ctx {
                 format!("{name}({})", self.operand(*a))
             }
             Instr::Atan2(y, x) => format!("atan2({}, {})", self.operand(*y), self.operand(*x)),
+            // C99 `fma` rounds once, like the Rust kernels with hardware FMA.
+            Instr::MulAdd { a, b, c, negate } => format!(
+                "fma({}{}, {}, {})",
+                if *negate { "-" } else { "" },
+                self.operand(*a),
+                self.operand(*b),
+                self.operand(*c)
+            ),
         }
     }
 }

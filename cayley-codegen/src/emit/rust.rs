@@ -43,6 +43,12 @@ pub struct RustOptions {
     /// [`format_items`] expands (default). Turn off for token consumers that do not format
     /// (proc-macros): statements and stores become plain tokens and the comments are dropped.
     pub markers: bool,
+    /// Fuse multiply-adds ([`Program::fuse_multiply_adds`]) and emit the function as a generic
+    /// body `name_with::<F: cayley_runtime::fma::Fma>` plus `name`, which runs it through
+    /// `cayley_runtime::fma::run` (hardware FMA when the CPU has it). The generated code then
+    /// depends on `cayley_runtime`. Functions too long for one part are emitted without fusion.
+    /// Off by default.
+    pub fma: bool,
 }
 
 impl Default for RustOptions {
@@ -51,11 +57,27 @@ impl Default for RustOptions {
             max_instrs_per_fn: 1500,
             public: true,
             markers: true,
+            fma: false,
         }
     }
 }
 
 const COMMENT_MARKER: &str = "cayley_codegen_lines";
+
+/// The type parameter of an FMA kernel (`F: ::cayley_runtime::fma::Fma`); its multiply-adds are
+/// `F::fma(a, b, c)`.
+const FMA_PARAM_NAME: &str = "F";
+/// [`FMA_PARAM_NAME`] as tokens.
+struct FmaParam;
+const FMA_PARAM: FmaParam = FmaParam;
+impl quote::ToTokens for FmaParam {
+    fn to_tokens(&self, tokens: &mut TokenStream) {
+        tokens.extend(std::iter::once(proc_macro2::TokenTree::Ident(Ident::new(
+            FMA_PARAM_NAME,
+            Span::call_site(),
+        ))));
+    }
+}
 
 /// The marker of preformatted `let` statements (one per line): [`format_items`] writes a line as
 /// it is when it surely fits prettyplease's line width and has prettyplease format it otherwise.
@@ -274,6 +296,18 @@ impl Ctx {
                 let (y, x) = (self.operand(*y), self.operand(*x));
                 quote!(f64::atan2(#y, #x))
             }
+            Instr::MulAdd { a, b, c, negate } => {
+                let a = match (*a, *negate) {
+                    (Operand::Const(k), true) => float_tokens(-k),
+                    (a, true) => {
+                        let a = self.operand(a);
+                        quote!(-#a)
+                    }
+                    (a, false) => self.operand(a),
+                };
+                let (b, c) = (self.operand(*b), self.operand(*c));
+                quote!(#FMA_PARAM::fma(#a, #b, #c))
+            }
         }
     }
 }
@@ -398,6 +432,23 @@ impl Ctx {
                 self.operand_text(out, *x);
                 out.push(')');
             }
+            Instr::MulAdd { a, b, c, negate } => {
+                out.push_str(FMA_PARAM_NAME);
+                out.push_str("::fma(");
+                match (*a, *negate) {
+                    (Operand::Const(k), true) => out.push_str(&float_text(-k)),
+                    (a, true) => {
+                        out.push('-');
+                        self.operand_text(out, a);
+                    }
+                    (a, false) => self.operand_text(out, a),
+                }
+                out.push_str(", ");
+                self.operand_text(out, *b);
+                out.push_str(", ");
+                self.operand_text(out, *c);
+                out.push(')');
+            }
         }
         out.push(';');
     }
@@ -458,11 +509,141 @@ fn signature_params(spec: &FunctionSpec) -> Result<Vec<TokenStream>, EmitError> 
         .collect()
 }
 
-/// Emits one function (or a public function and its private parts) for `program`.
+/// Emits one function (or a public function and its private parts) for `program`; with
+/// [`RustOptions::fma`] the function, its arguments as a `cayley_runtime::fma::Kernel` and the
+/// generic body.
 pub fn emit_function(
     program: &Program,
     spec: &FunctionSpec,
     opts: &RustOptions,
+) -> Result<TokenStream, EmitError> {
+    match fma_program(program, opts) {
+        Some(fused) => emit_fma_function(&fused, spec, opts),
+        None => emit_body(program, spec, opts, false),
+    }
+}
+
+/// The program [`emit_function`] emits in FMA form: with [`RustOptions::fma`], `program` with
+/// its multiply-adds fused, when there are any and it fits in one part (`None` otherwise: emitted
+/// as it is).
+pub fn fma_program(program: &Program, opts: &RustOptions) -> Option<Program> {
+    opts.fma
+        .then(|| program.fuse_multiply_adds())
+        .filter(|f| {
+            f.op_counts().fma > 0
+                && f.instrs().len() + f.outputs().len() <= opts.max_instrs_per_fn.max(1)
+        })
+}
+
+/// `snake_case` → `CamelCase`.
+fn camel(s: &str) -> String {
+    s.split('_')
+        .map(|w| {
+            let mut c = w.chars();
+            c.next()
+                .map(|f| f.to_uppercase().chain(c).collect::<String>())
+                .unwrap_or_default()
+        })
+        .collect()
+}
+
+/// The FMA form of [`emit_function`]: `name` (the spec's signature) packs its arguments into a
+/// `NameArgs` struct that implements `cayley_runtime::fma::Kernel` by calling the generic body
+/// `name_with::<F>`, and hands it to `cayley_runtime::fma::run`.
+fn emit_fma_function(
+    fused: &Program,
+    spec: &FunctionSpec,
+    opts: &RustOptions,
+) -> Result<TokenStream, EmitError> {
+    let name = ident(&spec.name)?;
+    let with = format_ident!("{}_with", spec.name);
+    let args = format_ident!("{}Args", camel(&spec.name));
+    let inner_spec = FunctionSpec {
+        name: with.to_string(),
+        doc: {
+            let mut d = spec.doc.clone();
+            d.push(String::new());
+            d.push(format!(
+                " Generic over the multiply-add: [`{}`] runs it with hardware FMA when the CPU \
+                 has it (`cayley_runtime::fma`).",
+                spec.name
+            ));
+            d
+        },
+        ..spec.clone()
+    };
+    let body = emit_body(fused, &inner_spec, opts, true)?;
+    let vis = if opts.public { quote!(pub) } else { quote!() };
+    let doc: Vec<TokenStream> = spec
+        .doc
+        .iter()
+        .map(|d| {
+            let d = format!(" {d}");
+            quote!(#[doc = #d])
+        })
+        .collect();
+    let params = signature_params(spec)?;
+    let has_refs = spec
+        .params
+        .iter()
+        .any(|p| p.output || p.ty != ParamType::Scalar);
+    let (lt, lt_anon) = if has_refs {
+        (quote!(<'a>), quote!(<'_>))
+    } else {
+        (quote!(), quote!())
+    };
+    let mut fields = Vec::new();
+    let mut names = Vec::new();
+    for p in &spec.params {
+        let n = ident(&p.name)?;
+        let ty = type_tokens(&p.ty)?;
+        fields.push(match (&p.ty, p.output) {
+            (_, true) => quote!(#n: &'a mut #ty),
+            (ParamType::Scalar, false) => quote!(#n: #ty),
+            (_, false) => quote!(#n: &'a #ty),
+        });
+        names.push(n);
+    }
+    let ret_ty = match &spec.ret {
+        Some(t) => type_tokens(t)?,
+        None => quote!(()),
+    };
+    let ret_sig = match &spec.ret {
+        Some(_) => quote!(-> #ret_ty),
+        None => quote!(),
+    };
+    let args_doc = format!(
+        " The arguments of [`{}`], as a kernel for `cayley_runtime::fma::run`.",
+        spec.name
+    );
+    let allow = quote!(#[allow(clippy::too_many_arguments)]);
+    Ok(quote! {
+        #(#doc)*
+        #allow
+        #vis fn #name(#(#params),*) #ret_sig {
+            ::cayley_runtime::fma::run(#args { #(#names),* })
+        }
+        #[doc = #args_doc]
+        struct #args #lt { #(#fields),* }
+        impl ::cayley_runtime::fma::Kernel for #args #lt_anon {
+            type Output = #ret_ty;
+            #[inline(always)]
+            fn run<F: ::cayley_runtime::fma::Fma>(self) -> #ret_ty {
+                let #args { #(#names),* } = self;
+                #with::<F>(#(#names),*)
+            }
+        }
+        #body
+    })
+}
+
+/// Emits `program` as one function (or a public function and its private parts); `fma_generic`
+/// makes it `#[inline(always)] fn name<F: ::cayley_runtime::fma::Fma>` (one part only).
+fn emit_body(
+    program: &Program,
+    spec: &FunctionSpec,
+    opts: &RustOptions,
+    fma_generic: bool,
 ) -> Result<TokenStream, EmitError> {
     let accesses = input_accesses(spec, program.inputs())?;
     let targets = output_targets(spec, program.outputs().len())?;
@@ -663,12 +844,22 @@ pub fn emit_function(
                 quote!(#(#stmts)* #ws)
             }
         };
+        let (inline, generics) = if fma_generic {
+            (
+                quote!(#[inline(always)]),
+                quote!(<#FMA_PARAM: ::cayley_runtime::fma::Fma>),
+            )
+        } else {
+            (quote!(), quote!())
+        };
         return Ok(quote! {
             #(#doc)*
+            #inline
             #allow
-            #vis fn #name(#(#params),*) #ret_sig { #body }
+            #vis fn #name #generics (#(#params),*) #ret_sig { #body }
         });
     }
+    debug_assert!(!fma_generic, "an FMA kernel is emitted in one part");
 
     // Split: find temps used outside their defining chunk, give them workspace slots.
     let mut last_chunk = vec![None::<usize>; instrs.len()];
@@ -1081,13 +1272,15 @@ mod tests {
     /// as tokens, at several indentations (the long ones included).
     #[test]
     fn statement_markers_format_like_prettyplease() {
-        let mut long = 0;
+        let (mut long, mut fmas) = (0, 0);
         for seed in 0..12 {
             let (p, spec) = random_program(seed);
-            for depth in 0..4 {
+            for (depth, fma) in (0..4).flat_map(|d| [(d, false), (d, true)]) {
                 let wrap = |f: TokenStream| (0..depth).fold(f, |f, _| quote!(mod m { #f }));
+                // With FMA the function stays in one part (multiply-adds `F::fma(…)` included).
                 let fast_opts = RustOptions {
-                    max_instrs_per_fn: 30,
+                    max_instrs_per_fn: if fma { 100_000 } else { 30 },
+                    fma,
                     ..RustOptions::default()
                 };
                 let plain_opts = RustOptions {
@@ -1104,7 +1297,8 @@ mod tests {
                     .filter(|l| !l.trim_start().starts_with("// "))
                     .flat_map(|l| [l, "\n"])
                     .collect();
-                assert_eq!(fast, plain, "seed {seed}, depth {depth}");
+                assert_eq!(fast, plain, "seed {seed}, depth {depth}, fma {fma}");
+                fmas += plain.matches("F::fma(").count() * usize::from(fma);
                 long += plain
                     .lines()
                     .filter(|l| l.starts_with(&" ".repeat(4 * depth + 8)))
@@ -1115,5 +1309,6 @@ mod tests {
             long > 10,
             "only {long} wrapped lines: the long path is not exercised"
         );
+        assert!(fmas > 100, "only {fmas} multiply-adds emitted");
     }
 }

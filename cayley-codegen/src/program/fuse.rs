@@ -1,0 +1,370 @@
+//! Multiply-add fusion: the last pass before emission for kernels that run with hardware FMA.
+//!
+//! Scalar double arithmetic issues on two execution ports of current x86-64 cores, so a kernel of
+//! a few hundred dependent-but-parallel operations runs at about two operations per cycle: its
+//! time is its instruction count. A fused multiply-add `±a·b + c` does the work of two
+//! instructions in one. [`Program::fuse_multiply_adds`] rewrites every [`Instr::Sum`] into a
+//! chain of [`Instr::MulAdd`]s:
+//!
+//! - a term `k·x` with `|k| ≠ 1` becomes `fma(k, x, acc)`;
+//! - a term `±p` whose product `p = x₁·…·xₙ` (no denominator) is read only as `±1` terms of sums
+//!   becomes `fma(±(x₁·…·xₙ₋₁), xₙ, acc)`; `p` itself disappears (when it is read by several sums,
+//!   each gets its own multiply-add: one multiplication fewer, no extra instruction);
+//! - the remaining terms and the constant form the start of the chain (`acc`; a bare constant
+//!   is an operand of the first multiply-add); without them the first coefficient term (else the
+//!   first product) starts it.
+//!
+//! The values are the same up to rounding (each multiply-add rounds once; the [`Program`]
+//! interpreter evaluates both roundings, [`Program::eval_inputs_with`]), the schedule is the same
+//! (new instructions take the place of the sum they replace).
+
+use super::{Instr, Operand, Program};
+
+impl Program {
+    /// The same computation with multiply-adds (see the [module docs](self)).
+    pub fn fuse_multiply_adds(&self) -> Program {
+        let n = self.instrs.len();
+        // Reads of each temporary as a ±1 term of a sum, and any other reads (outputs included).
+        let mut unit_reads = vec![0usize; n];
+        let mut other_reads = vec![0usize; n];
+        for ins in &self.instrs {
+            match ins {
+                Instr::Sum { terms, .. } => {
+                    for &(o, k) in terms {
+                        if let Operand::Temp(t) = o {
+                            if k.abs() == 1.0 {
+                                unit_reads[t as usize] += 1;
+                            } else {
+                                other_reads[t as usize] += 1;
+                            }
+                        }
+                    }
+                }
+                _ => ins.for_each_operand(|o| {
+                    if let Operand::Temp(t) = o {
+                        other_reads[t as usize] += 1;
+                    }
+                }),
+            }
+        }
+        for &o in &self.outputs {
+            if let Operand::Temp(t) = o {
+                other_reads[t as usize] += 1;
+            }
+        }
+        let dissolves = |i: usize| {
+            matches!(&self.instrs[i], Instr::Product { num, den } if num.len() >= 2 && den.is_empty())
+                && other_reads[i] == 0
+                && unit_reads[i] > 0
+        };
+
+        let mut out = Out {
+            instrs: Vec::with_capacity(n),
+            ready: Vec::with_capacity(n),
+        };
+        // Old temporary → new operand; a dissolved product → its two factors instead.
+        let mut map: Vec<Operand> = vec![Operand::Const(f64::NAN); n];
+        let mut factors: Vec<Option<(Operand, Operand)>> = vec![None; n];
+        for (i, ins) in self.instrs.iter().enumerate() {
+            let m = |o: Operand| match o {
+                Operand::Temp(t) => map[t as usize],
+                o => o,
+            };
+            match ins {
+                Instr::Product { num, .. } if dissolves(i) => {
+                    let last = m(num[num.len() - 1]);
+                    let first = if num.len() == 2 {
+                        m(num[0])
+                    } else {
+                        let head = num[..num.len() - 1].iter().map(|&o| m(o)).collect();
+                        out.push(Instr::Product {
+                            num: head,
+                            den: Vec::new(),
+                        })
+                    };
+                    factors[i] = Some((first, last));
+                }
+                Instr::Sum { constant, terms } => {
+                    let items: Vec<Item> = terms
+                        .iter()
+                        .map(|&(o, k)| match o {
+                            Operand::Temp(t) if k.abs() == 1.0 && factors[t as usize].is_some() => {
+                                let (a, b) = factors[t as usize].expect("dissolved product");
+                                Item::Fused(a, b, k < 0.0)
+                            }
+                            _ if k.abs() != 1.0 => Item::Fused(Operand::Const(k), m(o), false),
+                            _ => Item::Unit(m(o), k),
+                        })
+                        .collect();
+                    map[i] = out.chain(*constant, items);
+                }
+                other => {
+                    let mut ins = other.clone();
+                    super::cse::map_operands(&mut ins, &m);
+                    map[i] = out.push(ins);
+                }
+            }
+        }
+        let outputs = self
+            .outputs
+            .iter()
+            .map(|&o| match o {
+                Operand::Temp(t) => map[t as usize],
+                o => o,
+            })
+            .collect();
+        Program {
+            inputs: self.inputs.clone(),
+            instrs: out.instrs,
+            outputs,
+        }
+    }
+}
+
+/// A term of a sum being rewritten.
+#[derive(Copy, Clone)]
+enum Item {
+    /// `k·x` with `k = ±1`.
+    Unit(Operand, f64),
+    /// `±a·b` (a coefficient term `k·x` is `Fused(k, x, false)`).
+    Fused(Operand, Operand, bool),
+}
+
+/// Latencies (cycles) of the operations, for ordering the terms of a chain: a term whose
+/// operands are ready late joins the chain late, so the chain is not waiting for it.
+const LAT_ARITH: u32 = 4;
+const LAT_DIV: u32 = 14;
+const LAT_CALL: u32 = 20;
+
+/// The program being built, with the estimated time at which each temporary is ready.
+struct Out {
+    instrs: Vec<Instr>,
+    ready: Vec<u32>,
+}
+
+impl Out {
+    fn ready(&self, o: Operand) -> u32 {
+        match o {
+            Operand::Temp(t) => self.ready[t as usize],
+            _ => 0,
+        }
+    }
+
+    fn item_ready(&self, it: &Item) -> u32 {
+        match *it {
+            Item::Unit(o, _) => self.ready(o),
+            Item::Fused(a, b, _) => self.ready(a).max(self.ready(b)),
+        }
+    }
+
+    fn push(&mut self, ins: Instr) -> Operand {
+        let mut r = 0;
+        ins.for_each_operand(|o| r = r.max(self.ready(o)));
+        let lat = match &ins {
+            Instr::Sum { terms, .. } => LAT_ARITH * terms.len() as u32,
+            Instr::Product { num, den } => {
+                LAT_ARITH * num.len() as u32 + if den.is_empty() { 0 } else { LAT_DIV }
+            }
+            Instr::MulAdd { .. } => LAT_ARITH,
+            Instr::Call(..) | Instr::Atan2(..) => LAT_CALL,
+        };
+        self.instrs.push(ins);
+        self.ready.push(r + lat);
+        Operand::Temp(self.instrs.len() as u32 - 1)
+    }
+
+    /// `constant + Σ items` as a chain: it starts from the constant or the earliest ±1 term (no
+    /// instruction), else from the earliest product or coefficient term (one multiplication);
+    /// the other terms follow in the order in which they are ready, runs of ±1 terms as one
+    /// sum, products and coefficient terms as multiply-adds. Without products or coefficients
+    /// the sum stays as it is.
+    fn chain(&mut self, constant: f64, mut items: Vec<Item>) -> Operand {
+        if items.iter().all(|it| matches!(it, Item::Unit(..))) {
+            let terms = items
+                .into_iter()
+                .map(|it| match it {
+                    Item::Unit(o, k) => (o, k),
+                    Item::Fused(..) => unreachable!(),
+                })
+                .collect();
+            return self.push(Instr::Sum { constant, terms });
+        }
+        // Stable sort: ties keep the order of the sum.
+        items.sort_by_key(|it| self.item_ready(it));
+        let first_unit = items
+            .iter()
+            .position(|it| matches!(it, Item::Unit(_, k) if *k == 1.0))
+            .or_else(|| items.iter().position(|it| matches!(it, Item::Unit(..))));
+        let mut acc = if constant != 0.0 {
+            Operand::Const(constant)
+        } else if let Some(j) = first_unit {
+            match items.remove(j) {
+                Item::Unit(o, 1.0) => o,
+                Item::Unit(o, k) => self.push(Instr::Sum {
+                    constant: 0.0,
+                    terms: vec![(o, k)],
+                }),
+                Item::Fused(..) => unreachable!(),
+            }
+        } else {
+            let j = items
+                .iter()
+                .position(|it| {
+                    matches!(
+                        it,
+                        Item::Fused(Operand::Const(_), _, _) | Item::Fused(_, _, false)
+                    )
+                })
+                .unwrap_or(0);
+            match items.remove(j) {
+                Item::Fused(Operand::Const(k), x, _) => self.push(Instr::Sum {
+                    constant: 0.0,
+                    terms: vec![(x, k)],
+                }),
+                Item::Fused(a, b, negate) => {
+                    let p = self.push(Instr::Product {
+                        num: vec![a, b],
+                        den: Vec::new(),
+                    });
+                    if negate {
+                        self.push(Instr::Sum {
+                            constant: 0.0,
+                            terms: vec![(p, -1.0)],
+                        })
+                    } else {
+                        p
+                    }
+                }
+                Item::Unit(..) => unreachable!(),
+            }
+        };
+        let mut units: Vec<(Operand, f64)> = Vec::new();
+        for it in items {
+            match it {
+                Item::Unit(o, k) => units.push((o, k)),
+                Item::Fused(a, b, negate) => {
+                    acc = self.add_units(acc, &mut units);
+                    acc = self.push(Instr::MulAdd {
+                        a,
+                        b,
+                        c: acc,
+                        negate,
+                    });
+                }
+            }
+        }
+        self.add_units(acc, &mut units)
+    }
+
+    /// `acc + Σ units` (no instruction without units).
+    fn add_units(&mut self, acc: Operand, units: &mut Vec<(Operand, f64)>) -> Operand {
+        if units.is_empty() {
+            return acc;
+        }
+        let mut terms = vec![(acc, 1.0)];
+        terms.append(units);
+        self.push(Instr::Sum {
+            constant: 0.0,
+            terms,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::expr::{Graph, Symbol, SymbolKind};
+    use crate::program::{Instr, Program};
+    use rand::{Rng, SeedableRng};
+
+    /// Random polynomials of a few inputs with small integer coefficients: evaluated at small
+    /// integers every operation is exact, so the fused and the unfused program must agree bit for
+    /// bit, with either rounding of the multiply-adds.
+    #[test]
+    fn fused_programs_compute_the_same_polynomials() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mut fused_any, mut checked) = (0, 0);
+        for _ in 0..200 {
+            let mut g = Graph::new();
+            let xs: Vec<_> = (0..4)
+                .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+                .collect();
+            let mut pool = xs.clone();
+            for _ in 0..8 {
+                // Factors of inputs, so that the degree (and the size of the values) grows slowly.
+                let a = xs[rng.gen_range(0..xs.len())];
+                let b = pool[rng.gen_range(0..pool.len())];
+                let c = pool[rng.gen_range(0..pool.len())];
+                let x = xs[rng.gen_range(0..xs.len())];
+                let k = g.num(f64::from(rng.gen_range(-3i32..=3)));
+                let e = match rng.gen_range(0..3) {
+                    0 => {
+                        let ab = g.mul(a, b);
+                        let kc = g.mul(k, c);
+                        g.add(ab, kc)
+                    }
+                    1 => {
+                        let ab = g.mul(a, b);
+                        let abx = g.mul(ab, x);
+                        let d = g.sub(k, abx);
+                        g.add(d, c)
+                    }
+                    _ => {
+                        let kb = g.mul(k, b);
+                        let s = g.add(c, kb);
+                        g.mul(s, x)
+                    }
+                };
+                pool.push(e);
+            }
+            let outs: Vec<_> = pool[pool.len() - 4..].to_vec();
+            let p = Program::build(&g, &outs);
+            let f = p.fuse_multiply_adds();
+            let n_fma = f
+                .instrs()
+                .iter()
+                .filter(|i| matches!(i, Instr::MulAdd { .. }))
+                .count();
+            fused_any += n_fma;
+            assert_eq!(f.op_counts().fma, n_fma);
+            assert!(f.op_counts().instructions() <= p.op_counts().instructions());
+            for _ in 0..4 {
+                let inputs: Vec<f64> = (0..p.inputs().len())
+                    .map(|_| f64::from(rng.gen_range(-3i32..=3)))
+                    .collect();
+                let want = p.eval_inputs(&inputs);
+                // Exact only while every value stays below 2⁵³ (checked on the outputs, with
+                // margin for the intermediates).
+                if want.iter().any(|v| v.abs() > 2f64.powi(40)) {
+                    continue;
+                }
+                checked += 1;
+                assert_eq!(f.eval_inputs_with(&inputs, false), want);
+                assert_eq!(f.eval_inputs_with(&inputs, true), want);
+            }
+        }
+        assert!(fused_any > 200, "only {fused_any} multiply-adds");
+        assert!(checked > 600, "only {checked} exact samples");
+    }
+
+    #[test]
+    fn coefficient_terms_and_single_use_products_fuse() {
+        // 2·a + b·c − d·e  →  t = 2·a; t = fma(b, c, t); fma(−d, e, t)
+        let mut g = Graph::new();
+        let s: Vec<_> = (0..5)
+            .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+            .collect();
+        let two = g.num(2.0);
+        let a2 = g.mul(two, s[0]);
+        let bc = g.mul(s[1], s[2]);
+        let de = g.mul(s[3], s[4]);
+        let sum = g.add(a2, bc);
+        let e = g.sub(sum, de);
+        let p = Program::build(&g, &[e]);
+        let f = p.fuse_multiply_adds();
+        let c = f.op_counts();
+        assert_eq!((c.mul, c.add, c.fma), (1, 0, 2), "{:?}", f.instrs());
+        assert_eq!(c.flops(), p.op_counts().flops());
+        let x = [1.5, -2.25, 3.0, 0.5, 7.0];
+        assert_eq!(f.eval_inputs_with(&x, false), p.eval_inputs(&x));
+    }
+}

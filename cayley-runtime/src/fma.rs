@@ -1,0 +1,199 @@
+//! Fused multiply-add for generated kernels, chosen once per call at run time.
+//!
+//! A generated hot kernel (`rhs`, `rhs_table2`, `lagrange_rhs`) is written once, generic over
+//! [`Fma`]: every `a·b + c` the generator fused is `F::fma(a, b, c)`. [`run`] calls it
+//!
+//! - with [`Fused`] (one rounding, `vfmadd` instructions) when the CPU has FMA: compiled with the
+//!   `fma` target feature, or on x86-64 detected at run time (`is_x86_feature_detected!`, a cached
+//!   flag), inside a function compiled with `#[target_feature(enable = "fma")]`;
+//! - with [`Unfused`] (`a * b + c`, two roundings, the same operations as the C emitter's output
+//!   compiled with `-ffp-contract=off`) otherwise, or when [`set_policy`] says
+//!   [`FmaPolicy::Never`].
+//!
+//! The two differ only in rounding: a fused multiply-add is at least as accurate as the separate
+//! operations. Fusing halves the floating-point instructions of the `a·b + c` pairs, and scalar
+//! double arithmetic runs on two execution ports, so the kernels are port-bound (see
+//! BENCHMARKS.md). Results are therefore bit-identical across machines only with
+//! [`FmaPolicy::Never`].
+//!
+//! The `unsafe` needed to call a `#[target_feature]` function lives here, so that generated code
+//! is free of it (a crate with `#![forbid(unsafe_code)]` can include generated code).
+
+use std::sync::atomic::{AtomicU8, Ordering};
+
+/// How a generated kernel evaluates `a·b + c`.
+pub trait Fma {
+    /// `a·b + c`.
+    fn fma(a: f64, b: f64, c: f64) -> f64;
+}
+
+/// `a·b + c` with one rounding ([`f64::mul_add`]).
+#[derive(Copy, Clone, Debug)]
+pub struct Fused;
+
+impl Fma for Fused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a.mul_add(b, c)
+    }
+}
+
+/// `a * b + c` with two roundings.
+#[derive(Copy, Clone, Debug)]
+pub struct Unfused;
+
+impl Fma for Unfused {
+    #[inline(always)]
+    fn fma(a: f64, b: f64, c: f64) -> f64 {
+        a * b + c
+    }
+}
+
+/// A generated kernel together with its arguments, runnable with either [`Fma`].
+///
+/// Implementations must mark `run` `#[inline(always)]`, so that the kernel body is compiled into
+/// the FMA-enabled caller.
+pub trait Kernel {
+    /// What the kernel returns.
+    type Output;
+    /// Evaluates the kernel with the multiply-adds of `F`.
+    fn run<F: Fma>(self) -> Self::Output;
+}
+
+/// Whether generated kernels use fused multiply-adds.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum FmaPolicy {
+    /// Fused when the CPU has FMA (the default).
+    #[default]
+    Auto,
+    /// Never fused: `a * b + c` everywhere, results bit-identical on every machine.
+    Never,
+}
+
+const AUTO: u8 = 0;
+const NEVER: u8 = 1;
+
+static POLICY: AtomicU8 = AtomicU8::new(AUTO);
+
+/// Sets the policy of every generated kernel in the process (default [`FmaPolicy::Auto`]).
+pub fn set_policy(policy: FmaPolicy) {
+    let v = match policy {
+        FmaPolicy::Auto => AUTO,
+        FmaPolicy::Never => NEVER,
+    };
+    POLICY.store(v, Ordering::Relaxed);
+}
+
+/// The current policy.
+pub fn policy() -> FmaPolicy {
+    match POLICY.load(Ordering::Relaxed) {
+        NEVER => FmaPolicy::Never,
+        _ => FmaPolicy::Auto,
+    }
+}
+
+/// Whether this CPU executes fused multiply-adds in hardware (what [`FmaPolicy::Auto`] uses).
+#[inline]
+pub fn hardware_fma() -> bool {
+    #[cfg(target_feature = "fma")]
+    {
+        true
+    }
+    #[cfg(all(
+        not(target_feature = "fma"),
+        any(target_arch = "x86", target_arch = "x86_64")
+    ))]
+    {
+        std::is_x86_feature_detected!("fma")
+    }
+    #[cfg(all(
+        not(target_feature = "fma"),
+        not(any(target_arch = "x86", target_arch = "x86_64"))
+    ))]
+    {
+        // AArch64 has fused multiply-add in its base instruction set.
+        cfg!(target_arch = "aarch64")
+    }
+}
+
+/// Whether [`run`] uses [`Fused`] now (policy and hardware).
+#[inline]
+pub fn fused() -> bool {
+    POLICY.load(Ordering::Relaxed) == AUTO && hardware_fma()
+}
+
+/// Runs a generated kernel with [`Fused`] when [`fused`] says so, otherwise with [`Unfused`].
+#[inline]
+pub fn run<K: Kernel>(kernel: K) -> K::Output {
+    if fused() {
+        run_fused(kernel)
+    } else {
+        kernel.run::<Unfused>()
+    }
+}
+
+/// The kernel with [`Fused`], compiled for the FMA instructions; only called when
+/// [`hardware_fma`] holds.
+#[inline]
+fn run_fused<K: Kernel>(kernel: K) -> K::Output {
+    #[cfg(all(
+        not(target_feature = "fma"),
+        any(target_arch = "x86", target_arch = "x86_64")
+    ))]
+    {
+        #[target_feature(enable = "fma")]
+        fn with_fma<K: Kernel>(kernel: K) -> K::Output {
+            kernel.run::<Fused>()
+        }
+        // SAFETY: `run` calls this only when `hardware_fma()` detected FMA on this CPU, which is
+        // the one requirement of a function compiled with the `fma` target feature.
+        unsafe { with_fma(kernel) }
+    }
+    #[cfg(not(all(
+        not(target_feature = "fma"),
+        any(target_arch = "x86", target_arch = "x86_64")
+    )))]
+    {
+        kernel.run::<Fused>()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// (1 + 2⁻³⁰)(1 − 2⁻³⁰) − 1 = −2⁻⁶⁰ exactly; with two roundings the product is 1 and the
+    /// result 0.
+    struct Probe;
+
+    impl Kernel for Probe {
+        type Output = f64;
+        #[inline(always)]
+        fn run<F: Fma>(self) -> f64 {
+            let e = 2f64.powi(-30);
+            F::fma(1.0 + e, 1.0 - e, -1.0)
+        }
+    }
+
+    #[test]
+    fn fused_rounds_once_and_unfused_twice() {
+        let e = 2f64.powi(-30);
+        assert_eq!(Fused::fma(1.0 + e, 1.0 - e, -1.0), -(e * e));
+        assert_eq!(Unfused::fma(1.0 + e, 1.0 - e, -1.0), 0.0);
+    }
+
+    /// The only test that changes the process-wide policy (tests run in parallel threads).
+    #[test]
+    fn run_follows_the_policy_and_the_hardware() {
+        let e = 2f64.powi(-30);
+        assert_eq!(policy(), FmaPolicy::Auto);
+        let auto = run(Probe);
+        assert_eq!(auto, if hardware_fma() { -(e * e) } else { 0.0 });
+        set_policy(FmaPolicy::Never);
+        assert_eq!(policy(), FmaPolicy::Never);
+        assert!(!fused());
+        assert_eq!(run(Probe), 0.0);
+        set_policy(FmaPolicy::Auto);
+        assert_eq!(run(Probe), auto);
+    }
+}
