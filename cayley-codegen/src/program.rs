@@ -1038,7 +1038,10 @@ mod cse {
 
     /// Merges instructions that compute the same operation on the same operands (up to the order
     /// of commutative operands) into the first of them; the input is in schedule order.
-    fn value_numbering(instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
+    pub(super) fn value_numbering(
+        instrs: Vec<Instr>,
+        outputs: Vec<Operand>,
+    ) -> (Vec<Instr>, Vec<Operand>) {
         #[derive(PartialEq, Eq, Hash)]
         enum Key {
             Sum(u64, Vec<(OperandKey, u64)>),

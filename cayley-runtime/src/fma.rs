@@ -5,7 +5,9 @@
 //!
 //! - with [`Fused`] (one rounding, `vfmadd` instructions) when the CPU has FMA: compiled with the
 //!   `fma` target feature, or on x86-64 detected at run time (`is_x86_feature_detected!`, a cached
-//!   flag), inside a function compiled with `#[target_feature(enable = "fma")]`;
+//!   flag: FMA and AVX2, as on every x86-64 CPU with FMA since 2013 except AMD's Piledriver
+//!   family), inside a function compiled with `#[target_feature(enable = "avx2,fma")]` (AVX2 is
+//!   measured 2–3 % faster than FMA alone, see BENCHMARKS.md);
 //! - with [`Unfused`] (`a * b + c`, two roundings, the same operations as the C emitter's output
 //!   compiled with `-ffp-contract=off`) otherwise, or when [`set_policy`] says
 //!   [`FmaPolicy::Never`].
@@ -92,7 +94,8 @@ pub fn policy() -> FmaPolicy {
     }
 }
 
-/// Whether this CPU executes fused multiply-adds in hardware (what [`FmaPolicy::Auto`] uses).
+/// Whether this CPU executes fused multiply-adds in hardware (what [`FmaPolicy::Auto`] uses; on
+/// x86-64 without the compile-time `fma` feature: FMA and AVX2 detected at run time).
 #[inline]
 pub fn hardware_fma() -> bool {
     #[cfg(target_feature = "fma")]
@@ -104,7 +107,7 @@ pub fn hardware_fma() -> bool {
         any(target_arch = "x86", target_arch = "x86_64")
     ))]
     {
-        std::is_x86_feature_detected!("fma")
+        std::is_x86_feature_detected!("fma") && std::is_x86_feature_detected!("avx2")
     }
     #[cfg(all(
         not(target_feature = "fma"),
@@ -141,12 +144,12 @@ fn run_fused<K: Kernel>(kernel: K) -> K::Output {
         any(target_arch = "x86", target_arch = "x86_64")
     ))]
     {
-        #[target_feature(enable = "fma")]
+        #[target_feature(enable = "avx2,fma")]
         fn with_fma<K: Kernel>(kernel: K) -> K::Output {
             kernel.run::<Fused>()
         }
-        // SAFETY: `run` calls this only when `hardware_fma()` detected FMA on this CPU, which is
-        // the one requirement of a function compiled with the `fma` target feature.
+        // SAFETY: `run` calls this only when `hardware_fma()` detected FMA and AVX2 on this CPU,
+        // the one requirement of a function compiled with these target features.
         unsafe { with_fma(kernel) }
     }
     #[cfg(not(all(

@@ -527,12 +527,10 @@ pub fn emit_function(
 /// its multiply-adds fused, when there are any and it fits in one part (`None` otherwise: emitted
 /// as it is).
 pub fn fma_program(program: &Program, opts: &RustOptions) -> Option<Program> {
-    opts.fma
-        .then(|| program.fuse_multiply_adds())
-        .filter(|f| {
-            f.op_counts().fma > 0
-                && f.instrs().len() + f.outputs().len() <= opts.max_instrs_per_fn.max(1)
-        })
+    opts.fma.then(|| program.fuse_multiply_adds()).filter(|f| {
+        f.op_counts().fma > 0
+            && f.instrs().len() + f.outputs().len() <= opts.max_instrs_per_fn.max(1)
+    })
 }
 
 /// `snake_case` → `CamelCase`.

@@ -10,22 +10,33 @@
 //! - a term `±p` whose product `p = x₁·…·xₙ` (no denominator) is read only as `±1` terms of sums
 //!   becomes `fma(±(x₁·…·xₙ₋₁), xₙ, acc)`; `p` itself disappears (when it is read by several sums,
 //!   each gets its own multiply-add: one multiplication fewer, no extra instruction);
-//! - the remaining terms and the constant form the start of the chain (`acc`; a bare constant
-//!   is an operand of the first multiply-add); without them the first coefficient term (else the
-//!   first product) starts it.
+//! - a term `k·(x·y)` becomes `fma(±(|k|·x), y, acc)` when the scaled factor `|k|·x` serves at
+//!   least two such products (the `(2/d)·aᵢ` of the closed-form A⁻¹): one multiplication for all
+//!   of them instead of one per product;
+//! - a sum read only once, as a `±1` term of another sum, is not computed on its own: its terms
+//!   join the other chain (a chain of products needs a multiplication to start, a chain with a
+//!   plain term does not);
+//! - the chain starts from the constant or a `±1` term that is no product (no instruction), else
+//!   from a coefficient term or a product (one multiplication); the other terms follow in the order
+//!   in which their operands are ready (estimated latencies), so that the chain does not wait for
+//!   a late operand while earlier ones are available; runs of `±1` terms stay one sum.
 //!
 //! The values are the same up to rounding (each multiply-add rounds once; the [`Program`]
 //! interpreter evaluates both roundings, [`Program::eval_inputs_with`]), the schedule is the same
-//! (new instructions take the place of the sum they replace).
+//! (new instructions take the place of the sum they replace), and instructions that came out
+//! identical (chains of different sums that start with the same scaled term) are merged.
 
-use super::{Instr, Operand, Program};
+use super::{key, Instr, Operand, OperandKey, Program};
+use rustc_hash::FxHashMap;
 
 impl Program {
     /// The same computation with multiply-adds (see the [module docs](self)).
     pub fn fuse_multiply_adds(&self) -> Program {
         let n = self.instrs.len();
-        // Reads of each temporary as a ±1 term of a sum, and any other reads (outputs included).
+        // Reads of each temporary as a ±1 term of a sum, as a k·t term (the coefficients), and
+        // any other reads (outputs included).
         let mut unit_reads = vec![0usize; n];
+        let mut scaled_reads: Vec<Vec<f64>> = vec![Vec::new(); n];
         let mut other_reads = vec![0usize; n];
         for ins in &self.instrs {
             match ins {
@@ -35,7 +46,7 @@ impl Program {
                             if k.abs() == 1.0 {
                                 unit_reads[t as usize] += 1;
                             } else {
-                                other_reads[t as usize] += 1;
+                                scaled_reads[t as usize].push(k);
                             }
                         }
                     }
@@ -52,11 +63,57 @@ impl Program {
                 other_reads[t as usize] += 1;
             }
         }
-        let dissolves = |i: usize| {
-            matches!(&self.instrs[i], Instr::Product { num, den } if num.len() >= 2 && den.is_empty())
-                && other_reads[i] == 0
-                && unit_reads[i] > 0
+        // A product `x·y` read as `k·(x·y)` (one |k|) dissolves into `fma(±(|k|·x), y, acc)` when
+        // the scaled factor `|k|·x` serves at least two such products (`(2/d)·aᵢ` for several
+        // aᵢ): one multiplication for the shared factor instead of one per product.
+        let scaled_pair = |i: usize| match &self.instrs[i] {
+            Instr::Product { num, den }
+                if num.len() == 2 && den.is_empty() && other_reads[i] == 0 =>
+            {
+                let r = &scaled_reads[i];
+                let k = r.first()?.abs();
+                r.iter()
+                    .all(|c| c.abs() == k)
+                    .then_some((k.to_bits(), num[0], num[1]))
+            }
+            _ => None,
         };
+        let mut uses: FxHashMap<(u64, OperandKey), usize> = FxHashMap::default();
+        for i in 0..n {
+            if let Some((k, a, b)) = scaled_pair(i) {
+                *uses.entry((k, key(a))).or_default() += 1;
+                if b != a {
+                    *uses.entry((k, key(b))).or_default() += 1;
+                }
+            }
+        }
+        // (|k|, scaled factor, other factor) of the products that dissolve that way.
+        let scaled_choice: Vec<Option<(f64, Operand, Operand)>> = (0..n)
+            .map(|i| {
+                let (k, a, b) = scaled_pair(i)?;
+                let (ua, ub) = (uses[&(k, key(a))], uses[&(k, key(b))]);
+                let (x, y, u) = if ua >= ub { (a, b, ua) } else { (b, a, ub) };
+                (u >= 2).then_some((f64::from_bits(k), x, y))
+            })
+            .collect();
+        let dissolves = |i: usize| {
+            scaled_choice[i].is_some()
+                || matches!(&self.instrs[i], Instr::Product { num, den } if num.len() >= 2 && den.is_empty())
+                    && other_reads[i] == 0
+                    && scaled_reads[i].is_empty()
+                    && unit_reads[i] > 0
+        };
+        // A sum read once, as a ±1 term of another sum, is not computed on its own: its terms
+        // join the other chain (which saves the multiplication that starts a chain of products).
+        let inlines = |i: usize| {
+            matches!(self.instrs[i], Instr::Sum { .. })
+                && unit_reads[i] == 1
+                && scaled_reads[i].is_empty()
+                && other_reads[i] == 0
+        };
+        let mut inlined: Vec<Option<(f64, Vec<Item>)>> = vec![None; n];
+        // The shared scaled factors `|k|·x`, made at their first use.
+        let mut scaled_factor: FxHashMap<(u64, OperandKey), Operand> = FxHashMap::default();
 
         let mut out = Out {
             instrs: Vec::with_capacity(n),
@@ -71,6 +128,10 @@ impl Program {
                 o => o,
             };
             match ins {
+                Instr::Product { .. } if scaled_choice[i].is_some() => {
+                    let (_, x, y) = scaled_choice[i].expect("scaled product");
+                    factors[i] = Some((m(x), m(y)));
+                }
                 Instr::Product { num, .. } if dissolves(i) => {
                     let last = m(num[num.len() - 1]);
                     let first = if num.len() == 2 {
@@ -85,18 +146,45 @@ impl Program {
                     factors[i] = Some((first, last));
                 }
                 Instr::Sum { constant, terms } => {
-                    let items: Vec<Item> = terms
-                        .iter()
-                        .map(|&(o, k)| match o {
+                    let mut constant = *constant;
+                    let mut items: Vec<Item> = Vec::with_capacity(terms.len());
+                    for &(o, k) in terms {
+                        items.push(match o {
+                            Operand::Temp(t) if k.abs() == 1.0 && inlined[t as usize].is_some() => {
+                                // A sum read only here: its terms join this chain.
+                                let (c, sub) = inlined[t as usize].take().expect("inlined sum");
+                                constant += k * c;
+                                items.extend(sub.into_iter().map(|it| match it {
+                                    Item::Unit(o, j) => Item::Unit(o, k * j),
+                                    Item::Fused(a, b, neg) => Item::Fused(a, b, neg != (k < 0.0)),
+                                }));
+                                continue;
+                            }
                             Operand::Temp(t) if k.abs() == 1.0 && factors[t as usize].is_some() => {
                                 let (a, b) = factors[t as usize].expect("dissolved product");
                                 Item::Fused(a, b, k < 0.0)
                             }
+                            Operand::Temp(t) if factors[t as usize].is_some() => {
+                                let (x, y) = factors[t as usize].expect("dissolved product");
+                                let s = *scaled_factor
+                                    .entry((k.abs().to_bits(), key(x)))
+                                    .or_insert_with(|| {
+                                        out.push(Instr::Sum {
+                                            constant: 0.0,
+                                            terms: vec![(x, k.abs())],
+                                        })
+                                    });
+                                Item::Fused(s, y, k < 0.0)
+                            }
                             _ if k.abs() != 1.0 => Item::Fused(Operand::Const(k), m(o), false),
                             _ => Item::Unit(m(o), k),
-                        })
-                        .collect();
-                    map[i] = out.chain(*constant, items);
+                        });
+                    }
+                    if inlines(i) {
+                        inlined[i] = Some((constant, items));
+                    } else {
+                        map[i] = out.chain(constant, items);
+                    }
                 }
                 other => {
                     let mut ins = other.clone();
@@ -113,9 +201,11 @@ impl Program {
                 o => o,
             })
             .collect();
+        // Chains of different sums may start with the same scaled term (`8·x + a`, `8·x − b`).
+        let (instrs, outputs) = super::cse::value_numbering(out.instrs, outputs);
         Program {
             inputs: self.inputs.clone(),
-            instrs: out.instrs,
+            instrs,
             outputs,
         }
     }
@@ -344,6 +434,30 @@ mod tests {
         }
         assert!(fused_any > 200, "only {fused_any} multiply-adds");
         assert!(checked > 600, "only {checked} exact samples");
+    }
+
+    #[test]
+    fn a_scaled_factor_shared_by_products_is_made_once() {
+        // eᵢ = bᵢ − 2·d·aᵢ (i = 0..3): one 2·d and three multiply-adds instead of three
+        // products and three multiply-adds.
+        let mut g = Graph::new();
+        let x: Vec<_> = (0..7)
+            .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+            .collect();
+        let m2 = g.num(-2.0);
+        let outs: Vec<_> = (0..3)
+            .map(|i| {
+                let da = g.mul(x[0], x[1 + i]);
+                let s = g.mul(m2, da);
+                g.add(x[4 + i], s)
+            })
+            .collect();
+        let p = Program::build(&g, &outs);
+        let f = p.fuse_multiply_adds();
+        let c = f.op_counts();
+        assert_eq!((c.mul, c.fma, c.add), (1, 3, 0), "{:?}", f.instrs());
+        let v = [3.0, -1.5, 2.0, 0.25, 7.0, -4.0, 0.5];
+        assert_eq!(f.eval_inputs_with(&v, true), p.eval_inputs(&v));
     }
 
     #[test]
