@@ -14,6 +14,7 @@ use std::process::ExitCode;
 use cayley_codegen::builder::Builder;
 use cayley_codegen::dynamics::Generated;
 use cayley_codegen::model::generate_tokens;
+use cayley_codegen::program::OpCounts;
 
 /// The `cayley_model!` bodies in `src/generated.rs`, generated as the macro does: (module, code).
 fn macro_models(manifest: &Path) -> Result<Vec<(String, Generated)>, String> {
@@ -51,28 +52,35 @@ fn run() -> Result<(), String> {
         .model(manifest.join("models/wheels.toml"))
         .generate()
         .map_err(|e| e.to_string())?;
-    let wheels_flops = report
+    let wheels = report
         .functions
         .iter()
         .find(|f| f.file == "wheels.rs" && f.name == "rhs")
-        .map(|f| f.ops.flops())
+        .map(|f| (f.ops, f.fused))
         .ok_or("models/wheels.toml: no `rhs` generated")?;
-    let flops = |g: &Generated| {
-        g.ops("rhs")
-            .map(|o| o.flops())
-            .ok_or_else(|| format!("{}: no `rhs` generated", g.name))
+    // (flops, floating-point instructions with multiply-adds) of a fast `rhs`.
+    let counts = |(ops, fused): (OpCounts, Option<OpCounts>)| {
+        (ops.flops(), fused.unwrap_or(ops).instructions())
     };
-    let mut ops = format!(
-        "/// Floating-point operations of the generated fast `rhs` of `models/wheels.toml`.\n\
-         pub const WHEELS_RHS_FLOPS: usize = {};\n",
-        wheels_flops
-    );
+    let consts = |name: &str, what: &str, (flops, instrs): (usize, usize)| {
+        format!(
+            "/// Floating-point operations of the generated fast `rhs` of {what}.\n\
+             pub const {name}_RHS_FLOPS: usize = {flops};\n\
+             /// Floating-point instructions of the same `rhs` with fused multiply-adds.\n\
+             pub const {name}_RHS_FMA_INSTRUCTIONS: usize = {instrs};\n"
+        )
+    };
+    let mut ops = consts("WHEELS", "`models/wheels.toml`", counts(wheels));
     for (module, g) in macro_models(&manifest)? {
-        ops.push_str(&format!(
-            "/// Floating-point operations of the generated fast `rhs` of the `cayley_model!` in \
-             `generated::{module}`.\npub const {}_RHS_FLOPS: usize = {};\n",
-            module.to_uppercase(),
-            flops(&g)?
+        let f = g
+            .functions
+            .iter()
+            .find(|f| f.name == "rhs")
+            .ok_or_else(|| format!("{}: no `rhs` generated", g.name))?;
+        ops.push_str(&consts(
+            &module.to_uppercase(),
+            &format!("the `cayley_model!` in `generated::{module}`"),
+            counts((f.ops, f.fused)),
         ));
     }
     let path = out.join("generated_ops.rs");

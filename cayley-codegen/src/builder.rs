@@ -84,6 +84,9 @@ pub struct FunctionReport {
     pub instrs: Option<usize>,
     /// Operation counts.
     pub ops: OpCounts,
+    /// Operation counts after multiply-add fusion, for the functions emitted in FMA form (a
+    /// model's right-hand sides).
+    pub fused: Option<OpCounts>,
 }
 
 /// The result of a generation.
@@ -150,6 +153,7 @@ impl KinematicsJob {
                 name: f.spec.name.clone(),
                 instrs: Some(f.program.instrs().len()),
                 ops: f.program.op_counts(),
+                fused: None,
             });
         }
         let description = self.description();
@@ -273,6 +277,7 @@ impl Job {
                         name: f.name.to_string(),
                         instrs: None,
                         ops: f.ops,
+                        fused: f.fused,
                     }));
                 report.notes.extend(
                     compiled

@@ -1,16 +1,18 @@
 //! Fused multiply-add for generated kernels, chosen once per call at run time.
 //!
-//! A generated hot kernel (`rhs`, `rhs_table2`, `lagrange_rhs`) is written once, generic over
-//! [`Fma`]: every `a·b + c` the generator fused is `F::fma(a, b, c)`. [`run`] calls it
+//! A generated hot kernel (`rhs`, `rhs_table2`, `lagrange_rhs`) comes in two bodies: one with
+//! the multiply-adds the generator fused, generic over [`Fma`] (`F::fma(a, b, c)`), and the
+//! program without them. [`run`] runs
 //!
-//! - with [`Fused`] (one rounding, `vfmadd` instructions) when the CPU has FMA: compiled with the
-//!   `fma` target feature, or on x86-64 detected at run time (`is_x86_feature_detected!`, a cached
-//!   flag: FMA and AVX2, as on every x86-64 CPU with FMA since 2013 except AMD's Piledriver
-//!   family), inside a function compiled with `#[target_feature(enable = "avx2,fma")]` (AVX2 is
-//!   measured 2–3 % faster than FMA alone, see BENCHMARKS.md);
-//! - with [`Unfused`] (`a * b + c`, two roundings, the same operations as the C emitter's output
-//!   compiled with `-ffp-contract=off`) otherwise, or when [`set_policy`] says
-//!   [`FmaPolicy::Never`].
+//! - the fused body with [`Fused`] (one rounding, `vfmadd` instructions) when the CPU has FMA:
+//!   compiled with the `fma` target feature, or on x86-64 detected at run time
+//!   (`is_x86_feature_detected!`, a cached flag: FMA and AVX2, as on every x86-64 CPU with FMA
+//!   since 2013 except AMD's Piledriver family), inside a function compiled with
+//!   `#[target_feature(enable = "avx2,fma")]` (AVX2 measured 2–3 % faster than FMA alone);
+//! - the body without multiply-adds (the operations of the C emitter's output compiled with
+//!   `-ffp-contract=off`, in the same order) otherwise, or when [`set_policy`] says
+//!   [`FmaPolicy::Never`]. (The generated `Kernel::run` picks the body by [`Fma::FUSED`]; with
+//!   [`Unfused`] it runs the unfused body.)
 //!
 //! The two differ only in rounding: a fused multiply-add is at least as accurate as the separate
 //! operations. Fusing halves the floating-point instructions of the `a·b + c` pairs, and scalar
@@ -25,6 +27,9 @@ use std::sync::atomic::{AtomicU8, Ordering};
 
 /// How a generated kernel evaluates `a·b + c`.
 pub trait Fma {
+    /// Whether `fma` rounds once. A generated kernel runs its fused program (multiply-adds
+    /// chosen for hardware FMA) when it does, and the program without multiply-adds otherwise.
+    const FUSED: bool;
     /// `a·b + c`.
     fn fma(a: f64, b: f64, c: f64) -> f64;
 }
@@ -34,6 +39,7 @@ pub trait Fma {
 pub struct Fused;
 
 impl Fma for Fused {
+    const FUSED: bool = true;
     #[inline(always)]
     fn fma(a: f64, b: f64, c: f64) -> f64 {
         a.mul_add(b, c)
@@ -45,6 +51,7 @@ impl Fma for Fused {
 pub struct Unfused;
 
 impl Fma for Unfused {
+    const FUSED: bool = false;
     #[inline(always)]
     fn fma(a: f64, b: f64, c: f64) -> f64 {
         a * b + c

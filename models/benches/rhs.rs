@@ -1,5 +1,6 @@
 //! Criterion benchmarks of the right-hand sides (issue 6): the generated Cayley form (fast route
-//! `rhs` and the faithful Table 2 assembly `rhs_table2`), the runtime's generic runtime-N
+//! `rhs` with hardware FMA when the CPU has it and, as `generated_unfused`, without; the faithful
+//! Table 2 assembly `rhs_table2`), the runtime's generic runtime-N
 //! automatic-differentiation Cayley path, and the hand-written traditional equations, for the
 //! spacecraft and the momentum-wheel satellite at a fixed realistic state; and a whole one-orbit
 //! `ode45` integration (RelTol = AbsTol = 1e-10, Refine 4, allocation-free sink API) of the
@@ -20,6 +21,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use cayley_models::run::{spacecraft_generic, wheels_generic};
 use cayley_models::spacecraft::{Spacecraft, SpacecraftParams};
 use cayley_models::wheels::{Wheels, WheelsParams};
+use cayley_runtime::fma::{self, FmaPolicy};
 use cayley_runtime::ode::{ode45, solve_with, Ode45, Options, OutputMode};
 use cayley_runtime::OdeSystem;
 
@@ -81,6 +83,10 @@ fn spacecraft_rhs(c: &mut Criterion) {
     let generic = spacecraft_generic(&m).expect("generic spacecraft");
     let mut g = c.benchmark_group("spacecraft_rhs");
     bench_rhs(&mut g, "generated", &generated, &z);
+    // The same kernel without fused multiply-adds (the code a CPU without FMA runs).
+    fma::set_policy(FmaPolicy::Never);
+    bench_rhs(&mut g, "generated_unfused", &generated, &z);
+    fma::set_policy(FmaPolicy::Auto);
     bench_rhs(&mut g, "generated_table2", &Table2(&generated), &z);
     bench_rhs(&mut g, "generic", &generic, &z);
     bench_rhs(&mut g, "traditional", &m, &y);
@@ -95,6 +101,10 @@ fn wheels_rhs(c: &mut Criterion) {
     let generic = wheels_generic(&m).expect("generic wheels");
     let mut g = c.benchmark_group("wheels_rhs");
     bench_rhs(&mut g, "generated", &generated, &z);
+    // The same kernel without fused multiply-adds (the code a CPU without FMA runs).
+    fma::set_policy(FmaPolicy::Never);
+    bench_rhs(&mut g, "generated_unfused", &generated, &z);
+    fma::set_policy(FmaPolicy::Auto);
     bench_rhs(&mut g, "generated_table2", &Table2(&generated), &z);
     bench_rhs(&mut g, "generic", &generic, &z);
     bench_rhs(&mut g, "traditional", &m, &y);

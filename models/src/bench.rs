@@ -13,7 +13,12 @@ use cayley_runtime::ode::{ode45, Options};
 use cayley_runtime::OdeSystem;
 use serde_json::json;
 
-use crate::generated::ops::{SPACECRAFT_RHS_FLOPS, WHEELS_RHS_FLOPS};
+use cayley_runtime::fma::{self, FmaPolicy};
+
+use crate::generated::ops::{
+    SPACECRAFT_RHS_FLOPS, SPACECRAFT_RHS_FMA_INSTRUCTIONS, WHEELS_RHS_FLOPS,
+    WHEELS_RHS_FMA_INSTRUCTIONS,
+};
 use crate::run::{spacecraft_generic, wheels_generic, RunError};
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
 use crate::wheels::{Wheels, WheelsParams};
@@ -42,14 +47,20 @@ impl BenchModel {
 pub struct BenchReport {
     /// The model.
     pub model: BenchModel,
-    /// Generated Cayley-form RHS (fast route).
+    /// Generated Cayley-form RHS (fast route), with hardware FMA when the CPU has it.
     pub generated: f64,
+    /// The same generated RHS with `FmaPolicy::Never` (no fused multiply-adds).
+    pub generated_unfused: f64,
+    /// Whether `generated` ran with fused multiply-adds (`cayley_runtime::fma::fused()`).
+    pub fma: bool,
     /// Generic runtime-N Cayley-form RHS (automatic differentiation).
     pub generic: f64,
     /// Hand-written traditional equations.
     pub traditional: f64,
     /// Floating-point operations of the generated RHS, counted from its straight-line program.
     pub generated_flops: usize,
+    /// Its floating-point instructions with fused multiply-adds (a multiply-add counts 1).
+    pub generated_fma_instructions: usize,
     /// The CPU model (from /proc/cpuinfo).
     pub machine: String,
 }
@@ -116,6 +127,24 @@ impl<const D: usize, S: OdeSystem<D>> Bench for Case<'_, D, S> {
     }
 }
 
+/// A case measured with [`FmaPolicy::Never`] (the policy is restored after each batch).
+struct Unfused<'a>(&'a dyn Bench);
+
+impl Bench for Unfused<'_> {
+    fn calibrate(&self, target_ns: f64) -> usize {
+        fma::set_policy(FmaPolicy::Never);
+        let n = self.0.calibrate(target_ns);
+        fma::set_policy(FmaPolicy::Auto);
+        n
+    }
+    fn batch(&self, n: usize) -> f64 {
+        fma::set_policy(FmaPolicy::Never);
+        let t = self.0.batch(n);
+        fma::set_policy(FmaPolicy::Auto);
+        t
+    }
+}
+
 /// Measures the cases round-robin: `rounds` rounds, one ~1 ms batch of each per round.
 fn measure(cases: &[&dyn Bench], rounds: usize) -> Vec<f64> {
     let sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(1e6)).collect();
@@ -137,57 +166,70 @@ fn state_at<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], t: f64) -> Result<[f64; 12
 /// Runs the benchmark of one model.
 pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
     const ROUNDS: usize = 41;
-    let (ns, flops) = match model {
+    let (ns, (flops, fma_instructions)) = match model {
         BenchModel::Spacecraft => {
             let m = Spacecraft::new(&SpacecraftParams::default())?;
             let y = state_at(&m, m.initial, 1800.0)?;
             let (generated, generic) = (m.generated(), spacecraft_generic(&m)?);
             let z = m.to_cayley(&y);
-            let cases: [&dyn Bench; 3] = [
-                &Case {
-                    sys: &generated,
-                    y: z,
-                },
+            let gen = Case {
+                sys: &generated,
+                y: z,
+            };
+            let cases: [&dyn Bench; 4] = [
+                &gen,
                 &Case {
                     sys: &generic,
                     y: z,
                 },
                 &Case { sys: &m, y },
+                &Unfused(&gen),
             ];
-            (measure(&cases, ROUNDS), SPACECRAFT_RHS_FLOPS)
+            (
+                measure(&cases, ROUNDS),
+                (SPACECRAFT_RHS_FLOPS, SPACECRAFT_RHS_FMA_INSTRUCTIONS),
+            )
         }
         BenchModel::Wheels => {
             let m = Wheels::new(&WheelsParams::default())?;
             let y = state_at(&m, m.initial, 5.0)?;
             let (generated, generic) = (m.generated(), wheels_generic(&m)?);
             let z = m.to_cayley(&y);
-            let cases: [&dyn Bench; 3] = [
-                &Case {
-                    sys: &generated,
-                    y: z,
-                },
+            let gen = Case {
+                sys: &generated,
+                y: z,
+            };
+            let cases: [&dyn Bench; 4] = [
+                &gen,
                 &Case {
                     sys: &generic,
                     y: z,
                 },
                 &Case { sys: &m, y },
+                &Unfused(&gen),
             ];
-            (measure(&cases, ROUNDS), WHEELS_RHS_FLOPS)
+            (
+                measure(&cases, ROUNDS),
+                (WHEELS_RHS_FLOPS, WHEELS_RHS_FMA_INSTRUCTIONS),
+            )
         }
     };
     Ok(BenchReport {
         model,
         generated: ns[0],
+        generated_unfused: ns[3],
+        fma: fma::fused(),
         generic: ns[1],
         traditional: ns[2],
         generated_flops: flops,
+        generated_fma_instructions: fma_instructions,
         machine: machine(),
     })
 }
 
 impl BenchReport {
-    /// `{"model", "ns_per_eval": {"generated", "generic", "traditional"}, "flops": {"generated"},
-    /// "machine"}`.
+    /// `{"model", "ns_per_eval": {"generated", "generic", "traditional", "generated_unfused"},
+    /// "flops": {"generated"}, "fma": {"used", "instructions"}, "machine"}`.
     pub fn to_json(&self) -> String {
         json!({
             "model": self.model.name(),
@@ -195,8 +237,10 @@ impl BenchReport {
                 "generated": self.generated,
                 "generic": self.generic,
                 "traditional": self.traditional,
+                "generated_unfused": self.generated_unfused,
             },
             "flops": { "generated": self.generated_flops },
+            "fma": { "used": self.fma, "instructions": self.generated_fma_instructions },
             "machine": self.machine,
         })
         .to_string()
@@ -206,17 +250,29 @@ impl BenchReport {
     pub fn to_table(&self) -> String {
         format!(
             "{} right-hand side, ns per evaluation (median of interleaved batches) on {}\n\
-             \x20 generated   {:>12.1}   ({} flops)\n\
+             \x20 generated   {:>12.1}   ({} flops; {})\n\
              \x20 generic     {:>12.1}   ({:.0}x the generated)\n\
-             \x20 traditional {:>12.1}   (generated = {:.2}x this)\n",
+             \x20 traditional {:>12.1}   (generated = {:.2}x this)\n\
+             \x20 generated without FMA {:>6.1}   ({} flops as {} instructions)\n",
             self.model.name(),
             self.machine,
             self.generated,
             self.generated_flops,
+            if self.fma {
+                format!(
+                    "{} instructions with hardware FMA",
+                    self.generated_fma_instructions
+                )
+            } else {
+                "no hardware FMA on this CPU".to_string()
+            },
             self.generic,
             self.generic / self.generated,
             self.traditional,
             self.generated / self.traditional,
+            self.generated_unfused,
+            self.generated_flops,
+            self.generated_flops,
         )
     }
 }

@@ -43,10 +43,11 @@ pub struct RustOptions {
     /// [`format_items`] expands (default). Turn off for token consumers that do not format
     /// (proc-macros): statements and stores become plain tokens and the comments are dropped.
     pub markers: bool,
-    /// Fuse multiply-adds ([`Program::fuse_multiply_adds`]) and emit the function as a generic
-    /// body `name_with::<F: cayley_runtime::fma::Fma>` plus `name`, which runs it through
-    /// `cayley_runtime::fma::run` (hardware FMA when the CPU has it). The generated code then
-    /// depends on `cayley_runtime`. Functions too long for one part are emitted without fusion.
+    /// Fuse multiply-adds ([`Program::fuse_multiply_adds`]): emit the function as `name`, which
+    /// runs `name_fused::<F: cayley_runtime::fma::Fma>` (the fused program) with hardware FMA
+    /// when the CPU has it and `name_unfused` (the program as it is) otherwise, through
+    /// `cayley_runtime::fma::run`. The generated code then depends on `cayley_runtime`.
+    /// Functions whose fused program is too long for one part are emitted without fusion.
     /// Off by default.
     pub fma: bool,
 }
@@ -518,7 +519,7 @@ pub fn emit_function(
     opts: &RustOptions,
 ) -> Result<TokenStream, EmitError> {
     match fma_program(program, opts) {
-        Some(fused) => emit_fma_function(&fused, spec, opts),
+        Some(fused) => emit_fma_function(program, &fused, spec, opts),
         None => emit_body(program, spec, opts, false),
     }
 }
@@ -546,31 +547,54 @@ fn camel(s: &str) -> String {
 }
 
 /// The FMA form of [`emit_function`]: `name` (the spec's signature) packs its arguments into a
-/// `NameArgs` struct that implements `cayley_runtime::fma::Kernel` by calling the generic body
-/// `name_with::<F>`, and hands it to `cayley_runtime::fma::run`.
+/// `NameArgs` struct that implements `cayley_runtime::fma::Kernel` and hands it to
+/// `cayley_runtime::fma::run`, which runs the fused body `name_fused::<F>` when `F` fuses and the
+/// body of the unfused `program`, `name_unfused`, otherwise.
 fn emit_fma_function(
+    program: &Program,
     fused: &Program,
     spec: &FunctionSpec,
     opts: &RustOptions,
 ) -> Result<TokenStream, EmitError> {
     let name = ident(&spec.name)?;
-    let with = format_ident!("{}_with", spec.name);
+    let with = format_ident!("{}_fused", spec.name);
+    let without = format_ident!("{}_unfused", spec.name);
     let args = format_ident!("{}Args", camel(&spec.name));
-    let inner_spec = FunctionSpec {
-        name: with.to_string(),
-        doc: {
-            let mut d = spec.doc.clone();
-            d.push(String::new());
-            d.push(format!(
-                " Generic over the multiply-add: [`{}`] runs it with hardware FMA when the CPU \
-                 has it (`cayley_runtime::fma`).",
-                spec.name
-            ));
-            d
-        },
-        ..spec.clone()
+    let body_spec = |name: &syn::Ident, note: String| {
+        let mut doc = spec.doc.clone();
+        doc.push(String::new());
+        doc.push(note);
+        FunctionSpec {
+            name: name.to_string(),
+            doc,
+            ..spec.clone()
+        }
     };
-    let body = emit_body(fused, &inner_spec, opts, true)?;
+    let fused_body = emit_body(
+        fused,
+        &body_spec(
+            &with,
+            format!(
+                " With multiply-adds `F::fma(a, b, c)`: [`{}`] runs it with hardware FMA when \
+                 the CPU has it (`cayley_runtime::fma`).",
+                spec.name
+            ),
+        ),
+        opts,
+        true,
+    )?;
+    let unfused_body = emit_body(
+        program,
+        &body_spec(
+            &without,
+            format!(
+                " Without multiply-adds: what [`{}`] runs on a CPU without FMA.",
+                spec.name
+            ),
+        ),
+        opts,
+        false,
+    )?;
     let vis = if opts.public { quote!(pub) } else { quote!() };
     let doc: Vec<TokenStream> = spec
         .doc
@@ -628,10 +652,15 @@ fn emit_fma_function(
             #[inline(always)]
             fn run<F: ::cayley_runtime::fma::Fma>(self) -> #ret_ty {
                 let #args { #(#names),* } = self;
-                #with::<F>(#(#names),*)
+                if F::FUSED {
+                    #with::<F>(#(#names),*)
+                } else {
+                    #without(#(#names),*)
+                }
             }
         }
-        #body
+        #fused_body
+        #unfused_body
     })
 }
 
