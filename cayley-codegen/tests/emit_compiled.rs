@@ -1,5 +1,7 @@
 //! The emitted Rust (compiled by rustc) and C (compiled by gcc) compute exactly what the program
-//! interpreter computes, for every kinematics function at N = 2..6, unsplit and split into parts.
+//! interpreter computes, for every kinematics function at N = 2..6, unsplit and split into parts;
+//! and the C of the programs with fused multiply-adds (`fma()`) what the interpreter computes with
+//! one rounding per multiply-add.
 
 use cayley_codegen::emit::rust::{emit_function, format_file, RustOptions};
 use cayley_codegen::emit::{c, ParamType};
@@ -208,8 +210,46 @@ fn split_rust_equals_interpreter_bit_for_bit() {
 
 #[test]
 fn c_equals_interpreter() {
-    let all = cases();
-    let dir = tmpdir("c");
+    c_matches(cases(), "c");
+}
+
+/// The same with multiply-adds fused (`fma()` of C99 against the interpreter's one rounding).
+#[test]
+fn fused_c_equals_fused_interpreter() {
+    let all: Vec<(usize, Vec<Case>)> = cases()
+        .into_iter()
+        .map(|(n, cs)| {
+            let cs = cs
+                .into_iter()
+                .map(|mut c| {
+                    c.f.program = c.f.program.fuse_multiply_adds();
+                    let inputs: Vec<f64> =
+                        c.f.program
+                            .inputs()
+                            .iter()
+                            .map(|s| {
+                                let pi = c.f.spec.params.iter().position(|p| p.name == s.name);
+                                c.vals[pi.unwrap()][s.index as usize]
+                            })
+                            .collect();
+                    c.want = c.f.program.eval_inputs_with(&inputs, true);
+                    c
+                })
+                .collect();
+            (n, cs)
+        })
+        .collect();
+    let fmas: usize = all
+        .iter()
+        .flat_map(|(_, cs)| cs)
+        .map(|c| c.f.program.op_counts().fma)
+        .sum();
+    assert!(fmas > 1000, "only {fmas} multiply-adds");
+    c_matches(all, "c_fused");
+}
+
+fn c_matches(all: Vec<(usize, Vec<Case>)>, name: &str) {
+    let dir = tmpdir(name);
     let mut main = String::from("#include <stdio.h>\n");
     let mut body = String::new();
     for (n, cs) in &all {
