@@ -515,10 +515,22 @@ pub(crate) fn emit(
                 } else {
                     " State y = [q; ω]."
                 };
+                let arith_doc = match ek.fused {
+                    Some(f) => format!(
+                        " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused \
+                         multiply-adds (`cayley_runtime::fma`; `FmaPolicy::Never` runs the unfused \
+                         operations).",
+                        ek.ops.flops(),
+                        f.instructions()
+                    ),
+                    None => format!(" Arithmetic: {} flops.", ek.ops.flops()),
+                };
                 quote! {
                     #[doc = #doc]
                     #[doc = ""]
                     #[doc = #route_doc]
+                    #[doc = ""]
+                    #[doc = #arith_doc]
                     #[doc = ""]
                     #[doc = #state_doc]
                     #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
