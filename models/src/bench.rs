@@ -19,7 +19,7 @@ use crate::generated::ops::{
     SPACECRAFT_RHS_FLOPS, SPACECRAFT_RHS_FMA_INSTRUCTIONS, WHEELS_RHS_FLOPS,
     WHEELS_RHS_FMA_INSTRUCTIONS,
 };
-use crate::run::{spacecraft_generic, wheels_generic, RunError};
+use crate::run::{PaperModel, RunError};
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
 use crate::wheels::{Wheels, WheelsParams};
 
@@ -163,64 +163,56 @@ fn state_at<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], t: f64) -> Result<[f64; 12
     Ok(*sol.y.last().unwrap_or(&y0))
 }
 
+/// Measures one model's generated (with and without FMA), generic and traditional right-hand
+/// sides at its traditional state after `t` seconds: ns per evaluation in that order.
+fn measure_model<M: PaperModel<12>>(m: &M, t: f64, rounds: usize) -> Result<[f64; 4], RunError> {
+    let y = state_at(m, m.initial_state(), t)?;
+    let (generated, generic) = (m.generated_rhs(), m.generic_rhs()?);
+    let z = m.cayley_state(&y);
+    let gen = Case {
+        sys: &generated,
+        y: z,
+    };
+    let cases: [&dyn Bench; 4] = [
+        &gen,
+        &Unfused(&gen),
+        &Case {
+            sys: &generic,
+            y: z,
+        },
+        &Case { sys: m, y },
+    ];
+    let ns = measure(&cases, rounds);
+    Ok([ns[0], ns[1], ns[2], ns[3]])
+}
+
 /// Runs the benchmark of one model.
 pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
     const ROUNDS: usize = 41;
-    let (ns, (flops, fma_instructions)) = match model {
-        BenchModel::Spacecraft => {
-            let m = Spacecraft::new(&SpacecraftParams::default())?;
-            let y = state_at(&m, m.initial, 1800.0)?;
-            let (generated, generic) = (m.generated(), spacecraft_generic(&m)?);
-            let z = m.to_cayley(&y);
-            let gen = Case {
-                sys: &generated,
-                y: z,
-            };
-            let cases: [&dyn Bench; 4] = [
-                &gen,
-                &Case {
-                    sys: &generic,
-                    y: z,
-                },
-                &Case { sys: &m, y },
-                &Unfused(&gen),
-            ];
-            (
-                measure(&cases, ROUNDS),
-                (SPACECRAFT_RHS_FLOPS, SPACECRAFT_RHS_FMA_INSTRUCTIONS),
-            )
-        }
-        BenchModel::Wheels => {
-            let m = Wheels::new(&WheelsParams::default())?;
-            let y = state_at(&m, m.initial, 5.0)?;
-            let (generated, generic) = (m.generated(), wheels_generic(&m)?);
-            let z = m.to_cayley(&y);
-            let gen = Case {
-                sys: &generated,
-                y: z,
-            };
-            let cases: [&dyn Bench; 4] = [
-                &gen,
-                &Case {
-                    sys: &generic,
-                    y: z,
-                },
-                &Case { sys: &m, y },
-                &Unfused(&gen),
-            ];
-            (
-                measure(&cases, ROUNDS),
-                (WHEELS_RHS_FLOPS, WHEELS_RHS_FMA_INSTRUCTIONS),
-            )
-        }
+    let (ns, flops, fma_instructions) = match model {
+        BenchModel::Spacecraft => (
+            measure_model(
+                &Spacecraft::new(&SpacecraftParams::default())?,
+                1800.0,
+                ROUNDS,
+            )?,
+            SPACECRAFT_RHS_FLOPS,
+            SPACECRAFT_RHS_FMA_INSTRUCTIONS,
+        ),
+        BenchModel::Wheels => (
+            measure_model(&Wheels::new(&WheelsParams::default())?, 5.0, ROUNDS)?,
+            WHEELS_RHS_FLOPS,
+            WHEELS_RHS_FMA_INSTRUCTIONS,
+        ),
     };
+    let [generated, generated_unfused, generic, traditional] = ns;
     Ok(BenchReport {
         model,
-        generated: ns[0],
-        generated_unfused: ns[3],
+        generated,
+        generated_unfused,
         fma: fma::fused(),
-        generic: ns[1],
-        traditional: ns[2],
+        generic,
+        traditional,
         generated_flops: flops,
         generated_fma_instructions: fma_instructions,
         machine: machine(),

@@ -534,6 +534,17 @@ pub fn fma_program(program: &Program, opts: &RustOptions) -> Option<Program> {
     })
 }
 
+/// The spec's doc lines as `#[doc = " …"]` attributes.
+fn doc_attrs(spec: &FunctionSpec) -> Vec<TokenStream> {
+    spec.doc
+        .iter()
+        .map(|d| {
+            let d = format!(" {d}");
+            quote!(#[doc = #d])
+        })
+        .collect()
+}
+
 /// `snake_case` → `CamelCase`.
 fn camel(s: &str) -> String {
     s.split('_')
@@ -596,14 +607,7 @@ fn emit_fma_function(
         false,
     )?;
     let vis = if opts.public { quote!(pub) } else { quote!() };
-    let doc: Vec<TokenStream> = spec
-        .doc
-        .iter()
-        .map(|d| {
-            let d = format!(" {d}");
-            quote!(#[doc = #d])
-        })
-        .collect();
+    let doc = doc_attrs(spec);
     let params = signature_params(spec)?;
     let has_refs = spec
         .params
@@ -685,14 +689,7 @@ fn emit_body(
     let ctx = Ctx { inputs, input_text };
     let name = ident(&spec.name)?;
     let vis = if opts.public { quote!(pub) } else { quote!() };
-    let doc: Vec<TokenStream> = spec
-        .doc
-        .iter()
-        .map(|d| {
-            let d = format!(" {d}");
-            quote!(#[doc = #d])
-        })
-        .collect();
+    let doc = doc_attrs(spec);
     let params = signature_params(spec)?;
     let allow = quote!(#[allow(
         clippy::approx_constant,
