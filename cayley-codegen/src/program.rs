@@ -30,7 +30,7 @@
 use crate::expr::{Func, Graph, Id, Node, Symbol};
 use rustc_hash::{FxHashMap, FxHashSet};
 
-mod fuse;
+pub mod fuse;
 
 /// An operand of an instruction.
 #[derive(Copy, Clone, Debug, PartialEq)]
