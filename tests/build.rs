@@ -3,7 +3,8 @@
 //! 3-DOF model (N = 3) with q-dependent J, K, T0, and the paper's spacecraft and momentum-wheel
 //! models (N = 4). `tests/tests/dynamics_*.rs` include the generated files and compare them with
 //! the runtime's automatic-differentiation reference. Also writes `dynamics_ops.rs` (operation
-//! counts of every generated function, for the op-count test) and `dynamics_report.txt`.
+//! counts of every generated function, for the op-count test) and `dynamics_report.txt`; and the
+//! N = 4 kinematics with fused multiply-adds through the `Builder` into `fma/kinematics_n4.rs`.
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -462,4 +463,14 @@ fn main() {
     ops.push_str("];\n");
     std::fs::write(out.join("dynamics_ops.rs"), ops).expect("write ops");
     std::fs::write(out.join("dynamics_report.txt"), report).expect("write report");
+    // The Builder's kinematics with fused multiply-adds (`Builder::fma`), for
+    // `tests/kinematics_fma.rs`.
+    let fma_dir = out.join("fma");
+    std::fs::create_dir_all(&fma_dir).expect("create OUT_DIR/fma");
+    cayley_codegen::builder::Builder::new()
+        .out_dir(&fma_dir)
+        .kinematics(4)
+        .fma(true)
+        .generate()
+        .expect("kinematics with FMA");
 }

@@ -153,7 +153,7 @@ impl KinematicsJob {
                 name: f.spec.name.clone(),
                 instrs: Some(f.program.instrs().len()),
                 ops: f.program.op_counts(),
-                fused: None,
+                fused: remit::fma_program(&f.program, opts).map(|p| p.op_counts()),
             });
         }
         let description = self.description();
@@ -364,6 +364,15 @@ impl Builder {
     /// [`RustOptions::max_instrs_per_fn`]).
     pub fn max_instrs_per_fn(mut self, n: usize) -> Self {
         self.rust.max_instrs_per_fn = n;
+        self
+    }
+
+    /// Emit the kinematics functions with fused multiply-adds, dispatched at run time through
+    /// `cayley_runtime::fma` (hardware FMA when the CPU has it, see [`RustOptions::fma`]); the
+    /// crate that includes the files then needs `cayley-runtime` as a dependency (default: off,
+    /// the kinematics files depend on nothing). Model files always get fused right-hand sides.
+    pub fn fma(mut self, on: bool) -> Self {
+        self.rust.fma = on;
         self
     }
 
