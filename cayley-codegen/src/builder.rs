@@ -33,7 +33,7 @@ use crate::emit::rust::{self as remit, RustOptions};
 use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
 use crate::model::{compile_model, BuildErrors, ModelErrors};
-use crate::program::OpCounts;
+use crate::program::{OpCounts, Program};
 use proc_macro2::TokenStream;
 use quote::quote;
 use std::path::{Path, PathBuf};
@@ -146,14 +146,18 @@ impl KinematicsJob {
             #[doc = #mdoc]
             pub const M: usize = #ml;
         });
+        let fused: Vec<Option<Program>> = fns
+            .iter()
+            .map(|f| remit::fma_program(&f.program, opts))
+            .collect();
         let mut reports = Vec::new();
-        for f in &fns {
+        for (f, fp) in fns.iter().zip(&fused) {
             reports.push(FunctionReport {
                 file: rs_name.clone(),
                 name: f.spec.name.clone(),
                 instrs: Some(f.program.instrs().len()),
                 ops: f.program.op_counts(),
-                fused: remit::fma_program(&f.program, opts).map(|p| p.op_counts()),
+                fused: fp.as_ref().map(|p| p.op_counts()),
             });
         }
         let description = self.description();
@@ -163,8 +167,12 @@ impl KinematicsJob {
         ];
         let mut text = remit::header(&description, &preamble);
         text.push_str(&remit::format_items(items)?);
-        let pairs: Vec<_> = fns.iter().map(|f| (&f.program, &f.spec)).collect();
-        for part in remit::render_functions(&pairs, opts)? {
+        let rust_fns: Vec<_> = fns
+            .iter()
+            .zip(&fused)
+            .map(|(f, fp)| (&f.program, fp.as_ref(), &f.spec))
+            .collect();
+        for part in remit::render_functions(&rust_fns, opts)? {
             text.push('\n');
             text.push_str(&part);
         }

@@ -27,6 +27,10 @@ fn rel(got: &[f64], want: &[f64]) -> f64 {
     num / den
 }
 
+fn row_major(m: &nalgebra::DMatrix<f64>) -> Vec<f64> {
+    m.transpose().as_slice().to_vec()
+}
+
 /// q̇ = A(q)ω, ω = A⁻¹q̇, the gyroscopic term, A(q), C(q) and q(C(q)) under `policy`.
 fn eval(policy: FmaPolicy, q: &[f64; 6], w: &[f64; 6], p: &[f64; 6]) -> Vec<f64> {
     fma::set_policy(policy);
@@ -52,17 +56,9 @@ fn fused_kinematics_match_the_reference_under_both_policies() {
             let w: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
             let p: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
             let qd_ref = r::qdot_from_omega(&q, &w).unwrap();
-            let a_ref = r::a_matrix(&q).unwrap();
-            let a_ref: Vec<f64> = (0..6)
-                .flat_map(|i| (0..6).map(move |j| (i, j)))
-                .map(|(i, j)| a_ref[(i, j)])
-                .collect();
+            let a_ref = row_major(&r::a_matrix(&q).unwrap());
             let gyro_ref = r::gyroscopic(&w, &p).unwrap();
-            let c_ref = r::cayley(&q).unwrap();
-            let c_ref: Vec<f64> = (0..4)
-                .flat_map(|i| (0..4).map(move |j| (i, j)))
-                .map(|(i, j)| c_ref[(i, j)])
-                .collect();
+            let c_ref = row_major(&r::cayley(&q).unwrap());
             let auto = eval(FmaPolicy::Auto, &q, &w, &p);
             let never = eval(FmaPolicy::Never, &q, &w, &p);
             for v in [&auto, &never] {

@@ -8,7 +8,7 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::emit::rust::{
-    emit_function, fma_program, format_items, header as file_header, RustOptions,
+    emit_prepared, fma_program, format_items, header as file_header, RustOptions,
 };
 use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Id, Symbol, SymbolKind};
@@ -297,15 +297,18 @@ impl Emitter<'_> {
             fma: matches!(k.state, StateArgs::Stacked),
             ..RustOptions::default()
         };
-        let tokens = emit_function(&program, &spec, &opts).map_err(|e| DynamicsError::Emit {
-            model: self.model.name.clone(),
-            function: k.name.to_string(),
-            message: e.to_string(),
+        let fused = fma_program(&program, &opts);
+        let tokens = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| {
+            DynamicsError::Emit {
+                model: self.model.name.clone(),
+                function: k.name.to_string(),
+                message: e.to_string(),
+            }
         })?;
         Ok(EmittedKernel {
             tokens,
             ops: program.op_counts(),
-            fused: fma_program(&program, &opts).map(|f| f.op_counts()),
+            fused: fused.map(|f| f.op_counts()),
             uses_t,
             extra_args,
         })

@@ -518,8 +518,19 @@ pub fn emit_function(
     spec: &FunctionSpec,
     opts: &RustOptions,
 ) -> Result<TokenStream, EmitError> {
-    match fma_program(program, opts) {
-        Some(fused) => emit_fma_function(program, &fused, spec, opts),
+    emit_prepared(program, fma_program(program, opts).as_ref(), spec, opts)
+}
+
+/// [`emit_function`] with the fused program already made (what [`fma_program`] returns for
+/// `program` and `opts`), for callers that also report its operation counts.
+pub fn emit_prepared(
+    program: &Program,
+    fused: Option<&Program>,
+    spec: &FunctionSpec,
+    opts: &RustOptions,
+) -> Result<TokenStream, EmitError> {
+    match fused {
+        Some(fused) => emit_fma_function(program, fused, spec, opts),
         None => emit_body(program, spec, opts, false),
     }
 }
@@ -1168,10 +1179,11 @@ pub fn format_file(
     Ok(header(inputs, preamble) + &format_items(items)?)
 }
 
-/// Emits and formats each function on its own (in parallel on the available cores), in order.
+/// Emits and formats each function on its own (in parallel on the available cores), in order;
+/// each with its fused program from [`fma_program`] when there is one ([`emit_prepared`]).
 /// Concatenating the results gives the same text as formatting all functions as one file.
 pub fn render_functions(
-    functions: &[(&Program, &FunctionSpec)],
+    functions: &[(&Program, Option<&Program>, &FunctionSpec)],
     opts: &RustOptions,
 ) -> Result<Vec<String>, EmitError> {
     let threads = std::thread::available_parallelism()
@@ -1192,8 +1204,8 @@ pub fn render_functions(
                 scope.spawn(move || {
                     mine.into_iter()
                         .map(|i| {
-                            let (p, s) = functions[i];
-                            (i, emit_function(p, s, opts).and_then(format_items))
+                            let (p, f, s) = functions[i];
+                            (i, emit_prepared(p, f, s, opts).and_then(format_items))
                         })
                         .collect::<Vec<_>>()
                 })
