@@ -44,29 +44,18 @@ fn main() {
     let fns = cayley_codegen::kinematics::functions(10, &cayley_codegen::kinematics::Item::ALL)
         .unwrap_or_default();
     let t = Instant::now();
-    let mut tokens = proc_macro2::TokenStream::new();
+    let mut bytes = 0;
     for f in &fns {
-        if let Ok(ts) =
+        if let Ok(text) =
             cayley_codegen::emit::rust::emit_function(&f.program, &f.spec, &Default::default())
         {
-            tokens.extend(ts);
+            bytes += text.len();
         }
     }
-    let t_tok = t.elapsed();
-    let t = Instant::now();
-    let file: Result<syn::File, _> = syn::parse2(tokens);
-    let t_parse = t.elapsed();
-    let t = Instant::now();
-    if let Ok(file) = file {
-        let text = prettyplease::unparse(&file);
-        eprintln!(
-            "N = 10: tokens {:.0} ms, parse {:.0} ms, prettyplease {:.0} ms ({} bytes)",
-            t_tok.as_secs_f64() * 1e3,
-            t_parse.as_secs_f64() * 1e3,
-            t.elapsed().as_secs_f64() * 1e3,
-            text.len()
-        );
-    }
+    eprintln!(
+        "N = 10: printing {:.0} ms ({bytes} bytes)",
+        t.elapsed().as_secs_f64() * 1e3
+    );
     println!();
     println!("| N | symbolic + program | complete render (incl. symbolic) | Rust bytes |");
     println!("|---|---|---|---|");

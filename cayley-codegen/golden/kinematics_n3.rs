@@ -11,9 +11,10 @@ pub const M: usize = 3;
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn skew(u: &[f64; 3]) -> [[f64; 3]; 3] {
     let mut out = [[0.0; 3]; 3];
@@ -34,9 +35,10 @@ pub fn skew(u: &[f64; 3]) -> [[f64; 3]; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn vec(u: &[[f64; 3]; 3]) -> [f64; 3] {
     let mut out = [0.0; 3];
@@ -57,9 +59,10 @@ pub fn vec(u: &[[f64; 3]; 3]) -> [f64; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn cayley(q: &[f64; 3]) -> [[f64; 3]; 3] {
     let mut out = [[0.0; 3]; 3];
@@ -114,9 +117,10 @@ pub fn cayley(q: &[f64; 3]) -> [[f64; 3]; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn cayley_inverse(c: &[[f64; 3]; 3]) -> [f64; 3] {
     let mut out = [0.0; 3];
@@ -164,9 +168,10 @@ pub fn cayley_inverse(c: &[[f64; 3]; 3]) -> [f64; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn a_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
     let mut out = [[0.0; 3]; 3];
@@ -208,9 +213,10 @@ pub fn a_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn da_dq(q: &[f64; 3]) -> [[[f64; 3]; 3]; 3] {
     let mut out = [[[0.0; 3]; 3]; 3];
@@ -246,9 +252,10 @@ pub fn da_dq(q: &[f64; 3]) -> [[[f64; 3]; 3]; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn qdot_from_omega(q: &[f64; 3], omega: &[f64; 3]) -> [f64; 3] {
     let mut out = [0.0; 3];
@@ -287,9 +294,10 @@ pub fn qdot_from_omega(q: &[f64; 3], omega: &[f64; 3]) -> [f64; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn omega_from_qdot(q: &[f64; 3], qdot: &[f64; 3]) -> [f64; 3] {
     let mut out = [0.0; 3];
@@ -360,9 +368,10 @@ pub fn omega_from_qdot(q: &[f64; 3], qdot: &[f64; 3]) -> [f64; 3] {
 /// Generated for N = 3 (M = 3).
 #[allow(
     clippy::approx_constant,
+    clippy::excessive_precision,
     clippy::too_many_arguments,
     clippy::too_many_lines,
-    clippy::unreadable_literal
+    clippy::unreadable_literal,
 )]
 pub fn gyroscopic(omega: &[f64; 3], p: &[f64; 3]) -> [f64; 3] {
     let mut out = [0.0; 3];

@@ -34,8 +34,6 @@ use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
 use crate::model::{compile_model, BuildErrors, ModelErrors};
 use crate::program::{OpCounts, Program};
-use proc_macro2::TokenStream;
-use quote::quote;
 use std::path::{Path, PathBuf};
 
 /// Errors of the builder.
@@ -135,17 +133,6 @@ impl KinematicsJob {
         let fns = kinematics::functions(n, &self.items)?;
         let stem = self.file_stem();
         let rs_name = format!("{stem}.rs");
-        let mut items = TokenStream::new();
-        let nl = proc_macro2::Literal::usize_unsuffixed(n);
-        let ml = proc_macro2::Literal::usize_unsuffixed(m);
-        let ndoc = " The dimension N of the rotation.";
-        let mdoc = " The number of coordinates M = N(N−1)/2.";
-        items.extend(quote! {
-            #[doc = #ndoc]
-            pub const N: usize = #nl;
-            #[doc = #mdoc]
-            pub const M: usize = #ml;
-        });
         let fused: Vec<Option<Program>> = fns
             .iter()
             .map(|f| remit::fma_program(&f.program, opts))
@@ -166,7 +153,10 @@ impl KinematicsJob {
             "Indices are 0-based: q[j] is the paper's q_(j+1).",
         ];
         let mut text = remit::header(&description, &preamble);
-        text.push_str(&remit::format_items(items)?);
+        text.push_str(&format!(
+            "/// The dimension N of the rotation.\npub const N: usize = {n};\n\
+             /// The number of coordinates M = N(N−1)/2.\npub const M: usize = {m};\n"
+        ));
         let rust_fns: Vec<_> = fns
             .iter()
             .zip(&fused)

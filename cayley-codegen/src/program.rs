@@ -31,6 +31,7 @@ use crate::expr::{Func, Graph, Id, Node, Symbol};
 use rustc_hash::{FxHashMap, FxHashSet};
 
 pub mod fuse;
+pub mod split;
 
 /// An operand of an instruction.
 #[derive(Copy, Clone, Debug, PartialEq)]

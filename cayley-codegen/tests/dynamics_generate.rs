@@ -85,9 +85,8 @@ fn generation_is_deterministic_and_reports_every_function() {
         }
     }
     assert!(code.starts_with("// @generated"));
-    // The proc-macro tokens: no comment markers left, and a valid file.
+    // The proc-macro tokens: the text lexed once, a valid file.
     syn::parse2::<syn::File>(a.tokens()).expect("tokens parse as a file");
-    assert!(!a.tokens().to_string().contains("cayley_codegen_"));
     assert!(code.contains("pub struct BeadParams"));
     assert!(code.contains("pub struct BeadInputs"));
     assert!(a

@@ -72,9 +72,8 @@ fn rust_text_of_a_small_function() {
     let text = format_file(
         "test",
         &[],
-        emit_function(&p, &spec, &RustOptions::default()).unwrap(),
-    )
-    .unwrap();
+        &[emit_function(&p, &spec, &RustOptions::default()).unwrap()],
+    );
     let body = text.split_once("pub fn").unwrap().1;
     let expected = r#" sample(p: &Params, x: &[f64; 2], t: f64, z: &mut f64) -> f64 {
     let t0 = x[1] * x[1];
@@ -93,7 +92,7 @@ fn rust_text_of_a_small_function() {
 
 fn rust_driver(opts: &RustOptions) -> String {
     let (p, spec) = sample();
-    let f = format_file("test", &[], emit_function(&p, &spec, opts).unwrap()).unwrap();
+    let f = format_file("test", &[], &[emit_function(&p, &spec, opts).unwrap()]);
     format!(
         "pub struct Params {{ pub m: f64 }}\n{f}\nfn main() {{\n    let mut z = 0.0;\n    let y = sample(&Params {{ m: 1.5 }}, &[9.0, 0.25], 2.0, &mut z);\n    println!(\"{{y:?}} {{z:?}}\");\n}}\n"
     )
@@ -221,15 +220,34 @@ fn invalid_identifier_is_a_typed_error() {
     assert!(matches!(e, EmitError::InvalidIdent(_)), "{e}");
 }
 
+/// Parameter names of the generated code's own namespace (temporaries, `spill`, `out`) and
+/// repeated names are rejected, so no generated local can shadow a parameter.
 #[test]
-fn unmarked_tokens_have_no_markers_and_compute_the_same() {
-    let opts = RustOptions {
-        markers: false,
-        ..RustOptions::default()
-    };
+fn reserved_parameter_names_are_a_typed_error() {
+    for bad in ["t0", "t17", "spill", "out", "x"] {
+        let (p, mut spec) = sample();
+        spec.params[2].name = bad.into();
+        let e = emit_function(&p, &spec, &RustOptions::default()).unwrap_err();
+        assert!(matches!(e, EmitError::ReservedName { .. }), "{bad}: {e}");
+        let e =
+            c::emit_files(&[(&p, &spec)], "x.h", "t", &[], &c::COptions::default()).unwrap_err();
+        assert!(matches!(e, EmitError::ReservedName { .. }), "{bad}: {e}");
+    }
+}
+
+/// The emitted text lexes as Rust tokens (what the proc-macro hands to the compiler) and parses
+/// as items, split or not.
+#[test]
+fn emitted_text_is_valid_rust_items() {
     let (p, spec) = sample();
-    let tokens = emit_function(&p, &spec, &opts).unwrap().to_string();
-    assert!(!tokens.contains("cayley_codegen"), "{tokens}");
-    let got = run_rust(&rust_driver(&opts), "unmarked");
-    assert_eq!(got, expected());
+    for k in [1, 2, 3, 1500] {
+        let opts = RustOptions {
+            max_instrs_per_fn: k,
+            ..RustOptions::default()
+        };
+        let text = emit_function(&p, &spec, &opts).unwrap();
+        let tokens: proc_macro2::TokenStream = text.parse().unwrap();
+        syn::parse2::<syn::File>(tokens).unwrap();
+        assert_eq!(text.contains("sample_part0"), k < 1500, "{text}");
+    }
 }

@@ -119,11 +119,11 @@ fn compile_and_run_rust(
     let mut main = String::from("#![allow(dead_code)]\n");
     let mut calls = String::new();
     for (n, cs) in all {
-        let mut items = proc_macro2::TokenStream::new();
-        for c in cs {
-            items.extend(emit_function(&c.f.program, &c.f.spec, opts).unwrap());
-        }
-        let text = format_file("test", &[], items).unwrap();
+        let items: Vec<String> = cs
+            .iter()
+            .map(|c| emit_function(&c.f.program, &c.f.spec, opts).unwrap())
+            .collect();
+        let text = format_file("test", &[], &items);
         std::fs::write(dir.join(format!("k{n}.rs")), &text).unwrap();
         main.push_str(&format!("mod k{n} {{ include!(\"k{n}.rs\"); }}\n"));
         for c in cs {

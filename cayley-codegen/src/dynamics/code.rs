@@ -2,13 +2,11 @@
 //! [`crate::emit::rust`]), the parameter / input / model types, the public wrappers with the
 //! pivot checks, and the `OdeSystem` implementation.
 
-extern crate proc_macro;
-
 use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::emit::rust::{
-    emit_prepared, fma_program, format_items, header as file_header, RustOptions,
+    emit_prepared, fma_program, header as file_header, indent, push_allow, RustOptions,
 };
 use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Id, Symbol, SymbolKind};
@@ -63,7 +61,7 @@ struct Kernel<'a> {
 
 /// The emitted kernel and what the wrapper needs to call it.
 struct EmittedKernel {
-    tokens: TokenStream,
+    text: String,
     ops: OpCounts,
     fused: Option<OpCounts>,
     /// Whether the kernel takes `t`.
@@ -113,6 +111,7 @@ struct Emitter<'m> {
     model: &'m SymbolicModel,
     eqs: &'m Equations,
     m: usize,
+    opts: &'m RustOptions,
 }
 
 impl Emitter<'_> {
@@ -283,22 +282,25 @@ impl Emitter<'_> {
         let spec = FunctionSpec {
             name: k.name.to_string(),
             doc: vec![
-                format!(" {}", k.doc),
+                k.doc.to_string(),
                 String::new(),
-                format!(" Route: {}.", k.route),
+                format!("Route: {}.", k.route),
             ],
             params,
             ret: Some(ret),
             blocks,
             inputs,
         };
-        // The right-hand sides are the hot functions: they get multiply-add fusion.
+        // The right-hand sides are the hot functions: they get multiply-add fusion. One `allow`
+        // on the kernel module covers every function.
         let opts = RustOptions {
             fma: matches!(k.state, StateArgs::Stacked),
-            ..RustOptions::default()
+            public: true,
+            allow_lints: false,
+            ..self.opts.clone()
         };
         let fused = fma_program(&program, &opts);
-        let tokens = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| {
+        let text = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| {
             DynamicsError::Emit {
                 model: self.model.name.clone(),
                 function: k.name.to_string(),
@@ -306,7 +308,7 @@ impl Emitter<'_> {
             }
         })?;
         Ok(EmittedKernel {
-            tokens,
+            text,
             ops: program.op_counts(),
             fused: fused.map(|f| f.op_counts()),
             uses_t,
@@ -338,6 +340,7 @@ const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − 
 pub(crate) fn emit(
     model: &SymbolicModel,
     eqs: Equations,
+    opts: &RustOptions,
 ) -> Result<super::Generated, DynamicsError> {
     let m = model.q.len();
     let name = &model.name;
@@ -480,6 +483,7 @@ pub(crate) fn emit(
         model,
         eqs: &eqs,
         m,
+        opts,
     };
     let mut kernel_items = Vec::new();
     let mut methods = Vec::new();
@@ -488,7 +492,7 @@ pub(crate) fn emit(
     let dl = Literal::usize_unsuffixed(2 * m);
     for k in &kernels {
         let ek = emitter.kernel(k)?;
-        kernel_items.push(ek.tokens.clone());
+        kernel_items.push(ek.text);
         reports.push(FunctionReport {
             name: k.name,
             route: k.route,
@@ -574,18 +578,6 @@ pub(crate) fn emit(
         methods.push(method);
     }
 
-    // Pivot checks, unrolled.
-    let checks: Vec<TokenStream> = (0..m)
-        .map(|i| {
-            let il = Literal::usize_unsuffixed(i);
-            quote! {
-                if !(p[#il] > 0.0 && p[#il] < f64::INFINITY) {
-                    return Err(::cayley_runtime::RhsError::NotPositiveDefinite { pivot: #il, value: p[#il] });
-                }
-            }
-        })
-        .collect();
-
     let fields = |decls: &[Decl], what: &str| -> Result<Vec<TokenStream>, DynamicsError> {
         decls
             .iter()
@@ -618,8 +610,6 @@ pub(crate) fn emit(
     let idoc = format!(
         " Inputs of [`{name}`] (controls): read from `self.inputs` by every function, so set them between integration calls."
     );
-    let kdoc =
-        format!(" Straight-line kernels of [`{name}`] (generated; use the methods of [`{name}`]).");
     let mdoc = format!(
         " The Cayley form of `{name}`: N = {}, M = {} coordinates ({} real), state y = [q; ω] of length {}.",
         model.n,
@@ -671,182 +661,58 @@ pub(crate) fn emit(
         }
 
     };
-    let check_pivots = quote! {
-        /// The first LDLᵀ pivot that is not a positive finite number, as an error.
-        pub fn check_pivots(p: &[f64; #ml]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
-            #(#checks)*
-            Ok(())
-        }
-    };
-    kernel_items.insert(0, check_pivots);
-    let outer = items.clone();
-    let items = quote! {
-        #items
-
-        #[doc = #kdoc]
-        #[doc(hidden)]
-        mod #kmod {
-            #(#kernel_items)*
-        }
-    };
+    kernel_items.insert(0, check_pivots_text(model, m));
     let header = format!("model `{name}` (N = {}, M = {m})", model.n);
     let summary: Vec<String> = reports
         .iter()
-        .map(|r| format!("{}: {} flops ({})", r.name, r.ops.flops(), r.ops))
+        .map(|r| format!("{}: {}", r.name, r.ops))
         .collect();
     let summary_refs: Vec<&str> = summary.iter().map(String::as_str).collect();
-    let code = format_in_parts(
-        &file_header(&header, &summary_refs),
-        outer,
-        quote! {
-            #[doc = #kdoc]
-            #[doc(hidden)]
-            mod #kmod {}
-        },
-        kernel_items,
-    )
-    .map_err(|e| DynamicsError::Emit {
+    let file = syn::parse2::<syn::File>(items).map_err(|e| DynamicsError::Emit {
         model: name.clone(),
-        function: "file".to_string(),
+        function: "items".to_string(),
         message: e.to_string(),
     })?;
+    let mut code = file_header(&header, &summary_refs);
+    code.push_str(&prettyplease::unparse(&file));
+    code.push('\n');
+    code.push_str(&format!(
+        "/// Straight-line kernels of [`{name}`] (generated; use the methods of [`{name}`]).\n\
+         #[doc(hidden)]\n"
+    ));
+    push_allow(&mut code, 0);
+    code.push_str(&format!("mod {kmod} {{\n"));
+    for (i, k) in kernel_items.iter().enumerate() {
+        if i > 0 {
+            code.push('\n');
+        }
+        code.push_str(&indent(k, 4));
+    }
+    code.push_str("}\n");
     Ok(super::Generated {
         name: name.clone(),
-        marked: items,
         code,
         functions: reports,
     })
 }
 
-/// Formats the file exactly as prettyplease formats it whole, but the kernels (most of the text)
-/// one by one on the available cores: `header`, the `outer` items, then the empty kernel module
-/// `module` with the formatted `kernels` put into it.
-fn format_in_parts(
-    header: &str,
-    outer: TokenStream,
-    module: TokenStream,
-    kernels: Vec<TokenStream>,
-) -> Result<String, crate::emit::EmitError> {
-    // Inside a proc-macro, proc-macro2 talks to the compiler, which other threads cannot do.
-    let threads = if proc_macro::is_available() {
-        1
-    } else {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-            .clamp(1, kernels.len().max(1))
-    };
-    let n = kernels.len();
-    let mut parts: Vec<Option<Result<String, crate::emit::EmitError>>> =
-        (0..n).map(|_| None).collect();
-    // Token streams are not `Send`: the kernels cross to the other threads as text.
-    let kernels: Vec<(usize, String)> = kernels
-        .into_iter()
-        .map(|k| k.to_string())
-        .enumerate()
-        .collect();
-    let format_text = |text: String| -> Result<String, crate::emit::EmitError> {
-        // Inside a module, as in the whole file, so that the line widths come out the same;
-        // the module's first and last lines are dropped again.
-        let ts: TokenStream =
-            format!("mod m {{ {text} }}")
-                .parse()
-                .map_err(|e: proc_macro2::LexError| {
-                    syn::Error::new(proc_macro2::Span::call_site(), e)
-                })?;
-        let f = format_items(ts)?;
-        let body: Vec<&str> = f.trim_end().lines().collect();
-        let inner = body
-            .get(1..body.len().saturating_sub(1))
-            .unwrap_or_default();
-        Ok(inner.iter().flat_map(|l| [*l, "\n"]).collect())
-    };
-    let (first, rest) = std::thread::scope(|scope| {
-        let mut handles = Vec::new();
-        for t in 1..threads {
-            let mine: Vec<(usize, String)> =
-                kernels.iter().skip(t).step_by(threads).cloned().collect();
-            handles.push(scope.spawn(move || {
-                mine.into_iter()
-                    .map(|(i, k)| (i, format_text(k)))
-                    .collect::<Vec<_>>()
-            }));
-        }
-        let mut done: Vec<(usize, Result<String, crate::emit::EmitError>)> = kernels
-            .iter()
-            .step_by(threads)
-            .cloned()
-            .map(|(i, k)| (i, format_text(k)))
-            .collect();
-        let first = (format_items(outer), format_items(module));
-        for h in handles {
-            match h.join() {
-                Ok(v) => done.extend(v),
-                Err(e) => std::panic::resume_unwind(e),
-            }
-        }
-        (first, done)
-    });
-    for (i, r) in rest {
-        parts[i] = Some(r);
+/// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error naming
+/// the coordinate it belongs to (unrolled).
+fn check_pivots_text(model: &SymbolicModel, m: usize) -> String {
+    let _ = model;
+    let mut s = String::from(
+        "/// The first LDLᵀ pivot that is not a positive finite number, as an error.\n",
+    );
+    s.push_str(&format!(
+        "pub fn check_pivots(p: &[f64; {m}]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {{\n"
+    ));
+    for i in 0..m {
+        s.push_str(&format!(
+            "    if !(p[{i}] > 0.0 && p[{i}] < f64::INFINITY) {{\n        return Err(::cayley_runtime::RhsError::NotPositiveDefinite {{ pivot: {i}, value: p[{i}] }});\n    }}\n"
+        ));
     }
-    let (outer, module) = (first.0?, first.1?);
-    let mut out = String::from(header);
-    out.push_str(&outer);
-    let open = module
-        .trim_end()
-        .strip_suffix("{}")
-        .unwrap_or(module.trim_end());
-    out.push_str(open);
-    out.push_str("{\n");
-    for p in parts {
-        out.push_str(&p.expect("every kernel formatted")?);
-    }
-    out.push_str("}\n");
-    Ok(out)
-}
-
-/// Prefix of the marker statements (`cayley_codegen_…!("…");`) that [`crate::emit::rust`] writes
-/// for comments and turns into `//` lines when formatting.
-const MARKER_PREFIX: &str = "cayley_codegen_";
-
-/// Removes the comment markers from a token stream (for the proc-macro path, which never formats).
-pub(super) fn strip_comment_markers(ts: TokenStream) -> TokenStream {
-    use proc_macro2::{Group, TokenTree};
-    let toks: Vec<TokenTree> = ts.into_iter().collect();
-    let mut out = Vec::with_capacity(toks.len());
-    let mut i = 0;
-    while i < toks.len() {
-        if let (TokenTree::Ident(id), Some(TokenTree::Punct(bang))) = (&toks[i], toks.get(i + 1)) {
-            if id.to_string().starts_with(MARKER_PREFIX) && bang.as_char() == '!' {
-                // marker ! ( "…" ) ; — the comment lines go, the code lines (stores) stay.
-                if let Some(TokenTree::Group(g)) = toks.get(i + 2) {
-                    if let Ok(lit) = syn::parse2::<syn::LitStr>(g.stream()) {
-                        let text = lit.value();
-                        let code: Vec<&str> = text
-                            .lines()
-                            .filter(|l| !l.trim_start().starts_with("//"))
-                            .collect();
-                        if let Ok(ts) = code.join("\n").parse::<TokenStream>() {
-                            out.extend(ts);
-                        }
-                    }
-                }
-                i += 4;
-                continue;
-            }
-        }
-        match &toks[i] {
-            TokenTree::Group(gr) => {
-                let mut ng = Group::new(gr.delimiter(), strip_comment_markers(gr.stream()));
-                ng.set_span(gr.span());
-                out.push(TokenTree::Group(ng));
-            }
-            t => out.push(t.clone()),
-        }
-        i += 1;
-    }
-    out.into_iter().collect()
+    s.push_str("    Ok(())\n}\n");
+    s
 }
 
 /// `FooBar` → `foo_bar`.

@@ -179,6 +179,7 @@ use std::collections::HashSet;
 
 use proc_macro2::TokenStream;
 
+use crate::emit::rust::RustOptions;
 use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::SymbolicModel;
 use crate::program::OpCounts;
@@ -272,25 +273,25 @@ pub enum DynamicsError {
 pub struct Generated {
     /// The model's type name.
     pub name: String,
-    /// The code as tokens with the emitter's comment markers (see [`Generated::tokens`]).
-    pub(crate) marked: TokenStream,
-    /// The code formatted by prettyplease, with the `@generated` header, the per-function
-    /// operation counts and the equation comments (what build.rs writes to a file).
+    /// The code as text, with the `@generated` header, the per-function operation counts and the
+    /// equation comments (what build.rs writes to a file).
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
 }
 
 impl Generated {
-    /// The code as tokens, ready for a proc-macro (no formatting, no comments). Made on demand
-    /// (build.rs only needs [`Generated::code`]).
+    /// The code as tokens, ready for a proc-macro: [`Generated::code`] lexed once (comments
+    /// dropped, doc comments kept as attributes). Made on demand (build.rs only needs the text).
     pub fn tokens(&self) -> TokenStream {
-        code::strip_comment_markers(self.marked.clone())
+        self.code
+            .parse()
+            .expect("generated code is valid Rust (a bug of the emitter otherwise)")
     }
 
     /// [`Generated::tokens`], consuming `self`.
     pub fn into_tokens(self) -> TokenStream {
-        code::strip_comment_markers(self.marked)
+        self.tokens()
     }
 
     /// The operation counts of the generated function `name` (e.g. `"rhs"`).
@@ -320,9 +321,19 @@ impl Generated {
 /// Derives the Cayley-form equations of `model` and generates their Rust code (see the module
 /// docs for what is generated and how).
 pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
+    generate_with(model, &RustOptions::default())
+}
+
+/// [`generate`] with emitter options: [`RustOptions::max_instrs_per_fn`] bounds every generated
+/// function (longer kernels are split into parts, fused ones included); the other fields are set
+/// per kernel (the right-hand sides are fused, the rest not).
+pub fn generate_with(
+    model: &SymbolicModel,
+    opts: &RustOptions,
+) -> Result<Generated, DynamicsError> {
     let model = validate(model)?;
     let eqs = equations::Equations::derive(&model);
-    code::emit(&model, eqs)
+    code::emit(&model, eqs, opts)
 }
 
 /// Checks the model's contract and returns a copy whose J is mirrored from its lower triangle.

@@ -8,12 +8,14 @@
 //! - a function with an array return value in the spec gets it as a last output parameter `out`
 //!   (a scalar return value stays a `double` return);
 //! - function names get a prefix ([`COptions::prefix`]) to stay unique in a C program;
-//! - every instruction is one `const double tN = …;`, with the operation order of the
-//!   [`program`](crate::program) module, so that the numbers equal the Rust ones when compiled
+//! - every instruction is one `const double tN = …;` printed by the same
+//!   [`Printer`](super::print::Printer) as the Rust (with its C [`Syntax`](super::print::Syntax)),
+//!   with the operation order of the [`program`](crate::program) module, so that the numbers equal the Rust ones when compiled
 //!   without floating-point contraction (`-ffp-contract=off`, no `-ffast-math`).
 
+use super::print::{self, Printer, Syntax as _};
 use super::{input_accesses, output_targets, Access, EmitError, FunctionSpec, ParamType};
-use crate::program::{Instr, Operand, Program};
+use crate::program::Program;
 use serde::Serialize;
 
 const HEADER_TEMPLATE: &str = include_str!("../../templates/header.h.tera");
@@ -111,44 +113,11 @@ struct CFunction {
 }
 
 fn check_ident(s: &str) -> Result<&str, EmitError> {
-    let ok = !s.is_empty()
-        && s.chars()
-            .next()
-            .is_some_and(|c| c.is_ascii_alphabetic() || c == '_')
-        && s.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
-    if ok {
-        Ok(s)
-    } else {
-        Err(EmitError::InvalidIdent(s.to_string()))
-    }
+    print::identifier(s)
 }
 
 fn num(v: f64) -> String {
-    if v.is_nan() {
-        "NAN".to_string()
-    } else if v.is_infinite() {
-        if v > 0.0 {
-            "INFINITY".to_string()
-        } else {
-            "(-INFINITY)".to_string()
-        }
-    } else if v < 0.0 {
-        format!("(-{})", super::float_repr(-v))
-    } else {
-        super::float_repr(v)
-    }
-}
-
-fn access(a: &Access) -> Result<String, EmitError> {
-    Ok(match a {
-        Access::Scalar(n) => check_ident(n)?.to_string(),
-        Access::Index { base, index } => format!("{}[{index}]", check_ident(base)?),
-        Access::Index2 { base, row, col } => format!("{}[{row}][{col}]", check_ident(base)?),
-        Access::Index3 { base, a, b, c } => format!("{}[{a}][{b}][{c}]", check_ident(base)?),
-        Access::Field { base, field } => {
-            format!("{}->{}", check_ident(base)?, check_ident(field)?)
-        }
-    })
+    print::Syntax::number(&print::C, v)
 }
 
 fn declarator(name: &str, ty: &ParamType, output: bool) -> Result<String, EmitError> {
@@ -164,94 +133,15 @@ fn declarator(name: &str, ty: &ParamType, output: bool) -> Result<String, EmitEr
     })
 }
 
-struct Ctx {
-    inputs: Vec<String>,
-}
-
-impl Ctx {
-    fn operand(&self, o: Operand) -> String {
-        match o {
-            Operand::Temp(t) => format!("t{t}"),
-            Operand::Input(i) => self.inputs[i as usize].clone(),
-            Operand::Const(c) => num(c),
-        }
-    }
-
-    fn expr(&self, ins: &Instr) -> String {
-        match ins {
-            Instr::Sum { constant, terms } => {
-                let mut s = String::new();
-                let mut it = terms.iter();
-                if *constant != 0.0 {
-                    s.push_str(&num(*constant));
-                } else {
-                    let &(o, k) = it.next().expect("sum without terms");
-                    let x = self.operand(o);
-                    s.push_str(&if k == 1.0 {
-                        x
-                    } else if k == -1.0 {
-                        format!("-{x}")
-                    } else if k < 0.0 {
-                        format!("-{} * {x}", super::float_repr(-k))
-                    } else {
-                        format!("{} * {x}", super::float_repr(k))
-                    });
-                }
-                for &(o, k) in it {
-                    let x = self.operand(o);
-                    let sign = if k > 0.0 { '+' } else { '-' };
-                    let m = k.abs();
-                    if m == 1.0 {
-                        s.push_str(&format!(" {sign} {x}"));
-                    } else {
-                        s.push_str(&format!(" {sign} {} * {x}", super::float_repr(m)));
-                    }
-                }
-                s
-            }
-            Instr::Product { num: n, den } => {
-                let n: Vec<String> = n.iter().map(|&o| self.operand(o)).collect();
-                let d: Vec<String> = den.iter().map(|&o| self.operand(o)).collect();
-                let nt = if n.is_empty() {
-                    "1.0".to_string()
-                } else {
-                    n.join(" * ")
-                };
-                match d.len() {
-                    0 => nt,
-                    1 => format!("{nt} / {}", d[0]),
-                    _ => format!("{nt} / ({})", d.join(" * ")),
-                }
-            }
-            Instr::Call(f, a) => {
-                let name = match f {
-                    crate::expr::Func::Ln => "log",
-                    other => other.name(),
-                };
-                format!("{name}({})", self.operand(*a))
-            }
-            Instr::Atan2(y, x) => format!("atan2({}, {})", self.operand(*y), self.operand(*x)),
-            // C99 `fma` rounds once, like the Rust kernels with hardware FMA.
-            Instr::MulAdd { a, b, c, negate } => format!(
-                "fma({}{}, {}, {})",
-                if *negate { "-" } else { "" },
-                self.operand(*a),
-                self.operand(*b),
-                self.operand(*c)
-            ),
-        }
-    }
-}
-
 fn function(
     program: &Program,
     spec: &FunctionSpec,
     opts: &COptions,
 ) -> Result<CFunction, EmitError> {
+    print::check_params(spec)?;
     let accesses = input_accesses(spec, program.inputs())?;
-    let inputs = accesses.iter().map(access).collect::<Result<Vec<_>, _>>()?;
     let targets = output_targets(spec, program.outputs().len())?;
-    let ctx = Ctx { inputs };
+    let p = Printer::new(&print::C, &accesses)?;
     let mut params = spec
         .params
         .iter()
@@ -273,48 +163,46 @@ fn function(
     let signature = format!("{ret} {name}({params})");
     // Input parameters the program does not read are consumed explicitly (no unused warnings).
     let used: std::collections::HashSet<&str> = accesses.iter().map(|a| a.base()).collect();
-    let mut body: Vec<String> = spec
+    let mut body = String::new();
+    for prm in spec
         .params
         .iter()
-        .filter(|p| !p.output && !used.contains(p.name.as_str()))
-        .map(|p| format!("(void){};", p.name))
-        .collect();
-    body.extend(
-        program
-            .instrs()
-            .iter()
-            .enumerate()
-            .map(|(i, ins)| format!("const double t{i} = {};", ctx.expr(ins))),
-    );
+        .filter(|q| !q.output && !used.contains(q.name.as_str()))
+    {
+        print::push_line(&mut body, 0, &format!("(void){};", prm.name));
+    }
+    for (i, ins) in program.instrs().iter().enumerate() {
+        p.statement(&mut body, 0, i, ins);
+    }
     let mut last_blk = None;
     let mut ret_value = None;
+    let syn = p.syntax();
     for (&(blk, acc), &o) in targets.iter().zip(program.outputs()) {
         // Constant outputs are written too (C output arrays are not pre-zeroed).
         if last_blk != Some(blk) {
-            body.push(format!(
-                "/* {} */",
-                spec.blocks[blk].equation.replace("*/", "* /")
-            ));
+            p.comment(&mut body, 0, &spec.blocks[blk].equation);
             last_blk = Some(blk);
         }
-        let v = ctx.operand(o);
-        let is_param = |n: &str| spec.params.iter().any(|p| p.name == n && p.output);
+        let v = p.operand(o);
+        let is_param = |n: &str| spec.params.iter().any(|q| q.name == n && q.output);
         match acc {
             Access::Scalar(n) if scalar_ret && n == FunctionSpec::RETURN => ret_value = Some(v),
-            Access::Scalar(n) if is_param(n) => body.push(format!("*{} = {v};", check_ident(n)?)),
-            a => body.push(format!("{} = {v};", access(a)?)),
+            Access::Scalar(n) if is_param(n) => p.store(&mut body, 0, &syn.access(acc, true)?, &v),
+            a => p.store(&mut body, 0, &syn.access(a, false)?, &v),
         }
     }
     if scalar_ret {
-        body.push(format!(
-            "return {};",
-            ret_value.unwrap_or_else(|| "0.0".into())
-        ));
+        let v = ret_value.unwrap_or_else(|| "0.0".into());
+        print::push_line(&mut body, 0, &format!("return {v};"));
     }
     Ok(CFunction {
         signature,
-        doc: spec.doc.clone(),
-        body,
+        doc: spec
+            .doc
+            .iter()
+            .map(|d| print::one_line(d).replace("*/", "* /"))
+            .collect(),
+        body: body.lines().map(str::to_string).collect(),
     })
 }
 

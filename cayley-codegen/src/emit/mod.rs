@@ -1,6 +1,9 @@
 //! Emitters: a [`Program`](crate::program::Program) rendered as source code.
 //!
-//! - [`rust`]: Rust tokens built with `quote`, formatted with prettyplease.
+//! - [`print`]: the one printer of instructions, stores and comments, over a small [`print::Syntax`]
+//!   trait with a Rust and a C implementation;
+//! - [`rust`]: Rust functions as text (the split into parts comes from
+//!   [`Program::split`](crate::program::Program::split));
 //! - [`c`]: a C header and source rendered through tera templates.
 //!
 //! Both read the same description of a function ([`FunctionSpec`]): its parameters, how every input
@@ -15,6 +18,7 @@
 //! central-difference derivatives of the runtime reference.
 
 pub mod c;
+pub mod print;
 pub mod rust;
 
 use crate::expr::Symbol;
@@ -186,6 +190,15 @@ pub enum EmitError {
     /// A name is not a valid identifier.
     #[error("invalid identifier `{0}`")]
     InvalidIdent(String),
+    /// A parameter name repeats or belongs to the generated code's own namespace (temporaries
+    /// `t0, t1, …`, `spill`, `out`).
+    #[error("function `{function}`: parameter name `{name}` is reserved or repeated")]
+    ReservedName {
+        /// The function.
+        function: String,
+        /// The parameter.
+        name: String,
+    },
     /// The generated tokens did not parse (a bug of the emitter).
     #[error("generated Rust does not parse: {0}")]
     Syntax(#[from] syn::Error),
