@@ -32,7 +32,7 @@ use crate::emit::c::{self as cemit, COptions};
 use crate::emit::rust::{self as remit, RustOptions};
 use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
-use crate::model::{compile_model, BuildErrors, ModelErrors};
+use crate::model::{compile_model_with, BuildErrors, ModelErrors};
 use crate::program::{OpCounts, Program};
 use std::path::{Path, PathBuf};
 
@@ -267,7 +267,7 @@ impl Job {
                 report.functions.extend(fns);
             }
             Job::Model(path) => {
-                let compiled = compile_model(path).map_err(JobError::Model)?;
+                let compiled = compile_model_with(path, opts).map_err(JobError::Model)?;
                 report
                     .functions
                     .extend(compiled.generated.functions.iter().map(|f| FunctionReport {
@@ -358,8 +358,9 @@ impl Builder {
         self
     }
 
-    /// Longest straight-line function body before splitting (see
-    /// [`RustOptions::max_instrs_per_fn`]).
+    /// Longest straight-line function body before splitting, for every job: kinematics and
+    /// model files alike, fused right-hand sides included (see
+    /// [`RustOptions::max_instrs_per_fn`]; default 1500 statements).
     pub fn max_instrs_per_fn(mut self, n: usize) -> Self {
         self.rust.max_instrs_per_fn = n;
         self

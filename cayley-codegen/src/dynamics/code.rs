@@ -487,6 +487,7 @@ pub(crate) fn emit(
     };
     let mut kernel_items = Vec::new();
     let mut methods = Vec::new();
+    let mut consts = Vec::new();
     let mut reports = Vec::new();
     let ml = Literal::usize_unsuffixed(m);
     let dl = Literal::usize_unsuffixed(2 * m);
@@ -576,6 +577,22 @@ pub(crate) fn emit(
             },
         };
         methods.push(method);
+        let flops_name = format_ident!("{}_FLOPS", k.name.to_uppercase());
+        let flops = Literal::usize_unsuffixed(ek.ops.flops());
+        let flops_doc = format!(
+            " Floating-point operations of [`Self::{}`] ({}).",
+            k.name, ek.ops
+        );
+        consts.push(quote!(#[doc = #flops_doc] pub const #flops_name: usize = #flops;));
+        if let Some(f) = ek.fused {
+            let name = format_ident!("{}_FMA_INSTRUCTIONS", k.name.to_uppercase());
+            let n = Literal::usize_unsuffixed(f.instructions());
+            let doc = format!(
+                " Floating-point instructions of [`Self::{}`] with fused multiply-adds ({} fma).",
+                k.name, f.fma
+            );
+            consts.push(quote!(#[doc = #doc] pub const #name: usize = #n;));
+        }
     }
 
     let fields = |decls: &[Decl], what: &str| -> Result<Vec<TokenStream>, DynamicsError> {
@@ -644,6 +661,7 @@ pub(crate) fn emit(
             pub const M: usize = #ml;
             /// The number of real coordinates (the rest are fictitious, held at zero).
             pub const DOF: usize = #dof_l;
+            #(#consts)*
 
             /// A model with the given parameters and inputs.
             pub fn new(params: #params_ty, inputs: #inputs_ty) -> Self {

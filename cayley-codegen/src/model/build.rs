@@ -40,6 +40,14 @@ pub struct BuildErrors(pub Vec<ModelErrors>);
 
 /// Reads, lowers and generates one model file (nothing is written).
 pub fn compile_model(path: &Path) -> Result<CompiledModel, ModelErrors> {
+    compile_model_with(path, &crate::emit::rust::RustOptions::default())
+}
+
+/// [`compile_model`] with emitter options (the part size of [`crate::dynamics::generate_with`]).
+pub fn compile_model_with(
+    path: &Path,
+    opts: &crate::emit::rust::RustOptions,
+) -> Result<CompiledModel, ModelErrors> {
     let text = std::fs::read_to_string(path).map_err(|e| {
         ModelErrors::new(vec![ModelError::new(
             Loc::Unknown,
@@ -49,7 +57,7 @@ pub fn compile_model(path: &Path) -> Result<CompiledModel, ModelErrors> {
     })?;
     let model = super::lower_model_str(&text, path)?;
     let notes = model.notes.clone();
-    let generated = crate::dynamics::generate(&model).map_err(|e| {
+    let generated = crate::dynamics::generate_with(&model, opts).map_err(|e| {
         ModelErrors::new(vec![ModelError::new(
             Loc::File(0, 0),
             format!("cannot generate code: {e}"),

@@ -161,7 +161,7 @@ mod lower;
 mod symbolic;
 mod tokens;
 
-pub use build::{compile_model, BuildErrors, CompiledModel};
+pub use build::{compile_model, compile_model_with, BuildErrors, CompiledModel};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
 
