@@ -5,7 +5,9 @@
 //! - `wheels.rs`: the satellite with three momentum wheels, from `models/wheels.toml`;
 //! - `split/wheels.rs`: the same model with every function split into parts of at most
 //!   [`SPLIT_PART_SIZE`] statements (fused right-hand sides included), which
-//!   `tests/split_kernels.rs` checks against the unsplit code bit for bit.
+//!   `tests/split_kernels.rs` checks against the unsplit code bit for bit; and the same kernels
+//!   as C (`split/wheels.{h,c}`), which `tests/c_kernels.rs` compiles with the system C compiler
+//!   and checks against the Rust.
 //!
 //! The operation counts of the generated functions are associated constants of the generated
 //! types (`Wheels::RHS_FLOPS`, …), so nothing here re-reads the generated code.
@@ -31,6 +33,7 @@ fn run() -> Result<(), String> {
     Builder::new()
         .model(&model)
         .max_instrs_per_fn(SPLIT_PART_SIZE)
+        .c_output(true)
         .out_dir(out.join("split"))
         .quiet(true)
         .generate()

@@ -259,7 +259,12 @@ impl Job {
 
     /// Renders the job into `report`. A model file's errors are returned as they are, so that
     /// the builder can collect those of every file.
-    fn render_into(&self, opts: &RustOptions, report: &mut Report) -> Result<(), JobError> {
+    fn render_into(
+        &self,
+        opts: &RustOptions,
+        c: bool,
+        report: &mut Report,
+    ) -> Result<(), JobError> {
         match self {
             Job::Kinematics(k) => {
                 let (files, fns) = k.render(opts)?;
@@ -283,6 +288,21 @@ impl Job {
                         .iter()
                         .map(|n| format!("{}: {n}", path.display())),
                 );
+                if c {
+                    let stem = compiled.file.name.trim_end_matches(".rs").to_string();
+                    let files = compiled
+                        .generated
+                        .c_files(&stem)
+                        .map_err(|e| JobError::Other(BuildError::Emit(e)))?;
+                    report.files.push(GeneratedFile {
+                        name: format!("{stem}.h"),
+                        content: files.header,
+                    });
+                    report.files.push(GeneratedFile {
+                        name: format!("{stem}.c"),
+                        content: files.source,
+                    });
+                }
                 report.files.push(compiled.file);
             }
         }
@@ -352,7 +372,9 @@ impl Builder {
         self
     }
 
-    /// Also emit C headers and sources next to the Rust files (default: off).
+    /// Also emit C headers and sources next to the Rust files (default: off): for kinematics
+    /// jobs `kinematics_nN.{h,c}`, for model files `<stem>.{h,c}` with every kernel of the model
+    /// ([`crate::dynamics::Generated::c_files`]).
     pub fn c_output(mut self, on: bool) -> Self {
         self.c = on;
         self
@@ -399,7 +421,7 @@ impl Builder {
         let mut report = Report::default();
         let mut model_errors = Vec::new();
         for job in self.jobs() {
-            match job.render_into(&self.rust, &mut report) {
+            match job.render_into(&self.rust, self.c, &mut report) {
                 Ok(()) => {}
                 Err(JobError::Model(e)) => model_errors.push(e),
                 Err(JobError::Other(e)) => return Err(e),

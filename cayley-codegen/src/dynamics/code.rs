@@ -62,6 +62,8 @@ struct Kernel<'a> {
 /// The emitted kernel and what the wrapper needs to call it.
 struct EmittedKernel {
     text: String,
+    /// The program and its spec, for the C emitter.
+    kernel: (Program, FunctionSpec),
     ops: OpCounts,
     fused: Option<OpCounts>,
     /// Whether the kernel takes `t`.
@@ -309,6 +311,7 @@ impl Emitter<'_> {
         })?;
         Ok(EmittedKernel {
             text,
+            kernel: (program.clone(), spec),
             ops: program.op_counts(),
             fused: fused.map(|f| f.op_counts()),
             uses_t,
@@ -487,6 +490,7 @@ pub(crate) fn emit(
     };
     let mut kernel_items = Vec::new();
     let mut methods = Vec::new();
+    let mut c_kernels = Vec::new();
     let mut consts = Vec::new();
     let mut reports = Vec::new();
     let ml = Literal::usize_unsuffixed(m);
@@ -494,6 +498,7 @@ pub(crate) fn emit(
     for k in &kernels {
         let ek = emitter.kernel(k)?;
         kernel_items.push(ek.text);
+        c_kernels.push(ek.kernel);
         reports.push(FunctionReport {
             name: k.name,
             route: k.route,
@@ -711,6 +716,8 @@ pub(crate) fn emit(
         name: name.clone(),
         code,
         functions: reports,
+        kernels: c_kernels,
+        header,
     })
 }
 

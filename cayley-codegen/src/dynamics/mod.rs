@@ -278,6 +278,10 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
+    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
+    pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
+    /// What the file header says the code was generated from.
+    pub(crate) header: String,
 }
 
 impl Generated {
@@ -287,6 +291,30 @@ impl Generated {
         self.code
             .parse()
             .expect("generated code is valid Rust (a bug of the emitter otherwise)")
+    }
+
+    /// Every kernel of the model as C99 (for flight software): a header `<stem>.h` and a source
+    /// `<stem>.c` from the tera templates, functions named `cayley_<stem>_<function>` with the
+    /// kernels' arguments (the state arrays `q`, `w` / `qd` or `y`, `t` when used, the parameters
+    /// `par_…` and inputs `inp_…` the kernel reads, the pivots `double pivots[M]` of the right-hand
+    /// sides, then the returned array `double out[…]`; scalars return `double`). The operations
+    /// are the unfused program's: compiled with `-ffp-contract=off` the results equal the Rust
+    /// kernels' under `FmaPolicy::Never` (tested). The positive-definiteness check of the pivots
+    /// is the caller's (every pivot must be positive and finite).
+    pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
+        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
+        crate::emit::c::emit_files(
+            &pairs,
+            &format!("{stem}.h"),
+            &self.header,
+            &[
+                "Kernels of the Cayley form; state layouts and argument conventions as in the",
+                "generated Rust file of the same model (cayley_codegen::dynamics::Generated::c_files).",
+            ],
+            &crate::emit::c::COptions {
+                prefix: format!("cayley_{stem}_"),
+            },
+        )
     }
 
     /// [`Generated::tokens`], consuming `self`.
