@@ -47,7 +47,7 @@ fn prototypes(header: &str) -> Vec<(String, Vec<CParam>, bool)> {
                 let decl = a.trim_start_matches("const ").trim_start_matches("double ");
                 let (pname, dims) = decl.split_once('[').unwrap_or((decl, ""));
                 let len = dims
-                    .split(|c| c == '[' || c == ']')
+                    .split(['[', ']'])
                     .filter(|d| !d.is_empty())
                     .map(|d| d.parse::<usize>().unwrap())
                     .product::<usize>();
