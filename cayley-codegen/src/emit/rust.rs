@@ -528,10 +528,15 @@ fn push_kernel_struct(
     );
     push_line(out, 4, &format!("type Output = {ret};"));
     push_line(out, 4, "#[inline(always)]");
+    let arrow = if ret == "()" {
+        String::new()
+    } else {
+        format!(" -> {ret}")
+    };
     push_line(
         out,
         4,
-        &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
+        &format!("fn run<F: ::cayley_runtime::fma::Fma>(self){arrow} {{"),
     );
     push_line(
         out,
