@@ -604,71 +604,7 @@ fn emit_fma(out: &mut String, plain: &Function<'_>, fused: &Function<'_>) -> Res
         ));
         fused.emit_as(out, &fused_name, &doc, false, true)?;
     } else {
-        push_line(out, 4, "if ::cayley_runtime::fma::fused() {");
-        let mut body = String::new();
-        fused.push_part_calls(&mut body, |k, _| {
-            let mut a = plain.forward_args(true);
-            if spec.ret.is_some() {
-                a.push("out: &mut out".into());
-            }
-            a.push(format!("{SPILL}: &mut {SPILL}"));
-            format!(
-                "::cayley_runtime::fma::run({}FusedPart{k} {{ {} }});",
-                camel(name),
-                a.join(", ")
-            )
-        })?;
-        for l in body.lines() {
-            push_line(out, 4, l);
-        }
-        push_line(out, 4, "} else {");
-        push_line(out, 8, &format!("{unfused}({})", names.join(", ")));
-        push_line(out, 4, "}");
-        push_line(out, 0, "}");
-        let p = fused.printer()?;
-        let mut pnames = names.clone();
-        let mut pfields = fields.clone();
-        if let Some(t) = &plain.ret {
-            pnames.push("out".into());
-            pfields.push(format!("out: &'a mut {t}"));
-        }
-        pnames.push(SPILL.into());
-        pfields.push(format!(
-            "{SPILL}: &'a mut [f64; {}]",
-            fused.split.slots.max(1)
-        ));
-        for (k, part) in fused.split.parts.iter().enumerate() {
-            let pname = format!("{fused_name}_part{k}");
-            out.push('\n');
-            push_kernel_struct(
-                out,
-                &format!("{}FusedPart{k}", camel(name)),
-                &format!("Part {k} of the fused body of [`{name}`], as a kernel."),
-                &pfields,
-                &pnames,
-                "()",
-                &[format!("{pname}::<F>({})", pnames.join(", "))],
-            );
-            out.push('\n');
-            push_docs(
-                out,
-                0,
-                &[format!(
-                    "Part {k} of [`{name}`] with multiply-adds `F::fma(a, b, c)`."
-                )],
-            );
-            fused.push_attrs(out, true);
-            fused.push_signature(
-                out,
-                "",
-                &pname,
-                "<F: ::cayley_runtime::fma::Fma>",
-                &fused.part_params()?,
-                None,
-            );
-            fused.push_body(out, &p, part, Layout::Part)?;
-            push_line(out, 0, "}");
-        }
+        emit_fma_parts(out, plain, fused, &names, &fields)?;
     }
     out.push('\n');
     let mut doc = spec.doc.clone();
@@ -677,6 +613,88 @@ fn emit_fma(out: &mut String, plain: &Function<'_>, fused: &Function<'_>) -> Res
         "Without multiply-adds: what [`{name}`] runs on a CPU without FMA."
     ));
     plain.emit(out, &unfused, &doc, false)
+}
+
+/// The multi-part FMA form: `name` runs the fused parts through `cayley_runtime::fma::run` when
+/// `cayley_runtime::fma::fused()`, `name_unfused` otherwise; then each part's kernel struct and
+/// body.
+fn emit_fma_parts(
+    out: &mut String,
+    plain: &Function<'_>,
+    fused: &Function<'_>,
+    names: &[String],
+    fields: &[String],
+) -> Result<(), EmitError> {
+    let spec = plain.spec;
+    let name = spec.name.as_str();
+    let unfused = format!("{name}_unfused");
+    let fused_name = format!("{name}_fused");
+    push_line(out, 4, "if ::cayley_runtime::fma::fused() {");
+    let mut body = String::new();
+    fused.push_part_calls(&mut body, |k, _| {
+        let mut a = plain.forward_args(true);
+        if spec.ret.is_some() {
+            a.push("out: &mut out".into());
+        }
+        a.push(format!("{SPILL}: &mut {SPILL}"));
+        format!(
+            "::cayley_runtime::fma::run({}FusedPart{k} {{ {} }});",
+            camel(name),
+            a.join(", ")
+        )
+    })?;
+    for l in body.lines() {
+        push_line(out, 4, l);
+    }
+    push_line(out, 4, "} else {");
+    push_line(out, 8, &format!("{unfused}({})", names.join(", ")));
+    push_line(out, 4, "}");
+    push_line(out, 0, "}");
+    let p = fused.printer()?;
+    let mut pnames = names.to_vec();
+    let mut pfields = fields.to_vec();
+    if let Some(t) = &plain.ret {
+        pnames.push("out".into());
+        pfields.push(format!("out: &'a mut {t}"));
+    }
+    pnames.push(SPILL.into());
+    pfields.push(format!(
+        "{SPILL}: &'a mut [f64; {}]",
+        fused.split.slots.max(1)
+    ));
+    for (k, part) in fused.split.parts.iter().enumerate() {
+        let pname = format!("{fused_name}_part{k}");
+        out.push('\n');
+        push_kernel_struct(
+            out,
+            &format!("{}FusedPart{k}", camel(name)),
+            &format!("Part {k} of the fused body of [`{name}`], as a kernel."),
+            &pfields,
+            &pnames,
+            "()",
+            &[format!("{pname}::<F>({})", pnames.join(", "))],
+        );
+        out.push('\n');
+        push_docs(
+            out,
+            0,
+            &[format!(
+                "Part {k} of [`{name}`] with multiply-adds `F::fma(a, b, c)`."
+            )],
+        );
+        fused.push_attrs(out, true);
+        fused.push_signature(
+            out,
+            "",
+            &pname,
+            "<F: ::cayley_runtime::fma::Fma>",
+            &fused.part_params()?,
+            None,
+        );
+        fused.push_body(out, &p, part, Layout::Part)?;
+        push_line(out, 0, "}");
+    }
+    Ok(())
 }
 
 /// The `@generated` header line naming the generator version and `inputs`, then `preamble` lines

@@ -307,8 +307,7 @@ fn horner(instrs: &mut Vec<Instr>, outputs: &[Operand]) {
     while s < instrs.len() {
         while let Instr::Sum { terms, .. } = &instrs[s] {
             // Factor → the terms (positions) whose single-use products contain it.
-            let mut by_factor: FxHashMap<OperandKey, (Operand, Vec<usize>)> =
-                FxHashMap::default();
+            let mut by_factor: FxHashMap<OperandKey, (Operand, Vec<usize>)> = FxHashMap::default();
             for (pos, &(o, _)) in terms.iter().enumerate() {
                 let Operand::Temp(p) = o else { continue };
                 if uses[p as usize] != 1 {
