@@ -24,6 +24,8 @@
 //! - [`Node::Add`] `{ constant, terms }` is `constant + Σ cᵢ·tᵢ`: the terms are sorted by `Id`, unique,
 //!   with non-zero coefficients, and no term is a constant or (small) sum: sums are flattened.
 //!   Negation is `-1·t`, subtraction `a + (-1)·b`, a constant multiple `k·t` is a one-term sum.
+//!   Terms `k·U·cos²a + k·U·sin²a` become `k·U` (and `cosh² − sinh²` likewise) at construction,
+//!   see `trig.rs` ([`Graph::pythagorean_pairs`]).
 //! - [`Node::Mul`] `{ factors }` is `Π bᵢ^eᵢ` with integer exponents: bases sorted by `Id`, unique,
 //!   non-zero exponents, no base is a constant, a product or a scaled term (constant factors are pulled
 //!   out into an enclosing one-term `Add`). Division is `a·b⁻¹`, integer powers are one-factor
@@ -68,6 +70,7 @@
 mod diff;
 mod eval;
 mod sexpr;
+mod trig;
 
 pub use sexpr::ParseError;
 
@@ -469,6 +472,29 @@ impl Graph {
 
     /// `constant + Σ k·t` in canonical form (flattening, like-term collection, constant folding).
     pub fn linear_combination(&mut self, constant: f64, terms: &[(Id, f64)]) -> Id {
+        let (mut c, mut terms) = self.collect_terms(constant, terms);
+        // cos² + sin² = 1 and cosh² − sinh² = 1 where they remove a term (trig.rs).
+        for _ in 0..trig::MAX_ROUNDS {
+            let Some((c2, t2)) = self.pythagorean_step(c, &terms) else {
+                break;
+            };
+            (c, terms) = self.collect_terms(c2, &t2);
+        }
+        if terms.is_empty() {
+            return self.num(c);
+        }
+        if c == 0.0 && terms.len() == 1 && terms[0].1 .0 == 1.0 {
+            return terms[0].0;
+        }
+        self.intern(Node::Add {
+            constant: Real::new(c),
+            terms,
+        })
+    }
+
+    /// The constant and the collected terms of `constant + Σ k·t` (sub-sums flattened, like terms
+    /// merged, zero coefficients dropped, terms sorted by `Id`).
+    fn collect_terms(&self, constant: f64, terms: &[(Id, f64)]) -> (f64, Vec<(Id, Real)>) {
         let mut c = constant;
         let mut acc: Vec<(Id, f64)> = Vec::with_capacity(terms.len());
         for &(t, k) in terms {
@@ -499,16 +525,7 @@ impl Graph {
                 terms.push((run[0].0, Real::new(k)));
             }
         }
-        if terms.is_empty() {
-            return self.num(c);
-        }
-        if c == 0.0 && terms.len() == 1 && terms[0].1 .0 == 1.0 {
-            return terms[0].0;
-        }
-        self.intern(Node::Add {
-            constant: Real::new(c),
-            terms,
-        })
+        (c, terms)
     }
 
     /// `a + b`.
