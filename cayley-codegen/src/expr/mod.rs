@@ -480,6 +480,9 @@ impl Graph {
             };
             (c, terms) = self.collect_terms(c2, &t2);
         }
+        if let Some((c2, t2)) = self.expand_trig_sums(c, &terms) {
+            (c, terms) = (c2, t2);
+        }
         if terms.is_empty() {
             return self.num(c);
         }

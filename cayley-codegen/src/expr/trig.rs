@@ -5,8 +5,8 @@
 //! terms `k₁·U·cos²a` and `k₂·U·sin²a` sharing the rest factor `U` (any monomial, `U = 1`
 //! included): `½ m (l² θ̇² cos²θ + l² θ̇² sin²θ)`, or `2·(l² cos²θ + l² sin²θ)` in the mass matrix.
 //! [`Graph::linear_combination`] hands every collected sum to [`Graph::pythagorean_step`] until it
-//! finds nothing more to do, so every sum of the DAG benefits: the model's T, J, K, T0 and f as
-//! lowered, and every derivative the generator takes of them.
+//! finds nothing more to do, then to [`Graph::expand_trig_sums`], so every sum of the DAG benefits:
+//! the model's T, J, K, T0 and f as lowered, and every derivative the generator takes of them.
 //!
 //! # The rule
 //!
@@ -17,14 +17,30 @@
 //!
 //! applied only when it removes a term of the sum: when `k₁ + β·k₂ = 0` exactly (`k₁ = k₂` for
 //! cos/sin, `k₁ = −k₂` for cosh/sinh: both terms become `k·U`), or when `U` merges with a term
-//! already in the sum (or with its constant, for `U = 1`). Otherwise the sum keeps its two terms:
-//! trading `sin²` for `cos²` then costs as much as it saves. Higher powers are covered
-//! (`cos⁴a·U` is `cos²a·(cos²a·U)`), and each rewrite lowers the total degree of the trigonometric
-//! squares of the sum, so repeated application ends (it is also capped at [`MAX_ROUNDS`]).
-//! Exact algebra: values change only by the rounding of the constant coefficients.
+//! already in the sum (or with its constant, for `U = 1`: `cos² − sin² = 2cos² − 1`). Otherwise
+//! the sum keeps its two terms: trading `sin²` for `cos²` then costs as much as it saves. Higher
+//! powers are covered (`cos⁴a·U` is `cos²a·(cos²a·U)`), and each rewrite lowers the total degree
+//! of the trigonometric squares of the sum, so repeated application ends (it is also capped at
+//! [`MAX_ROUNDS`]). Exact algebra: values change only by the rounding of the constant
+//! coefficients.
 //!
 //! The partner `U·s²` is looked up in the hash-consing table without creating nodes, so a sum
 //! without a pair costs one scan of its factors and a few hash look-ups.
+//!
+//! # Expansion
+//!
+//! The squares of velocities are squares of sums when a position is a sum
+//! (`ẋ = l cθ θ̇ − l sθ sφ φ̇` for the spherical pendulum, `ẋ₂ = l₁ c₁ θ̇₁ + l₂ c₂ θ̇₂` for a double
+//! pendulum), and so are the products the derivatives of T make (`ẋ·l c₁`). A sum with terms whose
+//! factors include a sum of sines and cosines (to the power 1 or 2, at most [`EXPAND_TERM_LIMIT`]
+//! monomials per term and [`EXPAND_SUM_LIMIT`] per sum) is tried distributed one level, the
+//! monomials collected and rewritten as above; the expansion is kept when it has no more terms
+//! than the sum had (the cross terms cancelled and the squares combined), otherwise the sum stays
+//! as built. Sums without a sine, cosine, sinh or cosh among their factors' terms (the paper's
+//! models) never try. Measured on pendulum models (`tests/trig_models.rs`): keeping the expansion
+//! only when it lowers an estimate of the flops (one level of factor sums counted) made the 5-link
+//! chain worse (its velocity sums are shared between T and its derivatives), distributing only
+//! squares lost most of the double pendulum's gain; "no more terms" was best on every model.
 //!
 //! # What was measured and left out
 //!
@@ -38,6 +54,15 @@ use super::{Func, Graph, Id, Node, Real};
 /// The most rewrites applied to one sum (each one lowers the trigonometric degree of the sum, so
 /// this is only a guard).
 pub const MAX_ROUNDS: usize = 256;
+
+/// The largest power of a sum that [`Graph::expand_trig_sums`] distributes.
+pub const EXPAND_POWER_LIMIT: i32 = 2;
+
+/// The most monomials one term may expand into.
+pub const EXPAND_TERM_LIMIT: usize = 64;
+
+/// The most monomials an expanded sum may have.
+pub const EXPAND_SUM_LIMIT: usize = 512;
 
 /// The partner of a squared function in a Pythagorean identity `s² = α + β·c²`: `(s, α, β)`.
 fn partner(f: Func) -> Option<(Func, f64, f64)> {
@@ -63,6 +88,12 @@ fn with_exponent(factors: &[(Id, i32)], base: Id, de: i32) -> Vec<(Id, i32)> {
     }
     out
 }
+
+/// The factors `(base, exponent)` of a product.
+type Factors = Vec<(Id, i32)>;
+
+/// A monomial of an expansion: its factors and its coefficient.
+type Monomial = (Factors, f64);
 
 /// One Pythagorean rewrite found in a collected sum.
 struct Rewrite {
@@ -165,6 +196,112 @@ impl Graph {
             out.push((terms[r.c_term].0, r.k_c));
         }
         Some((c, out))
+    }
+
+    /// True for a sin/cos/sinh/cosh node and for a product with one as a factor.
+    fn has_trig_factor(&self, id: Id) -> bool {
+        let trig = |b: Id| {
+            matches!(
+                self.node(b),
+                Node::Unary(Func::Sin | Func::Cos | Func::Sinh | Func::Cosh, _)
+            )
+        };
+        match self.node(id) {
+            Node::Mul { factors } => factors.iter().any(|&(b, _)| trig(b)),
+            _ => trig(id),
+        }
+    }
+
+    /// True when `b` is a sum some of whose terms carry a sin/cos/sinh/cosh factor.
+    fn is_trig_sum(&self, b: Id) -> bool {
+        matches!(self.node(b), Node::Add { terms, .. } if terms.len() <= EXPAND_TERM_LIMIT
+            && terms.iter().any(|&(u, _)| self.has_trig_factor(u)))
+    }
+
+    /// The factors of `t` (`[(t, 1)]` for a node that is not a product).
+    fn factors_of(&self, t: Id) -> Vec<(Id, i32)> {
+        match self.node(t) {
+            Node::Mul { factors } => factors.clone(),
+            _ => vec![(t, 1)],
+        }
+    }
+
+    /// The monomials `(factors, coefficient)` of `k·t` with its trigonometric sum factors
+    /// (positive powers up to [`EXPAND_POWER_LIMIT`]) distributed, or `None` when `t` has none or
+    /// the expansion would exceed [`EXPAND_TERM_LIMIT`] monomials.
+    fn expand_term(&self, t: Id, k: f64) -> Option<Vec<Monomial>> {
+        let Node::Mul { factors } = self.node(t) else {
+            return None;
+        };
+        let (sums, rest): (Factors, Factors) = factors
+            .iter()
+            .partition(|&&(b, e)| (1..=EXPAND_POWER_LIMIT).contains(&e) && self.is_trig_sum(b));
+        if sums.is_empty() {
+            return None;
+        }
+        let mut out = vec![(rest, k)];
+        for &(b, e) in &sums {
+            let Node::Add { constant, terms } = self.node(b) else {
+                continue;
+            };
+            for _ in 0..e {
+                let n = out.len() * (terms.len() + usize::from(constant.0 != 0.0));
+                if n > EXPAND_TERM_LIMIT {
+                    return None;
+                }
+                let mut next = Vec::with_capacity(n);
+                for (fs, kk) in &out {
+                    if constant.0 != 0.0 {
+                        next.push((fs.clone(), kk * constant.0));
+                    }
+                    for &(u, ku) in terms {
+                        let mut f = fs.clone();
+                        f.extend(self.factors_of(u));
+                        next.push((f, kk * ku.0));
+                    }
+                }
+                out = next;
+            }
+        }
+        Some(out)
+    }
+
+    /// The collected sum `constant + Σ kᵢ·tᵢ` with the sums of sines and cosines among the factors
+    /// of its terms distributed (one level), when after the Pythagorean rewrites and the
+    /// cancellations this enables it has no more terms than before (`(l cθ θ̇)² + (l sθ θ̇)²`,
+    /// `(a cθ − b sθ)² + (a sθ + b cθ)²`); `None` when nothing is expandable or the expansion
+    /// does not pay.
+    pub(super) fn expand_trig_sums(
+        &mut self,
+        constant: f64,
+        terms: &[(Id, Real)],
+    ) -> Option<(f64, Vec<(Id, Real)>)> {
+        let mut monomials: Vec<Monomial> = Vec::new();
+        let mut expanded = false;
+        for &(t, k) in terms {
+            match self.expand_term(t, k.0) {
+                Some(m) if monomials.len() + m.len() <= EXPAND_SUM_LIMIT => {
+                    monomials.extend(m);
+                    expanded = true;
+                }
+                _ => monomials.push((vec![(t, 1)], k.0)),
+            }
+        }
+        if !expanded {
+            return None;
+        }
+        let flat: Vec<(Id, f64)> = monomials
+            .iter()
+            .map(|(fs, k)| (self.product_pow(fs), *k))
+            .collect();
+        let (mut c, mut new) = self.collect_terms(constant, &flat);
+        for _ in 0..MAX_ROUNDS {
+            let Some((c2, t2)) = self.pythagorean_step(c, &new) else {
+                break;
+            };
+            (c, new) = self.collect_terms(c2, &t2);
+        }
+        (new.len() <= terms.len()).then_some((c, new))
     }
 
     /// The sums reachable from `roots` that still hold a Pythagorean pair `k₁·U·c²`, `k₂·U·s²`
