@@ -1,6 +1,6 @@
 //! Pendulum models whose kinetic energy is written from Cartesian positions
 //! (`tests/trig_models/*.toml`: a single, a double and a spherical pendulum, planar chains of 3 and
-//! 5 links): after lowering, T and J equal the hand-derived closed forms at random states
+//! 5 links, a heavy symmetric top in Euler angles): after lowering, T and J equal the hand-derived closed forms at random states
 //! (1e-12 relative), no Pythagorean pair `k·U·cos²a, k·U·sin²a` is left in T, J, f or the
 //! derivatives of T, and the generated functions need only the trigonometric calls the closed
 //! forms need (which they do not without the rewrites of `expr/trig.rs`).
@@ -179,6 +179,23 @@ fn spherical_pendulum_energy() {
 }
 
 #[test]
+fn symmetric_top_mass_matrix() {
+    // T = ½ i1 (θ̇² + φ̇² sin²θ) + ½ i3 (ψ̇ + φ̇ cos θ)², q = (φ, θ, ψ)
+    check_model("symmetric_top", |s, mp| {
+        let (i1, i3, th) = (s.p("i1"), s.p("i3"), s.q(1));
+        let (c, sn) = (th.cos(), th.sin());
+        padded(
+            vec![
+                vec![i1 * sn * sn + i3 * c * c, 0.0, i3 * c],
+                vec![0.0, i1, 0.0],
+                vec![i3 * c, 0.0, i3],
+            ],
+            mp,
+        )
+    });
+}
+
+#[test]
 fn chain_of_three_links() {
     check_model("chain3", |s, mp| chain_j(s, 3, mp));
 }
@@ -210,4 +227,8 @@ fn generated_functions_need_only_the_closed_forms_calls() {
     assert_eq!(trig_calls("spherical_pendulum", "kinetic_energy"), 1);
     assert_eq!(trig_calls("spherical_pendulum", "lagrange_rhs"), 2);
     assert_eq!(trig_calls("spherical_pendulum", "rhs"), 2);
+    // the top's T and equations need sin θ and cos θ only (no function of φ or ψ)
+    assert_eq!(trig_calls("symmetric_top", "kinetic_energy"), 2);
+    assert_eq!(trig_calls("symmetric_top", "lagrange_rhs"), 2);
+    assert_eq!(trig_calls("symmetric_top", "rhs"), 2);
 }

@@ -36,7 +36,9 @@
 //! monomials per term and [`EXPAND_SUM_LIMIT`] per sum) is tried distributed one level, the
 //! monomials collected and rewritten as above; the expansion is kept when it has no more terms
 //! than the sum had (the cross terms cancelled and the squares combined), otherwise the sum stays
-//! as built. Sums without a sine, cosine, sinh or cosh among their factors' terms (the paper's
+//! as built. When distributing every such term gives more terms, each is left out in turn and
+//! stays out when that gives no more (`i₁ω₁² + i₁ω₂² + i₃ω₃²` of a symmetric top: ω₁² and ω₂²
+//! combine, ω₃² = (φ̇ cos θ + ψ̇)² stays a square). Sums without a sine, cosine, sinh or cosh among their factors' terms (the paper's
 //! models) never try. Measured on pendulum models (`tests/trig_models.rs`): keeping the expansion
 //! only when it lowers an estimate of the flops (one level of factor sums counted) made the 5-link
 //! chain worse (its velocity sums are shared between T and its derivatives), distributing only
@@ -53,16 +55,20 @@ use super::{Func, Graph, Id, Node, Real};
 
 /// The most rewrites applied to one sum (each one lowers the trigonometric degree of the sum, so
 /// this is only a guard).
-pub const MAX_ROUNDS: usize = 256;
+pub(super) const MAX_ROUNDS: usize = 256;
 
 /// The largest power of a sum that [`Graph::expand_trig_sums`] distributes.
-pub const EXPAND_POWER_LIMIT: i32 = 2;
+const EXPAND_POWER_LIMIT: i32 = 2;
 
 /// The most monomials one term may expand into.
-pub const EXPAND_TERM_LIMIT: usize = 64;
+const EXPAND_TERM_LIMIT: usize = 64;
 
 /// The most monomials an expanded sum may have.
-pub const EXPAND_SUM_LIMIT: usize = 512;
+const EXPAND_SUM_LIMIT: usize = 512;
+
+/// The most distributable terms of one sum that [`Graph::expand_trig_sums`] tries to leave out
+/// one by one.
+const LEAVE_OUT_LIMIT: usize = 8;
 
 /// The partner of a squared function in a Pythagorean identity `s² = α + β·c²`: `(s, α, β)`.
 fn partner(f: Func) -> Option<(Func, f64, f64)> {
@@ -101,7 +107,7 @@ struct Rewrite {
     c_term: usize,
     s_term: usize,
     /// The rest factor `U` (its canonical factors; empty for `U = 1`).
-    rest: Vec<(Id, i32)>,
+    rest: Factors,
     /// The coefficients of `U` and of `U·c²` after the rewrite.
     k_rest: f64,
     k_c: f64,
@@ -131,6 +137,9 @@ impl Graph {
             let Node::Mul { factors } = self.node(t) else {
                 continue;
             };
+            if !k1.0.is_finite() {
+                continue;
+            }
             for &(c, e) in factors {
                 if e < 2 {
                     continue;
@@ -150,6 +159,9 @@ impl Graph {
                     continue;
                 };
                 let k2 = terms[j].1 .0;
+                if !k2.is_finite() {
+                    continue;
+                }
                 let k_c = k1.0 + beta * k2;
                 let merges =
                     rest.is_empty() || self.find_product(&rest).and_then(position).is_some();
@@ -214,8 +226,23 @@ impl Graph {
 
     /// True when `b` is a sum some of whose terms carry a sin/cos/sinh/cosh factor.
     fn is_trig_sum(&self, b: Id) -> bool {
-        matches!(self.node(b), Node::Add { terms, .. } if terms.len() <= EXPAND_TERM_LIMIT
+        matches!(self.node(b), Node::Add { constant, terms } if terms.len() <= EXPAND_TERM_LIMIT
+            && constant.0.is_finite()
+            && terms.iter().all(|&(_, k)| k.0.is_finite())
             && terms.iter().any(|&(u, _)| self.has_trig_factor(u)))
+    }
+
+    /// True when `(b, e)` is a factor [`Graph::expand_term`] distributes.
+    fn is_expandable_factor(&self, (b, e): (Id, i32)) -> bool {
+        (1..=EXPAND_POWER_LIMIT).contains(&e) && self.is_trig_sum(b)
+    }
+
+    /// True when the term `k·t` has a factor [`Graph::expand_term`] distributes (and a finite
+    /// coefficient: distributing an infinite one could turn `inf·0` into NaN).
+    fn is_expandable_term(&self, t: Id, k: f64) -> bool {
+        k.is_finite()
+            && matches!(self.node(t), Node::Mul { factors }
+                if factors.iter().any(|&f| self.is_expandable_factor(f)))
     }
 
     /// The factors of `t` (`[(t, 1)]` for a node that is not a product).
@@ -230,15 +257,14 @@ impl Graph {
     /// (positive powers up to [`EXPAND_POWER_LIMIT`]) distributed, or `None` when `t` has none or
     /// the expansion would exceed [`EXPAND_TERM_LIMIT`] monomials.
     fn expand_term(&self, t: Id, k: f64) -> Option<Vec<Monomial>> {
+        if !self.is_expandable_term(t, k) {
+            return None;
+        }
         let Node::Mul { factors } = self.node(t) else {
             return None;
         };
-        let (sums, rest): (Factors, Factors) = factors
-            .iter()
-            .partition(|&&(b, e)| (1..=EXPAND_POWER_LIMIT).contains(&e) && self.is_trig_sum(b));
-        if sums.is_empty() {
-            return None;
-        }
+        let (sums, rest): (Factors, Factors) =
+            factors.iter().partition(|&&f| self.is_expandable_factor(f));
         let mut out = vec![(rest, k)];
         for &(b, e) in &sums {
             let Node::Add { constant, terms } = self.node(b) else {
@@ -270,16 +296,49 @@ impl Graph {
     /// of its terms distributed (one level), when after the Pythagorean rewrites and the
     /// cancellations this enables it has no more terms than before (`(l cθ θ̇)² + (l sθ θ̇)²`,
     /// `(a cθ − b sθ)² + (a sθ + b cθ)²`); `None` when nothing is expandable or the expansion
-    /// does not pay.
+    /// does not pay. When distributing every such term gives more terms, each is left out in turn
+    /// (at most [`LEAVE_OUT_LIMIT`] of them) and stays out when that does not give more terms:
+    /// `i₁ω₁² + i₁ω₂² + i₃ω₃²` of a symmetric top distributes ω₁² and ω₂² only.
     pub(super) fn expand_trig_sums(
         &mut self,
         constant: f64,
         terms: &[(Id, Real)],
     ) -> Option<(f64, Vec<(Id, Real)>)> {
+        let mut chosen: Vec<bool> = terms
+            .iter()
+            .map(|&(t, k)| self.is_expandable_term(t, k.0))
+            .collect();
+        let candidates: Vec<usize> = (0..terms.len()).filter(|&i| chosen[i]).collect();
+        if candidates.is_empty() {
+            return None;
+        }
+        let count = |(c, t): &(f64, Vec<(Id, Real)>)| t.len() + usize::from(*c != 0.0);
+        let limit = terms.len() + usize::from(constant != 0.0);
+        let mut best = self.expand_chosen(constant, terms, &chosen)?;
+        if count(&best) > limit && candidates.len() > 1 && candidates.len() <= LEAVE_OUT_LIMIT {
+            for &i in &candidates {
+                chosen[i] = false;
+                match self.expand_chosen(constant, terms, &chosen) {
+                    Some(r) if count(&r) <= count(&best) => best = r,
+                    _ => chosen[i] = true,
+                }
+            }
+        }
+        (count(&best) <= limit).then_some(best)
+    }
+
+    /// The sum with the terms marked in `chosen` distributed ([`Graph::expand_term`]), collected
+    /// and rewritten; `None` when no term was distributed.
+    fn expand_chosen(
+        &mut self,
+        constant: f64,
+        terms: &[(Id, Real)],
+        chosen: &[bool],
+    ) -> Option<(f64, Vec<(Id, Real)>)> {
         let mut monomials: Vec<Monomial> = Vec::new();
         let mut expanded = false;
-        for &(t, k) in terms {
-            match self.expand_term(t, k.0) {
+        for (&(t, k), &expand) in terms.iter().zip(chosen) {
+            match self.expand_term(t, k.0).filter(|_| expand) {
                 Some(m) if monomials.len() + m.len() <= EXPAND_SUM_LIMIT => {
                     monomials.extend(m);
                     expanded = true;
@@ -301,7 +360,7 @@ impl Graph {
             };
             (c, new) = self.collect_terms(c2, &t2);
         }
-        (new.len() <= terms.len()).then_some((c, new))
+        Some((c, new))
     }
 
     /// The sums reachable from `roots` that still hold a Pythagorean pair `k₁·U·c²`, `k₂·U·s²`
@@ -494,6 +553,65 @@ mod tests {
             "(+ (^ (cos (- coord:q:0)) 2) (^ (sin (- coord:q:0)) 2))",
             "1",
         );
+    }
+
+    #[test]
+    fn expansion_of_the_spherical_pendulum_energy() {
+        // (l cθ cφ θ̇ − l sθ sφ φ̇)² + (l cθ sφ θ̇ + l sθ cφ φ̇)² + l² sθ² θ̇² = l² θ̇² + l² sθ² φ̇²
+        let (ct, st) = ("(cos coord:q:0)", "(sin coord:q:0)");
+        let (cp, sp) = ("(cos coord:q:1)", "(sin coord:q:1)");
+        let (l, td, pd) = ("param:l:0", "vel:qd:0", "vel:qd:1");
+        rw(
+            &format!(
+                "(+ (^ (- (* {l} {ct} {cp} {td}) (* {l} {st} {sp} {pd})) 2) \
+                 (^ (+ (* {l} {ct} {sp} {td}) (* {l} {st} {cp} {pd})) 2) \
+                 (* (^ {l} 2) (^ {st} 2) (^ {td} 2)))"
+            ),
+            &format!("(+ (* (^ {l} 2) (^ {td} 2)) (* (^ {l} 2) (^ {st} 2) (^ {pd} 2)))"),
+        );
+    }
+
+    #[test]
+    fn expansion_of_a_rotated_vector() {
+        // |R(a)·(u, v)|² = u² + v²
+        let (u, v) = ("coord:q:1", "coord:q:2");
+        rw(
+            &format!("(+ (^ (- (* {u} {C}) (* {v} {S})) 2) (^ (+ (* {u} {S}) (* {v} {C})) 2))"),
+            &format!("(+ (^ {u} 2) (^ {v} 2))"),
+        );
+        // and its derivative-like products: (u c − v s)·c + (u s + v c)·s = u
+        rw(
+            &format!("(+ (* (- (* {u} {C}) (* {v} {S})) {C}) (* (+ (* {u} {S}) (* {v} {C})) {S}))"),
+            u,
+        );
+    }
+
+    #[test]
+    fn expansion_of_a_symmetric_top() {
+        // i1 ω1² + i1 ω2² + i3 ω3² with ω1 = φ̇ sθ sψ + θ̇ cψ, ω2 = φ̇ sθ cψ − θ̇ sψ,
+        // ω3 = φ̇ cθ + ψ̇: ω1² + ω2² = φ̇² sθ² + θ̇², ω3² stays
+        let (st, ct) = ("(sin coord:q:1)", "(cos coord:q:1)");
+        let (sp, cp) = ("(sin coord:q:2)", "(cos coord:q:2)");
+        let (phd, thd, psd) = ("vel:qd:0", "vel:qd:1", "vel:qd:2");
+        let (i1, i3) = ("param:i1:0", "param:i3:0");
+        let w3 = format!("(+ (* {phd} {ct}) {psd})");
+        rw(
+            &format!(
+                "(+ (* {i1} (^ (+ (* {phd} {st} {sp}) (* {thd} {cp})) 2)) \
+                 (* {i1} (^ (- (* {phd} {st} {cp}) (* {thd} {sp})) 2)) (* {i3} (^ {w3} 2)))"
+            ),
+            &format!(
+                "(+ (* {i1} (^ {phd} 2) (^ {st} 2)) (* {i1} (^ {thd} 2)) (* {i3} (^ {w3} 2)))"
+            ),
+        );
+    }
+
+    #[test]
+    fn expansion_that_does_not_pay_is_not_kept() {
+        // x + (c + s)² would become 1 + x + 2cs: more terms
+        stays(&format!("(+ coord:q:1 (^ (+ {C} {S}) 2))"));
+        // sums without sines and cosines are never expanded
+        stays("(+ (^ (+ coord:q:1 coord:q:2) 2) (* -1 (^ coord:q:1 2)))");
     }
 
     #[test]
