@@ -1,9 +1,13 @@
 //! Pendulum models whose kinetic energy is written from Cartesian positions
-//! (`tests/trig_models/*.toml`: a single, a double and a spherical pendulum, planar chains of 3 and
-//! 5 links, a heavy symmetric top in Euler angles): after lowering, T and J equal the hand-derived closed forms at random states
-//! (1e-12 relative), no Pythagorean pair `k·U·cos²a, k·U·sin²a` is left in T, J, f or the
-//! derivatives of T, and the generated functions need only the trigonometric calls the closed
-//! forms need (which they do not without the rewrites of `expr/trig.rs`).
+//! (`tests/trig_models/*.toml`: a single, a double and a spherical pendulum, planar chains of 3
+//! and 5 links, a heavy symmetric top in Euler angles): after lowering, T and J equal the
+//! hand-derived closed forms at random states (1e-12 relative), no Pythagorean pair
+//! `k·U·cos²a, k·U·sin²a` is left in T, J, f or the derivatives of T, and the generated functions need only the trigonometric calls the closed
+//! forms need (which they do not without the rewrites of `expr/trig.rs`). The property tests of
+//! the rewrites on random sums are in [`properties`] (one test binary for both).
+
+#[path = "trig_models/properties.rs"]
+mod properties;
 
 use cayley_codegen::expr::{Graph, Id, Symbol, SymbolKind};
 use cayley_codegen::model::{generate_model_str, lower_model_str, SymbolicModel};
