@@ -24,8 +24,9 @@
 //! - [`Node::Add`] `{ constant, terms }` is `constant + Σ cᵢ·tᵢ`: the terms are sorted by `Id`, unique,
 //!   with non-zero coefficients, and no term is a constant or (small) sum: sums are flattened.
 //!   Negation is `-1·t`, subtraction `a + (-1)·b`, a constant multiple `k·t` is a one-term sum.
-//!   Terms `k·U·cos²a + k·U·sin²a` become `k·U` (and `cosh² − sinh²` likewise) at construction,
-//!   see `trig.rs` ([`Graph::pythagorean_pairs`]).
+//!   Terms `k·U·cos²a + k·U·sin²a` become `k·U` (`cosh² − sinh²` likewise), and sums of sines
+//!   and cosines among the factors of the terms are distributed where that leaves no more terms
+//!   (`(l cθ θ̇)² + (l sθ θ̇)²` → `l² θ̇²`): module `trig.rs`, [`Graph::pythagorean_pairs`].
 //! - [`Node::Mul`] `{ factors }` is `Π bᵢ^eᵢ` with integer exponents: bases sorted by `Id`, unique,
 //!   non-zero exponents, no base is a constant, a product or a scaled term (constant factors are pulled
 //!   out into an enclosing one-term `Add`). Division is `a·b⁻¹`, integer powers are one-factor

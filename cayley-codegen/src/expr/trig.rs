@@ -515,6 +515,8 @@ mod tests {
     fn different_arguments_stay() {
         stays("(+ (^ (cos coord:q:0) 2) (^ (sin coord:q:1) 2))");
         stays("(+ (^ (cos coord:q:0) 2) (^ (sin (* 2 coord:q:0)) 2))");
+        // cos a cos b + sin a sin b is not turned into cos(a − b) (see the module docs)
+        stays("(+ (* (cos coord:q:0) (cos coord:q:1)) (* (sin coord:q:0) (sin coord:q:1)))");
     }
 
     #[test]
