@@ -25,7 +25,7 @@
 //!   with non-zero coefficients, and no term is a constant or (small) sum: sums are flattened.
 //!   Negation is `-1·t`, subtraction `a + (-1)·b`, a constant multiple `k·t` is a one-term sum.
 //! - [`Node::Mul`] `{ factors }` is `Π bᵢ^eᵢ` with integer exponents: bases sorted by `Id`, unique,
-//!   non-zero exponents, no base is a constant, a product or a scaled term (constant factors are pulled
+//!   non-zero exponents, no base is a constant, a (small) product or a scaled term (constant factors are pulled
 //!   out into an enclosing one-term `Add`). Division is `a·b⁻¹`, integer powers are one-factor
 //!   products (`x²` is `Mul{[(x, 2)]}`).
 //! - [`Node::Unary`]`(f, a)` for the elementary functions in [`Func`], [`Node::Atan2`]`(y, x)`.
@@ -344,7 +344,8 @@ impl Node {
 }
 
 /// Sums with more terms than this are kept as a single term when they appear inside another sum
-/// (instead of being flattened), which bounds the cost of repeated accumulation.
+/// (instead of being flattened), and products with more factors as a single factor of another
+/// product, which bounds the cost of repeated accumulation.
 pub const FLATTEN_LIMIT: usize = 64;
 
 /// The arena of hash-consed nodes.
@@ -548,7 +549,9 @@ impl Graph {
             }
             match self.node(f) {
                 Node::Const(v) => coef *= powi_f64(v.0, e),
-                Node::Mul { factors } => {
+                // Like sums, products longer than the limit stay one factor of an enclosing
+                // product, so that a long chain `a·b·c·…` costs linear time, not quadratic.
+                Node::Mul { factors } if factors.len() <= FLATTEN_LIMIT => {
                     acc.extend(factors.iter().map(|&(b, e2)| (b, i64::from(e2) * e)));
                 }
                 Node::Add { constant, terms } if constant.0 == 0.0 && terms.len() == 1 => {

@@ -46,6 +46,11 @@ pub struct Expr {
 }
 
 /// The kinds of [`Expr`].
+///
+/// Runs of one construct are flat, so that the depth of an expression (and the stack of every
+/// pass over it) grows with its nesting of parentheses and calls only, never with its length:
+/// `a + b - c` is one [`ExprKind::Chain`], `- - x` one [`ExprKind::Neg`], `x.f().g()[0]` one
+/// [`ExprKind::Postfix`].
 #[derive(Clone, Debug)]
 pub enum ExprKind {
     /// A number; `int` holds the digits when it was written as an integer literal.
@@ -57,18 +62,36 @@ pub enum ExprKind {
     },
     /// A name (coordinate, parameter, input, `let` binding, `t`, `pi`).
     Name(String),
-    /// Unary minus.
-    Neg(Box<Expr>),
-    /// A binary operation.
-    Binary(BinOp, Box<Expr>, Box<Expr>),
+    /// `count ≥ 1` unary minus signs before an operand.
+    Neg(usize, Box<Expr>),
+    /// A left-associative chain `first op₁ x₁ op₂ x₂ …` of one precedence level (all `+ -` or
+    /// all `* /`), never empty.
+    Chain(Box<Expr>, Vec<(BinOp, Expr)>),
     /// A call of a named function.
     Call(Name, Vec<Expr>),
-    /// A method call `receiver.name(args)`.
-    Method(Box<Expr>, Name, Vec<Expr>),
-    /// Indexing `v[i]` (one index) or `m[(i, j)]` (two).
-    Index(Box<Expr>, Vec<Expr>),
+    /// A postfix chain `base.f(args)[i]…` (method calls and indexing, left to right), never empty.
+    Postfix(Box<Expr>, Vec<Link>),
     /// An array `[a, b, …]` (only meaningful as an argument of `block`).
     Array(Vec<Expr>),
+}
+
+/// One step of an [`ExprKind::Postfix`] chain, with the location of its last token (the
+/// expression up to it spans from the chain's base to there).
+#[derive(Clone, Debug)]
+pub enum Link {
+    /// A method call `.name(args)`: `x.f(args)` means `f(x, args)`.
+    Method(Name, Vec<Expr>, Loc),
+    /// Indexing `[i]` (one index) or `[(i, j)]` (two).
+    Index(Vec<Expr>, Loc),
+}
+
+impl Link {
+    /// The location of the link's last token.
+    pub fn end(&self) -> Loc {
+        match self {
+            Link::Method(_, _, l) | Link::Index(_, l) => *l,
+        }
+    }
 }
 
 /// A declared parameter or input.
@@ -215,7 +238,15 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
         syn::Expr::Paren(p) => return convert_expr(&p.expr, map, errors).map(|x| Expr { loc, ..x }),
         syn::Expr::Group(g) => return convert_expr(&g.expr, map, errors),
         syn::Expr::Unary(u) => match u.op {
-            syn::UnOp::Neg(_) => ExprKind::Neg(Box::new(convert_expr(&u.expr, map, errors)?)),
+            syn::UnOp::Neg(_) => match convert_expr(&u.expr, map, errors)? {
+                Expr {
+                    kind: ExprKind::Neg(k, x),
+                    ..
+                } if !matches!(&*u.expr, syn::Expr::Paren(_) | syn::Expr::Group(_)) => {
+                    ExprKind::Neg(k + 1, x)
+                }
+                x => ExprKind::Neg(1, Box::new(x)),
+            },
             syn::UnOp::Not(_) => return bad("unsupported operator `!`"),
             _ => return bad("unsupported operator `*` (dereference)"),
         },
@@ -246,7 +277,19 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
             };
             let l = convert_expr(&b.left, map, errors);
             let r = convert_expr(&b.right, map, errors);
-            ExprKind::Binary(op, Box::new(l?), Box::new(r?))
+            let (l, r) = (l?, r?);
+            // A left operand of the same precedence level, not parenthesized, continues its chain.
+            let level = |o: BinOp| matches!(o, BinOp::Add | BinOp::Sub);
+            match l.kind {
+                ExprKind::Chain(first, mut rest)
+                    if !matches!(&*b.left, syn::Expr::Paren(_) | syn::Expr::Group(_))
+                        && level(rest[0].0) == level(op) =>
+                {
+                    rest.push((op, r));
+                    ExprKind::Chain(first, rest)
+                }
+                kind => ExprKind::Chain(Box::new(Expr { kind, loc: l.loc }), vec![(op, r)]),
+            }
         }
         syn::Expr::Call(c) => {
             let name = match &*c.func {
@@ -278,7 +321,8 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
             let recv = convert_expr(&m.receiver, map, errors);
             let args = convert_args(m.args.iter(), map, errors);
             let name = Name { text: ident_text(&m.method), loc: map(m.method.span(), m.method.span()) };
-            ExprKind::Method(Box::new(recv?), name, args?)
+            let end = m.paren_token.span.join();
+            postfix(recv?, &m.receiver, Link::Method(name, args?, map(end, end)))
         }
         syn::Expr::Index(i) => {
             let base = convert_expr(&i.expr, map, errors);
@@ -287,7 +331,8 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
                 syn::Expr::Paren(p) => convert_expr(&p.expr, map, errors).map(|x| vec![x]),
                 other => convert_expr(other, map, errors).map(|x| vec![x]),
             };
-            ExprKind::Index(Box::new(base?), idx?)
+            let end = i.bracket_token.span.join();
+            postfix(base?, &i.expr, Link::Index(idx?, map(end, end)))
         }
         syn::Expr::Array(a) => ExprKind::Array(convert_args(a.elems.iter(), map, errors)?),
         syn::Expr::Macro(_) => return bad("macros are not allowed in model expressions"),
@@ -317,6 +362,25 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
     Some(Expr { kind, loc })
 }
 
+/// `base` followed by `link`: the base's postfix chain continued, unless it was parenthesized.
+fn postfix(base: Expr, syn_base: &syn::Expr, link: Link) -> ExprKind {
+    match base.kind {
+        ExprKind::Postfix(b, mut links)
+            if !matches!(syn_base, syn::Expr::Paren(_) | syn::Expr::Group(_)) =>
+        {
+            links.push(link);
+            ExprKind::Postfix(b, links)
+        }
+        kind => ExprKind::Postfix(
+            Box::new(Expr {
+                kind,
+                loc: base.loc,
+            }),
+            vec![link],
+        ),
+    }
+}
+
 fn convert_args<'e>(
     args: impl Iterator<Item = &'e syn::Expr>,
     map: &SpanMap,
@@ -333,7 +397,7 @@ fn convert_args<'e>(
     ok.then_some(out)
 }
 
-fn convert_lit(lit: &syn::Lit, loc: Loc, errors: &mut Vec<ModelError>) -> Option<Expr> {
+pub(super) fn convert_lit(lit: &syn::Lit, loc: Loc, errors: &mut Vec<ModelError>) -> Option<Expr> {
     let mut bad = |msg: String| {
         errors.push(ModelError::new(loc, msg));
         None

@@ -1,8 +1,9 @@
 //! Front end 2: TOML model files.
 //!
 //! The file is read with serde (`toml` 0.8, every value [`Spanned`]); the expressions are TOML
-//! strings in the same syntax as the macro, parsed with `syn::parse_str::<syn::Expr>` and
-//! converted by the same [`convert_expr`], so both front ends share one AST. Spans of the parsed
+//! strings in the same syntax as the macro, lexed into tokens and read by the same parser
+//! ([`super::parse`]; small rejected strings by `syn` and [`convert_expr`] for the exact
+//! diagnostics), so both front ends share one AST. Spans of the parsed
 //! string are mapped back to byte offsets of the file, so errors point at the exact column inside
 //! the string (for strings without escapes; otherwise at the string).
 //!
@@ -32,13 +33,16 @@
 
 use std::fmt;
 
-use proc_macro2::Span;
+use std::str::FromStr;
+
+use proc_macro2::{Span, TokenStream, TokenTree};
 use serde::de::{Deserializer, MapAccess, Visitor};
 use serde::Deserialize;
 use toml::Spanned;
 
 use super::ast::{convert_expr, parse_shape, DeclSrc, ModelSource, Name};
 use super::error::{Loc, ModelError};
+use super::parse::{parse_expr_all, token_count, Reject, MAX_NESTING, SYN_FALLBACK_TOKENS};
 use super::symbolic::Visibility;
 use super::tokens::bad_shape;
 
@@ -124,8 +128,45 @@ fn exact_offset(src: &str, span: &std::ops::Range<usize>, value: &str) -> Option
     (inner == value).then_some(start)
 }
 
-/// Deepest bracket nesting accepted in a file expression.
-pub const MAX_NESTING: usize = 64;
+/// Byte offsets of the spans of a lexed string in O(log n) each, from their line and column
+/// (`Span::byte_range` costs far more per call at opt-level 0, where build scripts run the
+/// generator, which made a 100 000-token expression take seconds).
+struct Offsets {
+    /// The char index of the start of each line (after each `\n`, as `proc_macro2` counts).
+    line_start: Vec<usize>,
+    /// The byte offset of each char index (and of the end), for non-ASCII text.
+    char_byte: Option<Vec<usize>>,
+}
+
+impl Offsets {
+    fn new(text: &str) -> Self {
+        let mut line_start = vec![0];
+        for (i, c) in text.chars().enumerate() {
+            if c == '\n' {
+                line_start.push(i + 1);
+            }
+        }
+        let char_byte = (!text.is_ascii()).then(|| {
+            text.char_indices()
+                .map(|(b, _)| b)
+                .chain(std::iter::once(text.len()))
+                .collect()
+        });
+        Offsets {
+            line_start,
+            char_byte,
+        }
+    }
+
+    fn byte(&self, lc: proc_macro2::LineColumn) -> usize {
+        let line = self.line_start.get(lc.line.saturating_sub(1)).copied();
+        let c = line.unwrap_or(0) + lc.column;
+        match &self.char_byte {
+            None => c,
+            Some(v) => v.get(c).or(v.last()).copied().unwrap_or(0),
+        }
+    }
+}
 
 /// Parse one expression string of the file.
 fn parse_expr(
@@ -135,11 +176,12 @@ fn parse_expr(
 ) -> Option<super::ast::Expr> {
     let whole = file_loc(&s.span());
     let offset = exact_offset(src, &s.span(), s.get_ref());
+    let offsets = Offsets::new(s.get_ref());
     let map = move |a: Span, b: Span| match offset {
-        Some(o) => Loc::File(o + a.byte_range().start, o + b.byte_range().end),
+        Some(o) => Loc::File(o + offsets.byte(a.start()), o + offsets.byte(b.end())),
         None => whole,
     };
-    // The parsers recurse: bound the nesting so that no file can exhaust the stack.
+    // The parsers recurse into groups: bound the nesting so that no file can exhaust the stack.
     let mut depth = 0usize;
     for c in s.get_ref().chars() {
         match c {
@@ -157,12 +199,42 @@ fn parse_expr(
             return None;
         }
     }
-    match syn::parse_str::<syn::Expr>(s.get_ref()) {
-        Ok(e) => convert_expr(&e, &map, errors),
+    let text = s.get_ref();
+    let rejected = match TokenStream::from_str(text) {
+        Ok(ts) => {
+            let toks: Vec<TokenTree> = ts.clone().into_iter().collect();
+            match parse_expr_all(&toks, &map) {
+                Ok(e) => return Some(e),
+                Err(r) if token_count(&ts) > SYN_FALLBACK_TOKENS => r,
+                Err(_) => return syn_expr(text, whole, &map, errors),
+            }
+        }
+        Err(e) if text.len() > 8 * SYN_FALLBACK_TOKENS => {
+            let sp = e.span();
+            Reject {
+                loc: map(sp, sp),
+                message: format!("invalid expression: {e}"),
+            }
+        }
+        Err(_) => return syn_expr(text, whole, &map, errors),
+    };
+    errors.push(rejected.into_error());
+    None
+}
+
+/// A small expression the parser rejected, through `syn` for its construct-level diagnostics.
+fn syn_expr(
+    text: &str,
+    whole: Loc,
+    map: &dyn Fn(Span, Span) -> Loc,
+    errors: &mut Vec<ModelError>,
+) -> Option<super::ast::Expr> {
+    match syn::parse_str::<syn::Expr>(text) {
+        Ok(e) => convert_expr(&e, map, errors),
         Err(e) => {
             for e in e {
                 let sp = e.span();
-                let loc = if s.get_ref().trim().is_empty() {
+                let loc = if text.trim().is_empty() {
                     whole
                 } else {
                     map(sp, sp)

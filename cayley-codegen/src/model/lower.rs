@@ -11,7 +11,7 @@ use std::collections::HashMap;
 use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
 use crate::linalg::Matrix;
 
-use super::ast::{BinOp, Expr, ExprKind, ModelSource, Name};
+use super::ast::{BinOp, Expr, ExprKind, Link, ModelSource, Name};
 use super::error::{Loc, ModelError};
 use super::symbolic::{Decl, SymbolicModel};
 
@@ -98,6 +98,12 @@ enum Binding {
     Let(Val),
     /// A name whose definition failed (already reported): uses are silently invalid.
     Poisoned,
+}
+
+/// The receiver of a method call, lowered (`None` after an error) before the call.
+struct Recv {
+    val: Option<Val>,
+    loc: Loc,
 }
 
 struct Lowerer<'s> {
@@ -661,6 +667,10 @@ impl Lowerer<'_> {
     }
 
     /// Lower an expression; `None` after reporting an error.
+    ///
+    /// Chains (sums, products, runs of minus signs, postfix chains) are folded in loops, left to
+    /// right, exactly as their nested binary form would be: the recursion depth is the AST's
+    /// depth, which the parser bounds by the nesting of groups.
     fn expr(&mut self, e: &Expr) -> Option<Val> {
         match &e.kind {
             ExprKind::Lit { value, .. } => {
@@ -669,48 +679,27 @@ impl Lowerer<'_> {
                 Some(v)
             }
             ExprKind::Name(n) => self.name(n, e.loc),
-            ExprKind::Neg(a) => {
+            ExprKind::Neg(count, a) => {
                 let a = self.expr(a)?;
-                let m = a.m.neg(&mut self.g);
+                let mut m = a.m;
+                for _ in 0..*count {
+                    m = m.neg(&mut self.g);
+                }
                 Some(Val::new(m, a.deps))
             }
-            ExprKind::Binary(op, a, b) => {
-                let (a, b) = (self.expr(a), self.expr(b));
-                self.binary(*op, a?, b?, e)
-            }
-            ExprKind::Call(f, args) => self.call(&f.text, f.loc, args, None, e),
-            ExprKind::Method(recv, f, args) => {
-                let name = match f.text.as_str() {
-                    "t" => "transpose",
-                    "inverse" => "inv",
-                    other => other,
-                };
-                if !ALL_FUNCS.contains(&name)
-                    || matches!(
-                        name,
-                        "vec3"
-                            | "vec"
-                            | "eye3"
-                            | "eye"
-                            | "zeros"
-                            | "diag"
-                            | "block"
-                            | "concat"
-                            | "der"
-                    )
-                {
-                    self.err(
-                        f.loc,
-                        format!("unsupported method `.{}()`{}", f.text, hint(name)),
-                    );
-                    return None;
+            ExprKind::Chain(first, rest) => {
+                let mut acc = self.expr(first);
+                for (op, x) in rest {
+                    let b = self.expr(x);
+                    acc = match (acc, b) {
+                        (Some(a), Some(b)) => self.binary(*op, a, b, first.loc.to(x.loc)),
+                        _ => None,
+                    };
                 }
-                self.call(name, f.loc, args, Some(recv), e)
+                acc
             }
-            ExprKind::Index(base, idx) => {
-                let v = self.expr(base)?;
-                self.index(v, idx, e)
-            }
+            ExprKind::Call(f, args) => self.call(&f.text, f.loc, args, None, e.loc),
+            ExprKind::Postfix(base, links) => self.postfix(base, links),
             ExprKind::Array(_) => {
                 self.err(
                     e.loc,
@@ -719,6 +708,57 @@ impl Lowerer<'_> {
                 None
             }
         }
+    }
+
+    /// A postfix chain, left to right. As in the nested form `((base.f()).g())`, an unsupported
+    /// method hides everything before it (only links after the last such one are checked).
+    fn postfix(&mut self, base: &Expr, links: &[Link]) -> Option<Val> {
+        let target = |l: &Link| match l {
+            Link::Method(f, ..) => method_target(&f.text),
+            Link::Index(..) => Some(""),
+        };
+        let bad = links.iter().rposition(|l| target(l).is_none());
+        let (mut cur, from) = match bad {
+            Some(i) => {
+                if let Link::Method(f, ..) = &links[i] {
+                    let name = match f.text.as_str() {
+                        "t" => "transpose",
+                        "inverse" => "inv",
+                        other => other,
+                    };
+                    self.err(
+                        f.loc,
+                        format!("unsupported method `.{}()`{}", f.text, hint(name)),
+                    );
+                }
+                (None, i + 1)
+            }
+            None => (self.expr(base), 0),
+        };
+        let mut prev = if from == 0 {
+            base.loc
+        } else {
+            base.loc.to(links[from - 1].end())
+        };
+        for l in &links[from..] {
+            let loc = base.loc.to(l.end());
+            cur = match l {
+                Link::Index(idx, _) => match cur {
+                    Some(v) => self.index(v, idx, loc),
+                    None => None,
+                },
+                Link::Method(f, args, _) => {
+                    let recv = Recv {
+                        val: cur,
+                        loc: prev,
+                    };
+                    let name = method_target(&f.text).unwrap_or_default();
+                    self.call(name, f.loc, args, Some(recv), loc)
+                }
+            };
+            prev = loc;
+        }
+        cur
     }
 
     fn name(&mut self, n: &str, loc: Loc) -> Option<Val> {
@@ -806,7 +846,7 @@ impl Lowerer<'_> {
         }
     }
 
-    fn binary(&mut self, op: BinOp, a: Val, b: Val, e: &Expr) -> Option<Val> {
+    fn binary(&mut self, op: BinOp, a: Val, b: Val, eloc: Loc) -> Option<Val> {
         let deps = a.deps.merge(b.deps);
         let g = &mut self.g;
         let (ar, ac, br, bc) = (a.m.rows(), a.m.cols(), b.m.rows(), b.m.cols());
@@ -817,7 +857,7 @@ impl Lowerer<'_> {
                     let (x, y) = (shape_of(&a), shape_of(&b));
                     let prep = if op == BinOp::Add { "to" } else { "from" };
                     self.err(
-                        e.loc,
+                        eloc,
                         format!(
                             "cannot {verb} {y} {prep} {x}: both sides must have the same shape"
                         ),
@@ -844,7 +884,7 @@ impl Lowerer<'_> {
                         ""
                     };
                     self.err(
-                        e.loc,
+                        eloc,
                         format!(
                             "cannot multiply {} by {}: the inner dimensions {ac} and {br} differ{hint}",
                             shape_of(&a),
@@ -856,11 +896,11 @@ impl Lowerer<'_> {
             }
             BinOp::Div => {
                 if !b.is_scalar() {
-                    self.err(e.loc, format!("cannot divide by {}: the divisor must be a scalar (use `inv(m)` for matrices)", shape_of(&b)));
+                    self.err(eloc, format!("cannot divide by {}: the divisor must be a scalar (use `inv(m)` for matrices)", shape_of(&b)));
                     return None;
                 }
                 if g.is_zero(b.scalar()) {
-                    self.err(e.loc, "division by zero");
+                    self.err(eloc, "division by zero");
                     return None;
                 }
                 let r = g.recip(b.scalar());
@@ -870,7 +910,7 @@ impl Lowerer<'_> {
         Some(Val::new(m, deps))
     }
 
-    fn index(&mut self, v: Val, idx: &[Expr], e: &Expr) -> Option<Val> {
+    fn index(&mut self, v: Val, idx: &[Expr], eloc: Loc) -> Option<Val> {
         let mut ix = Vec::new();
         for i in idx {
             match &i.kind {
@@ -915,13 +955,13 @@ impl Lowerer<'_> {
                         shape_of(&v)
                     )
                 };
-                self.err(e.loc, msg);
+                self.err(eloc, msg);
                 return None;
             }
             [i, j] if !(r == 1 && c == 1) => {
                 if *i >= r || *j >= c {
                     self.err(
-                        e.loc,
+                        eloc,
                         format!(
                             "index ({i}, {j}) is out of range for {} (0-based)",
                             shape_of(&v)
@@ -937,7 +977,7 @@ impl Lowerer<'_> {
                 } else {
                     "use one index for a vector (`v[i]`) or a pair for a matrix (`m[(i, j)]`)"
                 };
-                self.err(e.loc, msg);
+                self.err(eloc, msg);
                 return None;
             }
         };
@@ -953,7 +993,7 @@ impl Lowerer<'_> {
                     None
                 }
             },
-            ExprKind::Neg(inner) => match &inner.kind {
+            ExprKind::Neg(1, inner) => match &inner.kind {
                 ExprKind::Lit { int: Some(d), .. } => match d.parse::<i128>() {
                     Ok(v) => Some(-v),
                     Err(_) => {
@@ -1009,17 +1049,25 @@ impl Lowerer<'_> {
         false
     }
 
+    /// A call of `f` (at `floc`) on `args`, after the receiver `recv` for a method call;
+    /// `eloc` is the whole call's location.
     fn call(
         &mut self,
         f: &str,
         floc: Loc,
         args: &[Expr],
-        recv: Option<&Expr>,
-        e: &Expr,
+        recv: Option<Recv>,
+        eloc: Loc,
     ) -> Option<Val> {
-        let all: Vec<&Expr> = recv.into_iter().chain(args.iter()).collect();
         let method = recv.is_some();
-        let n = all.len();
+        let n = args.len() + usize::from(method);
+        // The location of every argument, the receiver first.
+        let locs: Vec<Loc> = recv
+            .as_ref()
+            .map(|r| r.loc)
+            .into_iter()
+            .chain(args.iter().map(|a| a.loc))
+            .collect();
         // Functions whose arguments are not (all) values.
         match f {
             "eye3" => {
@@ -1033,7 +1081,7 @@ impl Lowerer<'_> {
                 if !self.arity(f, floc, n, &[1], method) {
                     return None;
                 }
-                let k = self.dim_arg(all[0], f)?;
+                let k = self.dim_arg(&args[0], f)?;
                 let m = Matrix::identity(&mut self.g, k);
                 return Some(Val::new(m, Deps::default()));
             }
@@ -1041,9 +1089,9 @@ impl Lowerer<'_> {
                 if !self.arity(f, floc, n, &[1, 2], method) {
                     return None;
                 }
-                let r = self.dim_arg(all[0], f);
+                let r = self.dim_arg(&args[0], f);
                 let c = if n == 2 {
-                    self.dim_arg(all[1], f)
+                    self.dim_arg(&args[1], f)
                 } else {
                     Some(1)
                 };
@@ -1054,36 +1102,36 @@ impl Lowerer<'_> {
                 if !self.arity(f, floc, n, &[2], method) {
                     return None;
                 }
-                let x = self.expr(all[0]);
-                let k = self.int_arg(all[1], "the exponent of `powi`");
+                let x = match recv {
+                    Some(r) => r.val,
+                    None => self.expr(&args[0]),
+                };
+                let k = self.int_arg(&args[usize::from(!method)], "the exponent of `powi`");
                 let (x, k) = (x?, k?);
                 let Ok(k) = i32::try_from(k) else {
-                    self.err(
-                        all[1].loc,
-                        format!("the exponent {k} of `powi` overflows i32"),
-                    );
+                    self.err(locs[1], format!("the exponent {k} of `powi` overflows i32"));
                     return None;
                 };
                 if !x.is_scalar() {
                     self.err(
-                        all[0].loc,
+                        locs[0],
                         format!("`powi` needs a scalar, found {}", shape_of(&x)),
                     );
                     return None;
                 }
                 if k < 0 && self.g.is_zero(x.scalar()) {
-                    self.err(e.loc, "division by zero");
+                    self.err(eloc, "division by zero");
                     return None;
                 }
                 let id = self.g.powi(x.scalar(), k);
                 return Some(self.scalar(id, x.deps));
             }
-            "block" => return self.block(floc, &all, e, method),
+            "block" => return self.block(floc, args, eloc, method),
             "der" => {
                 if !self.arity(f, floc, n, &[1], method) {
                     return None;
                 }
-                return self.der(all[0], e);
+                return self.der(&args[0], eloc);
             }
             _ => {}
         }
@@ -1099,7 +1147,13 @@ impl Lowerer<'_> {
         // Value arguments.
         let mut vals = Vec::with_capacity(n);
         let mut ok = true;
-        for a in &all {
+        if let Some(r) = recv {
+            match r.val {
+                Some(v) => vals.push(v),
+                None => ok = false,
+            }
+        }
+        for a in args {
             match self.expr(a) {
                 Some(v) => vals.push(v),
                 None => ok = false,
@@ -1111,9 +1165,9 @@ impl Lowerer<'_> {
         let deps = vals.iter().fold(Deps::default(), |d, v| d.merge(v.deps));
         // Check that every value argument satisfies `pred`, reporting the first that does not.
         let need_all = |lw: &mut Self, pred: &dyn Fn(&Val) -> bool, what: &str| -> bool {
-            match all.iter().zip(&vals).find(|(_, v)| !pred(v)) {
-                Some((a, v)) => {
-                    lw.err(a.loc, format!("`{f}` needs {what}, found {}", shape_of(v)));
+            match locs.iter().zip(&vals).find(|(_, v)| !pred(v)) {
+                Some((l, v)) => {
+                    lw.err(*l, format!("`{f}` needs {what}, found {}", shape_of(v)));
                     false
                 }
                 None => true,
@@ -1168,7 +1222,7 @@ impl Lowerer<'_> {
                 }
                 if f == "dot" && vals[0].m.rows() != vals[1].m.rows() {
                     self.err(
-                        e.loc,
+                        eloc,
                         format!(
                             "`dot` needs vectors of the same length, found {} and {}",
                             shape_of(&vals[0]),
@@ -1236,7 +1290,7 @@ impl Lowerer<'_> {
                         let d = det(g, &vals[0].m);
                         if g.is_zero(d) {
                             self.err(
-                                all[0].loc,
+                                locs[0],
                                 "`inv` of a singular matrix (its determinant is zero)",
                             );
                             return None;
@@ -1273,7 +1327,7 @@ impl Lowerer<'_> {
         Some(Val::new(m, deps))
     }
 
-    fn der(&mut self, a: &Expr, e: &Expr) -> Option<Val> {
+    fn der(&mut self, a: &Expr, eloc: Loc) -> Option<Val> {
         if let ExprKind::Name(n) = &a.kind {
             match self.env.get(n).map(|b| &b.0) {
                 Some(Binding::Param(..)) => {
@@ -1318,7 +1372,7 @@ impl Lowerer<'_> {
             g.sum(&terms)
         });
         let deps = Deps {
-            velocity: Some(e.loc),
+            velocity: Some(eloc),
             coord: v.deps.coord,
             time: v.deps.time,
             input: None,
@@ -1326,7 +1380,7 @@ impl Lowerer<'_> {
         Some(Val::new(m, deps))
     }
 
-    fn block(&mut self, floc: Loc, all: &[&Expr], e: &Expr, method: bool) -> Option<Val> {
+    fn block(&mut self, floc: Loc, all: &[Expr], eloc: Loc, method: bool) -> Option<Val> {
         if !self.arity("block", floc, all.len(), &[1], method) {
             return None;
         }
@@ -1398,7 +1452,7 @@ impl Lowerer<'_> {
         }
         for (ci, w) in widths.iter().enumerate() {
             if *w == 0 {
-                self.err(e.loc, format!("cannot infer the width of `block` column {ci}: all its blocks are `0`; use `zeros(r, c)`"));
+                self.err(eloc, format!("cannot infer the width of `block` column {ci}: all its blocks are `0`; use `zeros(r, c)`"));
                 return None;
             }
         }
@@ -1447,6 +1501,23 @@ impl Lowerer<'_> {
         let refs2: Vec<&[&Matrix]> = refs.iter().map(|r| r.as_slice()).collect();
         Some(Val::new(Matrix::block(&refs2), deps))
     }
+}
+
+/// The function a method `x.name(…)` calls, `None` for an unsupported method.
+fn method_target(name: &str) -> Option<&'static str> {
+    const NOT_METHODS: &[&str] = &[
+        "vec3", "vec", "eye3", "eye", "zeros", "diag", "block", "concat", "der",
+    ];
+    let name = match name {
+        "t" => "transpose",
+        "inverse" => "inv",
+        other => other,
+    };
+    ALL_FUNCS
+        .iter()
+        .find(|&&k| k == name)
+        .copied()
+        .filter(|k| !NOT_METHODS.contains(k))
 }
 
 /// The candidate closest to `name` by edit distance, if it is close (names of 3+ characters,

@@ -158,11 +158,13 @@ mod build;
 mod error;
 mod file;
 mod lower;
+mod parse;
 mod symbolic;
 mod tokens;
 
 pub use build::{compile_model, BuildErrors, CompiledModel};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
+pub use parse::{MAX_NESTING, SYN_FALLBACK_TOKENS};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
 
 use std::path::Path;

@@ -2,15 +2,22 @@
 //!
 //! The body is split into items at top-level `;` (and after the `{ … }` of `params` /
 //! `inputs`), and each item is parsed on its own, so one mistake does not hide the others: every
-//! error is collected with its span.
+//! error is collected with its span. An item nested deeper than
+//! [`MAX_NESTING`](super::parse::MAX_NESTING) is rejected before anything parses it. The
+//! expressions of `let` and output items are read by the linear-time parser of
+//! [`super::parse`]; the other items (and small items it rejects, for the exact diagnostics)
+//! by `syn`.
 
-use proc_macro2::{Delimiter, Span, TokenStream, TokenTree};
+use proc_macro2::{Delimiter, Spacing, Span, TokenStream, TokenTree};
 use syn::parse::{ParseStream, Parser};
 use syn::punctuated::Punctuated;
 use syn::{Ident, Token};
 
 use super::ast::{convert_expr, parse_shape, span_loc, token_loc, DeclSrc, ModelSource, Name};
 use super::error::{Loc, ModelError};
+use super::parse::{
+    is_keyword, nesting_error, parse_expr_prefix, token_count, unexpected, SYN_FALLBACK_TOKENS,
+};
 use super::symbolic::Visibility;
 
 /// Item keys of the language (also the TOML keys of `[dynamics]` and the top level).
@@ -32,7 +39,11 @@ pub fn parse_tokens(body: TokenStream) -> (ModelSource, Vec<ModelError>) {
     let mut model = ModelSource::empty(Loc::Tokens(call_site, call_site));
     let mut errors = Vec::new();
     for item in split_items(body) {
-        parse_item(item, &mut model, &mut errors);
+        // An item missing its `;` hands the tokens after it back (a loop, not recursion).
+        let mut next = Some(item);
+        while let Some(item) = next {
+            next = parse_item(item, &mut model, &mut errors);
+        }
     }
     (model, errors)
 }
@@ -70,26 +81,170 @@ fn first_ident(item: &TokenStream) -> Option<Ident> {
     }
 }
 
-fn parse_item(item: TokenStream, model: &mut ModelSource, errors: &mut Vec<ModelError>) {
-    let Some(first) = item.clone().into_iter().next() else {
-        return; // an empty item: a stray `;`
-    };
+/// Parse one item; returns the tokens of a following item whose `;` separator was missing.
+fn parse_item(
+    item: TokenStream,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+) -> Option<TokenStream> {
+    let first = item.clone().into_iter().next()?; // None: an empty item, a stray `;`
     let is_struct = match &first {
         TokenTree::Punct(p) => p.as_char() == '#',
         TokenTree::Ident(i) => i == "pub" || i == "struct",
         _ => false,
     };
+    let toks: Vec<TokenTree> = item.clone().into_iter().collect();
+    let head = if is_struct { None } else { expr_head(&toks) };
+    let map = |a, b| Loc::Tokens(a, b);
+    // Nothing below (the parser, `syn`) sees nesting deeper than the limit.
+    if let Some(e) = nesting_error(&item, &map) {
+        errors.push(e);
+        match &head {
+            Some((ExprTarget::Let(name), _)) => model.failed.push(name.to_string()),
+            Some((ExprTarget::Key(k, _), _)) => model.failed.push(k.to_string()),
+            None => model.failed.push(first.to_string()),
+        }
+        return None;
+    }
+    if let Some((target, start)) = head {
+        let rejected = match parse_expr_prefix(&toks[start..], &map) {
+            Ok((e, len)) => {
+                let rest = &toks[start + len..];
+                if rest.is_empty() || starts_item(rest) {
+                    store_expr(target, e, model, errors);
+                    if rest.is_empty() {
+                        return None;
+                    }
+                    let s = rest[0].span();
+                    errors.push(ModelError::new(
+                        Loc::Tokens(s, s),
+                        "expected `;` before this item",
+                    ));
+                    return Some(rest.iter().cloned().collect());
+                }
+                unexpected(&rest[0], &map)
+            }
+            Err(r) => r,
+        };
+        if token_count(&item) > SYN_FALLBACK_TOKENS {
+            match target {
+                ExprTarget::Let(name) => model.failed.push(name.to_string()),
+                ExprTarget::Key(k, _) => model.failed.push(k.to_string()),
+            }
+            errors.push(rejected.into_error());
+            return None;
+        }
+        // A small rejected item: `syn` gives the construct-level diagnostics.
+    }
+    let mut next = None;
     let result = if is_struct {
         (|input: ParseStream| parse_struct(input, model, errors)).parse2(item)
     } else if first_ident(&item).is_some_and(|i| i == "let") {
-        (|input: ParseStream| parse_let(input, model, errors)).parse2(item)
+        (|input: ParseStream| {
+            next = parse_let(input, model, errors)?;
+            Ok(())
+        })
+        .parse2(item)
     } else {
-        (|input: ParseStream| parse_keyed(input, model, errors)).parse2(item)
+        (|input: ParseStream| {
+            next = parse_keyed(input, model, errors)?;
+            Ok(())
+        })
+        .parse2(item)
     };
     if let Err(e) = result {
         for e in e {
             let s = e.span();
             errors.push(ModelError::new(Loc::Tokens(s, s), e.to_string()));
+        }
+    }
+    next
+}
+
+/// Where the expression of an expression item goes.
+enum ExprTarget {
+    /// `let name = …`
+    Let(Ident),
+    /// `kinetic_energy: …` and the other outputs (the key and its token).
+    Key(&'static str, Ident),
+}
+
+/// The target and the index of the expression's first token, for the plain forms
+/// `let name = expr` and `key: expr` (anything else goes to `syn`).
+fn expr_head(toks: &[TokenTree]) -> Option<(ExprTarget, usize)> {
+    match toks {
+        [TokenTree::Ident(l), TokenTree::Ident(name), TokenTree::Punct(eq), ..]
+            if l == "let"
+                && !is_keyword(&name.to_string())
+                && eq.as_char() == '='
+                && eq.spacing() == Spacing::Alone =>
+        {
+            Some((ExprTarget::Let(name.clone()), 3))
+        }
+        [TokenTree::Ident(key), TokenTree::Punct(c), ..]
+            if c.as_char() == ':' && c.spacing() == Spacing::Alone =>
+        {
+            let k = [
+                "kinetic_energy",
+                "mass_matrix",
+                "gyroscopic",
+                "t0",
+                "forces",
+            ]
+            .into_iter()
+            .find(|&k| key == k)?;
+            Some((ExprTarget::Key(k, key.clone()), 2))
+        }
+        _ => None,
+    }
+}
+
+/// True when `toks` starts like an item (`key:`, `let`, `pub`, `struct`): the `;` before it was
+/// forgotten.
+fn starts_item(toks: &[TokenTree]) -> bool {
+    match toks {
+        [TokenTree::Ident(i), TokenTree::Punct(c), rest @ ..]
+            if c.as_char() == ':' && !is_keyword(&i.to_string()) =>
+        {
+            !(c.spacing() == Spacing::Joint
+                && matches!(rest.first(), Some(TokenTree::Punct(d)) if d.as_char() == ':'))
+        }
+        [TokenTree::Ident(i), ..] => i == "let" || i == "pub" || i == "struct",
+        _ => false,
+    }
+}
+
+/// Stores a parsed expression item in the model (a duplicate output is an error).
+fn store_expr(
+    target: ExprTarget,
+    e: super::ast::Expr,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+) {
+    match target {
+        ExprTarget::Let(name) => model.lets.push((
+            Name {
+                text: name.to_string(),
+                loc: span_loc(&name),
+            },
+            e,
+        )),
+        ExprTarget::Key(k, key) => {
+            let slot = match k {
+                "kinetic_energy" => &mut model.kinetic_energy,
+                "mass_matrix" => &mut model.mass_matrix,
+                "gyroscopic" => &mut model.gyroscopic,
+                "t0" => &mut model.t0,
+                _ => &mut model.forces,
+            };
+            if slot.is_some() {
+                errors.push(ModelError::new(
+                    span_loc(&key),
+                    format!("duplicate item `{k}`"),
+                ));
+            } else {
+                *slot = Some(e);
+            }
         }
     }
 }
@@ -161,7 +316,7 @@ fn parse_let(
     input: ParseStream,
     model: &mut ModelSource,
     errors: &mut Vec<ModelError>,
-) -> syn::Result<()> {
+) -> syn::Result<Option<TokenStream>> {
     input.parse::<Token![let]>()?;
     let name: Ident = input.parse()?;
     // From here on a failure poisons the name, so its uses are not reported again.
@@ -184,10 +339,7 @@ fn parse_let(
             e,
         ));
     }
-    if let Some(rest) = next {
-        parse_item(rest, model, errors);
-    }
-    Ok(())
+    Ok(next)
 }
 
 /// After an expression item: nothing (the item ended at `;`), or — when the `;` was forgotten
@@ -215,7 +367,7 @@ fn parse_keyed(
     input: ParseStream,
     model: &mut ModelSource,
     errors: &mut Vec<ModelError>,
-) -> syn::Result<()> {
+) -> syn::Result<Option<TokenStream>> {
     let key: Ident = input.call(syn::ext::IdentExt::parse_any).map_err(|e| {
         syn::Error::new(
             e.span(),
@@ -332,10 +484,7 @@ fn parse_keyed(
     if !input.is_empty() {
         return Err(input.error("expected `;`"));
     }
-    if let Some(rest) = next {
-        parse_item(rest, model, errors);
-    }
-    Ok(())
+    Ok(next)
 }
 
 /// Message for an unknown item key.
