@@ -135,6 +135,30 @@ pub fn line_col(text: &str, at: usize) -> LineCol {
     }
 }
 
+/// Longest snippet line shown, in characters: a longer line is cut to a window around the error.
+const SNIPPET_CHARS: usize = 120;
+
+/// The part of `line` to show for an error at character `col` spanning `width` characters: the
+/// text (with `…` where it was cut), the padding before the caret and the caret's width.
+fn snippet(line: &str, col: usize, width: usize) -> (String, usize, usize) {
+    let chars: Vec<char> = line.chars().collect();
+    if chars.len() <= SNIPPET_CHARS {
+        return (line.to_string(), col, width);
+    }
+    let from = col.saturating_sub(SNIPPET_CHARS / 3).min(chars.len());
+    let to = (from + SNIPPET_CHARS).min(chars.len());
+    let mut shown = String::new();
+    if from > 0 {
+        shown.push('…');
+    }
+    shown.extend(&chars[from..to]);
+    if to < chars.len() {
+        shown.push('…');
+    }
+    let pad = col - from + usize::from(from > 0);
+    (shown, pad, width.min(to.saturating_sub(col)).max(1))
+}
+
 fn floor_char_boundary(text: &str, mut at: usize) -> usize {
     while at > 0 && !text.is_char_boundary(at) {
         at -= 1;
@@ -167,15 +191,15 @@ impl fmt::Display for ModelErrors {
                         .count()
                         .max(1);
                     let gutter = lc.line.to_string().len();
+                    let (shown, pad, width) = snippet(line, lc.column - 1, width);
                     writeln!(f, "{:gutter$} |", "")?;
-                    writeln!(f, "{} | {line}", lc.line)?;
+                    writeln!(f, "{} | {shown}", lc.line)?;
                     write!(
                         f,
-                        "{:gutter$} | {:pad$}{}",
+                        "{:gutter$} | {}{}",
                         "",
-                        "",
-                        "^".repeat(width),
-                        pad = lc.column - 1
+                        " ".repeat(pad),
+                        "^".repeat(width)
                     )?;
                 }
                 _ => {
