@@ -51,77 +51,88 @@ pub(super) struct Display<'a> {
     pub e: Id,
 }
 
-fn fmt_num(f: &mut fmt::Formatter<'_>, v: f64) -> fmt::Result {
+fn num(v: f64) -> String {
     if v.fract() == 0.0 && v.abs() < 1e15 {
-        write!(f, "{}", v as i64)
+        format!("{}", v as i64)
     } else {
-        write!(f, "{v:?}")
+        format!("{v:?}")
     }
 }
 
+/// A piece of the printed s-expression: text, or a node still to print.
+enum Piece {
+    Text(String),
+    Node(Id),
+}
+
 impl Display<'_> {
-    fn go(&self, f: &mut fmt::Formatter<'_>, e: Id) -> fmt::Result {
+    /// The pieces of node `e`, in order (its children as [`Piece::Node`]).
+    fn pieces(&self, e: Id) -> Vec<Piece> {
+        let t = |s: &str| Piece::Text(s.to_string());
+        let mut out = Vec::new();
         match self.g.node(e) {
-            Node::Const(v) => fmt_num(f, v.0),
-            Node::Sym(s) => write!(f, "{s}"),
+            Node::Const(v) => out.push(Piece::Text(num(v.0))),
+            Node::Sym(s) => out.push(Piece::Text(s.to_string())),
             Node::Add { constant, terms } => {
-                write!(f, "(+")?;
+                out.push(t("(+"));
                 if constant.0 != 0.0 {
-                    write!(f, " ")?;
-                    fmt_num(f, constant.0)?;
+                    out.push(Piece::Text(format!(" {}", num(constant.0))));
                 }
-                for &(t, k) in terms {
-                    write!(f, " ")?;
+                for &(term, k) in terms {
                     if k.0 == 1.0 {
-                        self.go(f, t)?;
+                        out.extend([t(" "), Piece::Node(term)]);
                     } else {
-                        write!(f, "(* ")?;
-                        fmt_num(f, k.0)?;
-                        write!(f, " ")?;
-                        self.go(f, t)?;
-                        write!(f, ")")?;
+                        out.push(Piece::Text(format!(" (* {} ", num(k.0))));
+                        out.extend([Piece::Node(term), t(")")]);
                     }
                 }
-                write!(f, ")")
+                out.push(t(")"));
+            }
+            Node::Mul { factors } if factors.len() == 1 => {
+                out.extend([t("(^ "), Piece::Node(factors[0].0)]);
+                out.push(Piece::Text(format!(" {})", factors[0].1)));
             }
             Node::Mul { factors } => {
-                if factors.len() == 1 {
-                    write!(f, "(^ ")?;
-                    self.go(f, factors[0].0)?;
-                    return write!(f, " {})", factors[0].1);
-                }
-                write!(f, "(*")?;
+                out.push(t("(*"));
                 for &(b, n) in factors {
-                    write!(f, " ")?;
                     if n == 1 {
-                        self.go(f, b)?;
+                        out.extend([t(" "), Piece::Node(b)]);
                     } else {
-                        write!(f, "(^ ")?;
-                        self.go(f, b)?;
-                        write!(f, " {n})")?;
+                        out.extend([t(" (^ "), Piece::Node(b)]);
+                        out.push(Piece::Text(format!(" {n})")));
                     }
                 }
-                write!(f, ")")
+                out.push(t(")"));
             }
             Node::Unary(func, a) => {
-                write!(f, "({} ", func.name())?;
-                self.go(f, *a)?;
-                write!(f, ")")
+                out.push(Piece::Text(format!("({} ", func.name())));
+                out.extend([Piece::Node(*a), t(")")]);
             }
             Node::Atan2(y, x) => {
-                write!(f, "(atan2 ")?;
-                self.go(f, *y)?;
-                write!(f, " ")?;
-                self.go(f, *x)?;
-                write!(f, ")")
+                out.extend([
+                    t("(atan2 "),
+                    Piece::Node(*y),
+                    t(" "),
+                    Piece::Node(*x),
+                    t(")"),
+                ]);
             }
         }
+        out
     }
 }
 
 impl fmt::Display for Display<'_> {
+    /// Prints with an explicit stack, so that a DAG of any depth prints without recursion.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        self.go(f, self.e)
+        let mut stack = vec![Piece::Node(self.e)];
+        while let Some(p) = stack.pop() {
+            match p {
+                Piece::Text(s) => f.write_str(&s)?,
+                Piece::Node(e) => stack.extend(self.pieces(e).into_iter().rev()),
+            }
+        }
+        Ok(())
     }
 }
 
@@ -275,7 +286,7 @@ pub(super) fn parse(g: &mut Graph, s: &str) -> Result<Id, ParseError> {
 
 #[cfg(test)]
 mod tests {
-    use crate::expr::Graph;
+    use crate::expr::{Graph, SymbolKind};
 
     #[test]
     fn roundtrip_same_id() {
@@ -310,5 +321,26 @@ mod tests {
         assert!(g.parse_sexpr("bogus:q:x").is_err());
         assert!(g.parse_sexpr("1 2").is_err());
         assert!(g.parse_sexpr("(^ coord:q:0 0.5)").is_err());
+    }
+
+    #[test]
+    fn a_deep_dag_prints_without_recursion() {
+        let text = std::thread::Builder::new()
+            .stack_size(256 << 10)
+            .spawn(|| {
+                let mut g = Graph::new();
+                let mut e = g.sym(SymbolKind::Coord, "q", 0);
+                for _ in 0..100_000 {
+                    e = g.sin(e);
+                }
+                let s = g.display(e).to_string();
+                s
+            })
+            .unwrap()
+            .join()
+            .unwrap();
+        assert_eq!(text.len(), 100_000 * "(sin )".len() + "coord:q:0".len());
+        assert!(text.starts_with("(sin (sin (sin"));
+        assert!(text.trim_end_matches(')').ends_with("(sin (sin coord:q:0"));
     }
 }

@@ -285,7 +285,14 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
         Ok(f) => f,
         Err(e) => {
             let loc = e.span().map_or(Loc::File(0, 0), |s| file_loc(&s));
-            let msg = e.message().trim().to_string();
+            // One line: the parser's message may span several.
+            let msg = e
+                .message()
+                .lines()
+                .map(str::trim)
+                .filter(|l| !l.is_empty())
+                .collect::<Vec<_>>()
+                .join("; ");
             errors.push(ModelError::new(loc, format!("invalid model file: {msg}")));
             return (None, errors);
         }
