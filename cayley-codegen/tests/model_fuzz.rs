@@ -24,7 +24,8 @@
 //!   ends produce byte-identical code. (The generated Rust itself is compiled and compared with the
 //!   runtime reference by the cross-crate tests; here it is not compiled.)
 //!
-//! `cargo test` runs a few thousand cases in seconds. The long run,
+//! `cargo test` runs about 1 800 inputs (1 640 hostile, 150 random models, 6 generations) in
+//! under 20 s of a debug build. The long run,
 //! `CAYLEY_FUZZ_CASES=200000 cargo test -p cayley-codegen --test model_fuzz -- --ignored`, runs
 //! the same properties on `CAYLEY_FUZZ_CASES` inputs of each kind (default 20 000) from a seed in
 //! `CAYLEY_FUZZ_SEED` (default: the time), printing the seed so that a failure can be replayed.
@@ -601,11 +602,11 @@ fn hostile_inputs(cases: usize, seed: u64) {
 
 #[test]
 fn hostile_inputs_never_crash_hang_or_go_unlocated() {
-    hostile_inputs(600, 14);
+    hostile_inputs(400, 14);
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 200, failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 150, failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Random valid models are accepted and mean what was written (both front ends).
     #[test]

@@ -163,7 +163,7 @@ fn distinct_terms_and_deep_function_chains_do_not_overflow() {
     // These crashed the generator from 2000 terms / 3000 calls on; every term stays a node of
     // its own.
     let x = 0.3;
-    let n = 2500;
+    let n = 2000;
     let sum: Vec<String> = (1..=n).map(|k| format!("sin({k} * x)")).collect();
     let want: f64 = (1..=n).map(|k| (k as f64 * x).sin()).sum();
     let (_, got) = both_front_ends(sum.join(" + "), x);

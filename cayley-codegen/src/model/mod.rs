@@ -76,8 +76,9 @@
 //! forces = "concat(b.t() * m_ext, u)"
 //! ```
 //!
-//! Expressions are parsed with `syn::parse_str::<syn::Expr>` and must be formulas of the language
-//! below; everything else is rejected with its line and column. Literal strings (`'…'`,
+//! Expressions are lexed into tokens and read by the model's own parser (the same one as the
+//! macro's) and must be formulas of the language below; everything else is rejected with its line
+//! and column. Literal strings (`'…'`,
 //! `'''…'''`) and basic strings without escapes get exact columns; a string with escapes is
 //! reported at its start. The paper's models are in `models/models/{spacecraft,wheels}.toml`.
 //!
@@ -121,6 +122,10 @@
 //!
 //! ## Rules (every violation is an error at its span / line:column, all reported at once)
 //!
+//! - Size: expressions may be of any length (a sum, product, run of minus signs or chain of
+//!   method calls of 100 000 operands is parsed and lowered in linear time, without deep
+//!   recursion); parentheses, brackets and calls may nest at most [`MAX_NESTING`] (64) levels
+//!   deep, in the macro as in files (use `let` bindings instead).
 //! - Names: unknown names, duplicates across coordinates / parameters / inputs / `let`s, reserved
 //!   `t` and `pi`, raw identifiers, keywords (files), `_`.
 //! - Shapes: every operation (`Mat3 * Vec2`, `dot` of a scalar, adding different shapes,

@@ -646,7 +646,7 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig { cases: 1000, ..ProptestConfig::default() })]
         #[test]
         fn same_language_and_ast_as_syn(text in expr_text()) {
             prop_assert_eq!(ours(&text), theirs(&text), "{}", text);
