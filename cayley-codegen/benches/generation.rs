@@ -7,8 +7,9 @@
 //! Run: `cargo bench -p cayley-codegen --bench generation`.
 
 use cayley_codegen::builder::Builder;
+use cayley_codegen::compile::generate_model_str;
 use cayley_codegen::kinematics::{self, Item};
-use cayley_codegen::model::{generate_model_str, lower_model_str};
+use cayley_codegen::model::lower_model_str;
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::path::{Path, PathBuf};
 use std::time::Duration;

@@ -28,11 +28,13 @@
 //! - Each request is a [`Job`] (kinematics for one N, or one model file); a job renders to
 //!   [`GeneratedFile`]s. Every failing model file is reported, not just the first.
 
+pub use crate::compile::GeneratedFile;
+use crate::compile::{compile_model_with, BuildErrors};
 use crate::emit::c::{self as cemit, COptions};
 use crate::emit::rust::{self as remit, RustOptions};
 use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
-use crate::model::{compile_model_with, BuildErrors, ModelErrors};
+use crate::model::ModelErrors;
 use crate::program::{OpCounts, Program};
 use std::path::{Path, PathBuf};
 
@@ -59,15 +61,6 @@ pub enum BuildError {
         /// The error.
         source: std::io::Error,
     },
-}
-
-/// One generated file, in memory.
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct GeneratedFile {
-    /// File name relative to the output directory.
-    pub name: String,
-    /// Content.
-    pub content: String,
 }
 
 /// What was generated for one function.

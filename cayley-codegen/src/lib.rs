@@ -9,7 +9,9 @@
 //! 4. [`emit`]: Rust (quote + prettyplease) and C (tera templates) from a program.
 //!
 //! Products built on the pipeline: [`kinematics`] (the Cayley kinematics for a fixed N), [`model`]
-//! and [`dynamics`] (models → Cayley-form right-hand side), and the build.rs [`builder`].
+//! (the front ends) and [`dynamics`] (models → Cayley-form right-hand side), chained by the
+//! pipeline driver [`compile`] (the only module that calls every stage); the build.rs
+//! [`builder`] and the proc-macro call the driver.
 
 // The pipeline, stage by stage.
 pub mod expr;
@@ -26,5 +28,7 @@ pub mod kinematics;
 pub mod model;
 
 pub mod dynamics;
+
+pub mod compile;
 
 pub mod builder;

@@ -2,7 +2,7 @@
 //! `compile_model_file`, and reports every failing file.
 
 use cayley_codegen::builder::{BuildError, Builder};
-use cayley_codegen::model::compile_model_file;
+use cayley_codegen::compile::compile_model_file;
 
 fn model_path(name: &str) -> String {
     format!(

@@ -1,7 +1,8 @@
 //! Bad model files: every mistake is reported with the right line and column (the expected
 //! position is found by searching the offending snippet in the file text), all at once.
 
-use cayley_codegen::model::{compile_model_file, lower_model_str, LineCol, ModelErrors};
+use cayley_codegen::compile::compile_model_file;
+use cayley_codegen::model::{lower_model_str, LineCol, ModelErrors};
 
 const HEAD: &str = r#"name = "Osc"
 coords = ["x", "y"]

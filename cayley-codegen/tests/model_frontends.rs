@@ -3,10 +3,8 @@
 
 use std::str::FromStr;
 
-use cayley_codegen::model::{
-    compile_model_file, generate_model_str, generate_tokens, lower_model_str, lower_tokens,
-    SymbolicModel,
-};
+use cayley_codegen::compile::{compile_model_file, generate_model_str, generate_tokens};
+use cayley_codegen::model::{lower_model_str, lower_tokens, SymbolicModel};
 use proc_macro2::TokenStream;
 
 fn texts(name: &str) -> (String, String) {

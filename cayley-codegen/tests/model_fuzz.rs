@@ -34,11 +34,9 @@ use std::str::FromStr;
 use std::sync::mpsc;
 use std::time::Duration;
 
+use cayley_codegen::compile::{generate_model_str, generate_tokens};
 use cayley_codegen::expr::Symbol;
-use cayley_codegen::model::{
-    generate_model_str, generate_tokens, lower_model_str, lower_tokens, Loc, ModelErrors,
-    SymbolicModel,
-};
+use cayley_codegen::model::{lower_model_str, lower_tokens, Loc, ModelErrors, SymbolicModel};
 use cayley_codegen::program::Program;
 use proc_macro2::TokenStream;
 use proptest::prelude::*;

@@ -11,10 +11,9 @@
 use std::str::FromStr;
 use std::time::{Duration, Instant};
 
+use cayley_codegen::compile::{generate_model_str, generate_tokens};
 use cayley_codegen::expr::SymbolKind;
-use cayley_codegen::model::{
-    generate_model_str, generate_tokens, lower_model_str, lower_tokens, Loc, SymbolicModel,
-};
+use cayley_codegen::model::{lower_model_str, lower_tokens, Loc, SymbolicModel};
 use proc_macro2::TokenStream;
 
 /// A one-coordinate model file whose force is `forces`.

@@ -9,8 +9,9 @@
 #[path = "trig_models/properties.rs"]
 mod properties;
 
+use cayley_codegen::compile::generate_model_str;
 use cayley_codegen::expr::{Graph, Id, Symbol, SymbolKind};
-use cayley_codegen::model::{generate_model_str, lower_model_str, SymbolicModel};
+use cayley_codegen::model::{lower_model_str, SymbolicModel};
 use cayley_codegen::program::Program;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;

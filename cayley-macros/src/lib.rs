@@ -28,5 +28,5 @@ use proc_macro::TokenStream;
 /// `cayley-runtime`.
 #[proc_macro]
 pub fn cayley_model(input: TokenStream) -> TokenStream {
-    cayley_codegen::model::expand_macro(input.into()).into()
+    cayley_codegen::compile::expand_macro(input.into()).into()
 }

@@ -15,8 +15,8 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
+use cayley_codegen::compile::generate_model_str;
 use cayley_codegen::kinematics::{self, Item};
-use cayley_codegen::model::generate_model_str;
 use serde_json::{json, Map, Value};
 
 /// The criterion output directory (`$CARGO_TARGET_DIR/criterion` or `<workspace>/target/criterion`).

@@ -433,10 +433,11 @@ impl<'a> Function<'a> {
             .any(|&o| self.targets[o].1.base() == FunctionSpec::RETURN);
         match (layout, &self.spec.ret) {
             (Layout::Whole, Some(ParamType::Scalar)) | (Layout::Whole, None) => {}
-            (Layout::Whole, Some(t)) => {
-                let m = if ret_written { "mut " } else { "" };
-                push_line(out, 4, &format!("let {m}out = {};", zero_text(t)));
+            // A returned array that no store writes is the tail expression itself.
+            (Layout::Whole, Some(t)) if ret_written => {
+                push_line(out, 4, &format!("let mut out = {};", zero_text(t)));
             }
+            (Layout::Whole, Some(_)) => {}
             (Layout::Part, ret) => {
                 if ret.is_some() && !ret_written {
                     push_line(out, 4, "let _ = out;");
@@ -488,6 +489,7 @@ impl<'a> Function<'a> {
                     }
                     None => push_line(out, 4, "0.0"),
                 },
+                Some(t) if !ret_written => push_line(out, 4, &zero_text(t)),
                 Some(_) => push_line(out, 4, "out"),
                 None => {}
             }

@@ -14,9 +14,10 @@
 //! which [`crate::dynamics::generate`] turns into code: the same model gives byte-identical code
 //! from both front ends.
 //!
-//! Pipeline: [`lower_tokens`] / [`lower_model_str`] / [`lower_model_file`] (→ [`SymbolicModel`]),
-//! [`generate_tokens`] / [`generate_model_str`] / [`compile_model_file`] (→ code), [`expand_macro`]
-//! (the macro), [`crate::builder::Builder::model`] (build.rs).
+//! This module is the front end only: [`lower_tokens`] / [`lower_model_str`] /
+//! [`lower_model_file`] (→ [`SymbolicModel`]). The pipeline driver [`crate::compile`] chains it
+//! with the later stages (`generate_tokens`, `generate_model_str`, `compile_model_file`,
+//! `expand_macro` for the macro; `compile_model` for [`crate::builder::Builder::model`]).
 //!
 //! # The language
 //!
@@ -159,7 +160,6 @@
 //! `cargo:warning`). [`SymbolicModel`]'s docs give the exact layout.
 
 mod ast;
-mod build;
 mod error;
 mod file;
 mod lower;
@@ -167,7 +167,6 @@ mod parse;
 mod symbolic;
 mod tokens;
 
-pub use build::{compile_model, compile_model_with, BuildErrors, CompiledModel};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
 pub use parse::{MAX_NESTING, SYN_FALLBACK_TOKENS};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
@@ -175,8 +174,6 @@ pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
 use std::path::Path;
 
 use proc_macro2::TokenStream;
-
-use crate::dynamics::{generate, Generated};
 
 /// Parse, validate and lower the body of a `cayley_model! { … }` invocation.
 pub fn lower_tokens(body: TokenStream) -> Result<SymbolicModel, ModelErrors> {
@@ -212,51 +209,4 @@ pub fn lower_model_file(path: impl AsRef<Path>) -> Result<SymbolicModel, ModelEr
         .with_file(path, "")
     })?;
     lower_model_str(&text, path)
-}
-
-/// The generator's refusal of a lowered model as model errors (at `loc`).
-fn generation_errors(e: crate::dynamics::DynamicsError, loc: Loc) -> ModelErrors {
-    ModelErrors::new(vec![ModelError::new(
-        loc,
-        format!("cannot generate code: {e}"),
-    )])
-}
-
-/// Parse, validate, lower and generate a TOML model file's text (`path` only for messages).
-pub fn generate_model_str(text: &str, path: impl AsRef<Path>) -> Result<Generated, ModelErrors> {
-    let model = lower_model_str(text, path.as_ref())?;
-    generate(&model)
-        .map_err(|e| generation_errors(e, Loc::File(0, 0)).with_file(path.as_ref(), text))
-}
-
-/// Compile a TOML model file to formatted Rust source (`@generated`, prettyplease).
-///
-/// Errors carry the file, line, column and snippet of every mistake (their `Display` renders
-/// them like rustc does).
-pub fn compile_model_file(path: impl AsRef<Path>) -> Result<String, ModelErrors> {
-    let path = path.as_ref();
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        ModelErrors::new(vec![ModelError::new(
-            Loc::Unknown,
-            format!("cannot read the model file: {e}"),
-        )])
-        .with_file(path, "")
-    })?;
-    generate_model_str(&text, path).map(|g| g.code)
-}
-
-/// Parse, validate, lower and generate the body of a `cayley_model!` invocation.
-pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
-    let model = lower_tokens(body)?;
-    let site = proc_macro2::Span::call_site();
-    generate(&model).map_err(|e| generation_errors(e, Loc::Tokens(site, site)))
-}
-
-/// The expansion of `cayley_model! { body }`: the generated code, or one `compile_error!` per
-/// mistake at its span (no generated tokens at all when there is any mistake).
-pub fn expand_macro(body: TokenStream) -> TokenStream {
-    match generate_tokens(body) {
-        Ok(g) => g.into_tokens(),
-        Err(e) => e.to_compile_errors(),
-    }
 }
