@@ -1,6 +1,9 @@
 //! `cayley bench`: nanoseconds per evaluation of the generated, generic and traditional right-hand
 //! sides of one model at a fixed realistic state, measured interleaved in one process (round-robin
-//! batches, median over rounds) so that the ratios are robust to frequency changes and noise.
+//! batches of about 1 ms, median over rounds) so that the ratios are robust to frequency changes
+//! and noise. Each variant is measured for at least the given time (1 s by default; a 0.14 s
+//! measurement gave 334 and 224 ns for the same code back to back), and the spread of its batches
+//! (interquartile range over median) is reported with it.
 //!
 //! The state is the paper's default case 30 min into the orbit (spacecraft) or 5 s into the run
 //! (wheels), obtained by integrating the traditional equations; the Cayley implementations are
@@ -63,6 +66,11 @@ pub struct BenchReport {
     pub generated_fma_instructions: usize,
     /// The CPU model (from /proc/cpuinfo).
     pub machine: String,
+    /// Spread of the batches, (q3 − q1)/median, of generated, generated without FMA, generic,
+    /// traditional.
+    pub spread: [f64; 4],
+    /// Seconds of measurement per variant.
+    pub seconds: f64,
 }
 
 /// The CPU's model name from /proc/cpuinfo, or "unknown".
@@ -102,9 +110,13 @@ fn calibrate<const D: usize, S: OdeSystem<D>>(sys: &S, y: &[f64; D], target_ns: 
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// The median of samples and their spread, (q3 − q1)/median.
+fn median_spread(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let n = v.len();
+    let med = v[n / 2];
+    let (q1, q3) = (v[n / 4], v[(3 * n) / 4]);
+    (med, if med > 0.0 { (q3 - q1) / med } else { 0.0 })
 }
 
 /// A right-hand side to measure, behind a uniform interface.
@@ -145,16 +157,27 @@ impl Bench for Unfused<'_> {
     }
 }
 
-/// Measures the cases round-robin: `rounds` rounds, one ~1 ms batch of each per round.
-fn measure(cases: &[&dyn Bench], rounds: usize) -> Vec<f64> {
-    let sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(1e6)).collect();
-    let mut samples = vec![Vec::with_capacity(rounds); cases.len()];
-    for _ in 0..rounds {
+/// Fewest rounds of a measurement.
+const MIN_ROUNDS: usize = 21;
+
+/// Measures the cases round-robin, one batch of each per round, until every case has been
+/// measured for `seconds` (batches of about 1 ms, shorter for short measurements so that there
+/// are at least [`MIN_ROUNDS`] rounds): `(median ns, spread)` per case.
+fn measure(cases: &[&dyn Bench], seconds: f64) -> Vec<(f64, f64)> {
+    let target_ns = (seconds * 1e9 / MIN_ROUNDS as f64).min(1e6);
+    let sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(target_ns)).collect();
+    let mut samples = vec![Vec::new(); cases.len()];
+    let mut spent = vec![0.0f64; cases.len()];
+    let mut rounds = 0;
+    while rounds < MIN_ROUNDS || spent.iter().any(|&s| s < seconds * 1e9) {
         for (k, c) in cases.iter().enumerate() {
-            samples[k].push(c.batch(sizes[k]));
+            let per = c.batch(sizes[k]);
+            spent[k] += per * sizes[k] as f64;
+            samples[k].push(per);
         }
+        rounds += 1;
     }
-    samples.into_iter().map(median).collect()
+    samples.into_iter().map(median_spread).collect()
 }
 
 /// The traditional state of a model's default case after integrating to `t`.
@@ -165,7 +188,11 @@ fn state_at<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], t: f64) -> Result<[f64; 12
 
 /// Measures one model's generated (with and without FMA), generic and traditional right-hand
 /// sides at its traditional state after `t` seconds: ns per evaluation in that order.
-fn measure_model<M: PaperModel<12>>(m: &M, t: f64, rounds: usize) -> Result<[f64; 4], RunError> {
+fn measure_model<M: PaperModel<12>>(
+    m: &M,
+    t: f64,
+    seconds: f64,
+) -> Result<[(f64, f64); 4], RunError> {
     let y = state_at(m, m.initial_state(), t)?;
     let (generated, generic) = (m.generated_rhs(), m.generic_rhs()?);
     let z = m.cayley_state(&y);
@@ -182,25 +209,24 @@ fn measure_model<M: PaperModel<12>>(m: &M, t: f64, rounds: usize) -> Result<[f64
         },
         &Case { sys: m, y },
     ];
-    let ns = measure(&cases, rounds);
+    let ns = measure(&cases, seconds);
     Ok([ns[0], ns[1], ns[2], ns[3]])
 }
 
-/// Runs the benchmark of one model.
-pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
-    const ROUNDS: usize = 41;
+/// Runs the benchmark of one model, measuring each variant for `seconds`.
+pub fn run(model: BenchModel, seconds: f64) -> Result<BenchReport, RunError> {
     let (ns, flops, fma_instructions) = match model {
         BenchModel::Spacecraft => (
             measure_model(
                 &Spacecraft::new(&SpacecraftParams::default())?,
                 1800.0,
-                ROUNDS,
+                seconds,
             )?,
             SPACECRAFT_RHS_FLOPS,
             SPACECRAFT_RHS_FMA_INSTRUCTIONS,
         ),
         BenchModel::Wheels => (
-            measure_model(&Wheels::new(&WheelsParams::default())?, 5.0, ROUNDS)?,
+            measure_model(&Wheels::new(&WheelsParams::default())?, 5.0, seconds)?,
             WHEELS_RHS_FLOPS,
             WHEELS_RHS_FMA_INSTRUCTIONS,
         ),
@@ -208,11 +234,13 @@ pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
     let [generated, generated_unfused, generic, traditional] = ns;
     Ok(BenchReport {
         model,
-        generated,
-        generated_unfused,
+        generated: generated.0,
+        generated_unfused: generated_unfused.0,
         fma: fma::fused(),
-        generic,
-        traditional,
+        generic: generic.0,
+        traditional: traditional.0,
+        spread: [generated.1, generated_unfused.1, generic.1, traditional.1],
+        seconds,
         generated_flops: flops,
         generated_fma_instructions: fma_instructions,
         machine: machine(),
@@ -221,7 +249,8 @@ pub fn run(model: BenchModel) -> Result<BenchReport, RunError> {
 
 impl BenchReport {
     /// `{"model", "ns_per_eval": {"generated", "generic", "traditional", "generated_unfused"},
-    /// "flops": {"generated"}, "fma": {"used", "instructions"}, "machine"}`.
+    /// "spread": {same keys}, "seconds_per_variant", "flops": {"generated"},
+    /// "fma": {"used", "instructions"}, "machine"}`.
     pub fn to_json(&self) -> String {
         json!({
             "model": self.model.name(),
@@ -231,6 +260,13 @@ impl BenchReport {
                 "traditional": self.traditional,
                 "generated_unfused": self.generated_unfused,
             },
+            "spread": {
+                "generated": self.spread[0],
+                "generated_unfused": self.spread[1],
+                "generic": self.spread[2],
+                "traditional": self.spread[3],
+            },
+            "seconds_per_variant": self.seconds,
             "flops": { "generated": self.generated_flops },
             "fma": { "used": self.fma, "instructions": self.generated_fma_instructions },
             "machine": self.machine,
@@ -241,14 +277,17 @@ impl BenchReport {
     /// A small table with the ratios.
     pub fn to_table(&self) -> String {
         format!(
-            "{} right-hand side, ns per evaluation (median of interleaved batches) on {}\n\
-             \x20 generated   {:>12.1}   ({} flops; {})\n\
-             \x20 generic     {:>12.1}   ({:.0}x the generated)\n\
-             \x20 traditional {:>12.1}   (generated = {:.2}x this)\n\
-             \x20 generated without FMA {:>6.1}   ({} flops as {} instructions)\n",
+            "{} right-hand side, ns per evaluation (median of interleaved batches, {} s each; \
+             ± spread = interquartile range / median) on {}\n\
+             \x20 generated   {:>12.1} ±{:>4.1} %  ({} flops; {})\n\
+             \x20 generic     {:>12.1} ±{:>4.1} %  ({:.0}x the generated)\n\
+             \x20 traditional {:>12.1} ±{:>4.1} %  (generated = {:.2}x this)\n\
+             \x20 generated without FMA {:>6.1} ±{:>4.1} %  ({} flops as {} instructions)\n",
             self.model.name(),
+            self.seconds,
             self.machine,
             self.generated,
+            100.0 * self.spread[0],
             self.generated_flops,
             if self.fma {
                 format!(
@@ -259,10 +298,13 @@ impl BenchReport {
                 "no hardware FMA on this CPU".to_string()
             },
             self.generic,
+            100.0 * self.spread[2],
             self.generic / self.generated,
             self.traditional,
+            100.0 * self.spread[3],
             self.generated / self.traditional,
             self.generated_unfused,
+            100.0 * self.spread[1],
             self.generated_flops,
             self.generated_flops,
         )

@@ -51,9 +51,13 @@ pub fn mrp_dcm_column(s: &Vector3<f64>, j: usize) -> Vector3<f64> {
     e + (s.cross(&u) * 8.0 - u * (4.0 * (1.0 - ss))) / (d * d)
 }
 
-/// Principal rotation angle (rad) of the rotation described by MRPs s: 4·atan(|s|).
+/// Principal rotation angle (rad, in [0, π]) of the rotation described by MRPs s: 4·atan(|s|)
+/// for |s| ≤ 1, else that of the shadow set s/|s|², 4·atan(1/|s|) (MRPs with |s| > 1 describe
+/// rotations by more than 180° the short way round).
 pub fn mrp_angle(s: &Vector3<f64>) -> f64 {
-    4.0 * s.norm().atan()
+    let n = s.norm();
+    let short = if n > 1.0 { 1.0 / n } else { n };
+    4.0 * short.atan()
 }
 
 /// Classical Rodrigues kinematics matrix ½(I + [q×] + qqᵀ): q̇ = A'(q) ω.

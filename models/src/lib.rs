@@ -10,7 +10,9 @@
 //! | [`kinematics`] | MRP / CRP attitude kinematics and the N = 2, N = 4 Cayley kinematics |
 //! | [`scenario`] | scenarios in TOML (the paper's cases are the defaults; see `models/scenarios/`) |
 //! | [`run`] | the simulation driver: either formulation, any integrator, both descriptions of the result |
-//! | [`output`], [`plot`] | `trajectory.csv`, `summary.json` and the paper's Figs. 1–4 as SVG |
+//! | [`output`], [`plot`] | `trajectory.csv` (streamed), `summary.json` and the paper's Figs. 1–4 as SVG (decimated) |
+//! | [`outdir`] | atomic output directories: staged, validated up front, committed at the end |
+//! | [`invariants`] | the conserved quantities checked after a run (divergence warning) |
 //! | [`bench`](mod@bench) | `cayley bench`: generated vs generic vs traditional RHS, interleaved |
 //! | [`error`] | the typed parameter error and the validation helpers |
 //!
@@ -18,17 +20,20 @@
 //!
 //! ```text
 //! cayley simulate <spacecraft|wheels|translation|FILE.toml> [--formulation cayley|traditional]
-//!        [--method ode45|dop853|rk4] [--rtol X] [--atol X] [--times t1,t2,...] [--out DIR]
+//!        [--method ode45|dop853|rk4] [--rtol X] [--atol X] [--step S] [--times t1,t2,...]
+//!        [--out DIR] [--allow-divergence]
 //! cayley compare <scenario>          # both formulations, largest differences in q and ω
-//! cayley bench [--model spacecraft|wheels] [--json]
+//! cayley bench [--model spacecraft|wheels] [--json] [--time S]
 //! cayley                             # = cayley simulate spacecraft --out out
 //! ```
 
 pub mod bench;
 pub mod error;
 pub mod generated;
+pub mod invariants;
 pub mod kinematics;
 pub mod lagrangian;
+pub mod outdir;
 pub mod output;
 pub mod plot;
 pub mod run;

@@ -2,8 +2,9 @@
 //! formulation, compare the two, and benchmark the right-hand sides.
 //!
 //! Without arguments it runs `cayley simulate spacecraft --out out`. Exit codes: 0 success,
-//! 2 bad input (command line, scenario file, impossible values), 1 a failure while running
-//! (integration stopped, files not writable).
+//! 2 bad input (command line, scenario file, impossible values, an unusable `--out`, all checked
+//! before integrating), 1 a failure while running (integration stopped, a diverged result, the
+//! output could not be written).
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -11,8 +12,13 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use cayley_models::bench::{self, BenchModel};
-use cayley_models::output;
-use cayley_models::run::{differences, simulate_with, CayleyImpl, Formulation, RunError};
+use cayley_models::error::num;
+use cayley_models::outdir::OutputDir;
+use cayley_models::output::{self, Recorder, RunInfo};
+use cayley_models::run::{
+    differences, implementation_name, simulate_into, simulate_with, CayleyImpl, Control,
+    Formulation, RunError,
+};
 use cayley_models::scenario::{Method, ModelKind, Scenario};
 
 /// Simulate the paper's systems (spacecraft orbit + attitude, satellite with momentum wheels,
@@ -23,7 +29,10 @@ use cayley_models::scenario::{Method, ModelKind, Scenario};
     version,
     about,
     long_about = None,
-    after_help = "Without a command, runs `cayley simulate spacecraft --out out`.\nExit codes: 0 success, 2 bad input, 1 failure while running."
+    after_help = "Without a command, runs `cayley simulate spacecraft --out out`.\n\
+                  Exit codes: 0 success; 1 failure while running (integration stopped, diverged \
+                  result, output not written); 2 bad input (options, scenario, values, --out), \
+                  reported before integrating."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -40,11 +49,14 @@ struct RunArgs {
     #[arg(long, value_enum)]
     method: Option<Method>,
     /// Relative tolerance (ode45, dop853).
-    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
     rtol: Option<f64>,
     /// Absolute tolerance (ode45, dop853).
-    #[arg(long, value_name = "X", allow_negative_numbers = true)]
+    #[arg(long, value_name = "X", allow_hyphen_values = true)]
     atol: Option<f64>,
+    /// RK4 step, s.
+    #[arg(long, value_name = "S", allow_hyphen_values = true)]
+    step: Option<f64>,
     /// Exact output times in s, comma separated (dense output), e.g. `--times 0,600,1200`.
     #[arg(long, value_name = "t1,t2,...", allow_hyphen_values = true)]
     times: Option<String>,
@@ -62,9 +74,13 @@ enum Command {
         /// Which equations to integrate.
         #[arg(long, value_enum, default_value = "cayley")]
         formulation: Formulation,
-        /// Output directory (created if needed); without it nothing is written.
+        /// Output directory (created if needed; replaced atomically at the end, see README);
+        /// without it nothing is written.
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Exit 0 even when the conserved quantities say the result diverged.
+        #[arg(long)]
+        allow_divergence: bool,
     },
     /// Integrate a scenario in both formulations and print the largest differences in q and ω at
     /// the output times (101 evenly spaced times unless --times or the file gives them).
@@ -81,6 +97,14 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
+        /// Seconds of measurement per variant (at least 0.01).
+        #[arg(
+            long,
+            value_name = "S",
+            default_value = "1",
+            allow_hyphen_values = true
+        )]
+        time: f64,
     },
 }
 
@@ -101,7 +125,7 @@ impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
         let code = match e {
             RunError::Param(_) | RunError::Reference(_) => 2,
-            RunError::Integration(_) => 1,
+            RunError::Integration(_) | RunError::Output(_) => 1,
         };
         Failure {
             message: e.to_string(),
@@ -134,6 +158,9 @@ fn scenario(args: &RunArgs) -> Result<Scenario, Failure> {
     if let Some(x) = args.atol {
         sc.integrator.atol = x;
     }
+    if let Some(x) = args.step {
+        sc.integrator.step = x;
+    }
     if let Some(text) = &args.times {
         let times = text
             .split(',')
@@ -147,12 +174,102 @@ fn scenario(args: &RunArgs) -> Result<Scenario, Failure> {
         let key = match e.key.as_str() {
             "integrator.rtol" if args.rtol.is_some() => "--rtol",
             "integrator.atol" if args.atol.is_some() => "--atol",
+            "integrator.step" if args.step.is_some() => "--step",
             "output.times" if args.times.is_some() => "--times",
             k => k,
         };
         input_error(format!("{key}: {}", e.message))
     })?;
     Ok(sc)
+}
+
+/// `cayley simulate`: validates everything (scenario, `--out`), streams the run into the staged
+/// output, checks the invariants, and commits the output.
+fn simulate(
+    run: &RunArgs,
+    formulation: Formulation,
+    out: Option<&Path>,
+    allow_divergence: bool,
+) -> Result<(), Failure> {
+    let sc = scenario(run)?;
+    let mut dir = match out {
+        Some(d) => Some(OutputDir::prepare(d).map_err(|e| input_error(format!("--out {e}")))?),
+        None => None,
+    };
+    let write_failed = |e: std::io::Error| Failure {
+        message: format!(
+            "--out {}: {e}",
+            out.map_or(String::new(), |d| d.display().to_string())
+        ),
+        code: 1,
+    };
+    let mut rec = Recorder::new(&sc, dir.as_mut()).map_err(write_failed)?;
+    let stats = simulate_into(
+        &sc,
+        formulation,
+        run.cayley_impl,
+        &mut rec,
+        Control::for_terminal(),
+    )
+    .map_err(|e| match e {
+        RunError::Output(e) => write_failed(e),
+        e => Failure::from(e),
+    })?;
+    let info = RunInfo {
+        formulation,
+        implementation: implementation_name(formulation, run.cayley_impl),
+        stats,
+    };
+    let summary = output::summary(&rec, &info, &sc);
+    let figures = rec.finish().map_err(write_failed)?;
+    if let Some(mut d) = dir {
+        output::write_rest(&mut d, &summary, &figures).map_err(write_failed)?;
+        d.commit().map_err(write_failed)?;
+    }
+    print!("{}", output::human_summary(&summary, out));
+    if rec.invariants().diverged() && !allow_divergence {
+        return Err(Failure {
+            message: format!(
+                "{} (exit 1; --allow-divergence accepts it)",
+                summary["warning"].as_str().unwrap_or("the result diverged")
+            ),
+            code: 1,
+        });
+    }
+    Ok(())
+}
+
+/// `cayley compare`: both formulations at the same output times.
+fn compare(run: &RunArgs) -> Result<(), Failure> {
+    let mut sc = scenario(run)?;
+    if sc.output.times.is_none() {
+        sc.output.times = Some((0..=100).map(|i| sc.duration * i as f64 / 100.0).collect());
+    }
+    let a = simulate_with(&sc, Formulation::Cayley, run.cayley_impl)?;
+    let b = simulate_with(&sc, Formulation::Traditional, run.cayley_impl)?;
+    let (dq, rq, dw, rw) = differences(&a, &b);
+    let it = &sc.integrator;
+    let settings = match it.method {
+        cayley_models::scenario::Method::Rk4 => format!("step {} s", num(it.step)),
+        _ => format!("rtol {} atol {}", num(it.rtol), num(it.atol)),
+    };
+    println!(
+        "{}: Cayley form ({}) vs traditional, {} at {settings}, {} output times",
+        sc.model.name(),
+        a.implementation,
+        it.method.name(),
+        a.t.len()
+    );
+    println!(
+        "  steps: Cayley {} accepted / {} evaluations, traditional {} / {}",
+        a.stats.accepted_steps,
+        a.stats.function_evaluations,
+        b.stats.accepted_steps,
+        b.stats.function_evaluations
+    );
+    println!("  largest difference in q: {dq:.3e} (relative {rq:.3e})");
+    println!("  largest difference in ω: {dw:.3e} (relative {rw:.3e})");
+    Ok(())
 }
 
 fn run(cli: Cli) -> Result<(), Failure> {
@@ -162,60 +279,30 @@ fn run(cli: Cli) -> Result<(), Failure> {
             method: None,
             rtol: None,
             atol: None,
+            step: None,
             times: None,
             cayley_impl: CayleyImpl::Generated,
         },
         formulation: Formulation::Cayley,
         out: Some(PathBuf::from("out")),
+        allow_divergence: false,
     });
     match command {
         Command::Simulate {
             run,
             formulation,
             out,
-        } => {
-            let sc = scenario(&run)?;
-            let traj = simulate_with(&sc, formulation, run.cayley_impl)?;
-            let summary = output::summary(&traj, &sc);
-            if let Some(dir) = &out {
-                output::write_all(dir, &traj, &summary).map_err(|e| Failure {
-                    message: format!("--out {}: {e}", dir.display()),
-                    code: 1,
-                })?;
+            allow_divergence,
+        } => simulate(&run, formulation, out.as_deref(), allow_divergence),
+        Command::Compare { run } => compare(&run),
+        Command::Bench { model, json, time } => {
+            if !(time.is_finite() && time >= 0.01) {
+                return Err(input_error(format!(
+                    "--time: must be at least 0.01 s, got {}",
+                    num(time)
+                )));
             }
-            print!("{}", output::human_summary(&summary, out.as_deref()));
-            Ok(())
-        }
-        Command::Compare { run } => {
-            let mut sc = scenario(&run)?;
-            if sc.output.times.is_none() {
-                sc.output.times = Some((0..=100).map(|i| sc.duration * i as f64 / 100.0).collect());
-            }
-            let a = simulate_with(&sc, Formulation::Cayley, run.cayley_impl)?;
-            let b = simulate_with(&sc, Formulation::Traditional, run.cayley_impl)?;
-            let (dq, rq, dw, rw) = differences(&a, &b);
-            println!(
-                "{}: Cayley form ({}) vs traditional, {} at rtol {:e} atol {:e}, {} output times",
-                sc.model.name(),
-                a.implementation,
-                sc.integrator.method.name(),
-                sc.integrator.rtol,
-                sc.integrator.atol,
-                a.t.len()
-            );
-            println!(
-                "  steps: Cayley {} accepted / {} evaluations, traditional {} / {}",
-                a.stats.accepted_steps,
-                a.stats.function_evaluations,
-                b.stats.accepted_steps,
-                b.stats.function_evaluations
-            );
-            println!("  largest difference in q: {dq:.3e} (relative {rq:.3e})");
-            println!("  largest difference in ω: {dw:.3e} (relative {rw:.3e})");
-            Ok(())
-        }
-        Command::Bench { model, json } => {
-            let report = bench::run(model).map_err(Failure::from)?;
+            let report = bench::run(model, time).map_err(Failure::from)?;
             if json {
                 println!("{}", report.to_json());
             } else {

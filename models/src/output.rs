@@ -1,36 +1,23 @@
 //! What `cayley simulate` writes: `trajectory.csv` (header `t,q1,…,qM,w1,…,wM,qd1,…,qdM`),
 //! `summary.json`, the paper's figures as SVG, and a short human summary.
+//!
+//! A [`Recorder`] is the [`PointSink`] of a run: it writes each CSV row as the integrator
+//! produces the point, feeds the figures' [`Decimator`]s and follows the summary's quantities
+//! (energy, largest angle from LVLH, conserved quantities), so its memory does not grow with
+//! the number of output points.
 
 use std::fmt::Write as _;
+use std::io::Write as _;
 use std::path::Path;
 
 use serde_json::{json, Value};
 
-use crate::plot::{Figure, Panel, Series};
-use crate::run::Trajectory;
-use crate::scenario::{ModelKind, Scenario};
+use crate::invariants::{finite_or_null, Tracker, DIVERGENCE_DRIFT};
+use crate::outdir::{OutFile, OutputDir};
+use crate::plot::{Decimator, Figure, Panel, Series, DECIMATION_COLUMNS};
+use crate::run::{Formulation, Point, PointSink, Trajectory};
+use crate::scenario::{Method, ModelKind, Scenario};
 use crate::spacecraft::Spacecraft;
-
-/// The CSV text of a trajectory: header `t,q1..qM,w1..wM,qd1..qdM`, one row per output point,
-/// numbers in Rust's shortest round-trip form.
-pub fn csv(traj: &Trajectory) -> String {
-    let m = traj.q.first().map_or(0, Vec::len);
-    let mut s = String::from("t");
-    for prefix in ["q", "w", "qd"] {
-        for i in 1..=m {
-            let _ = write!(s, ",{prefix}{i}");
-        }
-    }
-    s.push('\n');
-    for (k, t) in traj.t.iter().enumerate() {
-        let _ = write!(s, "{t:?}");
-        for v in traj.q[k].iter().chain(&traj.w[k]).chain(&traj.qd[k]) {
-            let _ = write!(s, ",{v:?}");
-        }
-        s.push('\n');
-    }
-    s
-}
 
 /// The angle from LVLH (deg) of the spacecraft's coordinates q = [s', x].
 fn angle_deg(q: &[f64]) -> f64 {
@@ -49,37 +36,437 @@ pub fn max_angle_from_lvlh(traj: &Trajectory) -> (f64, f64) {
     best
 }
 
-/// The run summary (`summary.json`).
-pub fn summary(traj: &Trajectory, sc: &Scenario) -> Value {
+/// Where a plotted series takes its values from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Source {
+    /// A component of the traditional state.
+    Trad(usize),
+    /// A component of ω.
+    W(usize),
+    /// A component of q.
+    Q(usize),
+    /// A component of q̇.
+    Qd(usize),
+    /// The spacecraft's angle from LVLH, deg.
+    Angle,
+}
+
+impl Source {
+    fn value(self, p: &Point<'_>) -> f64 {
+        match self {
+            Source::Trad(i) => p.traditional[i],
+            Source::W(i) => p.w[i],
+            Source::Q(i) => p.q[i],
+            Source::Qd(i) => p.qd[i],
+            Source::Angle => angle_deg(p.q),
+        }
+    }
+}
+
+/// One panel being accumulated: decimated series, and the largest difference between each pair
+/// of its series (to tell coincident series apart).
+struct PanelAcc {
+    y_label: &'static str,
+    labels: Vec<&'static str>,
+    sources: Vec<Source>,
+    series: Vec<Decimator>,
+    /// `max_diff[j][i]` for i < j: max |y_j − y_i|.
+    max_diff: Vec<Vec<f64>>,
+    lo: f64,
+    hi: f64,
+}
+
+impl PanelAcc {
+    fn new(y_label: &'static str, items: &[(&'static str, Source)], x_range: (f64, f64)) -> Self {
+        Self {
+            y_label,
+            labels: items.iter().map(|i| i.0).collect(),
+            sources: items.iter().map(|i| i.1).collect(),
+            series: items
+                .iter()
+                .map(|_| Decimator::new(x_range.0, x_range.1, DECIMATION_COLUMNS))
+                .collect(),
+            max_diff: (0..items.len()).map(|j| vec![0.0; j]).collect(),
+            lo: f64::INFINITY,
+            hi: f64::NEG_INFINITY,
+        }
+    }
+
+    fn push(&mut self, x: f64, p: &Point<'_>) {
+        let ys: Vec<f64> = self.sources.iter().map(|s| s.value(p)).collect();
+        for (j, &y) in ys.iter().enumerate() {
+            self.series[j].push(x, y);
+            if y.is_finite() {
+                self.lo = self.lo.min(y);
+                self.hi = self.hi.max(y);
+            }
+            for (i, &yi) in ys[..j].iter().enumerate() {
+                let d = (y - yi).abs();
+                let m = &mut self.max_diff[j][i];
+                *m = if d.is_nan() { f64::INFINITY } else { m.max(d) };
+            }
+        }
+    }
+
+    /// The panel; a series within 1e-3 of the panel's range of an earlier one (well under a
+    /// pixel) is dashed and its legend names the series it covers.
+    fn finish(self) -> Panel {
+        let tol = 1e-3 * (self.hi - self.lo).max(0.0);
+        let labels = self.labels.clone();
+        let series = self
+            .series
+            .into_iter()
+            .enumerate()
+            .map(|(j, d)| {
+                let under = (0..j).find(|&i| self.max_diff[j][i] <= tol);
+                Series {
+                    label: match under {
+                        Some(i) => format!("{} (= {})", labels[j], labels[i]),
+                        None => labels[j].to_string(),
+                    },
+                    points: d.finish(),
+                    dashed: under.is_some(),
+                }
+            })
+            .collect();
+        Panel {
+            y_label: self.y_label.to_string(),
+            series,
+        }
+    }
+}
+
+/// One figure being accumulated.
+struct FigureAcc {
+    file: &'static str,
+    title: &'static str,
+    x_label: &'static str,
+    /// x = t · x_scale (minutes for the spacecraft).
+    x_scale: f64,
+    x_range: (f64, f64),
+    panels: Vec<PanelAcc>,
+}
+
+type PanelSpec = (&'static str, &'static [(&'static str, Source)]);
+
+impl FigureAcc {
+    fn new(
+        file: &'static str,
+        title: &'static str,
+        x_label: &'static str,
+        x_scale: f64,
+        duration: f64,
+        panels: &[PanelSpec],
+    ) -> Self {
+        let x_range = (0.0, duration * x_scale);
+        Self {
+            file,
+            title,
+            x_label,
+            x_scale,
+            x_range,
+            panels: panels
+                .iter()
+                .map(|(label, items)| PanelAcc::new(label, items, x_range))
+                .collect(),
+        }
+    }
+
+    fn finish(self) -> (String, Figure) {
+        (
+            self.file.to_string(),
+            Figure {
+                title: self.title.to_string(),
+                x_label: self.x_label.to_string(),
+                x_range: self.x_range,
+                panels: self.panels.into_iter().map(PanelAcc::finish).collect(),
+            },
+        )
+    }
+}
+
+const OMEGA_1_3: PanelSpec = (
+    "ω1–ω3 (rad/s)",
+    &[
+        ("ω1", Source::W(0)),
+        ("ω2", Source::W(1)),
+        ("ω3", Source::W(2)),
+    ],
+);
+const OMEGA_4_6: PanelSpec = (
+    "ω4–ω6 (rad/s)",
+    &[
+        ("ω4", Source::W(3)),
+        ("ω5", Source::W(4)),
+        ("ω6", Source::W(5)),
+    ],
+);
+
+/// The paper's figures of a model, empty, over [0, duration].
+fn figure_accumulators(model: ModelKind, duration: f64) -> Vec<FigureAcc> {
+    use Source::*;
+    match model {
+        ModelKind::Spacecraft => vec![
+            FigureAcc::new(
+                "fig1_spacecraft_motion.svg",
+                "Fig. 1  Attitude and orbital motion variables (one orbit)",
+                "time (min)",
+                1.0 / 60.0,
+                duration,
+                &[
+                    (
+                        "MRP s' (–)",
+                        &[("s'1", Trad(0)), ("s'2", Trad(1)), ("s'3", Trad(2))],
+                    ),
+                    ("angle from LVLH (deg)", &[("4 atan|s'|", Angle)]),
+                    (
+                        "position x (ER)",
+                        &[("x1", Trad(6)), ("x2", Trad(7)), ("x3", Trad(8))],
+                    ),
+                    (
+                        "body rate ω' (rad/s)",
+                        &[("ω'1", Trad(3)), ("ω'2", Trad(4)), ("ω'3", Trad(5))],
+                    ),
+                    (
+                        "velocity v (ER/s)",
+                        &[("v1", Trad(9)), ("v2", Trad(10)), ("v3", Trad(11))],
+                    ),
+                ],
+            ),
+            FigureAcc::new(
+                "fig2_spacecraft_quasi_velocities.svg",
+                "Fig. 2  Attitude and orbital motion Cayley quasi-velocities",
+                "time (min)",
+                1.0 / 60.0,
+                duration,
+                &[OMEGA_1_3, OMEGA_4_6],
+            ),
+        ],
+        ModelKind::Wheels => vec![
+            FigureAcc::new(
+                "fig3_wheels_motion.svg",
+                "Fig. 3  Satellite-system motion variables",
+                "time (s)",
+                1.0,
+                duration,
+                &[
+                    (
+                        "CRP q' (–)",
+                        &[("q'1", Trad(0)), ("q'2", Trad(1)), ("q'3", Trad(2))],
+                    ),
+                    (
+                        "wheel angle θ (rad)",
+                        &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],
+                    ),
+                    (
+                        "body rate ω_b (rad/s)",
+                        &[("ωb1", Trad(3)), ("ωb2", Trad(4)), ("ωb3", Trad(5))],
+                    ),
+                    (
+                        "wheel rate θ̇ (rad/s)",
+                        &[("θ̇1", Trad(9)), ("θ̇2", Trad(10)), ("θ̇3", Trad(11))],
+                    ),
+                ],
+            ),
+            FigureAcc::new(
+                "fig4_wheels_quasi_velocities.svg",
+                "Fig. 4  Satellite-system Cayley quasi-velocities",
+                "time (s)",
+                1.0,
+                duration,
+                &[OMEGA_1_3, OMEGA_4_6],
+            ),
+        ],
+        ModelKind::Translation => vec![FigureAcc::new(
+            "translation.svg",
+            "One-DOF translation and its N = 2 Cayley form",
+            "time (s)",
+            1.0,
+            duration,
+            &[
+                ("position (m)", &[("x = q", Q(0))]),
+                ("velocity (m/s)", &[("v = q̇", Qd(0))]),
+                ("quasi-velocity ω (rad/s)", &[("ω", W(0))]),
+            ],
+        )],
+    }
+}
+
+/// The CSV header `t,q1..qM,w1..wM,qd1..qdM`.
+fn csv_header(m: usize) -> String {
+    let mut s = String::from("t");
+    for prefix in ["q", "w", "qd"] {
+        for i in 1..=m {
+            let _ = write!(s, ",{prefix}{i}");
+        }
+    }
+    s.push('\n');
+    s
+}
+
+/// The [`PointSink`] of a `cayley simulate` run (see the module docs).
+pub struct Recorder {
+    csv: Option<OutFile>,
+    figures: Vec<FigureAcc>,
+    /// Output points seen.
+    pub points: usize,
+    energy: (Option<f64>, Option<f64>),
+    /// Largest angle from LVLH (deg) and its time (s), spacecraft only.
+    max_angle: Option<(f64, f64)>,
+    positions: (Option<[f64; 3]>, Option<[f64; 3]>),
+    invariants: Tracker,
+    line: String,
+}
+
+impl Recorder {
+    /// A recorder for a run of `sc`; with `out`, it streams `trajectory.csv` into it and keeps
+    /// the figures' data.
+    pub fn new(sc: &Scenario, out: Option<&mut OutputDir>) -> std::io::Result<Self> {
+        let (csv, figures) = match out {
+            Some(dir) => (
+                Some(dir.create("trajectory.csv")?),
+                figure_accumulators(sc.model, sc.duration),
+            ),
+            None => (None, Vec::new()),
+        };
+        Ok(Self {
+            csv,
+            figures,
+            points: 0,
+            energy: (None, None),
+            max_angle: (sc.model == ModelKind::Spacecraft).then_some((0.0, 0.0)),
+            positions: (None, None),
+            invariants: Tracker::default(),
+            line: String::new(),
+        })
+    }
+
+    /// The conserved quantities followed.
+    pub fn invariants(&self) -> &Tracker {
+        &self.invariants
+    }
+
+    /// Finishes the CSV (flushed and synced) and returns the figures.
+    pub fn finish(&mut self) -> std::io::Result<Vec<(String, Figure)>> {
+        if let Some(csv) = self.csv.take() {
+            csv.finish()?;
+        }
+        Ok(std::mem::take(&mut self.figures)
+            .into_iter()
+            .map(FigureAcc::finish)
+            .collect())
+    }
+}
+
+impl PointSink for Recorder {
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
+        if let Some(csv) = &mut self.csv {
+            if self.points == 0 {
+                csv.write_all(csv_header(p.q.len()).as_bytes())?;
+            }
+            self.line.clear();
+            let _ = write!(self.line, "{:?}", p.t);
+            for v in p.q.iter().chain(p.w).chain(p.qd) {
+                let _ = write!(self.line, ",{v:?}");
+            }
+            self.line.push('\n');
+            csv.write_all(self.line.as_bytes())?;
+        }
+        for fig in &mut self.figures {
+            let x = p.t * fig.x_scale;
+            for panel in &mut fig.panels {
+                panel.push(x, p);
+            }
+        }
+        self.points += 1;
+        self.energy = (self.energy.0.or(Some(p.energy)), Some(p.energy));
+        if let Some((best, at)) = &mut self.max_angle {
+            let a = angle_deg(p.q);
+            if a > *best {
+                (*best, *at) = (a, p.t);
+            }
+            let x = [p.q[3], p.q[4], p.q[5]];
+            self.positions = (self.positions.0.or(Some(x)), Some(x));
+        }
+        self.invariants.observe(p.conserved);
+        Ok(())
+    }
+}
+
+/// What the summary says about the run besides the recorder's observations.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunInfo {
+    /// The integrated formulation.
+    pub formulation: Formulation,
+    /// The implementation integrated.
+    pub implementation: &'static str,
+    /// The integrator's statistics.
+    pub stats: cayley_runtime::ode::Stats,
+}
+
+/// The run summary (`summary.json`): settings of the method used only (rtol, atol for the
+/// adaptive methods, refine for ode45, step for rk4), work statistics, energy, conserved
+/// quantities and, if they drifted, a `warning`.
+pub fn summary(rec: &Recorder, info: &RunInfo, sc: &Scenario) -> Value {
+    let it = &sc.integrator;
     let mut v = json!({
         "model": sc.model.name(),
-        "formulation": traj.formulation.name(),
-        "implementation": traj.implementation,
-        "method": sc.integrator.method.name(),
-        "rtol": sc.integrator.rtol,
-        "atol": sc.integrator.atol,
-        "refine": sc.integrator.refine,
-        "step": sc.integrator.step,
-        "duration_s": sc.duration,
-        "accepted_steps": traj.stats.accepted_steps,
-        "failed_steps": traj.stats.failed_steps,
-        "function_evaluations": traj.stats.function_evaluations,
-        "output_points": traj.stats.output_points,
-        "energy_start": traj.energy.first().copied(),
-        "energy_end": traj.energy.last().copied(),
-        "energy_unit": "J",
+        "formulation": info.formulation.name(),
+        "implementation": info.implementation,
+        "method": it.method.name(),
     });
-    if sc.model == ModelKind::Spacecraft {
-        let (a, t) = max_angle_from_lvlh(traj);
+    match it.method {
+        Method::Ode45 | Method::Dop853 => {
+            v["rtol"] = json!(it.rtol);
+            v["atol"] = json!(it.atol);
+            if it.method == Method::Ode45 && sc.output.times.is_none() {
+                v["refine"] = json!(it.refine);
+            }
+            v["max_steps"] = json!(it.max_steps);
+        }
+        Method::Rk4 => v["step"] = json!(it.step),
+    }
+    let s = &info.stats;
+    v["duration_s"] = json!(sc.duration);
+    v["accepted_steps"] = json!(s.accepted_steps);
+    v["failed_steps"] = json!(s.failed_steps);
+    v["function_evaluations"] = json!(s.function_evaluations);
+    v["output_points"] = json!(s.output_points);
+    v["energy_start"] = rec.energy.0.map_or(Value::Null, finite_or_null);
+    v["energy_end"] = rec.energy.1.map_or(Value::Null, finite_or_null);
+    v["energy_unit"] = json!("J");
+    v["invariants"] = rec.invariants.to_json();
+    if let Some((a, t)) = rec.max_angle {
         v["max_angle_from_lvlh_deg"] = json!(a);
         v["max_angle_time_s"] = json!(t);
-        if let (Some(first), Some(last)) = (traj.q.first(), traj.q.last()) {
-            let d = (0..3)
-                .map(|i| (last[3 + i] - first[3 + i]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            v["position_change_er"] = json!(d);
-        }
+    }
+    if let (Some(first), Some(last)) = rec.positions {
+        let d = (0..3)
+            .map(|i| (last[i] - first[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        v["position_change_er"] = json!(d);
+    }
+    let diverged: Vec<String> = rec
+        .invariants
+        .tracks()
+        .iter()
+        .filter(|t| t.diverged())
+        .map(|t| {
+            format!(
+                "{} drifted by {:.3e} (relative)",
+                t.name,
+                t.relative_drift()
+            )
+        })
+        .collect();
+    v["diverged"] = json!(!diverged.is_empty());
+    if !diverged.is_empty() {
+        v["warning"] = json!(format!(
+            "the result looks diverged: {} (more than {DIVERGENCE_DRIFT:e}); tighten the \
+             tolerances or shorten the step",
+            diverged.join(", ")
+        ));
     }
     v
 }
@@ -116,153 +503,51 @@ pub fn human_summary(summary: &Value, out: Option<&Path>) -> String {
         g("energy_start").as_f64().unwrap_or(f64::NAN),
         g("energy_end").as_f64().unwrap_or(f64::NAN)
     );
+    if let Some(list) = g("invariants").as_array() {
+        for inv in list {
+            let _ = writeln!(
+                s,
+                "  {}: relative drift {}",
+                inv["name"].as_str().unwrap_or(""),
+                inv["relative_drift"]
+                    .as_f64()
+                    .map_or("not finite".to_string(), |d| format!("{d:.1e}"))
+            );
+        }
+    }
     if let Some(a) = g("max_angle_from_lvlh_deg").as_f64() {
+        let t = g("max_angle_time_s").as_f64().unwrap_or(f64::NAN);
         let _ = writeln!(
             s,
-            "  largest angle from LVLH: {:.2} deg at t = {:.0} s ({:.1} min)",
-            a,
-            g("max_angle_time_s").as_f64().unwrap_or(f64::NAN),
-            g("max_angle_time_s").as_f64().unwrap_or(f64::NAN) / 60.0
+            "  largest angle from LVLH: {a:.2} deg at t = {t:.0} s ({:.1} min)",
+            t / 60.0
         );
+    }
+    if let Some(w) = g("warning").as_str() {
+        let _ = writeln!(s, "  WARNING: {w}");
     }
     if let Some(dir) = out {
         let _ = writeln!(
             s,
-            "  wrote {}/{{trajectory.csv, summary.json, *.svg}}",
+            "  wrote {}/{{trajectory.csv, summary.json, *.svg, manifest.json}}",
             dir.display()
         );
     }
     s
 }
 
-fn panel(rows: &[Vec<f64>], idx: &[usize], names: &[&str], y_label: &str) -> Panel {
-    Panel {
-        y_label: y_label.to_string(),
-        series: idx
-            .iter()
-            .zip(names)
-            .map(|(&i, n)| Series {
-                label: n.to_string(),
-                y: rows.iter().map(|r| r[i]).collect(),
-            })
-            .collect(),
-    }
-}
-
-/// The paper's figures of a trajectory: `(file name, figure)`.
-pub fn figures(traj: &Trajectory) -> Vec<(String, Figure)> {
-    let w_names = ["ω1", "ω2", "ω3", "ω4", "ω5", "ω6"];
-    match traj.model {
-        ModelKind::Spacecraft => {
-            let x: Vec<f64> = traj.t.iter().map(|t| t / 60.0).collect();
-            let tr = &traj.traditional;
-            vec![
-                (
-                    "fig1_spacecraft_motion.svg".into(),
-                    Figure {
-                        title: "Fig. 1  Attitude and orbital motion variables (one orbit)".into(),
-                        x_label: "time (min)".into(),
-                        x: x.clone(),
-                        panels: vec![
-                            panel(tr, &[0, 1, 2], &["s'1", "s'2", "s'3"], "MRP s' (–)"),
-                            Panel {
-                                y_label: "angle from LVLH (deg)".into(),
-                                series: vec![Series {
-                                    label: "4 atan|s'|".into(),
-                                    y: traj.q.iter().map(|q| angle_deg(q)).collect(),
-                                }],
-                            },
-                            panel(tr, &[6, 7, 8], &["x1", "x2", "x3"], "position x (ER)"),
-                            panel(
-                                tr,
-                                &[3, 4, 5],
-                                &["ω'1", "ω'2", "ω'3"],
-                                "body rate ω' (rad/s)",
-                            ),
-                            panel(tr, &[9, 10, 11], &["v1", "v2", "v3"], "velocity v (ER/s)"),
-                        ],
-                    },
-                ),
-                (
-                    "fig2_spacecraft_quasi_velocities.svg".into(),
-                    Figure {
-                        title: "Fig. 2  Attitude and orbital motion Cayley quasi-velocities".into(),
-                        x_label: "time (min)".into(),
-                        x,
-                        panels: vec![
-                            panel(&traj.w, &[0, 1, 2], &w_names[0..3], "ω1–ω3 (rad/s)"),
-                            panel(&traj.w, &[3, 4, 5], &w_names[3..6], "ω4–ω6 (rad/s)"),
-                        ],
-                    },
-                ),
-            ]
-        }
-        ModelKind::Wheels => {
-            let tr = &traj.traditional;
-            vec![
-                (
-                    "fig3_wheels_motion.svg".into(),
-                    Figure {
-                        title: "Fig. 3  Satellite-system motion variables".into(),
-                        x_label: "time (s)".into(),
-                        x: traj.t.clone(),
-                        panels: vec![
-                            panel(tr, &[0, 1, 2], &["q'1", "q'2", "q'3"], "CRP q' (–)"),
-                            panel(tr, &[6, 7, 8], &["θ1", "θ2", "θ3"], "wheel angle θ (rad)"),
-                            panel(
-                                tr,
-                                &[3, 4, 5],
-                                &["ωb1", "ωb2", "ωb3"],
-                                "body rate ω_b (rad/s)",
-                            ),
-                            panel(
-                                tr,
-                                &[9, 10, 11],
-                                &["θ̇1", "θ̇2", "θ̇3"],
-                                "wheel rate θ̇ (rad/s)",
-                            ),
-                        ],
-                    },
-                ),
-                (
-                    "fig4_wheels_quasi_velocities.svg".into(),
-                    Figure {
-                        title: "Fig. 4  Satellite-system Cayley quasi-velocities".into(),
-                        x_label: "time (s)".into(),
-                        x: traj.t.clone(),
-                        panels: vec![
-                            panel(&traj.w, &[0, 1, 2], &w_names[0..3], "ω1–ω3 (rad/s)"),
-                            panel(&traj.w, &[3, 4, 5], &w_names[3..6], "ω4–ω6 (rad/s)"),
-                        ],
-                    },
-                ),
-            ]
-        }
-        ModelKind::Translation => vec![(
-            "translation.svg".into(),
-            Figure {
-                title: "One-DOF translation and its N = 2 Cayley form".into(),
-                x_label: "time (s)".into(),
-                x: traj.t.clone(),
-                panels: vec![
-                    panel(&traj.q, &[0], &["x = q"], "position (m)"),
-                    panel(&traj.qd, &[0], &["v = q̇"], "velocity (m/s)"),
-                    panel(&traj.w, &[0], &["ω"], "quasi-velocity ω (rad/s)"),
-                ],
-            },
-        )],
-    }
-}
-
-/// Writes `trajectory.csv`, `summary.json` and the figures into `dir` (created if needed).
-pub fn write_all(dir: &Path, traj: &Trajectory, summary: &Value) -> std::io::Result<()> {
-    std::fs::create_dir_all(dir)?;
-    std::fs::write(dir.join("trajectory.csv"), csv(traj))?;
+/// Writes `summary.json` and the figures into the staged output directory.
+pub fn write_rest(
+    dir: &mut OutputDir,
+    summary: &Value,
+    figures: &[(String, Figure)],
+) -> std::io::Result<()> {
     let mut js = serde_json::to_string_pretty(summary).map_err(std::io::Error::other)?;
     js.push('\n');
-    std::fs::write(dir.join("summary.json"), js)?;
-    for (name, fig) in figures(traj) {
-        std::fs::write(dir.join(name), fig.to_svg().map_err(std::io::Error::other)?)?;
+    dir.write("summary.json", js.as_bytes())?;
+    for (name, fig) in figures {
+        let svg = fig.to_svg().map_err(std::io::Error::other)?;
+        dir.write(name, svg.as_bytes())?;
     }
     Ok(())
 }

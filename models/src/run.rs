@@ -1,19 +1,27 @@
 //! The simulation driver behind `cayley simulate` and `cayley compare`: integrates a scenario in
-//! either formulation and returns the trajectory in both descriptions (generalized coordinates q,
-//! Cayley quasi-velocities ω, generalized velocities q̇, and the model's traditional state), plus
-//! the integrator's statistics.
+//! either formulation and delivers each output point in both descriptions (generalized
+//! coordinates q, Cayley quasi-velocities ω, generalized velocities q̇, and the model's
+//! traditional state, with its energy and conserved quantities) to a [`PointSink`] as the
+//! integrator produces it, so that memory does not grow with the number of points. A
+//! [`Trajectory`] is the sink that collects them.
 //!
 //! Whatever the formulation integrated, the other description is computed from it at each output
 //! point through the Cayley kinematics (q̇ = A(q)ω, ω = A(q)⁻¹q̇).
 
+use std::cell::Cell;
+use std::io::{IsTerminal, Write as _};
+use std::time::{Duration, Instant};
+
 use cayley_runtime::ode::{
-    dop853, ode45, solve, Options, OutputMode, Rk4, Solution, Stats, Tolerance,
+    solve_with, Dop853, IntegrationError, Ode45, Options, OutputMode, Rk4, Sink, Stats, Stepper,
+    Tolerance,
 };
 use cayley_runtime::reference::{qdot_from_omega, CayleyRhs, ReferenceError};
 use cayley_runtime::OdeSystem;
 use thiserror::Error;
 
-use crate::error::ParamError;
+use crate::error::{num, nums, ParamError};
+use crate::invariants::Conserved;
 use crate::scenario::{Method, ModelKind, Scenario};
 use crate::spacecraft::Spacecraft;
 use crate::translation::Translation;
@@ -46,13 +54,41 @@ pub enum RunError {
     Param(#[from] ParamError),
     /// The integrator stopped.
     #[error("integration failed: {0}")]
-    Integration(#[from] cayley_runtime::ode::IntegrationError),
+    Integration(#[from] IntegrationError),
     /// The generic Cayley right-hand side could not be built.
     #[error("Cayley right-hand side: {0}")]
     Reference(#[from] ReferenceError),
+    /// The sink could not take an output point (e.g. the disk is full).
+    #[error("writing the output: {0}")]
+    Output(#[from] std::io::Error),
 }
 
-/// A computed trajectory in both descriptions.
+/// One output point in both descriptions (slices of length M, or the traditional state's length).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Point<'a> {
+    /// Time, s.
+    pub t: f64,
+    /// Generalized coordinates q.
+    pub q: &'a [f64],
+    /// Cayley quasi-velocities ω.
+    pub w: &'a [f64],
+    /// Generalized velocities q̇.
+    pub qd: &'a [f64],
+    /// The model's traditional state.
+    pub traditional: &'a [f64],
+    /// The model's energy (J; see each model's `energy`).
+    pub energy: f64,
+    /// The quantities the model conserves, at this point.
+    pub conserved: &'a [Conserved],
+}
+
+/// Receives the output points of a run in time order; an error stops the integration.
+pub trait PointSink {
+    /// Takes one output point.
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()>;
+}
+
+/// A computed trajectory in both descriptions, collected in memory.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     /// The model.
@@ -77,33 +113,185 @@ pub struct Trajectory {
     pub energy: Vec<f64>,
 }
 
-/// Integrates `sys` from `y0` over the scenario's span with its method and settings.
-pub fn integrate<const D: usize, S: OdeSystem<D>>(
+impl PointSink for Trajectory {
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
+        self.t.push(p.t);
+        self.q.push(p.q.to_vec());
+        self.w.push(p.w.to_vec());
+        self.qd.push(p.qd.to_vec());
+        self.traditional.push(p.traditional.to_vec());
+        self.energy.push(p.energy);
+        Ok(())
+    }
+}
+
+/// How a run reports on itself while it runs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Control {
+    /// Show progress on stderr once the run takes longer than [`PROGRESS_AFTER`] (the CLI sets
+    /// it when stderr is a terminal).
+    pub progress: bool,
+}
+
+impl Control {
+    /// Progress when stderr is a terminal, silent otherwise.
+    pub fn for_terminal() -> Self {
+        Self {
+            progress: std::io::stderr().is_terminal(),
+        }
+    }
+}
+
+/// How long a run goes before it starts showing progress.
+pub const PROGRESS_AFTER: Duration = Duration::from_secs(2);
+
+/// A [`Stepper`] that runs another one, stops it when the sink failed (`stop`), and shows
+/// progress on stderr.
+struct Monitored<'a, St> {
+    inner: St,
+    stop: &'a Cell<bool>,
+    progress: bool,
+    start: Instant,
+    last_shown: Option<Instant>,
+}
+
+impl<'a, St> Monitored<'a, St> {
+    fn new(inner: St, stop: &'a Cell<bool>, ctl: Control) -> Self {
+        Self {
+            inner,
+            stop,
+            progress: ctl.progress,
+            start: Instant::now(),
+            last_shown: None,
+        }
+    }
+
+    /// One progress line (overwritten in place), at most four times a second.
+    fn show(&mut self, t: f64, tf: f64, steps: usize) {
+        let now = Instant::now();
+        if now.duration_since(self.start) < PROGRESS_AFTER
+            || self
+                .last_shown
+                .is_some_and(|l| now.duration_since(l) < Duration::from_millis(250))
+        {
+            return;
+        }
+        self.last_shown = Some(now);
+        let mut err = std::io::stderr().lock();
+        let _ = write!(
+            err,
+            "\r  t = {:.6e} s of {:.6e} s ({:.0} %), {steps} steps, {:.0} s",
+            t,
+            tf,
+            100.0 * t / tf,
+            now.duration_since(self.start).as_secs_f64()
+        );
+        let _ = err.flush();
+    }
+
+    /// Clears the progress line, if one was shown.
+    fn finish(&self) {
+        if self.last_shown.is_some() {
+            let _ = write!(std::io::stderr(), "\r\x1b[2K");
+        }
+    }
+}
+
+impl<const D: usize, St: Stepper<D>> Stepper<D> for Monitored<'_, St> {
+    fn t(&self) -> f64 {
+        self.inner.t()
+    }
+    fn y(&self) -> &[f64; D] {
+        self.inner.y()
+    }
+    fn t_prev(&self) -> f64 {
+        self.inner.t_prev()
+    }
+    fn y_prev(&self) -> &[f64; D] {
+        self.inner.y_prev()
+    }
+    fn t_final(&self) -> f64 {
+        self.inner.t_final()
+    }
+    fn is_finished(&self) -> bool {
+        self.inner.is_finished()
+    }
+    fn step(&mut self) -> Result<(), IntegrationError> {
+        if self.stop.get() {
+            // The sink's own error is reported instead of this one.
+            return Err(IntegrationError::InvalidInput("output failed".into()));
+        }
+        self.inner.step()?;
+        let steps = self.inner.stats().accepted_steps;
+        if self.progress && steps % 64 == 0 {
+            let (t, tf) = (self.inner.t(), self.inner.t_final());
+            self.show(t, tf, steps);
+        }
+        Ok(())
+    }
+    fn interpolate(&mut self, t: f64, y: &mut [f64; D]) -> Result<(), IntegrationError> {
+        self.inner.interpolate(t, y)
+    }
+    fn stats(&self) -> Stats {
+        self.inner.stats()
+    }
+}
+
+/// Runs a stepper to the end through the driver, monitored.
+fn drive<const D: usize, St: Stepper<D>, K: Sink<D>>(
+    stepper: St,
+    mode: OutputMode<'_>,
+    sink: &mut K,
+    stop: &Cell<bool>,
+    ctl: Control,
+) -> Result<Stats, IntegrationError> {
+    let mut st = Monitored::new(stepper, stop, ctl);
+    let result = solve_with(&mut st, mode, &mut [], sink);
+    st.finish();
+    Ok(result?.stats)
+}
+
+/// Integrates `sys` from `y0` over the scenario's span with its method and settings, sending the
+/// output points to `sink`; `stop` (set by the sink) ends the run early.
+pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
     sys: &S,
     y0: [f64; D],
     sc: &Scenario,
-) -> Result<Solution<D>, RunError> {
+    sink: &mut K,
+    stop: &Cell<bool>,
+    ctl: Control,
+) -> Result<Stats, IntegrationError> {
     let it = &sc.integrator;
     let mut opts = Options::<D>::with_tolerances(it.rtol, it.atol);
     opts.atol = Tolerance::Scalar(it.atol);
     opts.refine = it.refine;
+    opts.max_steps = it.max_steps;
     opts.output_times = sc.output.times.clone();
-    let sol = match it.method {
-        Method::Ode45 => ode45(sys, 0.0, sc.duration, y0, &opts)?,
-        Method::Dop853 => dop853(sys, 0.0, sc.duration, y0, &opts)?,
-        Method::Rk4 => {
-            let mode = match &sc.output.times {
-                Some(times) => OutputMode::Times(times),
-                None => OutputMode::Refine(1),
-            };
-            solve(
-                &mut Rk4::new(sys, 0.0, sc.duration, y0, it.step)?,
-                mode,
-                &mut [],
-            )?
-        }
-    };
-    Ok(sol)
+    let times = sc.output.times.as_deref();
+    let one_per_step = times.map_or(OutputMode::Refine(1), OutputMode::Times);
+    match it.method {
+        Method::Ode45 => drive(
+            Ode45::new(sys, 0.0, sc.duration, y0, &opts)?,
+            opts.output_mode(),
+            sink,
+            stop,
+            ctl,
+        ),
+        Method::Dop853 => drive(
+            Dop853::new(sys, 0.0, sc.duration, y0, &opts)?,
+            one_per_step,
+            sink,
+            stop,
+            ctl,
+        ),
+        Method::Rk4 => drive(
+            Rk4::new(sys, 0.0, sc.duration, y0, it.step)?,
+            one_per_step,
+            sink,
+            stop,
+            ctl,
+        ),
+    }
 }
 
 /// Which implementation of the Cayley form is integrated.
@@ -148,18 +336,24 @@ pub fn simulate(sc: &Scenario, formulation: Formulation) -> Result<Trajectory, R
 
 /// What the driver needs of one of the paper's models: its traditional equations (the
 /// [`OdeSystem`] itself, state of length `D`), the conversions to and from the Cayley state
-/// [q; ω] (also of length `D` = 2M), its energy, and its two Cayley-form right-hand sides.
+/// [q; ω] (also of length `D` = 2M), its energy and conserved quantities, and its two
+/// Cayley-form right-hand sides.
 pub trait PaperModel<const D: usize>: OdeSystem<D> {
     /// The generated Cayley-form right-hand side.
     type Generated: OdeSystem<D>;
     /// The traditional initial state.
     fn initial_state(&self) -> [f64; D];
+    /// The scenario keys the traditional initial state comes from: `(key, first, end)` for the
+    /// components `first..end`.
+    fn state_keys(&self) -> &'static [(&'static str, usize, usize)];
     /// Traditional state → Cayley state [q; ω].
     fn cayley_state(&self, y: &[f64; D]) -> [f64; D];
     /// Cayley state [q; ω] → traditional state.
     fn traditional_state(&self, z: &[f64; D]) -> [f64; D];
     /// The energy of a traditional state (J).
     fn energy_of(&self, y: &[f64; D]) -> f64;
+    /// The conserved quantities of a traditional state.
+    fn conserved_of(&self, y: &[f64; D]) -> Vec<Conserved>;
     /// The generated Cayley-form right-hand side of this model.
     fn generated_rhs(&self) -> Self::Generated;
     /// The runtime's generic (AD) Cayley-form right-hand side of this model.
@@ -167,11 +361,14 @@ pub trait PaperModel<const D: usize>: OdeSystem<D> {
 }
 
 macro_rules! paper_model {
-    ($ty:ty, $d:literal, $generated:ty, $generic:expr) => {
+    ($ty:ty, $d:literal, $generated:ty, $generic:expr, $keys:expr) => {
         impl PaperModel<$d> for $ty {
             type Generated = $generated;
             fn initial_state(&self) -> [f64; $d] {
                 self.initial
+            }
+            fn state_keys(&self) -> &'static [(&'static str, usize, usize)] {
+                $keys
             }
             fn cayley_state(&self, y: &[f64; $d]) -> [f64; $d] {
                 self.to_cayley(y)
@@ -181,6 +378,9 @@ macro_rules! paper_model {
             }
             fn energy_of(&self, y: &[f64; $d]) -> f64 {
                 self.energy(y)
+            }
+            fn conserved_of(&self, y: &[f64; $d]) -> Vec<Conserved> {
+                self.conserved(y)
             }
             fn generated_rhs(&self) -> Self::Generated {
                 self.generated()
@@ -196,78 +396,217 @@ paper_model!(
     Spacecraft,
     12,
     crate::generated::spacecraft::Spacecraft,
-    spacecraft_generic
+    spacecraft_generic,
+    &[
+        ("spacecraft.attitude_mrp", 0, 3),
+        ("spacecraft.rate_lvlh", 3, 6),
+        ("spacecraft.orbit_radius", 6, 12),
+    ]
 );
-paper_model!(Wheels, 12, crate::generated::wheels::Wheels, wheels_generic);
+paper_model!(
+    Wheels,
+    12,
+    crate::generated::wheels::Wheels,
+    wheels_generic,
+    &[
+        ("wheels.attitude_crp", 0, 3),
+        ("wheels.body_rate", 3, 6),
+        ("wheels.wheel_angles", 6, 9),
+        ("wheels.wheel_rates", 9, 12),
+    ]
+);
 paper_model!(
     Translation,
     2,
     crate::generated::translation::Translation,
-    translation_generic
+    translation_generic,
+    &[
+        ("translation.position", 0, 1),
+        ("translation.velocity", 1, 2)
+    ]
 );
 
-/// Runs a scenario in the given formulation; `imp` selects the Cayley-form implementation.
+/// Runs a scenario in the given formulation and collects the trajectory; `imp` selects the
+/// Cayley-form implementation.
 pub fn simulate_with(
     sc: &Scenario,
     formulation: Formulation,
     imp: CayleyImpl,
 ) -> Result<Trajectory, RunError> {
+    let mut traj = Trajectory {
+        model: sc.model,
+        formulation,
+        implementation: implementation_name(formulation, imp),
+        t: Vec::new(),
+        q: Vec::new(),
+        w: Vec::new(),
+        qd: Vec::new(),
+        traditional: Vec::new(),
+        stats: Stats::default(),
+        energy: Vec::new(),
+    };
+    traj.stats = simulate_into(sc, formulation, imp, &mut traj, Control::default())?;
+    Ok(traj)
+}
+
+/// Runs a scenario in the given formulation, streaming every output point to `sink`; returns the
+/// integrator's statistics.
+pub fn simulate_into(
+    sc: &Scenario,
+    formulation: Formulation,
+    imp: CayleyImpl,
+    sink: &mut dyn PointSink,
+    ctl: Control,
+) -> Result<Stats, RunError> {
     match sc.model {
-        ModelKind::Spacecraft => run_model(&Spacecraft::new(&sc.spacecraft)?, sc, formulation, imp),
-        ModelKind::Wheels => run_model(&Wheels::new(&sc.wheels)?, sc, formulation, imp),
-        ModelKind::Translation => {
-            run_model(&Translation::new(&sc.translation)?, sc, formulation, imp)
+        ModelKind::Spacecraft => run_model(
+            &Spacecraft::new(&sc.spacecraft)?,
+            sc,
+            formulation,
+            imp,
+            sink,
+            ctl,
+        ),
+        ModelKind::Wheels => run_model(&Wheels::new(&sc.wheels)?, sc, formulation, imp, sink, ctl),
+        ModelKind::Translation => run_model(
+            &Translation::new(&sc.translation)?,
+            sc,
+            formulation,
+            imp,
+            sink,
+            ctl,
+        ),
+    }
+}
+
+/// The traditional and Cayley initial states of a model, both finite; otherwise an error naming
+/// the scenario key responsible (the first whose values, set to zero, make both finite).
+pub fn initial_states<const D: usize, P: PaperModel<D>>(
+    m: &P,
+) -> Result<([f64; D], [f64; D]), ParamError> {
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    let y0 = m.initial_state();
+    let z0 = m.cayley_state(&y0);
+    if finite(&y0) && finite(&z0) {
+        return Ok((y0, z0));
+    }
+    let keys = m.state_keys();
+    for &(key, lo, hi) in keys {
+        if !finite(&y0[lo..hi]) {
+            return Err(ParamError::new(
+                key,
+                format!("gives a non-finite initial state {}", nums(&y0[lo..hi])),
+            ));
+        }
+    }
+    let bad = z0.iter().position(|x| !x.is_finite()).unwrap_or(0);
+    let what = if bad < D / 2 {
+        format!("q{}", bad + 1)
+    } else {
+        format!("ω{}", bad - D / 2 + 1)
+    };
+    for &(key, lo, hi) in keys {
+        let mut y = y0;
+        y[lo..hi].iter_mut().for_each(|v| *v = 0.0);
+        if finite(&m.cayley_state(&y)) {
+            return Err(ParamError::new(
+                key,
+                format!(
+                    "{} is too large: the initial Cayley state is not finite ({what} = {})",
+                    nums(&y0[lo..hi]),
+                    num(z0[bad])
+                ),
+            ));
+        }
+    }
+    let names: Vec<&str> = keys.iter().map(|k| k.0).collect();
+    Err(ParamError::new(
+        names.join(", "),
+        format!("too large: the initial Cayley state is not finite ({what})"),
+    ))
+}
+
+/// Turns the integrator's states into [`Point`]s for a [`PointSink`]; the first failure is kept
+/// and stops the integration through `stop`.
+struct Adapter<'a, P> {
+    m: &'a P,
+    formulation: Formulation,
+    sink: &'a mut dyn PointSink,
+    stop: &'a Cell<bool>,
+    error: Option<RunError>,
+}
+
+impl<P> Adapter<'_, P> {
+    fn deliver<const D: usize>(&mut self, t: f64, y: &[f64; D]) -> Result<(), RunError>
+    where
+        P: PaperModel<D>,
+    {
+        let (z, trad) = match self.formulation {
+            Formulation::Traditional => (self.m.cayley_state(y), *y),
+            Formulation::Cayley => (*y, self.m.traditional_state(y)),
+        };
+        let dof = D / 2;
+        let qd = qdot_from_omega(&z[..dof], &z[dof..])?;
+        let conserved = self.m.conserved_of(&trad);
+        self.sink.point(&Point {
+            t,
+            q: &z[..dof],
+            w: &z[dof..],
+            qd: qd.as_slice(),
+            traditional: &trad,
+            energy: self.m.energy_of(&trad),
+            conserved: &conserved,
+        })?;
+        Ok(())
+    }
+}
+
+impl<const D: usize, P: PaperModel<D>> Sink<D> for Adapter<'_, P> {
+    fn output(&mut self, t: f64, y: &[f64; D]) {
+        if self.error.is_none() {
+            if let Err(e) = self.deliver(t, y) {
+                self.error = Some(e);
+                self.stop.set(true);
+            }
         }
     }
 }
 
-/// Integrates one model in the chosen formulation and assembles its trajectory in both
-/// descriptions.
+/// Integrates one model in the chosen formulation, streaming its points in both descriptions.
 fn run_model<const D: usize, P: PaperModel<D>>(
     m: &P,
     sc: &Scenario,
     formulation: Formulation,
     imp: CayleyImpl,
-) -> Result<Trajectory, RunError> {
-    let y0 = m.initial_state();
-    // `z`: the Cayley states [q; ω]; `trad`: the traditional states, at the output points.
-    let (sol, z, trad): (Solution<D>, Vec<[f64; D]>, Vec<[f64; D]>) = match formulation {
-        Formulation::Traditional => {
-            let sol = integrate(m, y0, sc)?;
-            let z = sol.y.iter().map(|y| m.cayley_state(y)).collect();
-            let trad = sol.y.clone();
-            (sol, z, trad)
-        }
-        Formulation::Cayley => {
-            let z0 = m.cayley_state(&y0);
-            let sol = match imp {
-                CayleyImpl::Generated => integrate(&m.generated_rhs(), z0, sc)?,
-                CayleyImpl::Generic => integrate(&m.generic_rhs()?, z0, sc)?,
-            };
-            let trad = sol.y.iter().map(|z| m.traditional_state(z)).collect();
-            (sol.clone(), sol.y, trad)
-        }
-    };
-    let dof = D / 2;
-    let qd = z
-        .iter()
-        .map(|z| Ok(qdot_from_omega(&z[..dof], &z[dof..])?.as_slice().to_vec()))
-        .collect::<Result<_, RunError>>()?;
-    Ok(Trajectory {
-        model: sc.model,
+    sink: &mut dyn PointSink,
+    ctl: Control,
+) -> Result<Stats, RunError> {
+    let (y0, z0) = initial_states(m)?;
+    let stop = Cell::new(false);
+    let mut adapter = Adapter {
+        m,
         formulation,
-        implementation: implementation_name(formulation, imp),
-        t: sol.t,
-        q: z.iter().map(|z| z[..dof].to_vec()).collect(),
-        w: z.iter().map(|z| z[dof..].to_vec()).collect(),
-        qd,
-        energy: trad.iter().map(|y| m.energy_of(y)).collect(),
-        traditional: trad.iter().map(|y| y.to_vec()).collect(),
-        stats: sol.stats,
-    })
+        sink,
+        stop: &stop,
+        error: None,
+    };
+    let result = match formulation {
+        Formulation::Traditional => integrate(m, y0, sc, &mut adapter, &stop, ctl),
+        Formulation::Cayley => match imp {
+            CayleyImpl::Generated => {
+                integrate(&m.generated_rhs(), z0, sc, &mut adapter, &stop, ctl)
+            }
+            CayleyImpl::Generic => integrate(&m.generic_rhs()?, z0, sc, &mut adapter, &stop, ctl),
+        },
+    };
+    if let Some(e) = adapter.error {
+        return Err(e);
+    }
+    Ok(result?)
 }
 
-fn implementation_name(f: Formulation, imp: CayleyImpl) -> &'static str {
+/// The description of the integrated implementation.
+pub fn implementation_name(f: Formulation, imp: CayleyImpl) -> &'static str {
     match f {
         Formulation::Cayley => imp.name(),
         Formulation::Traditional => "hand-written traditional equations",

@@ -8,24 +8,35 @@
 //! method = "ode45"                # "ode45" | "dop853" | "rk4"
 //! rtol = 1e-10
 //! atol = 1e-10
-//! refine = 4                      # ode45 output points per step (MATLAB's Refine)
-//! step = 1.0                      # rk4 only, s
+//! refine = 4                      # ode45 output points per step (MATLAB's Refine), 1..=1000
+//! max_steps = 1000000             # ode45/dop853 limit on attempted steps, 1..=1e8
+//! step = 1.0                      # rk4 only, s: at most the duration, at most 1e8 steps
 //! [output]
 //! times = [0.0, 1780.27]          # optional exact output times (dense output)
-//! [spacecraft]                    # see SpacecraftParams
-//! [wheels]                        # see WheelsParams
-//! [translation]                   # see TranslationParams
+//! [spacecraft]                    # see SpacecraftParams (only in a spacecraft scenario)
+//! [wheels]                        # see WheelsParams (only in a wheels scenario)
+//! [translation]                   # see TranslationParams (only in a translation scenario)
 //! ```
 //!
 //! Errors are one line: a parse error carries the file, line and column and the serde message
-//! (which names the unknown or mistyped key); an impossible value names its dotted key.
+//! (which names the unknown or mistyped key); an impossible value names its dotted key. A section
+//! for another model than the scenario's is an error (it would be silently ignored otherwise).
+//!
+//! # Limits
+//!
+//! Every setting with a cost is bounded before anything is integrated, so that no scenario can
+//! exhaust memory, disk or patience without being told first (see [`limits`]): the scenario file
+//! is at most 64 MiB, `refine` at most 1000, `max_steps` at most 1e8, at most 1e6 output times,
+//! at most 1e8 RK4 steps, and at most 1e7 output points (the CSV rows; for ode45 the worst case
+//! `1 + refine·max_steps`, for dop853 `1 + max_steps`, for rk4 `1 + steps`, unless
+//! `output.times` gives them).
 
 use std::path::Path;
 
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::error::ParamError;
+use crate::error::{num, ParamError};
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
 use crate::translation::TranslationParams;
 use crate::wheels::WheelsParams;
@@ -63,6 +74,23 @@ impl ModelKind {
     }
 }
 
+/// The documented bounds on every costly setting, checked by [`Scenario::validate`] (and, for the
+/// file size, by [`Scenario::load`]) before any integration.
+pub mod limits {
+    /// Largest scenario file, bytes (64 MiB).
+    pub const MAX_FILE_BYTES: u64 = 64 << 20;
+    /// Largest `integrator.refine`.
+    pub const MAX_REFINE: usize = 1000;
+    /// Largest `integrator.max_steps`.
+    pub const MAX_STEPS: usize = 100_000_000;
+    /// Most entries of `output.times`.
+    pub const MAX_OUTPUT_TIMES: usize = 1_000_000;
+    /// Most RK4 steps, ⌈duration/step⌉.
+    pub const MAX_RK4_STEPS: f64 = 1e8;
+    /// Most output points (CSV rows) a run may produce.
+    pub const MAX_OUTPUT_POINTS: f64 = 1e7;
+}
+
 /// Integration method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -98,6 +126,8 @@ pub struct IntegratorSettings {
     pub atol: f64,
     /// ode45 output points per step.
     pub refine: usize,
+    /// Limit on attempted steps of the adaptive methods.
+    pub max_steps: usize,
     /// rk4 step, s.
     pub step: f64,
 }
@@ -109,6 +139,7 @@ impl Default for IntegratorSettings {
             rtol: 1e-10,
             atol: 1e-10,
             refine: 4,
+            max_steps: 1_000_000,
             step: 1.0,
         }
     }
@@ -134,12 +165,9 @@ struct ScenarioFile {
     integrator: IntegratorSettings,
     #[serde(default)]
     output: OutputSettings,
-    #[serde(default)]
-    spacecraft: SpacecraftParams,
-    #[serde(default)]
-    wheels: WheelsParams,
-    #[serde(default)]
-    translation: TranslationParams,
+    spacecraft: Option<toml::Spanned<SpacecraftParams>>,
+    wheels: Option<toml::Spanned<WheelsParams>>,
+    translation: Option<toml::Spanned<TranslationParams>>,
 }
 
 /// A complete, validated scenario.
@@ -230,107 +258,78 @@ impl Scenario {
         let mut sc = Scenario::builtin(file.model);
         sc.integrator = file.integrator;
         sc.output = file.output;
-        sc.spacecraft = file.spacecraft;
-        sc.wheels = file.wheels;
-        sc.translation = file.translation;
-        sc.duration = match (file.duration, file.orbits) {
-            (Some(_), Some(_)) => {
-                return Err(ParamError::new(
-                    "orbits",
-                    "give either `duration` or `orbits`, not both",
-                )
-                .into())
+        // A section for another model would be ignored: reject it, located at its header.
+        let foreign = |kind: ModelKind, span: Option<std::ops::Range<usize>>| match span {
+            Some(span) if kind != file.model => {
+                let (line, column) = line_column(text, header_start(text, span.start));
+                Err(ScenarioError::Parse {
+                    path: path.to_string(),
+                    line,
+                    column,
+                    message: format!(
+                        "{0}: a [{0}] section in a {1} scenario (it configures only the {0} model)",
+                        kind.name(),
+                        file.model.name()
+                    ),
+                })
             }
-            (Some(d), None) => d,
-            (None, Some(n)) => {
-                if file.model != ModelKind::Spacecraft {
-                    return Err(ParamError::new(
-                        "orbits",
-                        "only the spacecraft model has an orbit",
-                    )
-                    .into());
-                }
-                if !(n.is_finite() && n > 0.0) {
-                    return Err(
-                        ParamError::new("orbits", format!("must be positive, got {n}")).into(),
-                    );
-                }
-                n * Spacecraft::new(&sc.spacecraft)?.orbit_period()
-            }
-            (None, None) => match file.model {
-                ModelKind::Spacecraft => Spacecraft::new(&sc.spacecraft)?.orbit_period(),
-                _ => sc.duration,
-            },
+            _ => Ok(()),
         };
+        foreign(
+            ModelKind::Spacecraft,
+            file.spacecraft.as_ref().map(|s| s.span()),
+        )?;
+        foreign(ModelKind::Wheels, file.wheels.as_ref().map(|s| s.span()))?;
+        foreign(
+            ModelKind::Translation,
+            file.translation.as_ref().map(|s| s.span()),
+        )?;
+        if let Some(p) = file.spacecraft {
+            sc.spacecraft = p.into_inner();
+        }
+        if let Some(p) = file.wheels {
+            sc.wheels = p.into_inner();
+        }
+        if let Some(p) = file.translation {
+            sc.translation = p.into_inner();
+        }
+        sc.duration = file_duration(&sc, file.duration, file.orbits)?;
         sc.validate()?;
         Ok(sc)
     }
 
-    /// Reads, parses and validates a scenario file.
+    /// Reads, parses and validates a scenario file (at most [`limits::MAX_FILE_BYTES`]).
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+        let io = |source| ScenarioError::Io {
             path: name.clone(),
             source,
-        })?;
+        };
+        let size = std::fs::metadata(path).map_err(io)?.len();
+        if size > limits::MAX_FILE_BYTES {
+            return Err(ScenarioError::Io {
+                path: name.clone(),
+                source: std::io::Error::other(format!(
+                    "the file has {size} bytes, more than the limit of 64 MiB"
+                )),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(io)?;
         Self::from_toml(&text, &name)
     }
 
-    /// Checks the run settings and the selected model's parameters (each error names its key).
+    /// Checks the run settings, their cost bounds ([`limits`]) and the selected model's
+    /// parameters (each error names its key).
     pub fn validate(&self) -> Result<(), ParamError> {
         let d = self.duration;
         if !(d.is_finite() && d > 0.0) {
             return Err(ParamError::new(
                 "duration",
-                format!("must be positive, got {d}"),
+                format!("must be positive, got {}", num(d)),
             ));
         }
-        let it = &self.integrator;
-        for (key, v) in [("integrator.rtol", it.rtol), ("integrator.atol", it.atol)] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ParamError::new(key, format!("must be positive, got {v}")));
-            }
-        }
-        if it.rtol < 1e-15 {
-            return Err(ParamError::new(
-                "integrator.rtol",
-                format!("must be at least 1e-15, got {}", it.rtol),
-            ));
-        }
-        if it.refine == 0 {
-            return Err(ParamError::new("integrator.refine", "must be at least 1"));
-        }
-        if !(it.step.is_finite() && it.step > 0.0) {
-            return Err(ParamError::new(
-                "integrator.step",
-                format!("must be positive, got {}", it.step),
-            ));
-        }
-        if it.method == Method::Rk4 && d / it.step > 1e8 {
-            return Err(ParamError::new(
-                "integrator.step",
-                "too small: more than 1e8 steps",
-            ));
-        }
-        if let Some(times) = &self.output.times {
-            if times.is_empty() {
-                return Err(ParamError::new("output.times", "must not be empty"));
-            }
-            for (i, &t) in times.iter().enumerate() {
-                if !(t.is_finite() && (0.0..=d).contains(&t)) {
-                    return Err(ParamError::new(
-                        "output.times",
-                        format!("entry {i} = {t} is outside [0, duration = {d}]"),
-                    ));
-                }
-                if i > 0 && t <= times[i - 1] {
-                    return Err(ParamError::new(
-                        "output.times",
-                        format!("must be strictly increasing (entry {i})"),
-                    ));
-                }
-            }
-        }
+        self.validate_integrator()?;
+        self.validate_output()?;
         match self.model {
             ModelKind::Spacecraft => Spacecraft::new(&self.spacecraft).map(|_| ()),
             ModelKind::Wheels => crate::wheels::Wheels::new(&self.wheels).map(|_| ()),
@@ -338,6 +337,188 @@ impl Scenario {
                 crate::translation::Translation::new(&self.translation).map(|_| ())
             }
         }
+    }
+
+    /// The integrator settings and their cost bounds.
+    fn validate_integrator(&self) -> Result<(), ParamError> {
+        let (d, it) = (self.duration, &self.integrator);
+        for (key, v) in [("integrator.rtol", it.rtol), ("integrator.atol", it.atol)] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ParamError::new(
+                    key,
+                    format!("must be positive, got {}", num(v)),
+                ));
+            }
+        }
+        if it.rtol < 1e-15 {
+            return Err(ParamError::new(
+                "integrator.rtol",
+                format!("must be at least 1e-15, got {}", num(it.rtol)),
+            ));
+        }
+        if !(1..=limits::MAX_REFINE).contains(&it.refine) {
+            return Err(ParamError::new(
+                "integrator.refine",
+                format!("must be between 1 and 1000, got {}", it.refine),
+            ));
+        }
+        if !(1..=limits::MAX_STEPS).contains(&it.max_steps) {
+            return Err(ParamError::new(
+                "integrator.max_steps",
+                format!("must be between 1 and 1e8, got {}", it.max_steps),
+            ));
+        }
+        if !(it.step.is_finite() && it.step > 0.0) {
+            return Err(ParamError::new(
+                "integrator.step",
+                format!("must be positive, got {}", num(it.step)),
+            ));
+        }
+        if it.method == Method::Rk4 {
+            if it.step > d {
+                return Err(ParamError::new(
+                    "integrator.step",
+                    format!(
+                        "{} s is longer than the run (duration {} s)",
+                        num(it.step),
+                        num(d)
+                    ),
+                ));
+            }
+            if d / it.step > limits::MAX_RK4_STEPS {
+                return Err(ParamError::new(
+                    "integrator.step",
+                    format!(
+                        "too small: {} steps, more than the limit of 1e8",
+                        num((d / it.step).ceil())
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The output times and the bound on the number of output points.
+    fn validate_output(&self) -> Result<(), ParamError> {
+        let (d, it) = (self.duration, &self.integrator);
+        let Some(times) = &self.output.times else {
+            let (points, key, why) = match it.method {
+                Method::Ode45 => (
+                    1.0 + it.refine as f64 * it.max_steps as f64,
+                    "integrator.refine",
+                    format!("refine {} × max_steps {}", it.refine, it.max_steps),
+                ),
+                Method::Dop853 => (
+                    1.0 + it.max_steps as f64,
+                    "integrator.max_steps",
+                    format!("max_steps {}", it.max_steps),
+                ),
+                Method::Rk4 => (
+                    1.0 + (d / it.step).ceil(),
+                    "integrator.step",
+                    format!("{} steps", num((d / it.step).ceil())),
+                ),
+            };
+            if points > limits::MAX_OUTPUT_POINTS {
+                return Err(ParamError::new(
+                    key,
+                    format!(
+                        "up to {} output points ({why}), more than the limit of 1e7; \
+                         give output.times or fewer steps",
+                        num(points)
+                    ),
+                ));
+            }
+            return Ok(());
+        };
+        if times.is_empty() {
+            return Err(ParamError::new("output.times", "must not be empty"));
+        }
+        if times.len() > limits::MAX_OUTPUT_TIMES {
+            return Err(ParamError::new(
+                "output.times",
+                format!("{} entries, more than the limit of 1e6", times.len()),
+            ));
+        }
+        for (i, &t) in times.iter().enumerate() {
+            if !(t.is_finite() && (0.0..=d).contains(&t)) {
+                return Err(ParamError::new(
+                    "output.times",
+                    format!(
+                        "entry {i} = {} is outside [0, duration = {}]",
+                        num(t),
+                        num(d)
+                    ),
+                ));
+            }
+            if i > 0 && t <= times[i - 1] {
+                return Err(ParamError::new(
+                    "output.times",
+                    format!(
+                        "must be strictly increasing (entry {i} = {} after {})",
+                        num(t),
+                        num(times[i - 1])
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The run's duration from the file's `duration` or `orbits` (or the model's default).
+fn file_duration(
+    sc: &Scenario,
+    duration: Option<f64>,
+    orbits: Option<f64>,
+) -> Result<f64, ParamError> {
+    match (duration, orbits) {
+        (Some(_), Some(_)) => Err(ParamError::new(
+            "orbits",
+            "give either `duration` or `orbits`, not both",
+        )),
+        (Some(d), None) => Ok(d),
+        (None, Some(n)) => {
+            if sc.model != ModelKind::Spacecraft {
+                return Err(ParamError::new(
+                    "orbits",
+                    "only the spacecraft model has an orbit",
+                ));
+            }
+            if !(n.is_finite() && n > 0.0) {
+                return Err(ParamError::new(
+                    "orbits",
+                    format!("must be positive, got {}", num(n)),
+                ));
+            }
+            Ok(n * Spacecraft::new(&sc.spacecraft)?.orbit_period())
+        }
+        (None, None) => match sc.model {
+            ModelKind::Spacecraft => Ok(Spacecraft::new(&sc.spacecraft)?.orbit_period()),
+            _ => Ok(sc.duration),
+        },
+    }
+}
+
+/// The start of the `[table]` header line at or before byte `offset` (a table's span starts at
+/// its header or at its first key, depending on the parser).
+fn header_start(text: &str, offset: usize) -> usize {
+    let mut end = offset.min(text.len());
+    while !text.is_char_boundary(end) {
+        end -= 1;
+    }
+    let mut line_end = text[end..].find('\n').map_or(text.len(), |i| end + i);
+    loop {
+        let line_start = text[..line_end].rfind('\n').map_or(0, |i| i + 1);
+        let line = &text[line_start..line_end];
+        let trimmed = line.trim_start();
+        if trimmed.starts_with('[') {
+            return line_start + (line.len() - trimmed.len());
+        }
+        if line_start == 0 {
+            return end;
+        }
+        line_end = line_start - 1;
     }
 }
 

@@ -17,7 +17,8 @@ use serde::Deserialize;
 
 use cayley_runtime::{OdeSystem, RhsError};
 
-use crate::error::{finite, finite3, non_negative, positive, spd3, ParamError};
+use crate::error::{finite, finite3, inertia3, non_negative, num, positive, ParamError};
+use crate::invariants::Conserved;
 use crate::kinematics::{
     cayley_omega, cayley_qdot, mrp_a, mrp_angle, mrp_b, mrp_dcm, mrp_dcm_column,
 };
@@ -97,12 +98,22 @@ impl Spacecraft {
     /// Validates the parameters (key names as in the scenario's `[spacecraft]` table) and builds the
     /// model with its initial state.
     pub fn new(p: &SpacecraftParams) -> Result<Self, ParamError> {
-        let (inertia, inertia_inv) = spd3("spacecraft.inertia", p.inertia)?;
+        let (inertia, inertia_inv) = inertia3("spacecraft.inertia", p.inertia)?;
         let mass = positive("spacecraft.mass", p.mass)?;
         let damping = non_negative("spacecraft.damping", p.damping)?;
         let mu_km = positive("spacecraft.mu", p.mu)?;
         let er = positive("spacecraft.earth_radius", p.earth_radius)?;
         let radius_km = positive("spacecraft.orbit_radius", p.orbit_radius)?;
+        if radius_km < er {
+            return Err(ParamError::new(
+                "spacecraft.orbit_radius",
+                format!(
+                    "{} km is inside the Earth (spacecraft.earth_radius = {} km)",
+                    num(radius_km),
+                    num(er)
+                ),
+            ));
+        }
         let inc = finite("spacecraft.inclination", p.inclination)?.to_radians();
         let raan = finite("spacecraft.raan", p.raan)?.to_radians();
         let u = finite("spacecraft.arg_latitude", p.arg_latitude)?.to_radians();
@@ -221,9 +232,50 @@ impl Spacecraft {
         rot + trans * self.meters_per_er * self.meters_per_er
     }
 
-    /// The angle of the body from LVLH (deg), 4·atan(|s'|), of the MRPs s'.
+    /// The angle of the body from LVLH (deg, in [0, 180]): the principal angle of the MRPs s',
+    /// 4·atan(|s'|) for |s'| ≤ 1 (see [`mrp_angle`]).
     pub fn angle_from_lvlh_deg(s: [f64; 3]) -> f64 {
         mrp_angle(&Vector3::from(s)).to_degrees()
+    }
+
+    /// The quantities this model conserves along a traditional state `y`, each with the size of
+    /// its terms (for a relative drift): the orbit's specific energy ½|v|² − μ/|x| (ER²/s²) and
+    /// specific angular momentum |x × v| (ER²/s) — the orbit is a two-body orbit, unaffected by
+    /// the attitude — and, without the damper, the attitude's Jacobi integral in LVLH,
+    /// h = ½ω̌ᵀJ'ω̌ − ½n²cᵀJ'c + (3/2)n²aᵀJ'a with ω̌ = ω' − nc, a = C1â1, c = C1â3 (J). (The
+    /// damper acts on the inertial rate, so with it h is not monotone and is not checked.)
+    pub fn conserved(&self, y: &[f64; 12]) -> Vec<Conserved> {
+        let x = Vector3::from_column_slice(&y[6..9]);
+        let v = Vector3::from_column_slice(&y[9..12]);
+        let (kin, pot) = (0.5 * v.dot(&v), self.mu / x.norm());
+        let mut out = vec![
+            Conserved::new("orbital energy", kin - pot, kin + pot),
+            Conserved::new(
+                "orbital angular momentum",
+                x.cross(&v).norm(),
+                x.norm() * v.norm(),
+            ),
+        ];
+        if self.damping == 0.0 {
+            let s = Vector3::new(y[0], y[1], y[2]);
+            let w = Vector3::new(y[3], y[4], y[5]);
+            let c1 = mrp_dcm(&s);
+            let (a, c) = (c1.column(0).into_owned(), c1.column(2).into_owned());
+            let n = self.mean_motion;
+            let wr = w - c * n;
+            let j = &self.inertia;
+            let terms = [
+                0.5 * wr.dot(&(j * wr)),
+                -0.5 * n * n * c.dot(&(j * c)),
+                1.5 * n * n * a.dot(&(j * a)),
+            ];
+            out.push(Conserved::new(
+                "Jacobi integral",
+                terms.iter().sum(),
+                terms.iter().map(|t| t.abs()).sum(),
+            ));
+        }
+        out
     }
 }
 

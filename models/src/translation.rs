@@ -10,6 +10,7 @@ use serde::Deserialize;
 use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite, positive, ParamError};
+use crate::invariants::Conserved;
 use crate::kinematics::cayley2_a;
 
 /// The scenario's `[translation]` table.
@@ -88,6 +89,15 @@ impl Translation {
     /// Cayley [q, ω] → traditional [x, v] with v = ω(1 + q²)/2.
     pub fn from_cayley(&self, z: &[f64; 2]) -> [f64; 2] {
         [z[0], z[1] * cayley2_a(z[0])]
+    }
+
+    /// The conserved energy ½mv² − f·(x − x(0)), J, with the size of its terms.
+    pub fn conserved(&self, y: &[f64; 2]) -> Vec<Conserved> {
+        let (kin, work) = (
+            0.5 * self.mass * y[1] * y[1],
+            self.force * (y[0] - self.initial[0]),
+        );
+        vec![Conserved::new("energy", kin - work, kin + work.abs())]
     }
 
     /// Energy ½mv² − f x (conserved), J.

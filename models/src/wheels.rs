@@ -15,7 +15,8 @@ use serde::Deserialize;
 
 use cayley_runtime::{OdeSystem, RhsError};
 
-use crate::error::{finite3, positive, spd3, ParamError};
+use crate::error::{finite3, inertia3, positive, ParamError};
+use crate::invariants::Conserved;
 use crate::kinematics::{cayley_omega, cayley_qdot, crp_a, crp_b};
 
 /// The scenario's `[wheels]` table. The defaults are the paper's case plus the project's choice of
@@ -84,7 +85,7 @@ pub struct Wheels {
 impl Wheels {
     /// Validates the parameters (keys as in the scenario's `[wheels]` table).
     pub fn new(p: &WheelsParams) -> Result<Self, ParamError> {
-        let (jb, _) = spd3("wheels.body_inertia", p.body_inertia)?;
+        let (jb, _) = inertia3("wheels.body_inertia", p.body_inertia)?;
         let ja = positive("wheels.axial_inertia", p.axial_inertia)?;
         let jt = positive("wheels.transverse_inertia", p.transverse_inertia)?;
         let u = finite3("wheels.wheel_torque", p.wheel_torque)?;
@@ -158,6 +159,33 @@ impl Wheels {
         let qa = Vector3::new(y[0], y[1], y[2]);
         let qd = crp_a(&qa) * Vector3::new(y[3], y[4], y[5]);
         [qd.x, qd.y, qd.z, y[9], y[10], y[11]]
+    }
+
+    /// The quantities this model conserves along a traditional state `y`, each with the size of
+    /// its terms. Without external torque: the magnitude of the total angular momentum
+    /// |J'ω_b + J_a θ̇| (N m s; in body axes ḣ = −ω_b × h), and T − u·(θ − θ(0)) (J; the constant
+    /// wheel torque does the work u·Δθ). With an external torque nothing is conserved.
+    pub fn conserved(&self, y: &[f64; 12]) -> Vec<Conserved> {
+        if self.external_torque != Vector3::zeros() {
+            return Vec::new();
+        }
+        let w = Vector3::new(y[3], y[4], y[5]);
+        let thd = Vector3::new(y[9], y[10], y[11]);
+        let (body, wheels) = (self.total_inertia * w, thd * self.axial);
+        let dth = Vector3::new(
+            y[6] - self.initial[6],
+            y[7] - self.initial[7],
+            y[8] - self.initial[8],
+        );
+        let (t, work) = (self.energy(y), self.wheel_torque.dot(&dth));
+        vec![
+            Conserved::new(
+                "angular momentum",
+                (body + wheels).norm(),
+                body.norm() + wheels.norm(),
+            ),
+            Conserved::new("energy minus wheel work", t - work, t.abs() + work.abs()),
+        ]
     }
 
     /// Kinetic energy T of Eq. (39), J.

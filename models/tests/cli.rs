@@ -255,7 +255,10 @@ fn compare_prints_both_differences() {
 #[test]
 fn bench_json_has_the_documented_keys() {
     let dir = temp_dir("bench");
-    let out = cayley(&["bench", "--model", "wheels", "--json"], &dir);
+    let out = cayley(
+        &["bench", "--model", "wheels", "--json", "--time", "0.01"],
+        &dir,
+    );
     assert!(
         out.status.success(),
         "{}",
