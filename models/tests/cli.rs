@@ -280,3 +280,399 @@ fn bench_json_has_the_documented_keys() {
     );
     assert!(js["machine"].is_string());
 }
+
+/// Runs `cayley` with a scenario file `s.toml` in a fresh directory; returns the directory and
+/// the output.
+fn run_file(name: &str, toml: &str, args: &[&str]) -> (PathBuf, Output) {
+    let dir = temp_dir(name);
+    std::fs::write(dir.join("s.toml"), toml).unwrap();
+    let mut all = vec!["simulate", "s.toml"];
+    all.extend_from_slice(args);
+    let out = cayley(&all, &dir);
+    (dir, out)
+}
+
+#[test]
+fn costly_settings_are_bounded_before_integrating() {
+    // Each of these would run long or exhaust memory; each must be refused at once.
+    let start = std::time::Instant::now();
+    let w = "model = \"wheels\"\nduration = 0.1\n[integrator]\n";
+    expect_input_error(
+        "refine",
+        &format!("{w}refine = 1001\n"),
+        &[],
+        "integrator.refine",
+    );
+    expect_input_error(
+        "refine-huge",
+        &format!("{w}refine = 100000000\n"),
+        &[],
+        "integrator.refine",
+    );
+    expect_input_error(
+        "max-steps",
+        &format!("{w}max_steps = 100000001\n"),
+        &[],
+        "integrator.max_steps",
+    );
+    // The worst-case number of output points of ode45 is 1 + refine·max_steps.
+    expect_input_error(
+        "points",
+        &format!("{w}refine = 20\nmax_steps = 1000000\n"),
+        &[],
+        "more than the limit of 1e7",
+    );
+    // RK4 with step 1e-4 over one orbit: 7.1e7 steps and as many output points.
+    expect_input_error(
+        "rk4-steps",
+        "model = \"spacecraft\"\n[integrator]\nmethod = \"rk4\"\nstep = 1e-4\n",
+        &[],
+        "integrator.step: up to 71210817.0 output points",
+    );
+    expect_input_error(
+        "rk4-step-option",
+        "model = \"spacecraft\"\n",
+        &["--method", "rk4", "--step", "1e-5"],
+        "--step: too small",
+    );
+    assert!(
+        start.elapsed().as_secs_f64() < 20.0,
+        "{:?}",
+        start.elapsed()
+    );
+}
+
+#[test]
+fn physically_impossible_scenarios_are_refused() {
+    expect_input_error(
+        "inside-earth",
+        "model = \"spacecraft\"\n[spacecraft]\norbit_radius = 1000.0\n",
+        &[],
+        "spacecraft.orbit_radius: 1000.0 km is inside the Earth (spacecraft.earth_radius = 6378.0 km)",
+    );
+    expect_input_error(
+        "triangle",
+        "model = \"spacecraft\"\n[spacecraft]\ninertia = [[10.0, 0.0, 0.0], [0.0, 10.0, 0.0], [0.0, 0.0, 100.0]]\n",
+        &[],
+        "spacecraft.inertia: principal moments 10.0, 10.0, 100.0 kg m² violate the triangle inequality",
+    );
+    // Rotated principal axes: the eigenvalues, not the diagonal, must obey the inequality.
+    // R diag(1, 2, 4) Rᵀ with R a rotation by 45° about z: diagonal (1.5, 1.5, 4) looks fine.
+    expect_input_error(
+        "triangle-rotated",
+        "model = \"wheels\"\n[wheels]\nbody_inertia = [[1.5, -0.5, 0.0], [-0.5, 1.5, 0.0], [0.0, 0.0, 4.0]]\n",
+        &[],
+        "wheels.body_inertia: principal moments",
+    );
+    expect_input_error(
+        "rk4-longer",
+        "model = \"spacecraft\"\n[integrator]\nmethod = \"rk4\"\nstep = 8000.0\n",
+        &[],
+        "integrator.step: 8000.0 s is longer than the run (duration 7121.081580257805 s)",
+    );
+    expect_input_error(
+        "foreign-section",
+        "model = \"wheels\"\nduration = 1.0\n\n[spacecraft]\nmass = 3.0\n",
+        &[],
+        "s.toml:4:1: spacecraft: a [spacecraft] section in a wheels scenario",
+    );
+    expect_input_error(
+        "huge-crp",
+        "model = \"wheels\"\n[wheels]\nattitude_crp = [1e300, 0.0, 0.0]\n",
+        &[],
+        "wheels.attitude_crp: [1e300, 0.0, 0.0] is too large",
+    );
+    expect_input_error(
+        "times-not-increasing",
+        "model = \"wheels\"\n[output]\ntimes = [0.0, 2.0, 2.0]\n",
+        &[],
+        "output.times: must be strictly increasing (entry 2 = 2.0 after 2.0)",
+    );
+    expect_input_error(
+        "times-decreasing-option",
+        "model = \"wheels\"\n",
+        &["--times", "0,2,1"],
+        "--times: must be strictly increasing",
+    );
+}
+
+#[test]
+fn messages_print_numbers_in_shortest_form_and_take_negative_values() {
+    let tr = "model = \"translation\"\n";
+    expect_input_error("tiny", tr, &["--rtol", "1e-20"], "got 1e-20");
+    expect_input_error(
+        "negative",
+        tr,
+        &["--rtol", "-1e-5"],
+        "--rtol: must be positive, got -1e-5",
+    );
+    expect_input_error(
+        "negative-atol",
+        tr,
+        &["--atol", "-3"],
+        "--atol: must be positive",
+    );
+    expect_input_error(
+        "negative-step",
+        tr,
+        &["--step", "-1"],
+        "--step: must be positive",
+    );
+    let (_, out) = run_file("decimal", tr, &["--rtol", "1e-20"]);
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("0.0000"));
+}
+
+fn summary_of(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn summary_fields_belong_to_the_method() {
+    let tr = "model = \"translation\"\nduration = 1.0\n";
+    let (dir, out) = run_file(
+        "rk4-fields",
+        tr,
+        &["--method", "rk4", "--step", "0.25", "--out", "o"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let js = summary_of(&dir.join("o"));
+    assert_eq!(js["step"], 0.25);
+    for k in ["rtol", "atol", "refine", "max_steps"] {
+        assert!(js.get(k).is_none(), "rk4 summary has {k}");
+    }
+    assert!(String::from_utf8_lossy(&out.stdout).contains("step 0.25 s"));
+    let (dir, out) = run_file("ode45-fields", tr, &["--out", "o"]);
+    assert!(out.status.success());
+    let js = summary_of(&dir.join("o"));
+    assert!(js.get("step").is_none(), "ode45 summary has step");
+    assert_eq!(
+        (js["rtol"].as_f64(), js["refine"].as_u64()),
+        (Some(1e-10), Some(4))
+    );
+    let out = cayley(
+        &["compare", "translation", "--method", "rk4", "--step", "0.5"],
+        &dir,
+    );
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("rk4 at step 0.5 s") && !s.contains("rtol"),
+        "{s}"
+    );
+}
+
+#[test]
+fn a_diverged_run_is_a_warning_and_exit_1_unless_allowed() {
+    // RK4 with 3 steps of 3000 s over one orbit: the orbit's energy and angular momentum drift by
+    // 7 % and 18 %.
+    let sc = "model = \"spacecraft\"\n[integrator]\nmethod = \"rk4\"\nstep = 3000.0\n";
+    let args = ["--formulation", "traditional", "--out", "o"];
+    let (dir, out) = run_file("diverged", sc, &args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("diverged") && err.contains("orbital energy"),
+        "{err}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("WARNING"));
+    let js = summary_of(&dir.join("o"));
+    assert_eq!(js["diverged"], true);
+    assert!(js["warning"]
+        .as_str()
+        .unwrap()
+        .contains("orbital angular momentum"));
+    let drift = js["invariants"][0]["relative_drift"].as_f64().unwrap();
+    assert!(drift > 0.05, "{drift}");
+    let mut allowed = args.to_vec();
+    allowed.push("--allow-divergence");
+    let out = cayley(&[&["simulate", "s.toml"][..], &allowed].concat(), &dir);
+    assert_eq!(out.status.code(), Some(0));
+    // A good run is not flagged: the paper's spacecraft drifts by about 1e-11.
+    let (dir, out) = run_file(
+        "good",
+        "model = \"spacecraft\"\norbits = 0.05\n",
+        &["--out", "o"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let js = summary_of(&dir.join("o"));
+    assert_eq!(js["diverged"], false);
+    for inv in js["invariants"].as_array().unwrap() {
+        assert!(inv["relative_drift"].as_f64().unwrap() < 1e-9, "{inv}");
+    }
+}
+
+#[test]
+fn a_bad_out_is_bad_input_before_integrating() {
+    let dir = temp_dir("bad-out");
+    std::fs::write(dir.join("file"), "x").unwrap();
+    // A spacecraft run of 10 orbits would take a while: the error must come first.
+    let start = std::time::Instant::now();
+    let out = cayley(
+        &[
+            "simulate",
+            "spacecraft",
+            "--method",
+            "dop853",
+            "--out",
+            "file",
+        ],
+        &dir,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert_eq!(
+        err.trim(),
+        "error: --out file: exists and is not a directory"
+    );
+    let out = cayley(
+        &["simulate", "translation", "--out", "/proc/cayley-out"],
+        &dir,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("--out /proc/cayley-out: cannot write there"),
+        "{err}"
+    );
+    assert!(start.elapsed().as_secs_f64() < 5.0);
+}
+
+/// The files of a directory and their contents, sorted by name.
+fn contents(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            let bytes = if e.path().is_file() {
+                std::fs::read(e.path()).unwrap()
+            } else {
+                b"<dir>".to_vec()
+            };
+            (name, bytes)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn output_of_an_earlier_run_is_replaced_consistently_or_kept_intact() {
+    let dir = temp_dir("replace");
+    let ok = |out: &Output| {
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        )
+    };
+    ok(&cayley(&["simulate", "translation", "--out", "o"], &dir));
+    std::fs::write(dir.join("o/notes.txt"), "mine").unwrap();
+    ok(&cayley(
+        &["simulate", "wheels", "--times", "0,1", "--out", "o"],
+        &dir,
+    ));
+    let names: Vec<String> = contents(&dir.join("o")).into_iter().map(|c| c.0).collect();
+    assert_eq!(
+        names,
+        [
+            "fig3_wheels_motion.svg",
+            "fig4_wheels_quasi_velocities.svg",
+            "manifest.json",
+            "notes.txt",
+            "summary.json",
+            "trajectory.csv"
+        ],
+        "the translation figure must be gone, the user's file kept"
+    );
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("o/manifest.json")).unwrap())
+            .unwrap();
+    assert_eq!(manifest["files"].as_array().unwrap().len(), 4);
+    // A run that fails while integrating (the Cayley form with RK4 steps of 3000 s meets a
+    // singular mass matrix) leaves the previous output exactly as it was, and no staging
+    // directory behind.
+    let before = contents(&dir.join("o"));
+    let sc = "model = \"spacecraft\"\n[integrator]\nmethod = \"rk4\"\nstep = 3000.0\n";
+    std::fs::write(dir.join("s.toml"), sc).unwrap();
+    let out = cayley(&["simulate", "s.toml", "--out", "o"], &dir);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(contents(&dir.join("o")), before);
+    let leftovers: Vec<String> = contents(&dir)
+        .into_iter()
+        .map(|c| c.0)
+        .filter(|n| n.contains("staging"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn a_full_disk_leaves_the_previous_output_intact() {
+    use cayley_models::outdir::OutputDir;
+    use cayley_models::output::Recorder;
+    use cayley_models::run::{simulate_into, CayleyImpl, Control, Formulation, RunError};
+    use cayley_models::scenario::{ModelKind, Scenario};
+
+    let dir = temp_dir("full").join("o");
+    let sc = Scenario::builtin(ModelKind::Translation);
+    let run = |limit: Option<u64>| -> Result<(), RunError> {
+        let mut out = OutputDir::prepare(&dir).unwrap();
+        if let Some(bytes) = limit {
+            out = out.with_write_limit(bytes);
+        }
+        let mut rec = Recorder::new(&sc, Some(&mut out))?;
+        simulate_into(
+            &sc,
+            Formulation::Cayley,
+            CayleyImpl::Generated,
+            &mut rec,
+            Control::default(),
+        )?;
+        rec.finish()?;
+        out.write("summary.json", b"{}\n")?;
+        out.commit()?;
+        Ok(())
+    };
+    run(None).unwrap();
+    let before = contents(&dir);
+    assert!(before
+        .iter()
+        .any(|c| c.0 == "trajectory.csv" && c.1.len() > 50_000));
+    // The disk fills up after 20 kB, in the middle of the CSV: the run stops with the error.
+    match run(Some(20_000)) {
+        Err(RunError::Output(e)) => assert_eq!(e.kind(), std::io::ErrorKind::StorageFull),
+        other => panic!("expected a write error, got {other:?}"),
+    }
+    // And after the CSV, while writing the summary.
+    let csv_len = before
+        .iter()
+        .find(|c| c.0 == "trajectory.csv")
+        .unwrap()
+        .1
+        .len() as u64;
+    assert!(run(Some(csv_len + 1)).is_err());
+    assert_eq!(
+        contents(&dir),
+        before,
+        "the previous output must be untouched"
+    );
+    let parent = dir.parent().unwrap();
+    assert_eq!(
+        contents(parent).len(),
+        1,
+        "no staging directory left: {:?}",
+        contents(parent).iter().map(|c| &c.0).collect::<Vec<_>>()
+    );
+}
