@@ -317,3 +317,159 @@ fn step_sequence_matches_matlabs_rules_on_a_quadrature() {
         assert!((st.y()[0] - exact(st.t())).abs() < 1e-13 * exact(st.t()));
     }
 }
+
+/// The quadrature y' = K·t⁴ of [`step_sequence_matches_matlabs_rules_on_a_quadrature`] with its
+/// closed-form error estimate: `(system, exact solution, err(t, h))` for the given tolerances.
+struct Quartic {
+    rtol: f64,
+    atol: f64,
+}
+
+const QK: f64 = 100.0;
+
+impl Quartic {
+    fn exact(t: f64) -> f64 {
+        1.0 + QK * t.powi(5) / 5.0
+    }
+
+    /// MATLAB's weighted error of a step of size h from t: h·|K h⁴ Σ E_i c_i⁴| / max(|y|, |ynew|,
+    /// AbsTol/RelTol) (the embedded pair integrates cubics exactly; Dormand–Prince nodes and
+    /// error weights E = b5 − b4 from their 1980 paper).
+    fn err(&self, t: f64, h: f64) -> f64 {
+        let c: [f64; 7] = [0.0, 0.2, 0.3, 0.8, 8.0 / 9.0, 1.0, 1.0];
+        let e = [
+            71.0 / 57600.0,
+            0.0,
+            -71.0 / 16695.0,
+            71.0 / 1920.0,
+            -17253.0 / 339200.0,
+            22.0 / 525.0,
+            -1.0 / 40.0,
+        ];
+        let sum_e_c4: f64 = (0..7).map(|i| e[i] * c[i].powi(4)).sum();
+        let wt = Self::exact(t)
+            .abs()
+            .max(Self::exact(t + h).abs())
+            .max(self.atol / self.rtol);
+        h * (QK * h.powi(4) * sum_e_c4).abs() / wt
+    }
+
+    /// MATLAB's controller (ode45.m: the first failure shrinks by max(0.1, 0.8·(rtol/err)^(1/5)),
+    /// later ones halve; after a step without failure the size grows by
+    /// 1/(1.25·(err/rtol)^(1/5)), at most 5×) on the closed-form error, from InitialStep `h0`:
+    /// `(step size, failed attempts, growth factor applied after it)` of the first `n` steps.
+    fn predict(&self, h0: f64, hmax: f64, n: usize) -> Vec<(f64, usize, f64)> {
+        let (mut t, mut absh) = (0.0f64, h0);
+        let mut out = Vec::new();
+        for _ in 0..n {
+            absh = absh.min(hmax);
+            let (mut nofailed, mut failures) = (true, 0);
+            let err = loop {
+                let err = self.err(t, absh);
+                if err <= self.rtol {
+                    break err;
+                }
+                failures += 1;
+                absh *= if nofailed {
+                    nofailed = false;
+                    0.1f64.max(0.8 * (self.rtol / err).powf(0.2))
+                } else {
+                    0.5
+                };
+            };
+            t += absh;
+            let growth = if nofailed {
+                let temp = 1.25 * (err / self.rtol).powf(0.2);
+                if temp > 0.2 {
+                    1.0 / temp
+                } else {
+                    5.0
+                }
+            } else {
+                1.0
+            };
+            out.push((absh, failures, growth));
+            absh *= growth;
+        }
+        out
+    }
+
+    /// Runs ode45 on the quadrature from InitialStep `h0` and checks every step against
+    /// `predicted` (size to 1e-9, failures exactly).
+    fn check(&self, h0: f64, tf: f64, predicted: &[(f64, usize, f64)]) {
+        let sys = FnSystem(|t: f64, _y: &[f64; 1], dy: &mut [f64; 1]| {
+            dy[0] = QK * t.powi(4);
+            Ok(())
+        });
+        let opts = Options {
+            initial_step: Some(h0),
+            ..Options::with_tolerances(self.rtol, self.atol)
+        };
+        let mut st = Ode45::new(&sys, 0.0, tf, [1.0], &opts).unwrap();
+        for (k, &(h, failures, _)) in predicted.iter().enumerate() {
+            let failed_before = st.stats().failed_steps;
+            st.step().unwrap();
+            let taken = st.t() - st.t_prev();
+            assert!((taken - h).abs() <= 1e-9 * h, "step {k}: {taken} vs {h}");
+            assert_eq!(
+                st.stats().failed_steps - failed_before,
+                failures,
+                "step {k}"
+            );
+        }
+    }
+}
+
+#[test]
+fn the_growth_limit_of_five_binds_on_small_errors() {
+    // From a tiny first step the error is ~1e-21, far below rtol, so MATLAB's growth
+    // 1/(1.25·(err/rtol)^(1/5)) would be ~100×: the limit 5 must bind step after step, until
+    // the error catches up and the formula takes over. (A limit of 4 fails here; the
+    // "at most 5×" bound of `step_size_changes_obey_matlabs_bounds` does not see it.)
+    let q = Quartic {
+        rtol: 1e-10,
+        atol: 1e-12,
+    };
+    let (h0, tf) = (1e-6, 3.0);
+    let predicted = q.predict(h0, 0.1 * tf, 10);
+    let capped = predicted.iter().take_while(|p| p.2 == 5.0).count();
+    assert!(capped >= 4, "want several capped steps: {predicted:?}");
+    assert!(
+        predicted[capped..].iter().any(|p| p.2 < 5.0 && p.2 > 1.0),
+        "want the formula to take over: {predicted:?}"
+    );
+    assert!(predicted.iter().all(|p| p.1 == 0));
+    for w in predicted[..=capped].windows(2) {
+        assert_eq!(
+            w[1].0,
+            5.0 * w[0].0,
+            "independent prediction grows by exactly 5"
+        );
+    }
+    q.check(h0, tf, &predicted);
+}
+
+#[test]
+fn the_first_retry_shrinks_by_matlabs_formula_above_the_floor() {
+    // A first step whose error is 30·rtol fails once; MATLAB retries with
+    // h·max(0.1, 0.8·(rtol/err)^(1/5)) = 0.405·h (above the 0.1 floor), which then passes with
+    // err = 0.8⁵·30·rtol/30 ≈ 0.33·rtol; after a step with a failure the size does not grow.
+    let q = Quartic {
+        rtol: 1e-10,
+        atol: 1e-12,
+    };
+    let tf = 3.0;
+    // h0 with err(0, h0) = 30·rtol (err ∝ h⁵ while |y| ≈ 1).
+    let h1 = 1e-3;
+    let h0 = h1 * (30.0 * q.rtol / q.err(0.0, h1)).powf(0.2);
+    let ratio = q.err(0.0, h0) / q.rtol;
+    assert!((ratio - 30.0).abs() < 1e-4, "{ratio}");
+    let factor = 0.8 * (1.0 / ratio).powf(0.2);
+    assert!(factor > 0.1 && factor < 0.5, "{factor}");
+    let predicted = q.predict(h0, 0.1 * tf, 4);
+    assert_eq!(predicted[0].1, 1, "{predicted:?}");
+    assert!((predicted[0].0 - factor * h0).abs() <= 1e-15 * h0);
+    assert_eq!(predicted[0].2, 1.0, "no growth after a failed step");
+    assert_eq!(predicted[1].0, predicted[0].0);
+    q.check(h0, tf, &predicted);
+}
