@@ -132,6 +132,30 @@ pub fn cayley_a(q: &Vector6<f64>) -> nalgebra::Matrix6<f64> {
 mod tests {
     use super::*;
 
+    #[test]
+    fn mrp_angle_is_the_principal_angle_of_the_dcm() {
+        // Independently: the rotation angle of a DCM is acos((tr C − 1)/2), in [0, π]. MRPs with
+        // |s| > 1 (rotations past 180° the long way) must give the short angle, never above π.
+        for (s, expect_above_half_pi) in [
+            (Vector3::new(0.1, -0.2, 0.05), false),
+            (Vector3::new(0.0, 0.0, 1.0), true),
+            (Vector3::new(0.9, 1.2, -0.4), true),
+            (Vector3::new(-3.0, 2.0, 5.0), false),
+            (Vector3::new(40.0, 0.0, 0.0), false),
+        ] {
+            let c = mrp_dcm(&s);
+            let from_dcm = ((c.trace() - 1.0) / 2.0).clamp(-1.0, 1.0).acos();
+            let a = mrp_angle(&s);
+            assert!((0.0..=std::f64::consts::PI).contains(&a), "{a}");
+            assert!((a - from_dcm).abs() < 1e-7, "s = {s:?}: {a} vs {from_dcm}");
+            assert_eq!(
+                a > std::f64::consts::FRAC_PI_2,
+                expect_above_half_pi,
+                "{s:?}"
+            );
+        }
+    }
+
     fn q_test() -> Vector6<f64> {
         Vector6::new(0.3, -0.7, 0.2, 1.1, -0.4, 0.9)
     }

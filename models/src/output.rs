@@ -551,3 +551,45 @@ pub fn write_rest(
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn point_with(trad: &[f64]) -> Point<'_> {
+        Point {
+            t: 0.0,
+            q: &[],
+            w: &[],
+            qd: &[],
+            traditional: trad,
+            energy: 0.0,
+            conserved: &[],
+        }
+    }
+
+    #[test]
+    fn a_series_hidden_under_another_is_dashed_and_named() {
+        // s'1 and s'2 both stay at zero (as in the paper's planar case); s'3 moves.
+        let items = [
+            ("a", Source::Trad(0)),
+            ("b", Source::Trad(1)),
+            ("c", Source::Trad(2)),
+        ];
+        let mut acc = PanelAcc::new("y", &items, (0.0, 1.0));
+        for k in 0..100 {
+            let x = k as f64 / 99.0;
+            acc.push(x, &point_with(&[0.0, 1e-9 * x, (7.0 * x).sin()]));
+        }
+        let panel = acc.finish();
+        let labels: Vec<&str> = panel.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["a", "b (= a)", "c"]);
+        let dashed: Vec<bool> = panel.series.iter().map(|s| s.dashed).collect();
+        assert_eq!(dashed, [false, true, false]);
+        // Series that differ by more than 1e-3 of the range stay solid and unnamed.
+        let mut acc = PanelAcc::new("y", &items[..2], (0.0, 1.0));
+        acc.push(0.0, &point_with(&[0.0, 0.0]));
+        acc.push(1.0, &point_with(&[1.0, 1.01]));
+        assert!(acc.finish().series.iter().all(|s| !s.dashed));
+    }
+}

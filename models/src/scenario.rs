@@ -571,6 +571,18 @@ mod tests {
     }
 
     #[test]
+    fn too_many_output_times_are_refused_by_their_key() {
+        let mut s = Scenario::builtin(ModelKind::Wheels);
+        let n = limits::MAX_OUTPUT_TIMES;
+        s.output.times = Some((0..n).map(|i| 10.0 * i as f64 / n as f64).collect());
+        assert!(s.validate().is_ok());
+        s.output.times = Some((0..=n).map(|i| 10.0 * i as f64 / (n + 1) as f64).collect());
+        let e = s.validate().unwrap_err();
+        assert_eq!(e.key, "output.times");
+        assert_eq!(e.message, "1000001 entries, more than the limit of 1e6");
+    }
+
+    #[test]
     fn orbits_and_errors() {
         let s = Scenario::from_toml("model = \"spacecraft\"\norbits = 2.0\n", "x").unwrap();
         assert!((s.duration - 2.0 * 7121.081580257805).abs() < 1e-8);

@@ -53,3 +53,56 @@ fn jacobi_integral_is_conserved_without_damping() {
         );
     }
 }
+
+#[test]
+fn the_models_conserved_quantities_match_this_jacobi_integral_and_are_conserved() {
+    // `Spacecraft::conserved` (what the CLI's divergence check follows) against the independent
+    // `jacobi` above and the two-body integrals written here, along an undamped run.
+    let params = SpacecraftParams {
+        damping: 0.0,
+        attitude_mrp: [0.05, -0.1, -0.2],
+        rate_lvlh: [2e-4, -1e-4, 3e-4],
+        ..SpacecraftParams::default()
+    };
+    let (sc, h) = run(params.clone(), Formulation::Cayley);
+    let mut s = Scenario::builtin(ModelKind::Spacecraft);
+    s.spacecraft = params;
+    s.integrator.method = Method::Dop853;
+    let tr = simulate(&s, Formulation::Cayley).unwrap();
+    let y0 = &tr.traditional[0];
+    let c0 = sc.conserved(y0.as_slice().try_into().unwrap());
+    assert_eq!(
+        c0.iter().map(|c| c.name).collect::<Vec<_>>(),
+        [
+            "orbital energy",
+            "orbital angular momentum",
+            "Jacobi integral"
+        ]
+    );
+    assert!(
+        (c0[2].value - h[0]).abs() <= 1e-12 * h[0].abs(),
+        "{} vs {}",
+        c0[2].value,
+        h[0]
+    );
+    let x = Vector3::new(y0[6], y0[7], y0[8]);
+    let v = Vector3::new(y0[9], y0[10], y0[11]);
+    let energy = 0.5 * v.norm_squared() - sc.mu / x.norm();
+    assert!((c0[0].value - energy).abs() <= 1e-14 * energy.abs());
+    assert!((c0[1].value - x.cross(&v).norm()).abs() <= 1e-14 * x.cross(&v).norm());
+    for y in &tr.traditional {
+        let c = sc.conserved(y.as_slice().try_into().unwrap());
+        for (a, b) in c.iter().zip(&c0) {
+            assert!(
+                (a.value - b.value).abs() < 1e-9 * b.scale,
+                "{}: {} vs {}",
+                a.name,
+                a.value,
+                b.value
+            );
+        }
+    }
+    // With the damper the Jacobi integral is not conserved, so it is not offered.
+    let damped = Spacecraft::new(&SpacecraftParams::default()).unwrap();
+    assert_eq!(damped.conserved(&damped.initial).len(), 2);
+}
