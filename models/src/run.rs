@@ -180,7 +180,7 @@ impl<'a, St> Monitored<'a, St> {
         let mut err = std::io::stderr().lock();
         let _ = write!(
             err,
-            "\r  t = {:.6e} s of {:.6e} s ({:.0} %), {steps} steps, {:.0} s",
+            "\r  t = {:.1} s of {:.1} s ({:.0} %), {steps} steps, {:.0} s",
             t,
             tf,
             100.0 * t / tf,

@@ -676,3 +676,44 @@ fn a_full_disk_leaves_the_previous_output_intact() {
         contents(parent).iter().map(|c| &c.0).collect::<Vec<_>>()
     );
 }
+
+/// Unmounts a tmpfs when dropped.
+struct Mounted(PathBuf);
+
+impl Drop for Mounted {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_real_full_disk_leaves_the_previous_output_intact() {
+    // A 400 kB tmpfs holds the translation's output (124 kB) but not the spacecraft's (700 kB).
+    // Mounting needs root with CAP_SYS_ADMIN; elsewhere the test says so and passes (the
+    // injected full disk of `a_full_disk_leaves_the_previous_output_intact` still runs).
+    let dir = temp_dir("tmpfs");
+    let small = dir.join("small");
+    std::fs::create_dir_all(&small).unwrap();
+    let mounted = Command::new("mount")
+        .args(["-t", "tmpfs", "-o", "size=400k", "tmpfs"])
+        .arg(&small)
+        .output();
+    if !mounted.is_ok_and(|o| o.status.success()) {
+        eprintln!("skipped: cannot mount a tmpfs here");
+        return;
+    }
+    let _guard = Mounted(small.clone());
+    let out = cayley(&["simulate", "translation", "--out", "small/o"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let before = contents(&small.join("o"));
+    let out = cayley(&["simulate", "spacecraft", "--out", "small/o"], &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("No space left on device"), "{err}");
+    assert_eq!(contents(&small.join("o")), before);
+    assert_eq!(contents(&small).len(), 1, "no staging directory left");
+}
