@@ -11,7 +11,9 @@
 //!   names) that this run did not write are removed, so no stale figure of another model stays
 //!   beside the new ones. Other files in `DIR` are left alone.
 //!
-//! [`OutputDir::with_write_limit`] simulates a full disk (for tests).
+//! An interrupted run (killed, Ctrl-C) leaves only its staging directory behind, which the next
+//! run into the same `--out` removes. [`OutputDir::with_write_limit`] simulates a full disk (for
+//! tests).
 
 use std::cell::Cell;
 use std::fs::File;
@@ -122,7 +124,10 @@ impl OutputDir {
         let pid = std::process::id();
         let (staging, existed) = match std::fs::metadata(target) {
             Ok(m) if !m.is_dir() => return Err(OutDirError::NotADirectory(shown)),
-            Ok(_) => (target.join(format!(".cayley-staging-{pid}")), true),
+            Ok(_) => {
+                remove_stale_staging(target, ".cayley-staging-");
+                (target.join(format!(".cayley-staging-{pid}")), true)
+            }
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
                 let name = target
                     .file_name()
@@ -132,8 +137,9 @@ impl OutputDir {
                     _ => PathBuf::from("."),
                 };
                 std::fs::create_dir_all(&parent).map_err(not_writable)?;
-                let staging_name = format!(".{}.cayley-staging-{pid}", name.to_string_lossy());
-                (parent.join(staging_name), false)
+                let prefix = format!(".{}.cayley-staging-", name.to_string_lossy());
+                remove_stale_staging(&parent, &prefix);
+                (parent.join(format!("{prefix}{pid}")), false)
             }
             Err(e) => return Err(not_writable(e)),
         };
@@ -211,7 +217,6 @@ impl OutputDir {
         }
         self.committed = true;
         std::fs::remove_dir_all(&self.staging)?;
-        remove_stale_staging(&self.target);
         Ok(())
     }
 }
@@ -242,16 +247,20 @@ fn previous_files(dir: &Path) -> Vec<String> {
     listed.unwrap_or_else(|| KNOWN_FILES.iter().map(|s| s.to_string()).collect())
 }
 
-/// Removes staging directories that interrupted runs left in `dir`.
-fn remove_stale_staging(dir: &Path) {
+/// Removes the staging directories named `prefix` + PID in `dir` that interrupted runs left (on
+/// Linux only those whose process is gone, so a concurrent run is not disturbed).
+fn remove_stale_staging(dir: &Path, prefix: &str) {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return;
     };
+    let me = std::process::id().to_string();
     for e in entries.flatten() {
-        if e.file_name()
-            .to_string_lossy()
-            .starts_with(".cayley-staging-")
-        {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(pid) = name.strip_prefix(prefix) else {
+            continue;
+        };
+        let alive = Path::new("/proc").join(pid).exists() && Path::new("/proc/self").exists();
+        if pid != me && !alive && pid.bytes().all(|b| b.is_ascii_digit()) {
             let _ = std::fs::remove_dir_all(e.path());
         }
     }

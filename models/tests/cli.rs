@@ -717,3 +717,28 @@ fn a_real_full_disk_leaves_the_previous_output_intact() {
     assert_eq!(contents(&small.join("o")), before);
     assert_eq!(contents(&small).len(), 1, "no staging directory left");
 }
+
+#[test]
+fn staging_left_by_an_interrupted_run_is_removed_by_the_next() {
+    // As if a run with a PID that no longer exists had been killed while writing, once into a new
+    // and once into an existing directory.
+    let dir = temp_dir("interrupted");
+    let dead = "4294967295";
+    std::fs::create_dir_all(dir.join(format!(".o.cayley-staging-{dead}"))).unwrap();
+    let out = cayley(&["simulate", "translation", "--out", "o"], &dir);
+    assert!(out.status.success());
+    std::fs::create_dir_all(dir.join(format!("o/.cayley-staging-{dead}"))).unwrap();
+    let out = cayley(&["simulate", "translation", "--out", "o"], &dir);
+    assert!(out.status.success());
+    let names = |d: &Path| -> Vec<String> { contents(d).into_iter().map(|c| c.0).collect() };
+    assert_eq!(names(&dir), ["o"]);
+    assert_eq!(
+        names(&dir.join("o")),
+        [
+            "manifest.json",
+            "summary.json",
+            "trajectory.csv",
+            "translation.svg"
+        ]
+    );
+}
