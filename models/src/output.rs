@@ -63,8 +63,8 @@ impl Source {
     }
 }
 
-/// One panel being accumulated: decimated series, and the largest difference between each pair
-/// of its series (to tell coincident series apart).
+/// One panel being accumulated: decimated series, and the largest and the mean difference
+/// between each pair of its series (to tell coincident series apart).
 struct PanelAcc {
     y_label: &'static str,
     labels: Vec<&'static str>,
@@ -72,6 +72,9 @@ struct PanelAcc {
     series: Vec<Decimator>,
     /// `max_diff[j][i]` for i < j: max |y_j − y_i|.
     max_diff: Vec<Vec<f64>>,
+    /// `sum_diff[j][i]` for i < j: Σ |y_j − y_i| over the points.
+    sum_diff: Vec<Vec<f64>>,
+    points: usize,
     lo: f64,
     hi: f64,
 }
@@ -87,12 +90,15 @@ impl PanelAcc {
                 .map(|_| Decimator::new(x_range.0, x_range.1, DECIMATION_COLUMNS))
                 .collect(),
             max_diff: (0..items.len()).map(|j| vec![0.0; j]).collect(),
+            sum_diff: (0..items.len()).map(|j| vec![0.0; j]).collect(),
+            points: 0,
             lo: f64::INFINITY,
             hi: f64::NEG_INFINITY,
         }
     }
 
     fn push(&mut self, x: f64, p: &Point<'_>) {
+        self.points += 1;
         let ys: Vec<f64> = self.sources.iter().map(|s| s.value(p)).collect();
         for (j, &y) in ys.iter().enumerate() {
             self.series[j].push(x, y);
@@ -102,30 +108,37 @@ impl PanelAcc {
             }
             for (i, &yi) in ys[..j].iter().enumerate() {
                 let d = (y - yi).abs();
+                let d = if d.is_nan() { f64::INFINITY } else { d };
                 let m = &mut self.max_diff[j][i];
-                *m = if d.is_nan() { f64::INFINITY } else { m.max(d) };
+                *m = m.max(d);
+                self.sum_diff[j][i] += d;
             }
         }
     }
 
-    /// The panel; a series within 1e-3 of the panel's range of an earlier one (well under a
-    /// pixel) is dashed and its legend names the series it covers.
+    /// The panel. A series that would hide an earlier one is dashed, and its legend names the
+    /// series it covers: "(= a)" when they never differ by more than 1e-3 of the panel's range,
+    /// "(≈ a)" when they differ by less than 1/150 of it (under a pixel) on average.
     fn finish(self) -> Panel {
-        let tol = 1e-3 * (self.hi - self.lo).max(0.0);
+        let range = (self.hi - self.lo).max(0.0);
+        let n = self.points.max(1) as f64;
         let labels = self.labels.clone();
         let series = self
             .series
             .into_iter()
             .enumerate()
             .map(|(j, d)| {
-                let under = (0..j).find(|&i| self.max_diff[j][i] <= tol);
+                let same = (0..j).find(|&i| self.max_diff[j][i] <= 1e-3 * range);
+                let near = (0..j).find(|&i| self.sum_diff[j][i] / n <= range / 150.0);
+                let label = match (same, near) {
+                    (Some(i), _) => format!("{} (= {})", labels[j], labels[i]),
+                    (None, Some(i)) => format!("{} (≈ {})", labels[j], labels[i]),
+                    (None, None) => labels[j].to_string(),
+                };
                 Series {
-                    label: match under {
-                        Some(i) => format!("{} (= {})", labels[j], labels[i]),
-                        None => labels[j].to_string(),
-                    },
+                    label,
                     points: d.finish(),
-                    dashed: under.is_some(),
+                    dashed: same.or(near).is_some(),
                 }
             })
             .collect();
@@ -586,10 +599,17 @@ mod tests {
         assert_eq!(labels, ["a", "b (= a)", "c"]);
         let dashed: Vec<bool> = panel.series.iter().map(|s| s.dashed).collect();
         assert_eq!(dashed, [false, true, false]);
-        // Series that differ by more than 1e-3 of the range stay solid and unnamed.
-        let mut acc = PanelAcc::new("y", &items[..2], (0.0, 1.0));
-        acc.push(0.0, &point_with(&[0.0, 0.0]));
-        acc.push(1.0, &point_with(&[1.0, 1.01]));
-        assert!(acc.finish().series.iter().all(|s| !s.dashed));
+        // Series 1 % of the range apart at one point only: near on average, dashed "≈"; series
+        // apart by 10 % throughout stay solid and unnamed.
+        let mut acc = PanelAcc::new("y", &items, (0.0, 1.0));
+        for k in 0..100 {
+            let x = k as f64 / 99.0;
+            let bump = if k == 50 { 0.01 } else { 0.0 };
+            acc.push(x, &point_with(&[x, x + bump, x + 0.1]));
+        }
+        let panel = acc.finish();
+        let labels: Vec<&str> = panel.series.iter().map(|s| s.label.as_str()).collect();
+        assert_eq!(labels, ["a", "b (≈ a)", "c"]);
+        assert!(panel.series[1].dashed && !panel.series[2].dashed);
     }
 }
