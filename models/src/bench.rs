@@ -162,10 +162,12 @@ const MIN_ROUNDS: usize = 21;
 
 /// Measures the cases round-robin, one batch of each per round, until every case has been
 /// measured for `seconds` (batches of about 1 ms, shorter for short measurements so that there
-/// are at least [`MIN_ROUNDS`] rounds): `(median ns, spread)` per case.
+/// are at least [`MIN_ROUNDS`] rounds): `(median ns, spread)` per case. Each batch's size is set
+/// from the case's previous batch, so a batch slowed down by another process does not leave the
+/// case with tiny batches (and the other cases waiting through many more rounds).
 fn measure(cases: &[&dyn Bench], seconds: f64) -> Vec<(f64, f64)> {
     let target_ns = (seconds * 1e9 / MIN_ROUNDS as f64).min(1e6);
-    let sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(target_ns)).collect();
+    let mut sizes: Vec<usize> = cases.iter().map(|c| c.calibrate(target_ns)).collect();
     let mut samples = vec![Vec::new(); cases.len()];
     let mut spent = vec![0.0f64; cases.len()];
     let mut rounds = 0;
@@ -174,6 +176,12 @@ fn measure(cases: &[&dyn Bench], seconds: f64) -> Vec<(f64, f64)> {
             let per = c.batch(sizes[k]);
             spent[k] += per * sizes[k] as f64;
             samples[k].push(per);
+            let median_so_far = {
+                let mut recent: Vec<f64> = samples[k].iter().rev().take(9).copied().collect();
+                recent.sort_by(f64::total_cmp);
+                recent[recent.len() / 2]
+            };
+            sizes[k] = ((target_ns / median_so_far.max(0.1)) as usize).clamp(1, 1 << 24);
         }
         rounds += 1;
     }
