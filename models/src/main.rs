@@ -16,8 +16,8 @@ use cayley_models::error::num;
 use cayley_models::outdir::OutputDir;
 use cayley_models::output::{self, Recorder, RunInfo};
 use cayley_models::run::{
-    differences, implementation_name, simulate_into, simulate_with, CayleyImpl, Control,
-    Formulation, RunError,
+    implementation_name, simulate_into, CayleyImpl, Control, Formulation, QwCompare, QwStore,
+    RunError,
 };
 use cayley_models::scenario::{Method, ModelKind, Scenario};
 
@@ -245,9 +245,20 @@ fn compare(run: &RunArgs) -> Result<(), Failure> {
     if sc.output.times.is_none() {
         sc.output.times = Some((0..=100).map(|i| sc.duration * i as f64 / 100.0).collect());
     }
-    let a = simulate_with(&sc, Formulation::Cayley, run.cayley_impl)?;
-    let b = simulate_with(&sc, Formulation::Traditional, run.cayley_impl)?;
-    let (dq, rq, dw, rw) = differences(&a, &b);
+    // Streamed: the Cayley run keeps only q and ω; the traditional run is compared point by
+    // point.
+    let ctl = Control::for_terminal();
+    let mut a = QwStore::default();
+    let sa = simulate_into(&sc, Formulation::Cayley, run.cayley_impl, &mut a, ctl)?;
+    let mut cmp = QwCompare::new(&a);
+    let sb = simulate_into(
+        &sc,
+        Formulation::Traditional,
+        run.cayley_impl,
+        &mut cmp,
+        ctl,
+    )?;
+    let (dq, rq, dw, rw) = cmp.result();
     let it = &sc.integrator;
     let settings = match it.method {
         cayley_models::scenario::Method::Rk4 => format!("step {} s", num(it.step)),
@@ -256,16 +267,13 @@ fn compare(run: &RunArgs) -> Result<(), Failure> {
     println!(
         "{}: Cayley form ({}) vs traditional, {} at {settings}, {} output times",
         sc.model.name(),
-        a.implementation,
+        implementation_name(Formulation::Cayley, run.cayley_impl),
         it.method.name(),
         a.t.len()
     );
     println!(
         "  steps: Cayley {} accepted / {} evaluations, traditional {} / {}",
-        a.stats.accepted_steps,
-        a.stats.function_evaluations,
-        b.stats.accepted_steps,
-        b.stats.function_evaluations
+        sa.accepted_steps, sa.function_evaluations, sb.accepted_steps, sb.function_evaluations
     );
     println!("  largest difference in q: {dq:.3e} (relative {rq:.3e})");
     println!("  largest difference in ω: {dw:.3e} (relative {rw:.3e})");

@@ -630,3 +630,75 @@ pub fn differences(a: &Trajectory, b: &Trajectory) -> (f64, f64, f64, f64) {
     let (dw, rw) = d(&a.w, &b.w);
     (dq, rq, dw, rw)
 }
+
+/// The q and ω of a run, flat (M values per point): the first half of a streamed comparison,
+/// 2M numbers per point instead of a whole [`Trajectory`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct QwStore {
+    /// Output times.
+    pub t: Vec<f64>,
+    /// q of every point, concatenated.
+    pub q: Vec<f64>,
+    /// ω of every point, concatenated.
+    pub w: Vec<f64>,
+}
+
+impl PointSink for QwStore {
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
+        self.t.push(p.t);
+        self.q.extend_from_slice(p.q);
+        self.w.extend_from_slice(p.w);
+        Ok(())
+    }
+}
+
+/// The second half of a streamed comparison: compares each point of a run with the stored one
+/// at the same index; [`QwCompare::result`] gives what [`differences`] gives for trajectories.
+#[derive(Debug, Clone, PartialEq)]
+pub struct QwCompare<'a> {
+    stored: &'a QwStore,
+    next: usize,
+    /// (max|Δq|, max|q|, max|Δω|, max|ω|).
+    acc: [f64; 4],
+}
+
+impl<'a> QwCompare<'a> {
+    /// A comparison against `stored`.
+    pub fn new(stored: &'a QwStore) -> Self {
+        Self {
+            stored,
+            next: 0,
+            acc: [0.0; 4],
+        }
+    }
+
+    /// `(max|Δq|, max|Δq|/max|q|, max|Δω|, max|Δω|/max|ω|)` over the points compared.
+    pub fn result(&self) -> (f64, f64, f64, f64) {
+        let rel = |d: f64, v: f64| if v > 0.0 { d / v } else { d };
+        let [dq, vq, dw, vw] = self.acc;
+        (dq, rel(dq, vq), dw, rel(dw, vw))
+    }
+}
+
+impl PointSink for QwCompare<'_> {
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
+        let m = p.q.len();
+        let k = self.next;
+        self.next += 1;
+        let (Some(q), Some(w)) = (
+            self.stored.q.get(k * m..(k + 1) * m),
+            self.stored.w.get(k * m..(k + 1) * m),
+        ) else {
+            return Err(std::io::Error::other(
+                "the runs have different output points",
+            ));
+        };
+        for (slot, (x, y)) in [(0, (q, p.q)), (2, (w, p.w))] {
+            for (a, b) in x.iter().zip(y) {
+                self.acc[slot] = self.acc[slot].max((a - b).abs());
+                self.acc[slot + 1] = self.acc[slot + 1].max(a.abs()).max(b.abs());
+            }
+        }
+        Ok(())
+    }
+}

@@ -62,3 +62,32 @@ fn wheel_formulations_agree_over_ten_seconds() {
     check(ModelKind::Wheels, CayleyImpl::Generated);
     check(ModelKind::Wheels, CayleyImpl::Generic);
 }
+
+#[test]
+fn the_streamed_comparison_equals_the_collected_one() {
+    use cayley_models::run::{differences, simulate_into, Control, QwCompare, QwStore};
+    let mut sc = Scenario::builtin(ModelKind::Wheels);
+    sc.output.times = Some((0..=20).map(|i| 0.5 * i as f64).collect());
+    let a = simulate_with(&sc, Formulation::Cayley, CayleyImpl::Generated).unwrap();
+    let b = simulate_with(&sc, Formulation::Traditional, CayleyImpl::Generated).unwrap();
+    let mut store = QwStore::default();
+    let (f, imp, ctl) = (
+        Formulation::Cayley,
+        CayleyImpl::Generated,
+        Control::default(),
+    );
+    simulate_into(&sc, f, imp, &mut store, ctl).unwrap();
+    let mut cmp = QwCompare::new(&store);
+    simulate_into(&sc, Formulation::Traditional, imp, &mut cmp, ctl).unwrap();
+    let expected = differences(&a, &b);
+    assert_eq!(cmp.result(), expected);
+    assert!(expected.0 > 0.0 && expected.2 > 0.0, "{expected:?}");
+    // A stored run shorter than the compared one is an error, not a silent partial comparison.
+    let short = QwStore {
+        t: store.t[..3].to_vec(),
+        q: store.q[..18].to_vec(),
+        w: store.w[..18].to_vec(),
+    };
+    let mut cmp = QwCompare::new(&short);
+    assert!(simulate_into(&sc, Formulation::Traditional, imp, &mut cmp, ctl).is_err());
+}
