@@ -72,9 +72,9 @@ impl ChainRef {
     fn potential<D: DualNum<f64> + Copy>(&self, q: &[D]) -> D {
         let mut y = D::from(0.0);
         let mut v = D::from(0.0);
-        for k in 0..self.m.len() {
-            y -= q[k].cos() * self.l[k];
-            v += y * (self.m[k] * self.g);
+        for ((qk, lk), mk) in q.iter().zip(&self.l).zip(&self.m) {
+            y -= qk.cos() * *lk;
+            v += y * (mk * self.g);
         }
         v
     }
@@ -871,7 +871,60 @@ fn corpus_report() {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The 10-link chain through the proc-macro front end: same text as build.rs writes for the file.
+// Chains through the proc-macro front end: the same text as build.rs writes for the files.
+
+/// The macro's chain `$ty` (in scope) and the file's (`crate::$file`) give bit-identical `rhs`,
+/// `lagrange_rhs`, q̇ and T at 50 random states: the two front ends generate the same code.
+macro_rules! macro_equals_file {
+    ($file:ident, $ty:ident, $params:ident, $n:literal) => {{
+        use crate::{uniform, ChaCha8Rng, ChainRef, SeedableRng, PI};
+        const M: usize = $ty::M;
+        let mut rng = ChaCha8Rng::seed_from_u64(10_000 + $n);
+        for _ in 0..crate::STATES {
+            let r = ChainRef::random(&mut rng, $n);
+            let (m, l) = (r.m[..].try_into().unwrap(), r.l[..].try_into().unwrap());
+            let a = $ty::new($params { m, l, g: r.g }, Default::default());
+            let b =
+                crate::$file::$ty::new(crate::$file::$params { m, l, g: r.g }, Default::default());
+            let y: [f64; 2 * M] = uniform(&mut rng, 2 * M, -PI, PI).try_into().unwrap();
+            let (mut da, mut db) = ([0.0; 2 * M], [1.0; 2 * M]);
+            a.rhs(0.0, &y, &mut da).unwrap();
+            b.rhs(0.0, &y, &mut db).unwrap();
+            assert_eq!(da, db, "rhs");
+            a.lagrange_rhs(0.0, &y, &mut da).unwrap();
+            b.lagrange_rhs(0.0, &y, &mut db).unwrap();
+            assert_eq!(da, db, "lagrange_rhs");
+            let (q, w): ([f64; M], [f64; M]) =
+                (y[..M].try_into().unwrap(), y[M..].try_into().unwrap());
+            assert_eq!(a.qdot_from_omega(&q, &w), b.qdot_from_omega(&q, &w), "q̇");
+            assert_eq!(a.kinetic_energy(&q, &w), b.kinetic_energy(&q, &w), "T");
+        }
+    }};
+}
+
+mod chain3_macro {
+    use cayley_macros::cayley_model;
+
+    cayley_model! {
+        /// Planar pendulum chain of 3 point masses on massless links (absolute angles from the downward vertical).
+        pub struct Chain3;
+        coords: [th1, th2, th3];
+        params: { m: Vec3, l: Vec3, g: f64 }
+        let p1 = l[0] * vec(sin(th1), -cos(th1));
+        let v1 = der(p1);
+        let p2 = p1 + l[1] * vec(sin(th2), -cos(th2));
+        let v2 = der(p2);
+        let p3 = p2 + l[2] * vec(sin(th3), -cos(th3));
+        let v3 = der(p3);
+        kinetic_energy: 0.5 * (m[0] * dot(v1, v1) + m[1] * dot(v2, v2) + m[2] * dot(v3, v3));
+        forces: vec(-g * l[0] * sin(th1) * (m[0] + m[1] + m[2]), -g * l[1] * sin(th2) * (m[1] + m[2]), -g * l[2] * sin(th3) * (m[2]));
+    }
+
+    #[test]
+    fn chain3_macro_equals_file() {
+        macro_equals_file!(chain3, Chain3, Chain3Params, 3);
+    }
+}
 
 #[cfg(corpus_chain10)]
 mod chain10_macro {
@@ -906,29 +959,8 @@ mod chain10_macro {
         forces: vec(-g * l[0] * sin(th1) * (m[0] + m[1] + m[2] + m[3] + m[4] + m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[1] * sin(th2) * (m[1] + m[2] + m[3] + m[4] + m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[2] * sin(th3) * (m[2] + m[3] + m[4] + m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[3] * sin(th4) * (m[3] + m[4] + m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[4] * sin(th5) * (m[4] + m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[5] * sin(th6) * (m[5] + m[6] + m[7] + m[8] + m[9]), -g * l[6] * sin(th7) * (m[6] + m[7] + m[8] + m[9]), -g * l[7] * sin(th8) * (m[7] + m[8] + m[9]), -g * l[8] * sin(th9) * (m[8] + m[9]), -g * l[9] * sin(th10) * (m[9]));
     }
 
-    /// The macro's and the file's Chain10 give bit-identical `rhs`, `lagrange_rhs`, T and q̇ at
-    /// 50 random states (the two front ends are one core: the same code).
     #[test]
     fn chain10_macro_equals_file() {
-        use super::{chain10 as file, uniform, ChaCha8Rng, ChainRef, SeedableRng, PI};
-        let mut rng = ChaCha8Rng::seed_from_u64(10_010);
-        for _ in 0..super::STATES {
-            let r = ChainRef::random(&mut rng, 10);
-            let (m, l) = (r.m[..].try_into().unwrap(), r.l[..].try_into().unwrap());
-            let a = Chain10::new(Chain10Params { m, l, g: r.g }, Chain10Inputs {});
-            let b = file::Chain10::new(file::Chain10Params { m, l, g: r.g }, Default::default());
-            let y: [f64; 20] = uniform(&mut rng, 20, -PI, PI).try_into().unwrap();
-            let (mut da, mut db) = ([0.0; 20], [1.0; 20]);
-            a.rhs(0.0, &y, &mut da).unwrap();
-            b.rhs(0.0, &y, &mut db).unwrap();
-            assert_eq!(da, db, "rhs");
-            a.lagrange_rhs(0.0, &y, &mut da).unwrap();
-            b.lagrange_rhs(0.0, &y, &mut db).unwrap();
-            assert_eq!(da, db, "lagrange_rhs");
-            let (q, w): ([f64; 10], [f64; 10]) =
-                (y[..10].try_into().unwrap(), y[10..].try_into().unwrap());
-            assert_eq!(a.qdot_from_omega(&q, &w), b.qdot_from_omega(&q, &w));
-            assert_eq!(a.kinetic_energy(&q, &w), b.kinetic_energy(&q, &w));
-        }
+        macro_equals_file!(chain10, Chain10, Chain10Params, 10);
     }
 }
