@@ -32,10 +32,8 @@ use crate::emit::c::{self as cemit, COptions};
 use crate::emit::rust::{self as remit, RustOptions};
 use crate::emit::EmitError;
 use crate::kinematics::{self, Item, KinematicsError};
-use crate::model::{compile_model, BuildErrors, ModelErrors};
+use crate::model::{compile_model_with, BuildErrors, ModelErrors};
 use crate::program::{OpCounts, Program};
-use proc_macro2::TokenStream;
-use quote::quote;
 use std::path::{Path, PathBuf};
 
 /// Errors of the builder.
@@ -135,17 +133,6 @@ impl KinematicsJob {
         let fns = kinematics::functions(n, &self.items)?;
         let stem = self.file_stem();
         let rs_name = format!("{stem}.rs");
-        let mut items = TokenStream::new();
-        let nl = proc_macro2::Literal::usize_unsuffixed(n);
-        let ml = proc_macro2::Literal::usize_unsuffixed(m);
-        let ndoc = " The dimension N of the rotation.";
-        let mdoc = " The number of coordinates M = N(N−1)/2.";
-        items.extend(quote! {
-            #[doc = #ndoc]
-            pub const N: usize = #nl;
-            #[doc = #mdoc]
-            pub const M: usize = #ml;
-        });
         let fused: Vec<Option<Program>> = fns
             .iter()
             .map(|f| remit::fma_program(&f.program, opts))
@@ -166,7 +153,10 @@ impl KinematicsJob {
             "Indices are 0-based: q[j] is the paper's q_(j+1).",
         ];
         let mut text = remit::header(&description, &preamble);
-        text.push_str(&remit::format_items(items)?);
+        text.push_str(&format!(
+            "/// The dimension N of the rotation.\npub const N: usize = {n};\n\
+             /// The number of coordinates M = N(N−1)/2.\npub const M: usize = {m};\n"
+        ));
         let rust_fns: Vec<_> = fns
             .iter()
             .zip(&fused)
@@ -277,7 +267,7 @@ impl Job {
                 report.functions.extend(fns);
             }
             Job::Model(path) => {
-                let compiled = compile_model(path).map_err(JobError::Model)?;
+                let compiled = compile_model_with(path, opts).map_err(JobError::Model)?;
                 report
                     .functions
                     .extend(compiled.generated.functions.iter().map(|f| FunctionReport {
@@ -368,8 +358,9 @@ impl Builder {
         self
     }
 
-    /// Longest straight-line function body before splitting (see
-    /// [`RustOptions::max_instrs_per_fn`]).
+    /// Longest straight-line function body before splitting, for every job: kinematics and
+    /// model files alike, fused right-hand sides included (see
+    /// [`RustOptions::max_instrs_per_fn`]; default 1500 statements).
     pub fn max_instrs_per_fn(mut self, n: usize) -> Self {
         self.rust.max_instrs_per_fn = n;
         self
