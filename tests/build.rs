@@ -501,10 +501,7 @@ const CHAIN_LINKS: &[usize] = &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 1
 /// parts bind `w` twice (issue 11, item 1, being fixed on main): every chain from 7 links
 /// (N = 5) on. They are still generated (and
 /// timed) but neither included nor tested; remove entries as the emitter fix lands.
-const NEEDS_EMITTER_FIX: &[&str] = &[
-    "chain7", "chain8", "chain9", "chain10", "chain11", "chain12", "chain13", "chain14", "chain15",
-    "chain21",
-];
+const NEEDS_EMITTER_FIX: &[&str] = &[];
 
 /// The model text of a planar chain of `n` point masses `m[k]` on massless links of length `l[k]`
 /// hanging from a fixed pivot, gravity `g` along −y. Absolute angles: `thk` is link k's angle

@@ -119,15 +119,30 @@ pub fn check_state<const D: usize, G: Generated<D>, R: LagrangianModel>(
     let w = omega_from_qdot(q, qd).unwrap();
     let y = join::<D>(q, w.as_slice());
     let mut dy = [0.0; D];
+    // Either code loses up to about cond(J)·cond(A)·ε (the solve with J, then ω̇ = A⁻¹(…)): the
+    // tolerance is 1e-12 up to cond(J)·cond(A) = 1e-12/ε ≈ 4500 and that bound beyond (the long
+    // chains at angles up to π), never looser than 1e-10.
+    let cond_of = |m: DMatrix<f64>| {
+        let sv = m.singular_values();
+        sv.max() / sv.min()
+    };
+    let cond = cond_of(padded.mass_matrix::<f64>(q)) * cond_of(rf::a_matrix(q).unwrap());
+    let tol = TOL.max(cond * f64::EPSILON);
+    assert!(
+        tol <= 1e-10,
+        "{name}: cond(J)·cond(A) = {cond:e}: no meaningful comparison"
+    );
     OdeSystem::rhs(gen, t, &y, &mut dy).unwrap();
     let (qdot_ref, wdot_ref) = cayley_rhs(&padded, t, q, w.as_slice()).unwrap();
     let y_ref = join::<D>(qdot_ref.as_slice(), wdot_ref.as_slice());
-    assert_close(&dy, &y_ref, &format!("{name}: rhs vs reference Cayley RHS"));
+    let what = format!("{name}: rhs vs reference Cayley RHS (cond J·cond A = {cond:.0})");
+    assert_close_tol(&dy, &y_ref, tol, 0.0, &what);
     let yl = join::<D>(q, qd);
     gen.lagrange(t, &yl, &mut dy).unwrap();
     let qdd = lagrange_qddot(&padded, t, q, qd).unwrap();
     let yl_ref = join::<D>(qd, qdd.as_slice());
-    assert_close(&dy, &yl_ref, &format!("{name}: lagrange_rhs vs reference"));
+    let what = format!("{name}: lagrange_rhs vs reference (cond J·cond A = {cond:.0})");
+    assert_close_tol(&dy, &yl_ref, tol, 0.0, &what);
     let t_ref = rf::kinetic_energy(&padded, q, qd).unwrap();
     assert_close(
         &[gen.kinetic(q, qd)],
