@@ -497,10 +497,9 @@ const CORPUS_FILES: &[&str] = &[
 /// N = 7).
 const CHAIN_LINKS: &[usize] = &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 21];
 
-/// Corpus models whose generated Rust does not compile yet: kernels long enough to be split into
-/// parts bind `w` twice (issue 11, item 1, being fixed on main): every chain from 7 links
-/// (N = 5) on. They are still generated (and
-/// timed) but neither included nor tested; remove entries as the emitter fix lands.
+/// Corpus models whose generated Rust does not compile (an emitter bug): they are still
+/// generated and timed but neither included nor tested. Empty since the emitter fix of issue 11
+/// (before it, every chain from 7 links on bound `w` twice in its split kernels).
 const NEEDS_EMITTER_FIX: &[&str] = &[];
 
 /// The model text of a planar chain of `n` point masses `m[k]` on massless links of length `l[k]`
@@ -606,8 +605,19 @@ fn corpus() {
         println!("cargo:rerun-if-changed={}", path.display());
         paths.push(path);
     }
+    // `CAYLEY_CORPUS_MAX_LINKS=k` generates and tests only the chains of at most k links (default:
+    // all; the largest chains cost most of the corpus's build time).
+    println!("cargo:rerun-if-env-changed=CAYLEY_CORPUS_MAX_LINKS");
+    let max_links = std::env::var("CAYLEY_CORPUS_MAX_LINKS")
+        .ok()
+        .map(|v| {
+            v.trim()
+                .parse::<usize>()
+                .unwrap_or_else(|_| panic!("CAYLEY_CORPUS_MAX_LINKS={v:?}: not a link count"))
+        })
+        .unwrap_or(usize::MAX);
     let mut chains = String::new();
-    for &n in CHAIN_LINKS {
+    for &n in CHAIN_LINKS.iter().filter(|&&n| n <= max_links) {
         let path = src.join(format!("chain{n}.toml"));
         cayley_codegen::builder::write_if_changed(&path, &chain_toml(n)).expect("write chain");
         paths.push(path);
@@ -616,6 +626,7 @@ fn corpus() {
             writeln!(chains, "chain!({stem}, Chain{n}, Chain{n}Params, {n});").unwrap();
         }
     }
+    let start = std::time::Instant::now();
     // The largest models first, so that the workers finish together.
     let order: Vec<usize> = (0..paths.len()).rev().collect();
     let next = std::sync::atomic::AtomicUsize::new(0);
@@ -637,12 +648,18 @@ fn corpus() {
          pub const REPORT: &[(&str, usize, usize, usize, f64)] = &[\n",
     );
     report.extend(lines.into_inner().expect("corpus lines"));
-    report.push_str("];\n");
+    writeln!(
+        report,
+        "];\n/// Wall-clock seconds of the whole corpus generation ({workers} workers).\n\
+         pub const TOTAL_SECONDS: f64 = {:.3};",
+        start.elapsed().as_secs_f64()
+    )
+    .unwrap();
     cayley_codegen::builder::write_if_changed(&dir.join("report.rs"), &report).expect("report");
     cayley_codegen::builder::write_if_changed(&dir.join("chains.rs"), &chains).expect("chains");
     // The macro twin of the 10-link chain is compiled with the file's.
     println!("cargo::rustc-check-cfg=cfg(corpus_chain10)");
-    if !NEEDS_EMITTER_FIX.contains(&"chain10") {
+    if max_links >= 10 && !NEEDS_EMITTER_FIX.contains(&"chain10") {
         println!("cargo::rustc-cfg=corpus_chain10");
     }
 }
