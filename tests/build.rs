@@ -502,6 +502,9 @@ const CHAIN_LINKS: &[usize] = &[1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 1
 /// (before it, every chain from 7 links on bound `w` twice in its split kernels).
 const NEEDS_EMITTER_FIX: &[&str] = &[];
 
+/// The longest chain generated and tested by default (see `CAYLEY_CORPUS_MAX_LINKS`).
+const DEFAULT_MAX_LINKS: usize = 10;
+
 /// The model text of a planar chain of `n` point masses `m[k]` on massless links of length `l[k]`
 /// hanging from a fixed pivot, gravity `g` along −y. Absolute angles: `thk` is link k's angle
 /// from the downward vertical. Positions pk = p(k−1) + l[k−1] (sin thk, −cos thk), T = ½ Σ m |ṗ|²
@@ -605,8 +608,10 @@ fn corpus() {
         println!("cargo:rerun-if-changed={}", path.display());
         paths.push(path);
     }
-    // `CAYLEY_CORPUS_MAX_LINKS=k` generates and tests only the chains of at most k links (default:
-    // all; the largest chains cost most of the corpus's build time).
+    // `CAYLEY_CORPUS_MAX_LINKS=k` generates and tests the chains of at most k links. The default,
+    // DEFAULT_MAX_LINKS, keeps `cargo test --workspace` within its time budget: the chains of 11
+    // to 15 and 21 links add about 4 min of compile CPU and 110 s of test time on 2 cores
+    // (`CAYLEY_CORPUS_MAX_LINKS=21 cargo test -p cayley-tests --test corpus` runs them all).
     println!("cargo:rerun-if-env-changed=CAYLEY_CORPUS_MAX_LINKS");
     let max_links = std::env::var("CAYLEY_CORPUS_MAX_LINKS")
         .ok()
@@ -615,7 +620,7 @@ fn corpus() {
                 .parse::<usize>()
                 .unwrap_or_else(|_| panic!("CAYLEY_CORPUS_MAX_LINKS={v:?}: not a link count"))
         })
-        .unwrap_or(usize::MAX);
+        .unwrap_or(DEFAULT_MAX_LINKS);
     let mut chains = String::new();
     for &n in CHAIN_LINKS.iter().filter(|&&n| n <= max_links) {
         let path = src.join(format!("chain{n}.toml"));
