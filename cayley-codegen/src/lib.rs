@@ -6,7 +6,7 @@
 //!    interpreter, s-expressions).
 //! 2. [`linalg`]: small dense matrices of expressions (products, skew/cross, solves).
 //! 3. [`program`]: a straight-line program from output expressions (CSE, DCE, schedule, op counts).
-//! 4. [`emit`]: Rust (quote + prettyplease) and C (tera templates) from a program.
+//! 4. [`emit`]: Rust and C text from a program through one printer (C files through tera templates).
 //!
 //! Products built on the pipeline: [`kinematics`] (the Cayley kinematics for a fixed N), [`model`]
 //! (the front ends) and [`dynamics`] (models → Cayley-form right-hand side), chained by the

@@ -120,38 +120,8 @@
 //! The model files `models/models/{spacecraft,wheels}.toml` (the spacecraft with C2 x/|x| = â1
 //! already simplified, both giving T as the paper writes it: `kinetic_energy`) give `rhs` **868**
 //! and **685** flops (`rhs_table2` 2 687 and 2 334). Before issue 6's work the spacecraft's `rhs`
-//! needed 1 718 flops and the wheels' 1 329. What made the difference (spacecraft `rhs` / wheels
-//! `rhs`, model files):
-//!
-//! - pairwise product and sum CSE in [`crate::program::Program::build`] (shared sub-products
-//!   `a·b` of the flat canonical products and shared sub-sums `a ± b`, greedy, most frequent
-//!   first): 1 699 → 1 348 and 1 302 → 1 054;
-//! - multivariate Horner factoring of sums of single-use products (`x·a + x·b → x·(a + b)`),
-//!   kept only where it lowers the count, plus value numbering of the rewritten program:
-//!   → 1 301 and → 1 008;
-//! - a minimum-degree elimination order for the LDLᵀ of J (below): the wheel model's J =
-//!   [[BᵀJ'B, j_a Bᵀ], [j_a B, j_a I]] is eliminated through its diagonal block first:
-//!   → 968 (wheels; the spacecraft's block-diagonal J gains nothing);
-//! - ω̇ = A⁻¹q̈ + vec(ΩQΩ) instead of A⁻¹(q̈ − Ȧω) with Ȧω by a forward sweep of q̇ = Aω:
-//!   → 1 180 and → 867;
-//! - common factors pulled out of ∂T/∂q and of J̇q̇ + K̇ separately, before h combines them:
-//!   → 1 180 and → 865;
-//! - T as the model writes it (½ ω'ᵀJ'ω' + ½ m ẋᵀẋ with ω' = B'ṡ + ω̄', instead of
-//!   ½ ṡᵀ(B'ᵀJ'B')ṡ + ṡᵀB'ᵀJ'ω̄' + ½ ω̄'ᵀJ'ω̄' + …), differentiated by one reverse sweep for ∂T/∂q
-//!   and π together and one forward sweep for π̇: → 875 and → 723. T alone costs 98 flops instead
-//!   of 216; ∂T/∂q 268 instead of 609 (spacecraft);
-//! - the adjugate for the wheels' coupled 3×3 Schur complement (`ldlt`): → 738 (wheels; fewer
-//!   flops do not pay there, a shorter critical path does);
-//! - J of the solves as ∂π/∂q̇ of the reverse sweep's π (shares π's terms): → 868 and → 720;
-//! - minimum-degree ties broken by the simplest diagonal entry (the wheels' whole j_a I block
-//!   before the attitude block, whose Schur complement then goes by its adjugate): → 685.
-//!
-//! CasADi's C for the same spacecraft RHS needs about 2 800 flops. Where the spacecraft's 875 went
-//! before the last step (programs of the intermediate results, each counted alone, so shared
-//! work is counted in each): q̇ = Aω 90; f 206 (with B', C1 and ω'); ∂T/∂q 268; J̇q̇ + K̇ 352; all of h 547; J alone
-//! 145; q̈ 691 (J, its LDLᵀ and the solve add 144 to h); A⁻¹q̈ 796; vec(ΩQΩ) 66. The wheels:
-//! h 295, q̈ 546 (the 6×6 J, eliminated through its wheel block, is the largest single part),
-//! A⁻¹q̈ 681.
+//! needed 1 718 flops and the wheels' 1 329; the steps that made the difference, and where the
+//! flops go, are in BENCHMARKS.md ("What made the difference", "Op counts").
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
@@ -160,14 +130,9 @@
 //! factors the dense AᵀJA in the order `0..M`.
 //!
 //! Generation time (optimized generator, the whole 10-function spacecraft file from
-//! `models/models/spacecraft.toml`, `cargo bench -p cayley-codegen --bench generation`):
-//! ≈ 27–33 ms on the shared 2-core machine (103 ms before issue 6's work on the emitter and the
-//! program builder): front end ≈ 0.7 ms, derivation ≈ 2 ms, programs (with the CSE passes)
-//! ≈ 10 ms, tokens ≈ 2 ms, formatting ≈ 5 ms (statements are written as text in prettyplease's
-//! own layout; only the ≈ 100 long ones go through prettyplease). The token output for
-//! proc-macros, [`Generated::tokens`], is made on demand (≈ 5 ms more). In a release build the
-//! build scripts and the proc-macro run the generator at opt-level 0 (see the root
-//! `Cargo.toml`), ≈ 0.15 s per model.
+//! `models/models/spacecraft.toml`): see BENCHMARKS.md ("Code generation"). Kernels are printed as
+//! text by [`crate::emit::print`]; only the outer items (structs, methods) go through prettyplease,
+//! and the proc-macro's tokens ([`Generated::tokens`]) are the finished text lexed once.
 
 mod code;
 mod derivative;

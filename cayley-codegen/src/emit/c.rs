@@ -9,7 +9,7 @@
 //!   (a scalar return value stays a `double` return);
 //! - function names get a prefix ([`COptions::prefix`]) to stay unique in a C program;
 //! - every instruction is one `const double tN = …;` printed by the same
-//!   [`Printer`](super::print::Printer) as the Rust (with its C [`Syntax`](super::print::Syntax)),
+//!   `Printer` as the Rust (with its C [`Syntax`](super::print::Syntax)),
 //!   with the operation order of the [`program`](crate::program) module, so that the numbers equal the Rust ones when compiled
 //!   without floating-point contraction (`-ffp-contract=off`, no `-ffast-math`).
 

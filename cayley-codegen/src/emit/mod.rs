@@ -1,6 +1,6 @@
 //! Emitters: a [`Program`](crate::program::Program) rendered as source code.
 //!
-//! - [`print`]: the one printer of instructions, stores and comments, over a small [`print::Syntax`]
+//! - [`print`](mod@print): the one printer of instructions, stores and comments, over a small [`print::Syntax`]
 //!   trait with a Rust and a C implementation;
 //! - [`rust`]: Rust functions as text (the split into parts comes from
 //!   [`Program::split`](crate::program::Program::split));
