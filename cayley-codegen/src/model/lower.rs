@@ -527,13 +527,7 @@ impl Lowerer<'_> {
             ));
         }
         if mp > m {
-            let note = format!(
-                "This model has M = {m} coordinates; N = {n} needs N(N−1)/2 = {mp}, so it is padded with {} \
-                 fictitious coordinate{} (indices {m}..{mp}, unit mass, no forces) held at zero: start them \
-                 at rest at zero.",
-                mp - m,
-                if mp - m == 1 { "" } else { "s" }
-            );
+            let note = padding_note(m, n, mp);
             if !docs.is_empty() {
                 docs.push(String::new());
             }
@@ -1710,4 +1704,21 @@ fn split_energy(g: &mut Graph, t: Id, qdot: &[Id]) -> (Matrix, Matrix, Id) {
     let k = Matrix::column(g.substitute_many(&grad, &at_rest));
     let t0 = g.substitute(t, &at_rest);
     (j, k, t0)
+}
+
+/// The note telling the user that a model of M = `m` coordinates is padded to N(N−1)/2 = `mp`.
+fn padding_note(m: usize, n: usize, mp: usize) -> String {
+    let slots = if mp - m == 1 {
+        format!("index {m}")
+    } else {
+        format!("indices {m} to {}", mp - 1)
+    };
+    format!(
+        "This model has M = {m} coordinates; N = {n} needs N(N−1)/2 = {mp}, so it is padded with {} \
+         fictitious coordinate{} ({slots} of q, unit mass, no forces) held at zero: start them \
+         at rest at zero, and take the initial ω of the Cayley state [q; ω] from \
+         `omega_from_qdot(q, q̇)` with q̇ zero in those slots.",
+        mp - m,
+        if mp - m == 1 { "" } else { "s" }
+    )
 }

@@ -104,7 +104,8 @@
 //! - Indexing, 0-based with integer literals: `v[0]`, `m[(1, 2)]`.
 //! - Velocities: `der(x)` is the total time derivative of `x`: for a coordinate its velocity q̇,
 //!   for an expression of coordinates and `t` the chain rule Σ ∂x/∂qᵢ q̇ᵢ + ∂x/∂t (so
-//!   `der(vec3(s1, s2, s3))` is ṡ). Velocities may appear only in `kinetic_energy` and `forces`.
+//!   `der(vec3(s1, s2, s3))` is ṡ). `der` may be used in a `let` (e.g. `let w = b * der(q);`);
+//!   velocities, directly or through such a `let`, may reach only `kinetic_energy` and `forces`.
 //! - Functions; a method call `x.f(args)` means `f(x, args)` for the value functions, `x.t()` is
 //!   the transpose and `x.inverse()` is `inv(x)`:
 //!
