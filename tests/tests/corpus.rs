@@ -869,11 +869,13 @@ fn corpus_report() {
         "every corpus model file is in the report"
     );
     println!("model                 rhs flops  rhs FMA instrs  lagrange_rhs flops  gen s");
-    for (name, rhs, fused, lag, secs) in REPORT {
+    for (name, rhs, fused, lag, ms) in REPORT {
         assert!(*rhs > 0 && *lag > 0, "{name}: no flops");
+        let secs = *ms as f64 / 1000.0;
         println!("{name:<22}{rhs:>9}{fused:>16}{lag:>20}{secs:>7.2}");
     }
-    println!("generation in build.rs: {TOTAL_SECONDS:.1} s wall in all");
+    let total = TOTAL_MILLISECONDS as f64 / 1000.0;
+    println!("generation in build.rs: {total:.1} s wall in all");
 }
 
 // ---------------------------------------------------------------------------------------------
