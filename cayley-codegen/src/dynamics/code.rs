@@ -684,7 +684,7 @@ pub(crate) fn emit(
         }
 
     };
-    kernel_items.insert(0, check_pivots_text(model, m));
+    kernel_items.insert(0, check_pivots_text(m));
     let header = format!("model `{name}` (N = {}, M = {m})", model.n);
     let summary: Vec<String> = reports
         .iter()
@@ -721,10 +721,9 @@ pub(crate) fn emit(
     })
 }
 
-/// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error naming
-/// the coordinate it belongs to (unrolled).
-fn check_pivots_text(model: &SymbolicModel, m: usize) -> String {
-    let _ = model;
+/// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error with
+/// its index in elimination order (unrolled).
+fn check_pivots_text(m: usize) -> String {
     let mut s = String::from(
         "/// The first LDLᵀ pivot that is not a positive finite number, as an error.\n",
     );

@@ -145,15 +145,7 @@ impl Syntax for Rust {
     }
 
     fn access(&self, a: &Access, deref: bool) -> Result<String, EmitError> {
-        let id = identifier;
-        Ok(match a {
-            Access::Scalar(n) if deref => format!("*{}", id(n)?),
-            Access::Scalar(n) => id(n)?.to_string(),
-            Access::Index { base, index } => format!("{}[{index}]", id(base)?),
-            Access::Index2 { base, row, col } => format!("{}[{row}][{col}]", id(base)?),
-            Access::Index3 { base, a, b, c } => format!("{}[{a}][{b}][{c}]", id(base)?),
-            Access::Field { base, field } => format!("{}.{}", id(base)?, id(field)?),
-        })
+        access_text(a, deref, ".")
     }
 }
 
@@ -196,16 +188,21 @@ impl Syntax for C {
     }
 
     fn access(&self, a: &Access, deref: bool) -> Result<String, EmitError> {
-        let id = identifier;
-        Ok(match a {
-            Access::Scalar(n) if deref => format!("*{}", id(n)?),
-            Access::Scalar(n) => id(n)?.to_string(),
-            Access::Index { base, index } => format!("{}[{index}]", id(base)?),
-            Access::Index2 { base, row, col } => format!("{}[{row}][{col}]", id(base)?),
-            Access::Index3 { base, a, b, c } => format!("{}[{a}][{b}][{c}]", id(base)?),
-            Access::Field { base, field } => format!("{}->{}", id(base)?, id(field)?),
-        })
+        access_text(a, deref, "->")
     }
+}
+
+/// An element access in either language; struct fields through `field_sep` (`.` or `->`).
+fn access_text(a: &Access, deref: bool, field_sep: &str) -> Result<String, EmitError> {
+    let id = identifier;
+    Ok(match a {
+        Access::Scalar(n) if deref => format!("*{}", id(n)?),
+        Access::Scalar(n) => id(n)?.to_string(),
+        Access::Index { base, index } => format!("{}[{index}]", id(base)?),
+        Access::Index2 { base, row, col } => format!("{}[{row}][{col}]", id(base)?),
+        Access::Index3 { base, a, b, c } => format!("{}[{a}][{b}][{c}]", id(base)?),
+        Access::Field { base, field } => format!("{}{field_sep}{}", id(base)?, id(field)?),
+    })
 }
 
 /// `text` on one line: line breaks and other control characters become spaces.

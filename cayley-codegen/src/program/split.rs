@@ -172,7 +172,8 @@ mod tests {
     use crate::expr::{Graph, SymbolKind};
     use crate::program::{Operand, Program};
 
-    /// A chain x, x·x, (x·x)·x + x, … whose every value is read by the next two.
+    /// A recurrence e = sin(a·b) + a, (a, b) ← (b, e), from a = x + y, b = x·y: every value is read
+    /// by the next two steps, so values cross part boundaries at every part size.
     fn chain(len: usize) -> Program {
         let mut g = Graph::new();
         let x = g.sym(SymbolKind::Coord, "q", 0);
