@@ -27,11 +27,30 @@ pub enum RhsError {
 pub trait OdeSystem<const D: usize> {
     /// Evaluates ẏ = F(t, y) into `dydt`.
     fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError>;
+
+    /// The system's **state map**: after each accepted step the integrators offer the state
+    /// `y` at time `t`, and the system may replace it by an equivalent description of the same
+    /// physical motion — wrap an angle into (−π, π], switch a block of modified Rodrigues
+    /// parameters to its shadow set, re-reference a rotation. Returns whether `y` changed; the
+    /// integrator then restarts from the mapped state (a fresh first stage, no stale FSAL value)
+    /// and counts the map in [`Stats::state_maps`](crate::ode::Stats::state_maps).
+    ///
+    /// The map must be a function of the state alone, describe the same motion (the right-hand
+    /// side is just as valid at the image), must not allocate, and should only move a state that
+    /// left its preferred chart (so that mapping again does nothing). The default maps nothing.
+    fn map_state(&self, t: f64, y: &mut [f64; D]) -> bool {
+        let _ = (t, y);
+        false
+    }
 }
 
 impl<const D: usize, S: OdeSystem<D> + ?Sized> OdeSystem<D> for &S {
     fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
         (**self).rhs(t, y, dydt)
+    }
+
+    fn map_state(&self, t: f64, y: &mut [f64; D]) -> bool {
+        (**self).map_state(t, y)
     }
 }
 

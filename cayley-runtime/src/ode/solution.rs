@@ -16,6 +16,9 @@ pub struct Stats {
     pub function_evaluations: usize,
     /// Points delivered to the output (including `t0` when it is an output point).
     pub output_points: usize,
+    /// Accepted steps after which the system's [state map](crate::OdeSystem::map_state) moved
+    /// the state to an equivalent description.
+    pub state_maps: usize,
 }
 
 impl Stats {
