@@ -9,9 +9,12 @@
 //! - [`reference`](mod@reference): the generic, runtime-N nalgebra implementation of the paper's equations
 //!   (χ tensor, Cayley transform, A(q), Hamel coefficients, Table 2). It is the oracle the generated
 //!   code is tested against and the "generic code" it is benchmarked against.
+//! - [`maps`]: the changes of chart behind [`OdeSystem::map_state`] (angle wrapping, MRP shadow
+//!   sets) that keep the coordinates of long runs bounded.
 //! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
 
 pub mod fma;
+pub mod maps;
 pub mod ode;
 pub mod reference;
 pub mod system;
