@@ -3,6 +3,8 @@
 //! `cayley_model!` macro in `src/generated.rs`, so both front ends are exercised for real):
 //!
 //! - `wheels.rs`: the satellite with three momentum wheels, from `models/wheels.toml`;
+//! - `wheels_mrp.rs`: the same satellite with its attitude in modified Rodrigues parameters (the
+//!   model for long runs), from `models/wheels_mrp.toml`;
 //! - `split/wheels.rs`: the same model with every function split into parts of at most
 //!   [`SPLIT_PART_SIZE`] statements (fused right-hand sides included), which
 //!   `tests/split_kernels.rs` checks against the unsplit code bit for bit; and the same kernels
@@ -28,6 +30,7 @@ fn run() -> Result<(), String> {
     let model = manifest.join("models/wheels.toml");
     Builder::new()
         .model(&model)
+        .model(manifest.join("models/wheels_mrp.toml"))
         .generate()
         .map_err(|e| e.to_string())?;
     Builder::new()

@@ -65,6 +65,18 @@ pub fn crp_a(q: &Vector3<f64>) -> Matrix3<f64> {
     (Matrix3::identity() + cross_matrix(q) + q * q.transpose()) * 0.5
 }
 
+/// Direction-cosine matrix of classical Rodrigues parameters q (reference → body, the same
+/// convention as [`mrp_dcm`]): C = I + 2([q×]² − [q×])/(1 + q·q).
+pub fn crp_dcm(q: &Vector3<f64>) -> Matrix3<f64> {
+    let qm = cross_matrix(q);
+    Matrix3::identity() + (qm * qm - qm) * (2.0 / (1.0 + q.dot(q)))
+}
+
+/// Principal rotation angle (rad, in [0, π]) of the rotation described by CRPs q: 2·atan(|q|).
+pub fn crp_angle(q: &Vector3<f64>) -> f64 {
+    2.0 * q.norm().atan()
+}
+
 /// Its inverse B'(q) = 2/(1 + q·q)(I − [q×]).
 pub fn crp_b(q: &Vector3<f64>) -> Matrix3<f64> {
     (Matrix3::identity() - cross_matrix(q)) * (2.0 / (1.0 + q.dot(q)))
@@ -208,6 +220,22 @@ mod tests {
         assert!((c.determinant() - 1.0).abs() < 1e-15);
         let q = Vector3::new(0.4, 1.3, -0.8);
         assert!((crp_a(&q) * crp_b(&q) - Matrix3::identity()).norm() < 1e-14);
+    }
+
+    #[test]
+    fn crp_and_mrp_of_one_rotation_give_one_dcm() {
+        // Independently: the rotation by φ about the unit axis e has CRPs tan(φ/2) e and MRPs
+        // tan(φ/4) e, and the DCM (reference → body) cos φ I + (1 − cos φ) e eᵀ − sin φ [e×].
+        let e = Vector3::new(0.3, -0.5, 0.8).normalize();
+        for phi in [0.3f64, 2.0, 3.1, -1.2] {
+            let rodrigues = Matrix3::identity() * phi.cos() + e * e.transpose() * (1.0 - phi.cos())
+                - cross_matrix(&e) * phi.sin();
+            let c = crp_dcm(&(e * (phi / 2.0).tan()));
+            let m = mrp_dcm(&(e * (phi / 4.0).tan()));
+            assert!((c - rodrigues).norm() < 1e-14, "{phi}");
+            assert!((m - rodrigues).norm() < 1e-14, "{phi}");
+            assert!((crp_angle(&(e * (phi / 2.0).tan())) - phi.abs()).abs() < 1e-14);
+        }
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //! - Spacecraft, Eq. (21): J = diag(B'ᵀJ'B', mI), K = [B'ᵀJ'ω̄'; 0], T0 = ½ω̄'ᵀJ'ω̄' with
 //!   ω̄' = nC1â3; Eq. (36): f = [B'ᵀM; F], M from Eq. (32), F = −μm x/|x|³.
 //! - Wheels, Eq. (40): J = [[B'ᵀJ'B', J_a B'ᵀ], [J_a B', J_a I]], K = 0, T0 = 0; Eq. (44):
-//!   f = [B'ᵀM; u].
+//!   f = [B'ᵀM; u]; the MRP wheels the same with the MRP B(σ) in place of the CRP B'.
 //! - Translation: J = (m), K = 0, T0 = 0, f = (f).
 
 use cayley_runtime::reference::LagrangianModel;
@@ -18,6 +18,7 @@ use crate::kinematics::{crp_b, mrp_b};
 use crate::spacecraft::Spacecraft;
 use crate::translation::Translation;
 use crate::wheels::Wheels;
+use crate::wheels_mrp::WheelsMrp;
 
 type M3<D> = [[D; 3]; 3];
 
@@ -163,24 +164,36 @@ fn crp_b_generic<D: DualNum<f64> + Copy>(q: &[D]) -> M3<D> {
     ]
 }
 
+/// J of Eq. (40) for the attitude kinematics' inverse `b` (B' of CRPs or MRPs):
+/// [[BᵀJ'B, J_a Bᵀ], [J_a B, J_a I]].
+fn wheels_mass_matrix<D: DualNum<f64> + Copy>(w: &Wheels, b: &M3<D>) -> DMatrix<D> {
+    let jbb = mul3(&transpose3(b), &mul3(&constant3(&w.total_inertia), b));
+    let mut j = DMatrix::from_element(6, 6, zero::<D>());
+    for r in 0..3 {
+        for c in 0..3 {
+            j[(r, c)] = jbb[r][c];
+            j[(r, 3 + c)] = b[c][r] * w.axial;
+            j[(3 + r, c)] = b[r][c] * w.axial;
+        }
+        j[(3 + r, 3 + r)] = D::from(w.axial);
+    }
+    j
+}
+
+/// f of Eq. (44) for the attitude kinematics' inverse `b`: [BᵀM; u].
+fn wheels_forces(w: &Wheels, b: &nalgebra::Matrix3<f64>) -> DVector<f64> {
+    let f = b.transpose() * w.external_torque;
+    let u = w.wheel_torque;
+    DVector::from_column_slice(&[f.x, f.y, f.z, u.x, u.y, u.z])
+}
+
 impl LagrangianModel for Wheels {
     fn dof(&self) -> usize {
         6
     }
 
     fn mass_matrix<D: DualNum<f64> + Copy>(&self, q: &[D]) -> DMatrix<D> {
-        let b = crp_b_generic(&q[0..3]);
-        let jbb = mul3(&transpose3(&b), &mul3(&constant3(&self.total_inertia), &b));
-        let mut j = DMatrix::from_element(6, 6, zero::<D>());
-        for r in 0..3 {
-            for c in 0..3 {
-                j[(r, c)] = jbb[r][c];
-                j[(r, 3 + c)] = b[c][r] * self.axial;
-                j[(3 + r, c)] = b[r][c] * self.axial;
-            }
-            j[(3 + r, 3 + r)] = D::from(self.axial);
-        }
-        j
+        wheels_mass_matrix(self, &crp_b_generic(&q[0..3]))
     }
 
     fn gyric<D: DualNum<f64> + Copy>(&self, _q: &[D]) -> DVector<D> {
@@ -192,10 +205,30 @@ impl LagrangianModel for Wheels {
     }
 
     fn forces(&self, _t: f64, q: &[f64], _qdot: &[f64]) -> DVector<f64> {
-        let b = crp_b(&Vector3::new(q[0], q[1], q[2]));
-        let f = b.transpose() * self.external_torque;
-        let u = self.wheel_torque;
-        DVector::from_column_slice(&[f.x, f.y, f.z, u.x, u.y, u.z])
+        wheels_forces(self, &crp_b(&Vector3::new(q[0], q[1], q[2])))
+    }
+}
+
+/// The MRP wheel satellite: Eq. (40) and Eq. (44) with the MRP B(σ) in place of the CRP B'.
+impl LagrangianModel for WheelsMrp {
+    fn dof(&self) -> usize {
+        6
+    }
+
+    fn mass_matrix<D: DualNum<f64> + Copy>(&self, q: &[D]) -> DMatrix<D> {
+        wheels_mass_matrix(self.mechanics(), &mrp_b_generic(&q[0..3]))
+    }
+
+    fn gyric<D: DualNum<f64> + Copy>(&self, _q: &[D]) -> DVector<D> {
+        DVector::from_element(6, zero::<D>())
+    }
+
+    fn kinetic_t0<D: DualNum<f64> + Copy>(&self, _q: &[D]) -> D {
+        zero::<D>()
+    }
+
+    fn forces(&self, _t: f64, q: &[f64], _qdot: &[f64]) -> DVector<f64> {
+        wheels_forces(self.mechanics(), &mrp_b(&Vector3::new(q[0], q[1], q[2])))
     }
 }
 

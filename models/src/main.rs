@@ -125,7 +125,7 @@ impl From<RunError> for Failure {
     fn from(e: RunError) -> Self {
         let code = match e {
             RunError::Param(_) | RunError::Reference(_) => 2,
-            RunError::Integration(_) | RunError::Output(_) => 1,
+            RunError::Integration(_) | RunError::Output(_) | RunError::Singularity(_) => 1,
         };
         Failure {
             message: e.to_string(),
@@ -221,7 +221,7 @@ fn simulate(
         stats,
     };
     let summary = output::summary(&rec, &info, &sc);
-    let figures = rec.finish().map_err(write_failed)?;
+    let figures = rec.finish(stats.state_maps).map_err(write_failed)?;
     if let Some(mut d) = dir {
         output::write_rest(&mut d, &summary, &figures).map_err(write_failed)?;
         d.commit().map_err(write_failed)?;

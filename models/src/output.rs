@@ -13,11 +13,14 @@ use std::path::Path;
 use serde_json::{json, Value};
 
 use crate::invariants::{finite_or_null, Tracker, DIVERGENCE_DRIFT};
+use crate::kinematics::{mrp_angle, mrp_dcm};
 use crate::outdir::{OutFile, OutputDir};
 use crate::plot::{Decimator, Figure, Panel, Series, DECIMATION_COLUMNS};
 use crate::run::{Formulation, Point, PointSink, Trajectory};
 use crate::scenario::{Method, ModelKind, Scenario};
 use crate::spacecraft::Spacecraft;
+use crate::wheels::Attitude;
+use nalgebra::Vector3;
 
 /// The angle from LVLH (deg) of the spacecraft's coordinates q = [s', x].
 fn angle_deg(q: &[f64]) -> f64 {
@@ -49,6 +52,12 @@ enum Source {
     Qd(usize),
     /// The spacecraft's angle from LVLH, deg.
     Angle,
+    /// The principal rotation angle of the MRPs in the traditional state's first three
+    /// components, deg (the same across a shadow switch).
+    MrpAngle,
+    /// Diagonal element (i, i) of the DCM of the MRPs in the traditional state's first three
+    /// components (the same across a shadow switch).
+    MrpDcm(usize),
 }
 
 impl Source {
@@ -59,6 +68,36 @@ impl Source {
             Source::Q(i) => p.q[i],
             Source::Qd(i) => p.qd[i],
             Source::Angle => angle_deg(p.q),
+            Source::MrpAngle => mrp_angle(&attitude(p)).to_degrees(),
+            Source::MrpDcm(i) => mrp_dcm(&attitude(p))[(i, i)],
+        }
+    }
+}
+
+/// The attitude parameters of a point: the traditional state's first three components.
+fn attitude(p: &Point<'_>) -> Vector3<f64> {
+    Vector3::new(p.traditional[0], p.traditional[1], p.traditional[2])
+}
+
+/// When a panel is part of its figure: raw coordinates that a state map makes jump (a shadow
+/// switch, a wrapped angle) are shown only for runs without maps (the paper's figures), and their
+/// continuous replacement only for runs with maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Show {
+    /// In every run.
+    Always,
+    /// Only when the run mapped no state.
+    Unmapped,
+    /// Only when the run mapped its state at least once.
+    Mapped,
+}
+
+impl Show {
+    fn shown(self, mapped: bool) -> bool {
+        match self {
+            Show::Always => true,
+            Show::Unmapped => !mapped,
+            Show::Mapped => mapped,
         }
     }
 }
@@ -67,6 +106,7 @@ impl Source {
 /// between each pair of its series (to tell coincident series apart).
 struct PanelAcc {
     y_label: &'static str,
+    show: Show,
     labels: Vec<&'static str>,
     sources: Vec<Source>,
     series: Vec<Decimator>,
@@ -83,6 +123,7 @@ impl PanelAcc {
     fn new(y_label: &'static str, items: &[(&'static str, Source)], x_range: (f64, f64)) -> Self {
         Self {
             y_label,
+            show: Show::Always,
             labels: items.iter().map(|i| i.0).collect(),
             sources: items.iter().map(|i| i.1).collect(),
             series: items
@@ -162,6 +203,9 @@ struct FigureAcc {
 
 type PanelSpec = (&'static str, &'static [(&'static str, Source)]);
 
+/// A panel with the runs it is shown in.
+type ShownSpec = (Show, PanelSpec);
+
 impl FigureAcc {
     fn new(
         file: &'static str,
@@ -170,6 +214,18 @@ impl FigureAcc {
         x_scale: f64,
         duration: f64,
         panels: &[PanelSpec],
+    ) -> Self {
+        let shown: Vec<ShownSpec> = panels.iter().map(|p| (Show::Always, *p)).collect();
+        Self::with_shown(file, title, x_label, x_scale, duration, &shown)
+    }
+
+    fn with_shown(
+        file: &'static str,
+        title: &'static str,
+        x_label: &'static str,
+        x_scale: f64,
+        duration: f64,
+        panels: &[ShownSpec],
     ) -> Self {
         let x_range = (0.0, duration * x_scale);
         Self {
@@ -180,19 +236,28 @@ impl FigureAcc {
             x_range,
             panels: panels
                 .iter()
-                .map(|(label, items)| PanelAcc::new(label, items, x_range))
+                .map(|(show, (label, items))| PanelAcc {
+                    show: *show,
+                    ..PanelAcc::new(label, items, x_range)
+                })
                 .collect(),
         }
     }
 
-    fn finish(self) -> (String, Figure) {
+    /// The figure, with the panels of a run that did (`mapped`) or did not map its state.
+    fn finish(self, mapped: bool) -> (String, Figure) {
         (
             self.file.to_string(),
             Figure {
                 title: self.title.to_string(),
                 x_label: self.x_label.to_string(),
                 x_range: self.x_range,
-                panels: self.panels.into_iter().map(PanelAcc::finish).collect(),
+                panels: self
+                    .panels
+                    .into_iter()
+                    .filter(|p| p.show.shown(mapped))
+                    .map(PanelAcc::finish)
+                    .collect(),
             },
         )
     }
@@ -215,34 +280,63 @@ const OMEGA_4_6: PanelSpec = (
     ],
 );
 
-/// The paper's figures of a model, empty, over [0, duration].
-fn figure_accumulators(model: ModelKind, duration: f64) -> Vec<FigureAcc> {
+/// The DCM's diagonal of MRPs: the attitude's continuous replacement for the raw parameters in
+/// runs with shadow switches.
+const MRP_DCM_DIAGONAL: PanelSpec = (
+    "DCM diagonal (–)",
+    &[
+        ("C11", Source::MrpDcm(0)),
+        ("C22", Source::MrpDcm(1)),
+        ("C33", Source::MrpDcm(2)),
+    ],
+);
+
+/// The paper's figures of a scenario's model, empty, over [0, duration]. In a run with state maps
+/// the raw attitude parameters (and wrapped wheel angles) give way to the DCM's diagonal.
+fn figure_accumulators(sc: &Scenario) -> Vec<FigureAcc> {
     use Source::*;
-    match model {
+    let duration = sc.duration;
+    match sc.model {
         ModelKind::Spacecraft => vec![
-            FigureAcc::new(
+            FigureAcc::with_shown(
                 "fig1_spacecraft_motion.svg",
-                "Fig. 1  Attitude and orbital motion variables (one orbit)",
+                "Fig. 1  Attitude and orbital motion variables",
                 "time (min)",
                 1.0 / 60.0,
                 duration,
                 &[
                     (
-                        "MRP s' (–)",
-                        &[("s'1", Trad(0)), ("s'2", Trad(1)), ("s'3", Trad(2))],
+                        Show::Unmapped,
+                        (
+                            "MRP s' (–)",
+                            &[("s'1", Trad(0)), ("s'2", Trad(1)), ("s'3", Trad(2))],
+                        ),
                     ),
-                    ("angle from LVLH (deg)", &[("4 atan|s'|", Angle)]),
+                    (Show::Mapped, MRP_DCM_DIAGONAL),
                     (
-                        "position x (ER)",
-                        &[("x1", Trad(6)), ("x2", Trad(7)), ("x3", Trad(8))],
+                        Show::Always,
+                        ("angle from LVLH (deg)", &[("principal angle", Angle)]),
                     ),
                     (
-                        "body rate ω' (rad/s)",
-                        &[("ω'1", Trad(3)), ("ω'2", Trad(4)), ("ω'3", Trad(5))],
+                        Show::Always,
+                        (
+                            "position x (ER)",
+                            &[("x1", Trad(6)), ("x2", Trad(7)), ("x3", Trad(8))],
+                        ),
                     ),
                     (
-                        "velocity v (ER/s)",
-                        &[("v1", Trad(9)), ("v2", Trad(10)), ("v3", Trad(11))],
+                        Show::Always,
+                        (
+                            "body rate ω' (rad/s)",
+                            &[("ω'1", Trad(3)), ("ω'2", Trad(4)), ("ω'3", Trad(5))],
+                        ),
+                    ),
+                    (
+                        Show::Always,
+                        (
+                            "velocity v (ER/s)",
+                            &[("v1", Trad(9)), ("v2", Trad(10)), ("v3", Trad(11))],
+                        ),
                     ),
                 ],
             ),
@@ -251,6 +345,17 @@ fn figure_accumulators(model: ModelKind, duration: f64) -> Vec<FigureAcc> {
                 "Fig. 2  Attitude and orbital motion Cayley quasi-velocities",
                 "time (min)",
                 1.0 / 60.0,
+                duration,
+                &[OMEGA_1_3, OMEGA_4_6],
+            ),
+        ],
+        ModelKind::Wheels if sc.wheels.attitude == Attitude::Mrp => vec![
+            wheels_mrp_motion(duration),
+            FigureAcc::new(
+                "fig4_wheels_quasi_velocities.svg",
+                "Fig. 4  Satellite-system Cayley quasi-velocities",
+                "time (s)",
+                1.0,
                 duration,
                 &[OMEGA_1_3, OMEGA_4_6],
             ),
@@ -305,6 +410,57 @@ fn figure_accumulators(model: ModelKind, duration: f64) -> Vec<FigureAcc> {
     }
 }
 
+/// Fig. 3 of the MRP wheel satellite: the attitude as its principal angle (and the raw MRPs and
+/// wheel angles only in a run without shadow switches or wraps, the DCM's diagonal in one with).
+fn wheels_mrp_motion(duration: f64) -> FigureAcc {
+    use Source::*;
+    FigureAcc::with_shown(
+        "fig3_wheels_motion.svg",
+        "Fig. 3  Satellite-system motion variables (attitude in MRPs)",
+        "time (s)",
+        1.0,
+        duration,
+        &[
+            (
+                Show::Unmapped,
+                (
+                    "MRP σ (–)",
+                    &[("σ1", Trad(0)), ("σ2", Trad(1)), ("σ3", Trad(2))],
+                ),
+            ),
+            (Show::Mapped, MRP_DCM_DIAGONAL),
+            (
+                Show::Always,
+                (
+                    "rotation from inertial (deg)",
+                    &[("principal angle", MrpAngle)],
+                ),
+            ),
+            (
+                Show::Unmapped,
+                (
+                    "wheel angle θ (rad)",
+                    &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],
+                ),
+            ),
+            (
+                Show::Always,
+                (
+                    "body rate ω_b (rad/s)",
+                    &[("ωb1", Trad(3)), ("ωb2", Trad(4)), ("ωb3", Trad(5))],
+                ),
+            ),
+            (
+                Show::Always,
+                (
+                    "wheel rate θ̇ (rad/s)",
+                    &[("θ̇1", Trad(9)), ("θ̇2", Trad(10)), ("θ̇3", Trad(11))],
+                ),
+            ),
+        ],
+    )
+}
+
 /// The CSV header `t,q1..qM,w1..wM,qd1..qdM`.
 fn csv_header(m: usize) -> String {
     let mut s = String::from("t");
@@ -336,10 +492,7 @@ impl Recorder {
     /// the figures' data.
     pub fn new(sc: &Scenario, out: Option<&mut OutputDir>) -> std::io::Result<Self> {
         let (csv, figures) = match out {
-            Some(dir) => (
-                Some(dir.create("trajectory.csv")?),
-                figure_accumulators(sc.model, sc.duration),
-            ),
+            Some(dir) => (Some(dir.create("trajectory.csv")?), figure_accumulators(sc)),
             None => (None, Vec::new()),
         };
         Ok(Self {
@@ -359,14 +512,17 @@ impl Recorder {
         &self.invariants
     }
 
-    /// Finishes the CSV (flushed and synced) and returns the figures.
-    pub fn finish(&mut self) -> std::io::Result<Vec<(String, Figure)>> {
+    /// Finishes the CSV (flushed and synced) and returns the figures of a run that mapped its
+    /// state `state_maps` times ([`cayley_runtime::ode::Stats::state_maps`]: with maps, raw
+    /// parameters that jump at a map are left out of the figures).
+    pub fn finish(&mut self, state_maps: usize) -> std::io::Result<Vec<(String, Figure)>> {
         if let Some(csv) = self.csv.take() {
             csv.finish()?;
         }
+        let mapped = state_maps > 0;
         Ok(std::mem::take(&mut self.figures)
             .into_iter()
-            .map(FigureAcc::finish)
+            .map(|f| f.finish(mapped))
             .collect())
     }
 }
@@ -428,6 +584,9 @@ pub fn summary(rec: &Recorder, info: &RunInfo, sc: &Scenario) -> Value {
         "implementation": info.implementation,
         "method": it.method.name(),
     });
+    if sc.model == ModelKind::Wheels {
+        v["attitude"] = json!(sc.wheels.attitude.name());
+    }
     match it.method {
         Method::Ode45 | Method::Dop853 => {
             v["rtol"] = json!(it.rtol);
@@ -445,6 +604,7 @@ pub fn summary(rec: &Recorder, info: &RunInfo, sc: &Scenario) -> Value {
     v["failed_steps"] = json!(s.failed_steps);
     v["function_evaluations"] = json!(s.function_evaluations);
     v["output_points"] = json!(s.output_points);
+    v["state_maps"] = json!(s.state_maps);
     v["energy_start"] = rec.energy.0.map_or(Value::Null, finite_or_null);
     v["energy_end"] = rec.energy.1.map_or(Value::Null, finite_or_null);
     v["energy_unit"] = json!("J");
@@ -504,11 +664,13 @@ pub fn human_summary(summary: &Value, out: Option<&Path>) -> String {
     );
     let _ = writeln!(
         s,
-        "  steps: {} accepted, {} failed; {} function evaluations; {} output points",
+        "  steps: {} accepted, {} failed; {} function evaluations; {} output points; {} state \
+         maps",
         g("accepted_steps"),
         g("failed_steps"),
         g("function_evaluations"),
-        g("output_points")
+        g("output_points"),
+        g("state_maps")
     );
     let _ = writeln!(
         s,

@@ -7,8 +7,19 @@
 //!
 //! Whatever the formulation integrated, the other description is computed from it at each output
 //! point through the Cayley kinematics (q̇ = A(q)ω, ω = A(q)⁻¹q̇).
+//!
+//! # Coordinate singularities
+//!
+//! Attitude parameters have a singularity: CRPs are infinite at a 180° rotation, MRPs at 360°
+//! (MRPs never get there when the model switches them to their shadow set). After every accepted
+//! step the driver checks the attitude parameters against the model's [`ChartLimit`]: a run whose
+//! parameters pass |p| = [`CHART_LIMIT`] stops with [`RunError::Singularity`], a one-line message
+//! naming the parameters, their size, the time and the reason; an integrator failure (step size
+//! underflow, too many steps) while they are larger than [`NEAR_CHART_LIMIT`] is reported the same
+//! way, since that is its cause.
 
 use std::cell::Cell;
+use std::f64::consts::TAU;
 use std::io::{IsTerminal, Write as _};
 use std::time::{Duration, Instant};
 
@@ -25,7 +36,8 @@ use crate::invariants::Conserved;
 use crate::scenario::{Method, ModelKind, Scenario};
 use crate::spacecraft::Spacecraft;
 use crate::translation::Translation;
-use crate::wheels::Wheels;
+use crate::wheels::{Attitude, Wheels};
+use crate::wheels_mrp::WheelsMrp;
 
 /// Which equations are integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -61,6 +73,71 @@ pub enum RunError {
     /// The sink could not take an output point (e.g. the disk is full).
     #[error("writing the output: {0}")]
     Output(#[from] std::io::Error),
+    /// The coordinates reached a singularity of their chart (see [`ChartLimit`]); the message
+    /// names them, their size, the time and the reason.
+    #[error("{0}")]
+    Singularity(String),
+}
+
+/// The size of attitude parameters (|q| of CRPs, |s| of MRPs) past which a run stops with
+/// [`RunError::Singularity`]: 1e3, a rotation by 179.89° for CRPs (2 atan 1e3) and by 359.77° for
+/// MRPs (4 atan 1e3), where q̇ ∝ |q|² makes every step a thousand times harder than at 90°.
+pub const CHART_LIMIT: f64 = 1e3;
+
+/// The size of attitude parameters above which an integrator failure (step size underflow, the
+/// step limit) is reported as the singularity it is: 10, a rotation by 168.6° for CRPs.
+pub const NEAR_CHART_LIMIT: f64 = 10.0;
+
+/// Where a model's coordinates have a singularity: a block of attitude parameters, the same
+/// components of the integrated state in both formulations (the traditional state and the Cayley
+/// state [q; ω] both start with them), that is infinite at some rotation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ChartLimit {
+    /// What they are, e.g. "attitude CRPs (q1, q2, q3)".
+    pub coordinates: &'static str,
+    /// The symbol of their size, e.g. "q" (the message says |q|).
+    pub symbol: &'static str,
+    /// The index of the block's first component (three components).
+    pub first: usize,
+    /// Why they are infinite there and what to do about it.
+    pub reason: &'static str,
+}
+
+impl ChartLimit {
+    /// The CRPs of the paper's wheel satellite.
+    pub const CRP: ChartLimit = ChartLimit {
+        coordinates: "attitude CRPs (q1, q2, q3)",
+        symbol: "q",
+        first: 0,
+        reason: "CRPs are infinite at a 180° rotation; use the MRP model (`attitude = \"mrp\"` \
+                 in [wheels])",
+    };
+
+    /// MRPs (the spacecraft's s', the MRP wheel satellite's σ).
+    pub const MRP: ChartLimit = ChartLimit {
+        coordinates: "attitude MRPs (s1, s2, s3)",
+        symbol: "s",
+        first: 0,
+        reason: "MRPs are infinite at a 360° rotation, and this formulation does not switch \
+                 them to their shadow set",
+    };
+
+    /// The size |p| of the block in the state `y`.
+    pub fn size(&self, y: &[f64]) -> f64 {
+        y[self.first..self.first + 3]
+            .iter()
+            .map(|v| v * v)
+            .sum::<f64>()
+            .sqrt()
+    }
+
+    /// The one-line error of the block reaching size `size` at time `t`.
+    pub fn message(&self, size: f64, t: f64) -> String {
+        format!(
+            "{} reached |{}| = {size:.1e} at t = {t:.2} s: {}",
+            self.coordinates, self.symbol, self.reason
+        )
+    }
 }
 
 /// One output point in both descriptions (slices of length M, or the traditional state's length).
@@ -150,16 +227,18 @@ pub const PROGRESS_AFTER: Duration = Duration::from_secs(2);
 struct Monitored<'a, St> {
     inner: St,
     stop: &'a Cell<bool>,
+    guard: Guard<'a>,
     progress: bool,
     start: Instant,
     last_shown: Option<Instant>,
 }
 
 impl<'a, St> Monitored<'a, St> {
-    fn new(inner: St, stop: &'a Cell<bool>, ctl: Control) -> Self {
+    fn new(inner: St, stop: &'a Cell<bool>, guard: Guard<'a>, ctl: Control) -> Self {
         Self {
             inner,
             stop,
+            guard,
             progress: ctl.progress,
             start: Instant::now(),
             last_shown: None,
@@ -221,7 +300,22 @@ impl<const D: usize, St: Stepper<D>> Stepper<D> for Monitored<'_, St> {
             // The sink's own error is reported instead of this one.
             return Err(IntegrationError::InvalidInput("output failed".into()));
         }
-        self.inner.step()?;
+        let result = self.inner.step();
+        if let Some(chart) = self.guard.chart {
+            let size = chart.size(self.inner.y());
+            let singular = match result {
+                Ok(()) => size > CHART_LIMIT,
+                Err(_) => size > NEAR_CHART_LIMIT,
+            };
+            if singular {
+                let message = chart.message(size, self.inner.t());
+                self.guard.singularity.set(Some(message));
+                return Err(result.err().unwrap_or_else(|| {
+                    IntegrationError::InvalidInput("coordinate singularity".into())
+                }));
+            }
+        }
+        result?;
         let steps = self.inner.stats().accepted_steps;
         if self.progress && steps % 64 == 0 {
             let (t, tf) = (self.inner.t(), self.inner.t_final());
@@ -237,15 +331,27 @@ impl<const D: usize, St: Stepper<D>> Stepper<D> for Monitored<'_, St> {
     }
 }
 
+/// The singularity check of a run: the chart of its coordinates (none: no check) and where a
+/// reached singularity's message goes.
+#[derive(Clone, Copy)]
+pub struct Guard<'a> {
+    /// The chart checked after every accepted step.
+    pub chart: Option<ChartLimit>,
+    /// Set to the message of [`ChartLimit::message`] when the run reached the singularity (the
+    /// integration then stops with an error).
+    pub singularity: &'a Cell<Option<String>>,
+}
+
 /// Runs a stepper to the end through the driver, monitored.
 fn drive<const D: usize, St: Stepper<D>, K: Sink<D>>(
     stepper: St,
     mode: OutputMode<'_>,
     sink: &mut K,
     stop: &Cell<bool>,
+    guard: Guard<'_>,
     ctl: Control,
 ) -> Result<Stats, IntegrationError> {
-    let mut st = Monitored::new(stepper, stop, ctl);
+    let mut st = Monitored::new(stepper, stop, guard, ctl);
     let result = solve_with(&mut st, mode, &mut [], sink);
     st.finish();
     Ok(result?.stats)
@@ -259,6 +365,24 @@ pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
     sc: &Scenario,
     sink: &mut K,
     stop: &Cell<bool>,
+    ctl: Control,
+) -> Result<Stats, IntegrationError> {
+    let none = Cell::new(None);
+    let guard = Guard {
+        chart: None,
+        singularity: &none,
+    };
+    integrate_guarded(sys, y0, sc, sink, stop, guard, ctl)
+}
+
+/// [`integrate`] with a singularity check after every accepted step.
+pub fn integrate_guarded<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
+    sys: &S,
+    y0: [f64; D],
+    sc: &Scenario,
+    sink: &mut K,
+    stop: &Cell<bool>,
+    guard: Guard<'_>,
     ctl: Control,
 ) -> Result<Stats, IntegrationError> {
     let it = &sc.integrator;
@@ -275,6 +399,7 @@ pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
             opts.output_mode(),
             sink,
             stop,
+            guard,
             ctl,
         ),
         Method::Dop853 => drive(
@@ -282,6 +407,7 @@ pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
             one_per_step,
             sink,
             stop,
+            guard,
             ctl,
         ),
         Method::Rk4 => drive(
@@ -289,6 +415,7 @@ pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
             one_per_step,
             sink,
             stop,
+            guard,
             ctl,
         ),
     }
@@ -321,6 +448,11 @@ pub fn spacecraft_generic(sc: &Spacecraft) -> Result<CayleyRhs<Spacecraft, 12>, 
 
 /// The generic Cayley-form right-hand side of the wheel satellite.
 pub fn wheels_generic(wh: &Wheels) -> Result<CayleyRhs<Wheels, 12>, RunError> {
+    Ok(CayleyRhs::new(wh.clone())?)
+}
+
+/// The generic Cayley-form right-hand side of the MRP wheel satellite.
+pub fn wheels_mrp_generic(wh: &WheelsMrp) -> Result<CayleyRhs<WheelsMrp, 12>, RunError> {
     Ok(CayleyRhs::new(wh.clone())?)
 }
 
@@ -358,11 +490,23 @@ pub trait PaperModel<const D: usize>: OdeSystem<D> {
     fn generated_rhs(&self) -> Self::Generated;
     /// The runtime's generic (AD) Cayley-form right-hand side of this model.
     fn generic_rhs(&self) -> Result<impl OdeSystem<D>, RunError>;
+    /// The singular chart of its coordinates, checked after every step (none: no check).
+    fn chart(&self) -> Option<ChartLimit>;
+    /// The wrapped angles of the traditional state, as `(angle, its rate)` index pairs: the
+    /// driver unwraps them across output points ([`AngleUnwrapper`]) before it evaluates the
+    /// conserved quantities (which need the angles' whole travel).
+    fn angle_rates(&self) -> &'static [(usize, usize)];
 }
 
 macro_rules! paper_model {
-    ($ty:ty, $d:literal, $generated:ty, $generic:expr, $keys:expr) => {
+    ($ty:ty, $d:literal, $generated:ty, $generic:expr, $keys:expr, $chart:expr, $angles:expr) => {
         impl PaperModel<$d> for $ty {
+            fn chart(&self) -> Option<ChartLimit> {
+                $chart
+            }
+            fn angle_rates(&self) -> &'static [(usize, usize)] {
+                $angles
+            }
             type Generated = $generated;
             fn initial_state(&self) -> [f64; $d] {
                 self.initial
@@ -401,7 +545,9 @@ paper_model!(
         ("spacecraft.attitude_mrp", 0, 3),
         ("spacecraft.rate_lvlh", 3, 6),
         ("spacecraft.orbit_radius", 6, 12),
-    ]
+    ],
+    Some(ChartLimit::MRP),
+    &[]
 );
 paper_model!(
     Wheels,
@@ -413,7 +559,23 @@ paper_model!(
         ("wheels.body_rate", 3, 6),
         ("wheels.wheel_angles", 6, 9),
         ("wheels.wheel_rates", 9, 12),
-    ]
+    ],
+    Some(ChartLimit::CRP),
+    &[]
+);
+paper_model!(
+    WheelsMrp,
+    12,
+    crate::generated::wheels_mrp::WheelsMrp,
+    wheels_mrp_generic,
+    &[
+        ("wheels.attitude_mrp", 0, 3),
+        ("wheels.body_rate", 3, 6),
+        ("wheels.wheel_angles", 6, 9),
+        ("wheels.wheel_rates", 9, 12),
+    ],
+    Some(ChartLimit::MRP),
+    &[(6, 9), (7, 10), (8, 11)]
 );
 paper_model!(
     Translation,
@@ -423,7 +585,9 @@ paper_model!(
     &[
         ("translation.position", 0, 1),
         ("translation.velocity", 1, 2)
-    ]
+    ],
+    None,
+    &[]
 );
 
 /// Runs a scenario in the given formulation and collects the trajectory; `imp` selects the
@@ -467,7 +631,17 @@ pub fn simulate_into(
             sink,
             ctl,
         ),
-        ModelKind::Wheels => run_model(&Wheels::new(&sc.wheels)?, sc, formulation, imp, sink, ctl),
+        ModelKind::Wheels => match sc.wheels.attitude {
+            Attitude::Crp => run_model(&Wheels::new(&sc.wheels)?, sc, formulation, imp, sink, ctl),
+            Attitude::Mrp => run_model(
+                &WheelsMrp::new(&sc.wheels)?,
+                sc,
+                formulation,
+                imp,
+                sink,
+                ctl,
+            ),
+        },
         ModelKind::Translation => run_model(
             &Translation::new(&sc.translation)?,
             sc,
@@ -534,6 +708,7 @@ struct Adapter<'a, P> {
     sink: &'a mut dyn PointSink,
     stop: &'a Cell<bool>,
     error: Option<RunError>,
+    unwrapper: AngleUnwrapper,
 }
 
 impl<P> Adapter<'_, P> {
@@ -547,7 +722,14 @@ impl<P> Adapter<'_, P> {
         };
         let dof = D / 2;
         let qd = qdot_from_omega(&z[..dof], &z[dof..])?;
-        let conserved = self.m.conserved_of(&trad);
+        let pairs = self.m.angle_rates();
+        let conserved = if pairs.is_empty() {
+            self.m.conserved_of(&trad)
+        } else {
+            let mut whole = trad;
+            self.unwrapper.unwrap(pairs, t, &mut whole);
+            self.m.conserved_of(&whole)
+        };
         self.sink.point(&Point {
             t,
             q: &z[..dof],
@@ -572,6 +754,34 @@ impl<const D: usize, P: PaperModel<D>> Sink<D> for Adapter<'_, P> {
     }
 }
 
+/// Follows wrapped angles across output points and restores their whole travel: between two
+/// points at t0 and t1 an angle moves by about ½(θ̇(t0) + θ̇(t1))(t1 − t0) (the trapezoid rule,
+/// exact to O(Δt³)), and the whole number of turns a wrap removed is the one that brings the
+/// wrapped value nearest to that prediction. Correct while the prediction is off by less than
+/// half a turn, i.e. whenever the output points resolve the wheel's angular acceleration.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct AngleUnwrapper {
+    /// The previous point: its time and its state with the angles unwrapped.
+    prev: Option<(f64, Vec<f64>)>,
+}
+
+impl AngleUnwrapper {
+    /// Unwraps the angles `pairs` (`(angle, rate)` indices) of the state `y` at time `t` in
+    /// place, continuing from the previous call.
+    pub fn unwrap(&mut self, pairs: &[(usize, usize)], t: f64, y: &mut [f64]) {
+        if let Some((t0, p)) = &self.prev {
+            for &(a, r) in pairs {
+                let predicted = p[a] + 0.5 * (p[r] + y[r]) * (t - t0);
+                let turns = ((predicted - y[a]) / TAU).round();
+                if turns.is_finite() {
+                    y[a] += TAU * turns;
+                }
+            }
+        }
+        self.prev = Some((t, y.to_vec()));
+    }
+}
+
 /// Integrates one model in the chosen formulation, streaming its points in both descriptions.
 fn run_model<const D: usize, P: PaperModel<D>>(
     m: &P,
@@ -583,24 +793,36 @@ fn run_model<const D: usize, P: PaperModel<D>>(
 ) -> Result<Stats, RunError> {
     let (y0, z0) = initial_states(m)?;
     let stop = Cell::new(false);
+    let singularity = Cell::new(None);
+    let guard = Guard {
+        chart: m.chart(),
+        singularity: &singularity,
+    };
     let mut adapter = Adapter {
         m,
         formulation,
         sink,
         stop: &stop,
         error: None,
+        unwrapper: AngleUnwrapper::default(),
     };
+    let ad = &mut adapter;
     let result = match formulation {
-        Formulation::Traditional => integrate(m, y0, sc, &mut adapter, &stop, ctl),
+        Formulation::Traditional => integrate_guarded(m, y0, sc, ad, &stop, guard, ctl),
         Formulation::Cayley => match imp {
             CayleyImpl::Generated => {
-                integrate(&m.generated_rhs(), z0, sc, &mut adapter, &stop, ctl)
+                integrate_guarded(&m.generated_rhs(), z0, sc, ad, &stop, guard, ctl)
             }
-            CayleyImpl::Generic => integrate(&m.generic_rhs()?, z0, sc, &mut adapter, &stop, ctl),
+            CayleyImpl::Generic => {
+                integrate_guarded(&m.generic_rhs()?, z0, sc, ad, &stop, guard, ctl)
+            }
         },
     };
     if let Some(e) = adapter.error {
         return Err(e);
+    }
+    if let Some(message) = singularity.take() {
+        return Err(RunError::Singularity(message));
     }
     Ok(result?)
 }

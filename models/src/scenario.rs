@@ -14,7 +14,8 @@
 //! [output]
 //! times = [0.0, 1780.27]          # optional exact output times (dense output)
 //! [spacecraft]                    # see SpacecraftParams (only in a spacecraft scenario)
-//! [wheels]                        # see WheelsParams (only in a wheels scenario)
+//! [wheels]                        # see WheelsParams (only in a wheels scenario); its
+//!                                 # `attitude = "crp" | "mrp"` picks the model (CRP default)
 //! [translation]                   # see TranslationParams (only in a translation scenario)
 //! ```
 //!
@@ -39,7 +40,7 @@ use thiserror::Error;
 use crate::error::{num, ParamError};
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
 use crate::translation::TranslationParams;
-use crate::wheels::WheelsParams;
+use crate::wheels::{Attitude, WheelsParams};
 
 /// Which of the paper's systems a scenario simulates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -332,7 +333,10 @@ impl Scenario {
         self.validate_output()?;
         match self.model {
             ModelKind::Spacecraft => Spacecraft::new(&self.spacecraft).map(|_| ()),
-            ModelKind::Wheels => crate::wheels::Wheels::new(&self.wheels).map(|_| ()),
+            ModelKind::Wheels => match self.wheels.attitude {
+                Attitude::Crp => crate::wheels::Wheels::new(&self.wheels).map(|_| ()),
+                Attitude::Mrp => crate::wheels_mrp::WheelsMrp::new(&self.wheels).map(|_| ()),
+            },
             ModelKind::Translation => {
                 crate::translation::Translation::new(&self.translation).map(|_| ())
             }

@@ -15,6 +15,7 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::Deserialize;
 
+use cayley_runtime::maps::mrp_shadow;
 use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite, finite3, inertia3, non_negative, num, positive, ParamError};
@@ -303,6 +304,18 @@ impl OdeSystem<12> for Spacecraft {
         }
         Ok(())
     }
+
+    /// s' → −s'/|s'|² when |s'| > 1: the shadow set, the same attitude (ω' is the inertial body
+    /// rate, a physical quantity, and does not change). A tumbling spacecraft's MRPs so stay in
+    /// the unit ball instead of growing without bound towards a 360° rotation.
+    fn map_state(&self, _t: f64, y: &mut [f64; 12]) -> bool {
+        let mut s = [y[0], y[1], y[2]];
+        // The state carries ω', not ṡ': the rate needs no image.
+        let mut unused_rate = [0.0; 3];
+        let moved = mrp_shadow(&mut s, &mut unused_rate);
+        y[0..3].copy_from_slice(&s);
+        moved
+    }
 }
 
 #[cfg(test)]
@@ -362,6 +375,31 @@ mod tests {
         for i in 0..12 {
             assert!((back[i] - y[i]).abs() < 1e-15 * y[i].abs().max(1e-3), "{i}");
         }
+    }
+
+    #[test]
+    fn the_map_switches_to_the_shadow_set_with_the_same_motion() {
+        let sc = Spacecraft::new(&SpacecraftParams::default()).unwrap();
+        let mut y = sc.initial;
+        y[0..6].copy_from_slice(&[0.8, -0.9, 0.3, 1e-3, -2e-3, 5e-4]);
+        let mut m = y;
+        assert!(sc.map_state(0.0, &mut m));
+        let s = |y: &[f64; 12]| Vector3::new(y[0], y[1], y[2]);
+        assert!(s(&m).norm() < 1.0);
+        assert!((mrp_dcm(&s(&m)) - mrp_dcm(&s(&y))).norm() < 1e-15);
+        assert_eq!(m[3..12], y[3..12]);
+        // The attitude rate at the image is the same (Ċ = −[ω̌×]C relative to LVLH, so the
+        // derivative of ω' and the torque agree): compare the full right-hand sides' physical part.
+        let (mut d0, mut d1) = ([0.0; 12], [0.0; 12]);
+        sc.rhs(0.0, &y, &mut d0).unwrap();
+        sc.rhs(0.0, &m, &mut d1).unwrap();
+        for i in 3..12 {
+            assert!((d0[i] - d1[i]).abs() < 1e-15 * d0[i].abs().max(1e-6), "{i}");
+        }
+        assert!(!sc.map_state(0.0, &mut m));
+        let mut inside = sc.initial;
+        assert!(!sc.map_state(0.0, &mut inside));
+        assert_eq!(inside, sc.initial);
     }
 
     #[test]

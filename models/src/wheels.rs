@@ -9,6 +9,10 @@
 //!   (J_b + 2J_t I) ω̇_b = M − u − ω_b × (J'ω_b + J_a θ̇), θ̈ = u/J_a − ω̇_b;
 //!   q̇' = ½(I + [q'×] + q'q'ᵀ) ω_b.
 //! - Cayley state z = [q, ω] (12): q = [q', θ], ω = A(q)⁻¹ q̇ with q̇ = [q̇', θ̇] (N = 4).
+//!
+//! CRPs are infinite at a 180° rotation: a run that gets there stops with an error (see
+//! [`crate::run::ChartLimit`]). The same satellite with its attitude in MRPs, for long runs, is
+//! [`crate::wheels_mrp::WheelsMrp`]; the scenario's `attitude` key chooses ([`Attitude`]).
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::Deserialize;
@@ -18,6 +22,28 @@ use cayley_runtime::{OdeSystem, RhsError};
 use crate::error::{finite3, inertia3, positive, ParamError};
 use crate::invariants::Conserved;
 use crate::kinematics::{cayley_omega, cayley_qdot, crp_a, crp_b};
+
+/// Which attitude parameters the wheel satellite is written in (the scenario's `wheels.attitude`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Attitude {
+    /// Classical Rodrigues parameters q' (the paper's model, [`Wheels`]): infinite at 180°.
+    #[default]
+    Crp,
+    /// Modified Rodrigues parameters σ ([`crate::wheels_mrp::WheelsMrp`]): switched to their
+    /// shadow set past |σ| = 1, so any attitude is reachable.
+    Mrp,
+}
+
+impl Attitude {
+    /// The name used in scenarios.
+    pub fn name(self) -> &'static str {
+        match self {
+            Attitude::Crp => "crp",
+            Attitude::Mrp => "mrp",
+        }
+    }
+}
 
 /// The scenario's `[wheels]` table. The defaults are the paper's case plus the project's choice of
 /// the initial spin (0.1 rad/s about b̂1, `CONVENTIONS.md`).
@@ -34,8 +60,14 @@ pub struct WheelsParams {
     pub wheel_torque: [f64; 3],
     /// M, external torque, N m, body axes, constant.
     pub external_torque: [f64; 3],
-    /// q'(0), classical Rodrigues parameters of the body relative to inertial.
-    pub attitude_crp: [f64; 3],
+    /// The attitude parameters of the model (`"crp"`, the paper's, or `"mrp"`).
+    pub attitude: Attitude,
+    /// q'(0), classical Rodrigues parameters of the body relative to inertial (CRP model only;
+    /// default zero).
+    pub attitude_crp: Option<[f64; 3]>,
+    /// σ(0), modified Rodrigues parameters of the body relative to inertial (MRP model only;
+    /// default zero; |σ(0)| ≤ 1).
+    pub attitude_mrp: Option<[f64; 3]>,
     /// ω_b(0), rad/s, body axes.
     pub body_rate: [f64; 3],
     /// θ(0), rad.
@@ -52,7 +84,9 @@ impl Default for WheelsParams {
             transverse_inertia: 1.0,
             wheel_torque: [0.0, 5.0, 0.0],
             external_torque: [0.0, 0.0, 0.0],
-            attitude_crp: [0.0, 0.0, 0.0],
+            attitude: Attitude::Crp,
+            attitude_crp: None,
+            attitude_mrp: None,
             body_rate: [0.1, 0.0, 0.0],
             wheel_angles: [0.0, 0.0, 0.0],
             wheel_rates: [0.0, 0.0, 0.0],
@@ -83,14 +117,34 @@ pub struct Wheels {
 }
 
 impl Wheels {
-    /// Validates the parameters (keys as in the scenario's `[wheels]` table).
+    /// Validates the parameters of the CRP model (keys as in the scenario's `[wheels]` table):
+    /// `attitude` must be `"crp"` and `attitude_mrp` absent.
     pub fn new(p: &WheelsParams) -> Result<Self, ParamError> {
+        if p.attitude != Attitude::Crp {
+            return Err(ParamError::new(
+                "wheels.attitude",
+                "is \"mrp\": the MRP model is WheelsMrp, not Wheels (the CRP model)",
+            ));
+        }
+        if p.attitude_mrp.is_some() {
+            return Err(ParamError::new(
+                "wheels.attitude_mrp",
+                "given for the CRP model (attitude = \"crp\", the default): set \
+                 `attitude = \"mrp\"` or give the attitude as `attitude_crp`",
+            ));
+        }
+        let q0 = finite3("wheels.attitude_crp", p.attitude_crp.unwrap_or([0.0; 3]))?;
+        Self::with_attitude(p, q0)
+    }
+
+    /// Validates everything but the attitude and builds the model with the initial attitude
+    /// parameters `att0` (CRPs here, MRPs for [`crate::wheels_mrp::WheelsMrp`]).
+    pub(crate) fn with_attitude(p: &WheelsParams, att0: Vector3<f64>) -> Result<Self, ParamError> {
         let (jb, _) = inertia3("wheels.body_inertia", p.body_inertia)?;
         let ja = positive("wheels.axial_inertia", p.axial_inertia)?;
         let jt = positive("wheels.transverse_inertia", p.transverse_inertia)?;
         let u = finite3("wheels.wheel_torque", p.wheel_torque)?;
         let m = finite3("wheels.external_torque", p.external_torque)?;
-        let q0 = finite3("wheels.attitude_crp", p.attitude_crp)?;
         let w0 = finite3("wheels.body_rate", p.body_rate)?;
         let th0 = finite3("wheels.wheel_angles", p.wheel_angles)?;
         let thd0 = finite3("wheels.wheel_rates", p.wheel_rates)?;
@@ -99,7 +153,7 @@ impl Wheels {
             .try_inverse()
             .ok_or_else(|| ParamError::new("wheels.body_inertia", "J_b + 2 J_t I is singular"))?;
         let mut initial = [0.0; 12];
-        initial[0..3].copy_from_slice(q0.as_slice());
+        initial[0..3].copy_from_slice(att0.as_slice());
         initial[3..6].copy_from_slice(w0.as_slice());
         initial[6..9].copy_from_slice(th0.as_slice());
         initial[9..12].copy_from_slice(thd0.as_slice());
@@ -196,6 +250,19 @@ impl Wheels {
             + self.axial * w.dot(&thd)
             + 0.5 * self.axial * thd.dot(&thd)
     }
+
+    /// The attitude-independent part of the traditional equations: writes ω̇_b, θ̇ and θ̈
+    /// (`dydt[3..12]`) of a state [·, ω_b, θ, θ̇], whatever its attitude parameters.
+    pub(crate) fn rates(&self, y: &[f64; 12], dydt: &mut [f64; 12]) {
+        let w = Vector3::new(y[3], y[4], y[5]);
+        let thd = Vector3::new(y[9], y[10], y[11]);
+        let h = self.total_inertia * w + thd * self.axial;
+        let wdot = self.reduced_inv * (self.external_torque - self.wheel_torque - w.cross(&h));
+        let thdd = self.wheel_torque / self.axial - wdot;
+        dydt[3..6].copy_from_slice(wdot.as_slice());
+        dydt[6..9].copy_from_slice(&y[9..12]);
+        dydt[9..12].copy_from_slice(thdd.as_slice());
+    }
 }
 
 impl OdeSystem<12> for Wheels {
@@ -203,15 +270,9 @@ impl OdeSystem<12> for Wheels {
     fn rhs(&self, _t: f64, y: &[f64; 12], dydt: &mut [f64; 12]) -> Result<(), RhsError> {
         let qa = Vector3::new(y[0], y[1], y[2]);
         let w = Vector3::new(y[3], y[4], y[5]);
-        let thd = Vector3::new(y[9], y[10], y[11]);
-        let h = self.total_inertia * w + thd * self.axial;
-        let wdot = self.reduced_inv * (self.external_torque - self.wheel_torque - w.cross(&h));
-        let thdd = self.wheel_torque / self.axial - wdot;
         let qd = crp_a(&qa) * w;
         dydt[0..3].copy_from_slice(qd.as_slice());
-        dydt[3..6].copy_from_slice(wdot.as_slice());
-        dydt[6..9].copy_from_slice(&y[9..12]);
-        dydt[9..12].copy_from_slice(thdd.as_slice());
+        self.rates(y, dydt);
         Ok(())
     }
 }

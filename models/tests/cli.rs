@@ -640,7 +640,7 @@ fn a_full_disk_leaves_the_previous_output_intact() {
             &mut rec,
             Control::default(),
         )?;
-        rec.finish()?;
+        rec.finish(0)?;
         out.write("summary.json", b"{}\n")?;
         out.commit()?;
         Ok(())

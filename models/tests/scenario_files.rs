@@ -14,6 +14,28 @@ fn example_files_equal_the_builtin_scenarios() {
         ModelKind::Translation,
     ] {
         let file = Scenario::load(&dir.join(format!("{}.toml", kind.name()))).unwrap();
-        assert_eq!(file, Scenario::builtin(kind), "{}", kind.name());
+        let mut builtin = Scenario::builtin(kind);
+        // The wheels file shows the (absent by default) CRP key with its default, zero.
+        if kind == ModelKind::Wheels {
+            builtin.wheels.attitude_crp = Some([0.0; 3]);
+        }
+        assert_eq!(file, builtin, "{}", kind.name());
     }
+}
+
+#[test]
+fn the_long_run_scenarios_load_as_described() {
+    use cayley_models::wheels::Attitude;
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let w = Scenario::load(&dir.join("wheels_long.toml")).unwrap();
+    assert_eq!(
+        (w.model, w.wheels.attitude),
+        (ModelKind::Wheels, Attitude::Mrp)
+    );
+    assert_eq!(w.duration, 600.0);
+    let s = Scenario::load(&dir.join("spacecraft_tumbling.toml")).unwrap();
+    let one = Scenario::builtin(ModelKind::Spacecraft).duration;
+    assert_eq!(s.model, ModelKind::Spacecraft);
+    assert!((s.duration - 10.0 * one).abs() < 1e-9 * one);
+    assert_eq!(s.spacecraft.rate_lvlh, [0.0, 0.01, 0.0]);
 }
