@@ -742,3 +742,114 @@ fn staging_left_by_an_interrupted_run_is_removed_by_the_next() {
         ]
     );
 }
+
+/// Runs `cayley simulate` on a scenario text and returns the exit code and stderr.
+fn simulate_text(name: &str, toml: &str, extra: &[&str]) -> (Option<i32>, String) {
+    let dir = temp_dir(name);
+    std::fs::write(dir.join("s.toml"), toml).unwrap();
+    let mut args = vec!["simulate", "s.toml"];
+    args.extend_from_slice(extra);
+    let out = cayley(&args, &dir);
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn the_crp_wheels_past_180_degrees_stop_with_a_singularity_error() {
+    // The paper's wheel case run for 100 s: the body reaches a 180° rotation at t ≈ 11.39 s.
+    let toml = "model = \"wheels\"\nduration = 100.0\n";
+    for f in ["cayley", "traditional"] {
+        let (code, err) = simulate_text(&format!("crp180-{f}"), toml, &["--formulation", f]);
+        assert_eq!(code, Some(1), "{f}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{f}: {err}");
+        assert!(
+            err.starts_with("error: attitude CRPs (q1, q2, q3) reached |q| = 1.0e3 at t = 11.3"),
+            "{f}: {err}"
+        );
+        assert!(
+            err.contains(
+                ": CRPs are infinite at a 180° rotation; use the MRP model (`attitude = \"mrp\"`"
+            ),
+            "{f}: {err}"
+        );
+    }
+    // An integrator failure on the way there (here the step limit, at |q| ≈ 80) is the same
+    // singularity; one far from it (the step limit at |q| < 10) stays what it is.
+    let (code, err) = simulate_text(
+        "crp180-steps",
+        "model = \"wheels\"\nduration = 100.0\n[integrator]\nmax_steps = 250\n",
+        &["--formulation", "traditional"],
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("reached |q| = ") && err.contains("use the MRP model"),
+        "{err}"
+    );
+    assert!(!err.contains("maximum number of steps"), "{err}");
+    let (code, err) = simulate_text(
+        "crp180-early",
+        "model = \"wheels\"\nduration = 100.0\n[integrator]\nmax_steps = 100\n",
+        &["--formulation", "traditional"],
+    );
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("maximum number of steps (100) exceeded"),
+        "{err}"
+    );
+}
+
+#[test]
+fn the_mrp_wheels_run_past_180_degrees_and_report_their_maps() {
+    // 12 s: past the CRP model's singularity.
+    let dir = temp_dir("mrp-12");
+    std::fs::write(
+        dir.join("s.toml"),
+        "model = \"wheels\"\nduration = 12.0\n[wheels]\nattitude = \"mrp\"\n",
+    )
+    .unwrap();
+    let out = cayley(&["simulate", "s.toml", "--out", "o"], &dir);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains(" state maps"), "{stdout}");
+    let s = summary_of(&dir.join("o"));
+    assert_eq!(s["attitude"], "mrp");
+    assert!(s["state_maps"].is_u64(), "{s}");
+    assert_eq!(s["diverged"], false, "{s}");
+    let svg = std::fs::read_to_string(dir.join("o/fig3_wheels_motion.svg")).unwrap();
+    assert!(svg.contains("rotation from inertial (deg)"));
+}
+
+#[test]
+fn the_attitude_keys_must_match_the_chosen_parameters() {
+    expect_input_error(
+        "crp-key-mrp-model",
+        "model = \"wheels\"\n[wheels]\nattitude = \"mrp\"\nattitude_crp = [0.1, 0.0, 0.0]\n",
+        &[],
+        "wheels.attitude_crp: given for the MRP model (attitude = \"mrp\")",
+    );
+    expect_input_error(
+        "mrp-key-crp-model",
+        "model = \"wheels\"\n[wheels]\nattitude_mrp = [0.1, 0.0, 0.0]\n",
+        &[],
+        "wheels.attitude_mrp: given for the CRP model",
+    );
+    expect_input_error(
+        "mrp-too-large",
+        "model = \"wheels\"\n[wheels]\nattitude = \"mrp\"\nattitude_mrp = [2.0, 0.0, 0.0]\n",
+        &[],
+        "wheels.attitude_mrp: |σ| = 2.0 is more than 1",
+    );
+    expect_input_error(
+        "attitude-name",
+        "model = \"wheels\"\n[wheels]\nattitude = \"euler\"\n",
+        &[],
+        "s.toml:3:12: wheels.attitude: unknown variant `euler`",
+    );
+}
