@@ -76,6 +76,7 @@ fn mrp_and_crp_wheels_agree_over_the_papers_ten_seconds() {
         CayleyImpl::Generated,
     );
     let (dc, dw) = attitude_and_rate_differences((&crp, Attitude::Crp), (&mrp, Attitude::Mrp));
+    println!("MRP vs CRP: DCM {dc:.1e}, rates {dw:.1e} (relative)");
     assert!(dc < TOL, "DCM differs by {dc:e}");
     assert!(dw < TOL, "rates differ by {dw:e} relative");
     // The case is not trivial: the body turns by more than 90° (|q'| > 1, |σ| > tan 22.5°).
@@ -90,6 +91,7 @@ fn generated_and_generic_mrp_cayley_forms_agree_with_the_traditional_mrp_wheels(
     for imp in [CayleyImpl::Generated, CayleyImpl::Generic] {
         let cay = run(&sc, Formulation::Cayley, imp);
         let (dc, dw) = attitude_and_rate_differences((&cay, Attitude::Mrp), (&trad, Attitude::Mrp));
+        println!("{imp:?} vs traditional: DCM {dc:.1e}, rates {dw:.1e} (relative)");
         assert!(dc < TOL, "{imp:?}: DCM differs by {dc:e}");
         assert!(dw < TOL, "{imp:?}: rates differ by {dw:e} relative");
         assert_eq!(cay.stats.state_maps, 0, "no switch within 10 s");
