@@ -110,6 +110,8 @@ impl Ctx {
             energy: None,
             f,
             notes: Vec::new(),
+            angles: Vec::new(),
+            mrp_blocks: Vec::new(),
         }
     }
 }

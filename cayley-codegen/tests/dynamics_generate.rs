@@ -55,6 +55,8 @@ fn model() -> SymbolicModel {
         energy: None,
         f,
         notes: vec![],
+        angles: vec![],
+        mrp_blocks: vec![],
     }
 }
 

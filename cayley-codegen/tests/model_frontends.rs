@@ -9,7 +9,15 @@ use proc_macro2::TokenStream;
 
 fn texts(name: &str) -> (String, String) {
     let dir = env!("CARGO_MANIFEST_DIR");
-    let toml = std::fs::read_to_string(format!("{dir}/../models/models/{name}.toml")).unwrap();
+    // The paper's models are the shipped files; the others are fixtures.
+    let fixture = format!("{dir}/tests/model_fixtures/{name}.toml");
+    let shipped = format!("{dir}/../models/models/{name}.toml");
+    let path = if std::path::Path::new(&fixture).exists() {
+        fixture
+    } else {
+        shipped
+    };
+    let toml = std::fs::read_to_string(path).unwrap();
     let body = std::fs::read_to_string(format!("{dir}/tests/model_fixtures/{name}.body")).unwrap();
     (toml, body)
 }
@@ -17,8 +25,8 @@ fn texts(name: &str) -> (String, String) {
 /// Everything of a lowered model, as text: header fields and the s-expressions of J, K, T0, f.
 fn fingerprint(m: &SymbolicModel) -> String {
     let mut s = format!(
-        "{} {:?} {:?} m={} n={} {:?} {:?} {:?}\n",
-        m.name, m.vis, m.docs, m.m, m.n, m.coords, m.params, m.inputs
+        "{} {:?} {:?} m={} n={} {:?} {:?} {:?} angles={:?} mrp={:?}\n",
+        m.name, m.vis, m.docs, m.m, m.n, m.coords, m.params, m.inputs, m.angles, m.mrp_blocks
     );
     for (what, ids) in [
         ("J", m.j.data()),
@@ -100,6 +108,16 @@ fn wheels_front_ends_agree_byte_for_byte() {
 #[test]
 fn spacecraft_front_ends_agree_byte_for_byte() {
     check("spacecraft");
+}
+
+#[test]
+fn declared_angles_agree_byte_for_byte() {
+    check("pendulum_angles");
+}
+
+#[test]
+fn declared_mrp_block_agrees_byte_for_byte() {
+    check("rigid_mrp");
 }
 
 #[test]

@@ -600,19 +600,11 @@ pub(crate) fn emit(
         }
     }
 
-    let fields = |decls: &[Decl], what: &str| -> Result<Vec<TokenStream>, DynamicsError> {
-        decls
-            .iter()
-            .map(|d| {
-                let n = ident(&d.name)?;
-                let t = rust_type(d.shape);
-                let doc = format!(" {what} `{}` ({}).", d.name, d.shape);
-                Ok(quote!(#[doc = #doc] pub #n: #t))
-            })
-            .collect()
-    };
-    let pfields = fields(&model.params, "Parameter")?;
-    let ifields = fields(&model.inputs, "Input")?;
+    let pfields = fields(&model.params, "Parameter", &ident)?;
+    let ifields = fields(&model.inputs, "Input", &ident)?;
+    let maps = super::maps::map_items(model, m);
+    let (map_docs, map_consts, map_methods, map_forward) =
+        (maps.docs, maps.consts, maps.methods, maps.forward);
     let vis = match model.vis {
         crate::model::Visibility::Public => quote!(pub),
         crate::model::Visibility::Crate => quote!(pub(crate)),
@@ -643,6 +635,7 @@ pub(crate) fn emit(
         #(#docs)*
         #[doc = ""]
         #[doc = #mdoc]
+        #map_docs
         #[derive(Debug, Clone, Copy, PartialEq, Default)]
         #vis struct #ty {
             /// The parameters.
@@ -666,6 +659,7 @@ pub(crate) fn emit(
             pub const M: usize = #ml;
             /// The number of real coordinates (the rest are fictitious, held at zero).
             pub const DOF: usize = #dof_l;
+            #map_consts
             #(#consts)*
 
             /// A model with the given parameters and inputs.
@@ -674,6 +668,7 @@ pub(crate) fn emit(
             }
 
             #(#methods)*
+            #map_methods
         }
 
         impl ::cayley_runtime::OdeSystem<#dl> for #ty {
@@ -681,6 +676,7 @@ pub(crate) fn emit(
             fn rhs(&self, t: f64, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
                 #ty::rhs(self, t, y, dydt)
             }
+            #map_forward
         }
 
     };
@@ -719,6 +715,23 @@ pub(crate) fn emit(
         kernels: c_kernels,
         header,
     })
+}
+
+/// The fields of the parameter or input struct.
+fn fields(
+    decls: &[Decl],
+    what: &str,
+    ident: &dyn Fn(&str) -> Result<proc_macro2::Ident, DynamicsError>,
+) -> Result<Vec<TokenStream>, DynamicsError> {
+    decls
+        .iter()
+        .map(|d| {
+            let n = ident(&d.name)?;
+            let t = rust_type(d.shape);
+            let doc = format!(" {what} `{}` ({}).", d.name, d.shape);
+            Ok(quote!(#[doc = #doc] pub #n: #t))
+        })
+        .collect()
 }
 
 /// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error with

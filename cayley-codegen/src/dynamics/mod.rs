@@ -139,6 +139,7 @@ mod derivative;
 mod equations;
 mod factor;
 mod ldlt;
+mod maps;
 
 use std::collections::HashSet;
 
@@ -220,6 +221,16 @@ pub enum DynamicsError {
         model: String,
         /// The name.
         name: String,
+    },
+    /// An `angles` / `mrp` declaration that is malformed (index out of range, duplicate, a
+    /// coordinate both an angle and an MRP) or that the model does not satisfy (checked
+    /// numerically: T and f not 2π-periodic, or not invariant / covariant under the shadow set).
+    #[error("model `{model}`: {message}")]
+    Declaration {
+        /// The model.
+        model: String,
+        /// What is wrong.
+        message: String,
     },
     /// The emitter rejected a kernel (a bug of the generator; reported, never a panic).
     #[error("model `{model}`: emitting `{function}` failed: {message}")]
@@ -436,6 +447,7 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
         check("T", &[t], true, false)?;
         check_energy(model, t)?;
     }
+    check_declarations(model)?;
     let mut out = model.clone();
     for i in 0..mp {
         for k in i + 1..mp {
@@ -481,4 +493,29 @@ fn check_energy(model: &SymbolicModel, t: Id) -> Result<(), DynamicsError> {
         }
     }
     Ok(())
+}
+
+/// Checks the `angles` and `mrp` declarations: indices of real coordinates, each declared once,
+/// and the numerical periodicity / shadow-set checks of [`crate::model::check_declarations`].
+fn check_declarations(model: &SymbolicModel) -> Result<(), DynamicsError> {
+    let err = |message: String| DynamicsError::Declaration {
+        model: model.name.clone(),
+        message,
+    };
+    let mut seen = HashSet::new();
+    for &i in model.angles.iter().chain(model.mrp_blocks.iter().flatten()) {
+        if i >= model.m {
+            return Err(err(format!(
+                "declared coordinate index {i} is not a real coordinate (M = {})",
+                model.m
+            )));
+        }
+        if !seen.insert(i) {
+            return Err(err(format!("coordinate index {i} is declared twice")));
+        }
+    }
+    match crate::model::check_declarations(model).into_iter().next() {
+        Some((_, message)) => Err(err(message)),
+        None => Ok(()),
+    }
 }

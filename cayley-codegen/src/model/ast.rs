@@ -118,6 +118,10 @@ pub struct ModelSource {
     pub n: Option<(i128, Loc)>,
     /// The coordinates and the location of the `coords` item.
     pub coords: Option<(Vec<Name>, Loc)>,
+    /// `angles`: the coordinates declared 2π-periodic, and the location of the item.
+    pub angles: Option<(Vec<Name>, Loc)>,
+    /// `mrp` blocks (modified Rodrigues parameters), each with the location of its list.
+    pub mrp: Vec<(Vec<Name>, Loc)>,
     /// Parameters.
     pub params: Vec<DeclSrc>,
     /// Inputs.
@@ -150,6 +154,8 @@ impl ModelSource {
             name: None,
             n: None,
             coords: None,
+            angles: None,
+            mrp: Vec::new(),
             params: Vec::new(),
             inputs: Vec::new(),
             lets: Vec::new(),

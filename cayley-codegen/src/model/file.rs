@@ -55,6 +55,8 @@ struct FileModel {
     visibility: Option<Spanned<String>>,
     n: Option<Spanned<i64>>,
     coords: Option<Spanned<Vec<Spanned<String>>>>,
+    angles: Option<Spanned<Vec<Spanned<String>>>>,
+    mrp: Option<Spanned<Vec<Spanned<MrpItem>>>>,
     #[serde(default)]
     params: Ordered,
     #[serde(default)]
@@ -72,6 +74,39 @@ struct Dynamics {
     gyroscopic: Option<Spanned<String>>,
     t0: Option<Spanned<String>>,
     forces: Option<Spanned<String>>,
+}
+
+/// An element of `mrp`: a coordinate name (`mrp = ["s1", "s2", "s3"]`, one block) or a block
+/// (`mrp = [["s1", "s2", "s3"], ["r1", "r2", "r3"]]`).
+enum MrpItem {
+    Name(String),
+    Block(Vec<Spanned<String>>),
+}
+
+impl<'de> Deserialize<'de> for MrpItem {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl<'de> Visitor<'de> for V {
+            type Value = MrpItem;
+            fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
+                f.write_str("a coordinate name or a list of three coordinate names")
+            }
+            fn visit_str<E: serde::de::Error>(self, v: &str) -> Result<MrpItem, E> {
+                Ok(MrpItem::Name(v.to_string()))
+            }
+            fn visit_seq<A: serde::de::SeqAccess<'de>>(
+                self,
+                mut seq: A,
+            ) -> Result<MrpItem, A::Error> {
+                let mut out = Vec::new();
+                while let Some(s) = seq.next_element::<Spanned<String>>()? {
+                    out.push(s);
+                }
+                Ok(MrpItem::Block(out))
+            }
+        }
+        d.deserialize_any(V)
+    }
 }
 
 /// A TOML table of strings, kept in document order, keys and values with their spans.
@@ -246,6 +281,60 @@ fn syn_expr(
     }
 }
 
+/// The location of the text of a TOML string (exact when it has no escapes).
+fn string_loc(src: &str, s: &Spanned<String>) -> Loc {
+    match exact_offset(src, &s.span(), s.get_ref()) {
+        Some(o) => Loc::File(o, o + s.get_ref().len()),
+        None => file_loc(&s.span()),
+    }
+}
+
+/// A coordinate named by a declaration (`angles`, `mrp`), resolved by the lowering.
+fn decl_name(src: &str, s: &Spanned<String>) -> Name {
+    Name {
+        text: s.get_ref().clone(),
+        loc: string_loc(src, s),
+    }
+}
+
+/// The `angles` and `mrp` declarations of a model file.
+fn parse_declarations(
+    src: &str,
+    file: &FileModel,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+) {
+    if let Some(a) = &file.angles {
+        let names = a.get_ref().iter().map(|s| decl_name(src, s)).collect();
+        model.angles = Some((names, file_loc(&a.span())));
+    }
+    let Some(m) = &file.mrp else { return };
+    let items = m.get_ref();
+    let flat: Vec<Name> = items
+        .iter()
+        .filter_map(|i| match i.get_ref() {
+            MrpItem::Name(n) => Some(decl_name(src, &Spanned::new(i.span(), n.clone()))),
+            MrpItem::Block(_) => None,
+        })
+        .collect();
+    if flat.len() == items.len() {
+        model.mrp.push((flat, file_loc(&m.span())));
+        return;
+    }
+    for i in items {
+        match i.get_ref() {
+            MrpItem::Block(b) => {
+                let names = b.iter().map(|s| decl_name(src, s)).collect();
+                model.mrp.push((names, file_loc(&i.span())));
+            }
+            MrpItem::Name(_) => errors.push(ModelError::new(
+                file_loc(&i.span()),
+                "`mrp` is either one block of three names or a list of such blocks, not both",
+            )),
+        }
+    }
+}
+
 /// Parse and validate a name given as a TOML string (a plain, non-keyword Rust identifier).
 fn parse_name(
     src: &str,
@@ -253,10 +342,7 @@ fn parse_name(
     what: &str,
     errors: &mut Vec<ModelError>,
 ) -> Option<Name> {
-    let loc = match exact_offset(src, &s.span(), s.get_ref()) {
-        Some(o) => Loc::File(o, o + s.get_ref().len()),
-        None => file_loc(&s.span()),
-    };
+    let loc = string_loc(src, s);
     match syn::parse_str::<syn::Ident>(s.get_ref()) {
         Ok(id) => Some(Name {
             text: id.to_string(),
@@ -273,6 +359,25 @@ fn parse_name(
             None
         }
     }
+}
+
+/// The coordinates; an invalid name still counts as a coordinate (so sizes are checked against M).
+fn coords(
+    src: &str,
+    c: &Spanned<Vec<Spanned<String>>>,
+    errors: &mut Vec<ModelError>,
+) -> (Vec<Name>, Loc) {
+    let names = c
+        .get_ref()
+        .iter()
+        .map(|s| {
+            parse_name(src, s, "coordinate", errors).unwrap_or_else(|| Name {
+                text: s.get_ref().clone(),
+                loc: file_loc(&s.span()),
+            })
+        })
+        .collect();
+    (names, file_loc(&c.span()))
 }
 
 /// Parse a TOML model file's text into a [`ModelSource`], collecting every error; `None` when the
@@ -297,7 +402,7 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
             return (None, errors);
         }
     };
-    model.docs = file.docs;
+    model.docs = file.docs.clone();
     if let Some(v) = &file.visibility {
         model.vis = match v.get_ref().as_str() {
             "pub" => Visibility::Public,
@@ -320,20 +425,8 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
         .n
         .as_ref()
         .map(|n| (i128::from(*n.get_ref()), file_loc(&n.span())));
-    if let Some(c) = &file.coords {
-        // An invalid name still counts as a coordinate (so sizes are checked against M).
-        let names = c
-            .get_ref()
-            .iter()
-            .map(|s| {
-                parse_name(src, s, "coordinate", &mut errors).unwrap_or_else(|| Name {
-                    text: s.get_ref().clone(),
-                    loc: file_loc(&s.span()),
-                })
-            })
-            .collect();
-        model.coords = Some((names, file_loc(&c.span())));
-    }
+    model.coords = file.coords.as_ref().map(|c| coords(src, c, &mut errors));
+    parse_declarations(src, &file, &mut model, &mut errors);
     for (table, target) in [
         (&file.params, &mut model.params),
         (&file.inputs, &mut model.inputs),

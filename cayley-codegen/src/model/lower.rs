@@ -173,11 +173,41 @@ pub fn lower(src: &ModelSource, prior: Vec<ModelError>) -> Result<SymbolicModel,
         t,
     };
     let out = lw.run();
+    if let (true, Some(model)) = (lw.errors.is_empty(), &out) {
+        lw.errors = super::decl::check_located(model, src);
+    }
     if lw.errors.is_empty() {
         out.ok_or_else(Vec::new)
     } else {
         Err(lw.errors)
     }
+}
+
+/// The model's docs followed by the note on `SymK` parameters, if any.
+fn model_docs(src: &ModelSource) -> Vec<String> {
+    let mut docs = src.docs.clone();
+    let symmetric: Vec<String> = src
+        .params
+        .iter()
+        .chain(&src.inputs)
+        .filter(|d| d.symmetric)
+        .map(|d| format!("`{}`", d.name.text))
+        .collect();
+    if !symmetric.is_empty() {
+        if !docs.is_empty() {
+            docs.push(String::new());
+        }
+        let (s, verb) = if symmetric.len() == 1 {
+            ("", "is a symmetric matrix")
+        } else {
+            ("s", "are symmetric matrices")
+        };
+        docs.push(format!(
+            "Parameter{s} {} {verb} (declared `SymK`): only the upper triangle is read.",
+            symmetric.join(", ")
+        ));
+    }
+    docs
 }
 
 fn tri(n: usize) -> usize {
@@ -278,6 +308,7 @@ impl Lowerer<'_> {
                 }
             }
         }
+        let (angles, mrp_blocks) = super::decl::resolve(src, &mut self.errors);
         // N.
         let n = match src.n {
             Some((v, loc)) => {
@@ -503,29 +534,8 @@ impl Lowerer<'_> {
         } else {
             (j, k, f)
         };
-        let mut docs = src.docs.clone();
+        let mut docs = model_docs(src);
         let mut notes = Vec::new();
-        let symmetric: Vec<String> = src
-            .params
-            .iter()
-            .chain(&src.inputs)
-            .filter(|d| d.symmetric)
-            .map(|d| format!("`{}`", d.name.text))
-            .collect();
-        if !symmetric.is_empty() {
-            if !docs.is_empty() {
-                docs.push(String::new());
-            }
-            let (s, verb) = if symmetric.len() == 1 {
-                ("", "is a symmetric matrix")
-            } else {
-                ("s", "are symmetric matrices")
-            };
-            docs.push(format!(
-                "Parameter{s} {} {verb} (declared `SymK`): only the upper triangle is read.",
-                symmetric.join(", ")
-            ));
-        }
         if mp > m {
             let note = padding_note(m, n, mp);
             if !docs.is_empty() {
@@ -557,6 +567,8 @@ impl Lowerer<'_> {
             energy,
             f,
             notes,
+            angles,
+            mrp_blocks,
         })
     }
 

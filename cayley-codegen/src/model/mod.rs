@@ -161,6 +161,7 @@
 //! `cargo:warning`). [`SymbolicModel`]'s docs give the exact layout.
 
 mod ast;
+mod decl;
 mod error;
 mod file;
 mod lower;
@@ -168,6 +169,7 @@ mod parse;
 mod symbolic;
 mod tokens;
 
+pub use decl::{check as check_declarations, Declared};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
 pub use parse::{MAX_NESTING, SYN_FALLBACK_TOKENS};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};

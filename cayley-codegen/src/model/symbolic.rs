@@ -149,6 +149,14 @@ pub struct SymbolicModel {
     pub f: Matrix,
     /// Notes for the user (e.g. the padding note); not errors.
     pub notes: Vec<String>,
+    /// 0-based indices of the real coordinates declared `angles`: the model is 2π-periodic in
+    /// each (checked by the front end at pseudo-random points), so the generated state maps wrap
+    /// them into (−π, π].
+    pub angles: Vec<usize>,
+    /// 0-based coordinate indices of each `mrp` block: modified Rodrigues parameters whose shadow
+    /// set s′ = −s/|s|² leaves T unchanged and maps f as a covector (checked), so the generated
+    /// state maps switch a block with |s| > 1 to its shadow set.
+    pub mrp_blocks: Vec<[usize; 3]>,
 }
 
 impl SymbolicModel {

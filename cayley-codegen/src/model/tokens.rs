@@ -24,6 +24,8 @@ use super::symbolic::Visibility;
 pub const ITEM_KEYS: &[&str] = &[
     "n",
     "coords",
+    "angles",
+    "mrp",
     "params",
     "inputs",
     "kinetic_energy",
@@ -414,47 +416,21 @@ fn parse_keyed(
                 model.coords = Some((names, loc.to(Loc::Tokens(span, span))));
             }
         }
-        "params" | "inputs" => {
-            model.failed.push(k.clone());
+        "params" | "inputs" => parse_decls(input, &k, model, errors, dup)?,
+        "angles" | "mrp" => {
             let content;
-            syn::braced!(content in input);
-            let decls =
-                Punctuated::<(Ident, Ident), Token![,]>::parse_terminated_with(&content, |s| {
-                    let name: Ident = s.parse()?;
-                    s.parse::<Token![:]>()?;
-                    let shape: Ident = s.call(syn::ext::IdentExt::parse_any)?;
-                    Ok((name, shape))
-                })?;
-            let list: Vec<DeclSrc> = decls
-                .iter()
-                .map(|(name, shape)| {
-                    let parsed = parse_shape(&shape.to_string());
-                    if parsed.is_none() {
-                        errors.push(ModelError::new(
-                            span_loc(shape),
-                            bad_shape(&shape.to_string()),
-                        ));
-                    }
-                    DeclSrc {
-                        name: Name {
-                            text: name.to_string(),
-                            loc: span_loc(name),
-                        },
-                        shape: parsed.map(|p| p.0),
-                        symmetric: parsed.is_some_and(|p| p.1),
-                    }
-                })
-                .collect();
-            model.failed.retain(|f| f != &k);
-            let target = if k == "params" {
-                &mut model.params
-            } else {
-                &mut model.inputs
-            };
-            if !target.is_empty() {
-                dup(errors)
-            } else {
-                *target = list;
+            let bracket = syn::bracketed!(content in input);
+            let names = Punctuated::<Ident, Token![,]>::parse_terminated(&content)?;
+            let names = names.iter().map(|i| Name {
+                text: i.to_string(),
+                loc: span_loc(i),
+            });
+            let span = bracket.span.join();
+            let item = (names.collect(), Loc::Tokens(span, span));
+            match k.as_str() {
+                "mrp" => model.mrp.push(item),
+                _ if model.angles.is_some() => dup(errors),
+                _ => model.angles = Some(item),
             }
         }
         "kinetic_energy" | "mass_matrix" | "gyroscopic" | "t0" | "forces" => {
@@ -485,6 +461,57 @@ fn parse_keyed(
         return Err(input.error("expected `;`"));
     }
     Ok(next)
+}
+
+/// The `{ name: Shape, … }` list of a `params` or `inputs` item (`k`).
+fn parse_decls(
+    input: ParseStream,
+    k: &str,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+    dup: impl Fn(&mut Vec<ModelError>),
+) -> syn::Result<()> {
+    model.failed.push(k.to_string());
+    let content;
+    syn::braced!(content in input);
+    let decls = Punctuated::<(Ident, Ident), Token![,]>::parse_terminated_with(&content, |s| {
+        let name: Ident = s.parse()?;
+        s.parse::<Token![:]>()?;
+        let shape: Ident = s.call(syn::ext::IdentExt::parse_any)?;
+        Ok((name, shape))
+    })?;
+    let list: Vec<DeclSrc> = decls
+        .iter()
+        .map(|(name, shape)| {
+            let parsed = parse_shape(&shape.to_string());
+            if parsed.is_none() {
+                errors.push(ModelError::new(
+                    span_loc(shape),
+                    bad_shape(&shape.to_string()),
+                ));
+            }
+            DeclSrc {
+                name: Name {
+                    text: name.to_string(),
+                    loc: span_loc(name),
+                },
+                shape: parsed.map(|p| p.0),
+                symmetric: parsed.is_some_and(|p| p.1),
+            }
+        })
+        .collect();
+    model.failed.retain(|f| f != k);
+    let target = if k == "params" {
+        &mut model.params
+    } else {
+        &mut model.inputs
+    };
+    if !target.is_empty() {
+        dup(errors)
+    } else {
+        *target = list;
+    }
+    Ok(())
 }
 
 /// Message for an unknown item key.
