@@ -164,7 +164,7 @@ pub fn check(model: &SymbolicModel) -> Vec<(Declared, String)> {
             let (t2, f2) = probe.eval(&base, &q2, &qd);
             let what = format!("`{0}` is declared an angle but", name(i));
             let at = format!("at {} + 2π", name(i));
-            if let Some(msg) = compare(&what, &at, (t1, &f1), (t2, &f2), &name) {
+            if let Some(msg) = compare(&what, (&at, ""), (t1, &f1), (t2, &f2), &name) {
                 out.push((Declared::Angle(k), msg));
             }
         }
@@ -181,8 +181,9 @@ pub fn check(model: &SymbolicModel) -> Vec<(Declared, String)> {
             }
             let names: Vec<String> = block.iter().map(|&i| name(i)).collect();
             let what = format!("`[{}]` is declared an MRP block but", names.join(", "));
-            let at = "at its shadow set s′ = −s/|s|² (f mapped as a covector, Jᵀ f(s′))";
-            if let Some(msg) = compare(&what, at, (t1, &f1), (t2, &f2), &name) {
+            let at = "at its shadow set s′ = −s/|s|²";
+            let cov = " (f(s) vs Jᵀ f(s′), J = ∂s′/∂s: a covector)";
+            if let Some(msg) = compare(&what, (at, cov), (t1, &f1), (t2, &f2), &name) {
                 out.push((Declared::Mrp(k), msg));
             }
         }
@@ -209,11 +210,12 @@ fn shadow(q: &[f64], qd: &[f64], block: &[usize; 3]) -> (Vec<f64>, Vec<f64>, [[f
     (q2, qd2, jac)
 }
 
-/// `None` when (T, f) at both points agree to [`TOLERANCE`] (or are not finite: such points are
+/// `None` when (T, f) at both points agree (`at` names the second point, `note` says how f was
+/// mapped) to [`TOLERANCE`] (or are not finite: such points are
 /// skipped), else the message.
 fn compare(
     what: &str,
-    at: &str,
+    (at, note): (&str, &str),
     (t1, f1): (f64, &[f64]),
     (t2, f2): (f64, &[f64]),
     name: &dyn Fn(usize) -> String,
@@ -229,7 +231,7 @@ fn compare(
     let scale = f1.iter().chain(f2).fold(0.0f64, |m, v| m.max(v.abs()));
     let k = (0..f1.len()).find(|&k| (f1[k] - f2[k]).abs() > TOLERANCE * scale)?;
     Some(format!(
-        "{what} the generalized force on `{}` {at} differs: {:.12e} vs {:.12e}",
+        "{what} the generalized force on `{}` {at} differs{note}: {:.12e} vs {:.12e}",
         name(k),
         f1[k],
         f2[k]
