@@ -21,7 +21,14 @@
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
 //!   ordinary Lagrange equations, state (q, q̇)).
-//! - `impl ::cayley_runtime::OdeSystem<{2M}> for Foo`, state y = [q; ω], calling `rhs`.
+//! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
+//!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
+//!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
+//!   [q; ω]: angles wrapped into (−π, π], MRP blocks with |s| > 1 switched to the shadow set, ω
+//!   recomputed from the mapped q and the same physical velocity q̇) and `lagrange_map_state`
+//!   (state [q; q̇]), straight-line code (`dynamics/maps.rs`).
+//! - `impl ::cayley_runtime::OdeSystem<{2M}> for Foo`, state y = [q; ω], calling `rhs` (and
+//!   `map_state` when generated).
 //!
 //! The numerical kernels are private free functions in a module `foo_kernels`, one per public
 //! function, produced by [`crate::emit::rust`] from a [`crate::program::Program`] (CSE, DCE,

@@ -29,6 +29,7 @@
 //!     pub struct Wheels;                       // `pub`, `pub(crate)` or private
 //!     n: 4;                                    // optional: N (default: smallest with N(N−1)/2 ≥ M)
 //!     coords: [q1, q2, q3, th1, th2, th3];     // the M generalized coordinates
+//!     angles: [th1, th2, th3];                 // optional: 2π-periodic coordinates (checked)
 //!     params: { jb: Sym3, ja: f64, jt: f64 }   // optional: run-time constants
 //!     inputs: { u: Vec3, m_ext: Vec3 }         // optional: controls, set per call
 //!     let q = vec3(q1, q2, q3);                // named intermediate quantities, in order
@@ -60,6 +61,9 @@
 //! visibility = "pub"                    # optional: "pub" (default), "pub(crate)", "private"
 //! n = 4                                 # optional
 //! coords = ["q1", "q2", "q3", "th1", "th2", "th3"]
+//! angles = ["th1", "th2", "th3"]        # optional: 2π-periodic coordinates (checked)
+//! # mrp = ["s1", "s2", "s3"]            # optional: an MRP block, or a list of blocks
+//! #                                     #   mrp = [["s1", "s2", "s3"], ["r1", "r2", "r3"]]
 //!
 //! [params]                              # optional; name = "shape", in order
 //! jb = "Sym3"
@@ -142,6 +146,7 @@
 //!   coordinates and parameters only (no input or `t` in either); `der` of a parameter, an
 //!   input, a velocity or a constant is an error.
 //! - N: 2 ≤ N ≤ 10 and N(N−1)/2 ≥ M.
+//! - Declarations: see "Declarations" below.
 //! - Syntax: unsupported operators (`^ % == && …`), macros, paths (`std::f64::consts::PI`),
 //!   blocks, closures, casts, references, field access, `if`/`match`, non-numeric literals,
 //!   suffixes other than `f64`, unknown functions and methods (with hints: `abs` is not smooth,
@@ -152,6 +157,31 @@
 //! Nothing the user writes reaches the generated code as tokens: the AST holds only strings and
 //! numbers; the generator re-creates identifiers from validated names and emits docs as string
 //! literals.
+//!
+//! ## Declarations: `angles` and `mrp`
+//!
+//! `angles: [th1, th2];` (file: `angles = ["th1", "th2"]`) declares coordinates on which the
+//! model is 2π-periodic; `mrp: [s1, s2, s3];` (the item may repeat, three coordinates each; file:
+//! `mrp = ["s1", "s2", "s3"]` or `mrp = [["s1", "s2", "s3"], ["r1", "r2", "r3"]]`) declares
+//! blocks of modified Rodrigues parameters. For example, a rigid body with a wheel:
+//!
+//! ```text
+//! coords: [s1, s2, s3, th];
+//! mrp: [s1, s2, s3];
+//! angles: [th];
+//! ```
+//!
+//! Errors (all reported, at the offending name or list): a name that is not a coordinate, a
+//! coordinate declared twice, a block that is not exactly three coordinates, a coordinate both an
+//! angle and an MRP. Then each declaration is **checked** with the interpreter at a few
+//! pseudo-random points (fixed seed, 1e-9 relative): for an angle θᵢ, T and f at q and
+//! q + 2π eᵢ agree; for an MRP block, the shadow set s′ = −s/|s|², ṡ′ = −ṡ/|s|² + 2s(s·ṡ)/|s|⁴
+//! leaves T unchanged and maps f as a covector, f(s, ṡ) = Jᵀ f(s′, ṡ′) with J = ∂s′/∂s; a
+//! failure is an error at the declaration ("`th1` is declared an angle but the kinetic energy at
+//! th1 + 2π differs: … vs …"). The indices reach [`SymbolicModel::angles`] and
+//! [`SymbolicModel::mrp_blocks`]; the generated type gets `ANGLES`, `MRP_BLOCKS`, `CYCLIC`
+//! (coordinates T and f do not depend on, [`SymbolicModel::cyclic`]) and the state maps
+//! `map_state` / `lagrange_map_state` (see [`crate::dynamics`]).
 //!
 //! ## Padding
 //!
