@@ -21,7 +21,14 @@
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
 //!   ordinary Lagrange equations, state (q, q̇)).
-//! - `impl ::cayley_runtime::OdeSystem<{2M}> for Foo`, state y = [q; ω], calling `rhs`.
+//! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
+//!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
+//!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
+//!   [q; ω]: angles wrapped into (−π, π], MRP blocks with |s| > 1 switched to the shadow set, ω
+//!   recomputed from the mapped q and the same physical velocity q̇) and `lagrange_map_state`
+//!   (state [q; q̇]), straight-line code (`dynamics/maps.rs`).
+//! - `impl ::cayley_runtime::OdeSystem<{2M}> for Foo`, state y = [q; ω], calling `rhs` (and
+//!   `map_state` when generated).
 //!
 //! The numerical kernels are private free functions in a module `foo_kernels`, one per public
 //! function, produced by [`crate::emit::rust`] from a [`crate::program::Program`] (CSE, DCE,
@@ -139,6 +146,7 @@ mod derivative;
 mod equations;
 mod factor;
 mod ldlt;
+mod maps;
 
 use std::collections::HashSet;
 
@@ -220,6 +228,16 @@ pub enum DynamicsError {
         model: String,
         /// The name.
         name: String,
+    },
+    /// An `angles` / `mrp` declaration that is malformed (index out of range, duplicate, a
+    /// coordinate both an angle and an MRP) or that the model does not satisfy (checked
+    /// numerically: T and f not 2π-periodic, or not invariant / covariant under the shadow set).
+    #[error("model `{model}`: {message}")]
+    Declaration {
+        /// The model.
+        model: String,
+        /// What is wrong.
+        message: String,
     },
     /// The emitter rejected a kernel (a bug of the generator; reported, never a panic).
     #[error("model `{model}`: emitting `{function}` failed: {message}")]
@@ -436,6 +454,7 @@ fn validate(model: &SymbolicModel) -> Result<SymbolicModel, DynamicsError> {
         check("T", &[t], true, false)?;
         check_energy(model, t)?;
     }
+    check_declarations(model)?;
     let mut out = model.clone();
     for i in 0..mp {
         for k in i + 1..mp {
@@ -481,4 +500,29 @@ fn check_energy(model: &SymbolicModel, t: Id) -> Result<(), DynamicsError> {
         }
     }
     Ok(())
+}
+
+/// Checks the `angles` and `mrp` declarations: indices of real coordinates, each declared once,
+/// and the numerical periodicity / shadow-set checks of [`crate::model::check_declarations`].
+fn check_declarations(model: &SymbolicModel) -> Result<(), DynamicsError> {
+    let err = |message: String| DynamicsError::Declaration {
+        model: model.name.clone(),
+        message,
+    };
+    let mut seen = HashSet::new();
+    for &i in model.angles.iter().chain(model.mrp_blocks.iter().flatten()) {
+        if i >= model.m {
+            return Err(err(format!(
+                "declared coordinate index {i} is not a real coordinate (M = {})",
+                model.m
+            )));
+        }
+        if !seen.insert(i) {
+            return Err(err(format!("coordinate index {i} is declared twice")));
+        }
+    }
+    match crate::model::check_declarations(model).into_iter().next() {
+        Some((_, message)) => Err(err(message)),
+        None => Ok(()),
+    }
 }
