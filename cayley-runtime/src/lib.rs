@@ -19,4 +19,4 @@ pub mod ode;
 pub mod reference;
 pub mod system;
 
-pub use system::{FnSystem, OdeSystem, RhsError};
+pub use system::{FnSystem, OdeSystem, RhsError, Unmapped};

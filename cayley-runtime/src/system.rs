@@ -31,13 +31,25 @@ pub trait OdeSystem<const D: usize> {
     /// The system's **state map**: after each accepted step the integrators offer the state
     /// `y` at time `t`, and the system may replace it by an equivalent description of the same
     /// physical motion — wrap an angle into (−π, π], switch a block of modified Rodrigues
-    /// parameters to its shadow set, re-reference a rotation. Returns whether `y` changed; the
-    /// integrator then restarts from the mapped state (a fresh first stage, no stale FSAL value)
-    /// and counts the map in [`Stats::state_maps`](crate::ode::Stats::state_maps).
+    /// parameters to its shadow set, re-reference a rotation. Returns whether `y` changed.
+    ///
+    /// When it happens ([`solve_with`](crate::ode::solve_with), so every `ode45`, DOP853 and
+    /// RK4 run): after every accepted step except the last, once the step's events and output
+    /// points (its end point included) have been produced in the old chart; never at the
+    /// initial state, never after a terminal event. `y` is a copy of the step's end state.
+    ///
+    /// What restarts when it returns `true`: the integrator evaluates the derivative at the
+    /// mapped state (one extra evaluation, no stale FSAL stage), forgets the finished step's
+    /// continuous extension, keeps its step-size proposal, re-initializes the event functions
+    /// at the mapped state and counts the map in
+    /// [`Stats::state_maps`](crate::ode::Stats::state_maps). A non-finite image is
+    /// [`IntegrationError::NonFinite`](crate::ode::IntegrationError::NonFinite). When it returns
+    /// `false`, whatever it wrote into `y` is discarded.
     ///
     /// The map must be a function of the state alone, describe the same motion (the right-hand
     /// side is just as valid at the image), must not allocate, and should only move a state that
-    /// left its preferred chart (so that mapping again does nothing). The default maps nothing.
+    /// left its preferred chart (so that mapping again does nothing). The default maps nothing;
+    /// [`Unmapped`] turns a system's map off.
     fn map_state(&self, t: f64, y: &mut [f64; D]) -> bool {
         let _ = (t, y);
         false
@@ -64,5 +76,34 @@ where
 {
     fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
         (self.0)(t, y, dydt)
+    }
+}
+
+/// A system with its [state map](OdeSystem::map_state) turned off: the same right-hand side,
+/// no map. For comparing a mapped run with the unmapped one.
+///
+/// ```
+/// use cayley_runtime::maps::wrap_angle;
+/// use cayley_runtime::{OdeSystem, RhsError, Unmapped};
+/// struct Spin;
+/// impl OdeSystem<1> for Spin {
+///     fn rhs(&self, _t: f64, _y: &[f64; 1], dy: &mut [f64; 1]) -> Result<(), RhsError> {
+///         dy[0] = 1.0;
+///         Ok(())
+///     }
+///     fn map_state(&self, _t: f64, y: &mut [f64; 1]) -> bool {
+///         wrap_angle(&mut y[0])
+///     }
+/// }
+/// let mut y = [4.0];
+/// assert!(Spin.map_state(0.0, &mut y.clone()));
+/// assert!(!Unmapped(Spin).map_state(0.0, &mut y));
+/// ```
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Unmapped<S>(pub S);
+
+impl<const D: usize, S: OdeSystem<D>> OdeSystem<D> for Unmapped<S> {
+    fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
+        self.0.rhs(t, y, dydt)
     }
 }

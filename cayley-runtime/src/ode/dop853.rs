@@ -22,7 +22,7 @@ use super::dop853_coefficients::{A, A_DENSE, B, BHH, C, C_DENSE, D_DENSE, ER};
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::Options;
 use super::solution::Stats;
-use super::stepper::{finished_error, step_state_accessors, Stepper};
+use super::stepper::{apply_map, finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Unit round-off used by Hairer's code.
@@ -312,7 +312,8 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
     }
 
     fn interpolate(&mut self, t: f64, y: &mut [f64; D]) -> Result<(), IntegrationError> {
-        if !self.stepped {
+        // Before the first step, and after a state map (the step was dropped): a point.
+        if !self.stepped || self.h == 0.0 {
             *y = self.ynew;
             return Ok(());
         }
@@ -332,11 +333,72 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
     fn stats(&self) -> Stats {
         self.stats
     }
+
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        if !apply_map(self.sys, self.tnew, &mut self.ynew, &mut self.k[12])? {
+            return Ok(false);
+        }
+        self.stats.function_evaluations += 1;
+        self.stats.state_maps += 1;
+        // Restart: the finished step's stages and dense output describe the old chart.
+        self.t_old = self.tnew;
+        self.y_old = self.ynew;
+        self.k[0] = self.k[12];
+        self.h = 0.0;
+        self.dense_ready = false;
+        Ok(true)
+    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::super::dop853_coefficients::{A, A_DENSE, B, C, C_DENSE};
+    use super::super::test_systems::{attitude_error, ConstantRateMrp};
+    use super::super::{Options, Stepper};
+    use super::Dop853;
+    use crate::OdeSystem;
+
+    /// As for `ode45`: reusing the old chart's FSAL stage after a map gives a wrong step, where
+    /// the clean restart's step of the same size is accurate.
+    #[test]
+    fn a_stale_fsal_stage_after_a_map_gives_a_wrong_step() {
+        let sys = ConstantRateMrp {
+            w: [0.6, -0.9, 1.1],
+        };
+        let s0 = [0.1, 0.2, -0.3];
+        let opts = Options::with_tolerances(1e-12, 1e-14);
+        let mut st = Dop853::new(&sys, 0.0, 10.0, s0, &opts).unwrap();
+        let mut probe = st.ynew;
+        while !sys.map_state(st.tnew, &mut probe) {
+            st.step().unwrap();
+            probe = st.ynew;
+        }
+        let mut stale = st.clone();
+        assert!(st.map_state().unwrap());
+        stale.t_old = stale.tnew;
+        stale.y_old = probe;
+        stale.k[0] = stale.k[12];
+        // A step the clean restart accepts (the old proposal need not be, in the new chart).
+        let mut h = st.h_next;
+        while st.clone().attempt(h).unwrap() > 1.0 {
+            h *= 0.5;
+        }
+        let err_good = st.attempt(h).unwrap();
+        let err_bad = stale.attempt(h).unwrap();
+        let t = st.t_old + h;
+        let good = attitude_error(&sys, &s0, t, &st.ynew);
+        let bad = attitude_error(&sys, &s0, t, &stale.ynew);
+        assert!(
+            err_good <= 1.0 && good < 1e-11,
+            "clean: {err_good:e}, {good:e}"
+        );
+        eprintln!("DOP853 h = {h:e}: clean {err_good:e}/{good:e}, stale {err_bad:e}/{bad:e}");
+        assert!(err_bad > 1e3, "stale error estimate {err_bad:e}");
+        assert!(
+            bad > 1e4 * good && bad > 1e-6,
+            "stale {bad:e} vs clean {good:e}"
+        );
+    }
 
     fn row_sum(row: &[(usize, f64)]) -> f64 {
         row.iter().map(|&(_, a)| a).sum()

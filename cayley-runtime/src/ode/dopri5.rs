@@ -25,7 +25,7 @@
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::Options;
 use super::solution::Stats;
-use super::stepper::{finished_error, step_state_accessors, Stepper};
+use super::stepper::{apply_map, finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Stage times (MATLAB's `A`): c2..c5; stages 6 and 7 are at `t + h`.
@@ -358,11 +358,71 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Ode45<'_, D, S> {
     fn stats(&self) -> Stats {
         self.stats
     }
+
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        if !apply_map(self.sys, self.tnew, &mut self.ynew, &mut self.k[6])? {
+            return Ok(false);
+        }
+        self.stats.function_evaluations += 1;
+        self.stats.state_maps += 1;
+        // Restart: the finished step's stages describe the old chart.
+        self.t_old = self.tnew;
+        self.y_old = self.ynew;
+        self.k[0] = self.k[6];
+        self.h = 0.0;
+        Ok(true)
+    }
 }
 
 #[cfg(test)]
 mod tests {
-    use super::matlab_eps;
+    use super::super::test_systems::{attitude_error, ConstantRateMrp};
+    use super::*;
+
+    /// The restart after a state map matters: a step from the mapped state that reuses the FSAL
+    /// stage of the old chart (what skipping the recomputation would do) is far off the exact
+    /// attitude and far outside the tolerance; the clean restart's step of the same size is not.
+    /// (In a run, step rejections would hide part of the damage at the cost of extra steps.)
+    #[test]
+    fn a_stale_fsal_stage_after_a_map_gives_a_wrong_step() {
+        let sys = ConstantRateMrp {
+            w: [0.6, -0.9, 1.1],
+        };
+        let s0 = [0.1, 0.2, -0.3];
+        let opts = Options::with_tolerances(1e-10, 1e-12);
+        let mut st = Ode45::new(&sys, 0.0, 10.0, s0, &opts).unwrap();
+        let mut probe = st.ynew;
+        while !sys.map_state(st.tnew, &mut probe) {
+            st.step().unwrap();
+            probe = st.ynew;
+        }
+        let mut stale = st.clone();
+        let evals = st.stats.function_evaluations;
+        assert!(st.map_state().unwrap());
+        assert_eq!(st.ynew, probe);
+        assert_eq!(st.stats.function_evaluations, evals + 1);
+        assert_eq!(st.stats.state_maps, 1);
+        // The stale variant: same mapped state, FSAL stage left from the old chart.
+        stale.t_old = stale.tnew;
+        stale.y_old = probe;
+        stale.k[0] = stale.k[6];
+        let h = st.absh;
+        let (_, err_good) = st.attempt(h, h, false).unwrap();
+        let (_, err_bad) = stale.attempt(h, h, false).unwrap();
+        let t = st.t_old + h;
+        let good = attitude_error(&sys, &s0, t, &st.ynew);
+        let bad = attitude_error(&sys, &s0, t, &stale.ynew);
+        assert!(
+            err_good <= st.rtol && good < 1e-9,
+            "clean: {err_good:e}, {good:e}"
+        );
+        eprintln!("ode45 h = {h:e}: clean {err_good:e}/{good:e}, stale {err_bad:e}/{bad:e}");
+        assert!(err_bad > 1e3 * st.rtol, "stale error estimate {err_bad:e}");
+        assert!(
+            bad > 1e4 * good && bad > 1e-6,
+            "stale {bad:e} vs clean {good:e}"
+        );
+    }
 
     #[test]
     fn eps_matches_matlab_definition() {

@@ -56,6 +56,15 @@ pub struct RunSummary {
 ///
 /// The stepper must not have taken a step yet. Event functions are evaluated at the initial
 /// point first; a zero there is not an event.
+///
+/// # State maps
+/// After each accepted step except the last, once that step's events and output points have
+/// been produced from its own continuous extension (so in the chart it was computed in, its end
+/// point included), the driver calls [`Stepper::map_state`]. If the system's
+/// [map](crate::OdeSystem::map_state) changed the state, the stepper restarts there and every
+/// event function is re-evaluated at the mapped state as if it were a new initial point, so a
+/// jump of a chart-dependent event function across the map is not a crossing. A terminal event
+/// ends the run before any map; the initial state is never mapped.
 pub fn solve_with<const D: usize, St, K>(
     stepper: &mut St,
     mode: OutputMode<'_>,
@@ -135,6 +144,13 @@ where
         }
         if stop.is_some() {
             return Ok(out.summary(stepper.stats(), true, t_end));
+        }
+        // The step is fully reported in its own chart; now the system may change chart.
+        if !stepper.is_finished() && stepper.map_state()? {
+            let (t, y) = (stepper.t(), *stepper.y());
+            for event in events.iter_mut() {
+                event.init(t, &y)?;
+            }
         }
     }
     Ok(out.summary(stepper.stats(), false, stepper.t()))

@@ -21,6 +21,20 @@
 //!   high-accuracy reference runs.
 //! - [`rk4`] is the classical fixed-step method.
 //!
+//! # State maps
+//! A system may change the chart of its state during a run
+//! ([`OdeSystem::map_state`](crate::OdeSystem::map_state): wrap an angle, switch MRPs to their
+//! shadow set, re-reference a rotation). [`solve_with`] offers the state to the map after every
+//! accepted step except the last, after that step's events and output points (end point
+//! included) have been produced from its own dense output, in the old chart; a terminal event
+//! ends the run first, and the initial state is never mapped. On a change the stepper restarts
+//! at the mapped state ([`Stepper::map_state`]): the derivative there is evaluated afresh (the
+//! FSAL stage of `ode45` and DOP853, the end slope of RK4; one evaluation, counted), the
+//! finished step's dense output is dropped (`t_prev() == t()`), the step-size proposal is kept,
+//! the events are re-initialized at the mapped state (a jump of a chart-dependent event function
+//! is not a crossing) and [`Stats::state_maps`] counts the map. Output after the map is in the
+//! new chart. [`Unmapped`](crate::Unmapped) turns a system's map off.
+//!
 //! # Errors
 //! Failures are [`IntegrationError`]s carrying the time: a NaN/∞ state, stage or derivative
 //! (`NonFinite`), step-size underflow, the step limit, an [`RhsError`](crate::RhsError) from the
@@ -51,6 +65,8 @@ mod options;
 mod rk4;
 mod solution;
 mod stepper;
+#[cfg(test)]
+mod test_systems;
 
 pub use dop853::Dop853;
 pub use dopri5::{matlab_eps, Ode45};

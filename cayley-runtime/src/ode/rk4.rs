@@ -6,7 +6,7 @@
 use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::options::validate_interval;
 use super::solution::Stats;
-use super::stepper::{finished_error, step_state_accessors, Stepper};
+use super::stepper::{apply_map, finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// The fixed-step RK4 stepper.
@@ -154,5 +154,18 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Rk4<'_, D, S> {
 
     fn stats(&self) -> Stats {
         self.stats
+    }
+
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        if !apply_map(self.sys, self.tnew, &mut self.ynew, &mut self.fnew)? {
+            return Ok(false);
+        }
+        self.stats.function_evaluations += 1;
+        self.stats.state_maps += 1;
+        // Restart: t_prev = t makes the step empty, so interpolate returns the mapped state.
+        self.t_old = self.tnew;
+        self.y_old = self.ynew;
+        self.f = self.fnew;
+        Ok(true)
     }
 }

@@ -5,7 +5,7 @@ use super::driver::Sink;
 use super::events::EventHit;
 
 /// Work statistics of an integration (MATLAB's `nsteps`, `nfailed`, `nfevals`, plus the number
-/// of output points).
+/// of output points and of state maps).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Stats {
     /// Accepted steps.
@@ -17,7 +17,8 @@ pub struct Stats {
     /// Points delivered to the output (including `t0` when it is an output point).
     pub output_points: usize,
     /// Accepted steps after which the system's [state map](crate::OdeSystem::map_state) moved
-    /// the state to an equivalent description.
+    /// the state to an equivalent description. Each costs one right-hand-side evaluation at the
+    /// mapped state (included in `function_evaluations`).
     pub state_maps: usize,
 }
 

@@ -2,8 +2,9 @@
 //! step. It is the allocation-free core every integrator implements and the
 //! [driver](super::solve_with) consumes.
 
-use super::error::IntegrationError;
+use super::error::{all_finite, eval_rhs, IntegrationError};
 use super::solution::Stats;
+use crate::system::OdeSystem;
 
 /// A one-step integrator advancing from `t0` towards `t_final()` one accepted step per call.
 ///
@@ -51,6 +52,23 @@ pub trait Stepper<const D: usize> {
     fn interpolate(&mut self, t: f64, y: &mut [f64; D]) -> Result<(), IntegrationError>;
     /// Work statistics so far (`output_points` is left to the driver and is 0 here).
     fn stats(&self) -> Stats;
+    /// Offers the state at [`t`](Stepper::t) to the system's
+    /// [state map](crate::OdeSystem::map_state) and returns whether it changed it.
+    ///
+    /// When it did, the stepper restarts cleanly at the mapped state: the derivative stored for
+    /// the next step (the FSAL stage of `ode45`/DOP853, the end slope of RK4) is recomputed
+    /// there (one right-hand-side evaluation, counted in `function_evaluations`), the finished
+    /// step's continuous extension is dropped (`t_prev() == t()`, `y_prev() == y()`, and
+    /// [`interpolate`](Stepper::interpolate) returns `y()`), the step-size proposal is kept and
+    /// `state_maps` grows by one. A mapped state that is not finite is
+    /// [`IntegrationError::NonFinite`]; an unchanged state costs nothing.
+    ///
+    /// The [driver](super::solve_with) calls it after every accepted step but the last, once the
+    /// step's events and output points are produced. The default maps nothing (for steppers of
+    /// systems without maps).
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        Ok(false)
+    }
 }
 
 /// The five state accessors of [`Stepper`] (`t`, `y`, `t_prev`, `y_prev`, `t_final`), for a
@@ -80,6 +98,27 @@ macro_rules! step_state_accessors {
     };
 }
 pub(crate) use step_state_accessors;
+
+/// Applies `sys`'s state map to `y` at `t` on a copy; on a change writes the image back, checks it
+/// is finite and evaluates the derivative there into `f`. Returns whether the state changed. The
+/// caller resets its step bookkeeping and counts the evaluation and the map.
+pub(crate) fn apply_map<const D: usize, S: OdeSystem<D> + ?Sized>(
+    sys: &S,
+    t: f64,
+    y: &mut [f64; D],
+    f: &mut [f64; D],
+) -> Result<bool, IntegrationError> {
+    let mut image = *y;
+    if !sys.map_state(t, &mut image) {
+        return Ok(false);
+    }
+    if !all_finite(&image) {
+        return Err(IntegrationError::NonFinite { t });
+    }
+    *y = image;
+    eval_rhs(sys, t, y, f)?;
+    Ok(true)
+}
 
 /// The error returned by [`Stepper::step`] once the integration has finished.
 pub(crate) fn finished_error() -> IntegrationError {
