@@ -186,3 +186,48 @@ fn rk4_and_closure_sinks_do_not_allocate() {
     assert_eq!(n, 0, "RK4 allocated {n} times");
     assert_eq!(count, 1 + 2 * 1000);
 }
+
+/// A pendulum over the top with its angle wrapped by the state map.
+struct WrappedPendulum;
+
+impl OdeSystem<2> for WrappedPendulum {
+    fn rhs(&self, _t: f64, y: &[f64; 2], dydt: &mut [f64; 2]) -> Result<(), RhsError> {
+        *dydt = [y[1], -y[0].sin()];
+        Ok(())
+    }
+
+    fn map_state(&self, _t: f64, y: &mut [f64; 2]) -> bool {
+        cayley_runtime::maps::wrap_angle(&mut y[0])
+    }
+}
+
+#[test]
+fn state_maps_do_not_allocate() {
+    let times: Vec<f64> = (0..=300).map(|i| i as f64 * 0.1).collect();
+    let opts = Options {
+        output_times: Some(times),
+        ..Options::with_tolerances(1e-10, 1e-12)
+    };
+    let y0 = [0.0, 2.5];
+    let mut events = [
+        Event::new(|_t, y: &[f64; 2]| y[0].cos()),
+        Event::new(|_t, y: &[f64; 2]| y[0] - 3.0),
+    ];
+    let mut ode45 = Ode45::new(&WrappedPendulum, 0.0, 30.0, y0, &opts).unwrap();
+    let mut dop853 = Dop853::new(&WrappedPendulum, 0.0, 30.0, y0, &opts).unwrap();
+    let mut rk4 = Rk4::new(&WrappedPendulum, 0.0, 30.0, y0, 1e-2).unwrap();
+    let mut results = Vec::with_capacity(3);
+    let mut hits = 0usize;
+    let mut sink = |_t: f64, _y: &[f64; 2]| hits += 1;
+    let n = allocations_during(|| {
+        let mode = opts.output_mode();
+        results.push(solve_with(&mut ode45, mode, &mut events, &mut sink));
+        results.push(solve_with(&mut dop853, mode, &mut events, &mut sink));
+        results.push(solve_with(&mut rk4, mode, &mut events, &mut sink));
+    });
+    assert_eq!(n, 0, "mapped runs allocated {n} times");
+    for r in results {
+        assert!(r.unwrap().stats.state_maps >= 8);
+    }
+    assert_eq!(hits, 3 * 301);
+}
