@@ -21,7 +21,7 @@
 //! | Table 2 (vector, Hamel, Lax forms) | [`gyroscopic`], [`gyroscopic_commutator`], [`Hamel::gyroscopic`], [`lax_ldot`] |
 //! | Eqs. (12), (22)–(26) for a model | [`LagrangianModel`], [`t1`], [`momentum`], [`dt1_dq`], [`generalized_force`], [`cayley_mass_matrix`], [`momentum_rate_q`], [`omega_dot`], [`cayley_rhs`], [`CayleyRhs`] |
 //! | ordinary Lagrange equations | [`lagrange_qddot`], [`dt_dq`], [`lagrange_momentum_rate`], [`LagrangeRhs`] |
-//! | free N-D rigid body, L = ΩΛ + ΛΩ | [`RigidBody`], [`RigidBodyRhs`], [`RigidBodyLax`] |
+//! | free N-D rigid body, L = ΩΛ + ΛΩ | [`RigidBody`], [`RigidBodyRhs`], [`RigidBodyLax`]; without limit (re-referenced rotation): [`RereferencedRigidBody`] |
 //!
 //! # Example
 //! The paper's one-DOF example (N = 2): a mass m on a line under a constant force f, whose Cayley
@@ -63,6 +63,7 @@ pub mod kinematics;
 pub mod lagrange;
 pub mod linalg;
 pub mod model;
+pub mod rereference;
 pub mod rigid_body;
 
 pub use cayley::{cayley, cayley_generic, cayley_inverse};
@@ -83,4 +84,5 @@ pub use model::{
     checked_forces, energy_terms, jacobi_integral, kinetic_energy, kinetic_energy_generic,
     validate, LagrangianModel, Padded,
 };
+pub use rereference::RereferencedRigidBody;
 pub use rigid_body::{RigidBody, RigidBodyLax, RigidBodyRhs};
