@@ -231,3 +231,32 @@ fn state_maps_do_not_allocate() {
     }
     assert_eq!(hits, 3 * 301);
 }
+
+#[test]
+fn rereferencing_the_nd_rigid_body_does_not_allocate() {
+    use cayley_runtime::reference::{RereferencedRigidBody, RigidBody};
+    let body = RigidBody::new(&[1.0, 1.6, 2.1, 2.9]).unwrap();
+    let sys = RereferencedRigidBody::<4, 28>::new(body).unwrap();
+    let eye = [
+        [1.0, 0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0, 0.0],
+        [0.0, 0.0, 0.0, 1.0],
+    ];
+    let y0 = sys
+        .state(&[0.0; 6], &[0.9, -0.7, 0.5, 0.8, -0.6, 1.0], &eye)
+        .unwrap();
+    let opts = Options::with_tolerances(1e-10, 1e-12);
+    let mut stepper = Dop853::new(&sys, 0.0, 20.0, y0, &opts).unwrap();
+    let mut result = None;
+    let n = allocations_during(|| {
+        result = Some(solve_with(
+            &mut stepper,
+            OutputMode::Refine(1),
+            &mut [],
+            &mut |_t: f64, _y: &[f64; 28]| {},
+        ));
+    });
+    assert_eq!(n, 0, "re-referenced rigid body allocated {n} times");
+    assert!(result.unwrap().unwrap().stats.state_maps >= 5);
+}

@@ -235,6 +235,9 @@ impl<const D: usize, St: Stepper<D>> Stepper<D> for Monitored<'_, St> {
     fn stats(&self) -> Stats {
         self.inner.stats()
     }
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        self.inner.map_state()
+    }
 }
 
 /// Runs a stepper to the end through the driver, monitored.

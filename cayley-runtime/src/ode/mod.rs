@@ -23,7 +23,7 @@
 //!
 //! # State maps
 //! A system may change the chart of its state during a run
-//! ([`OdeSystem::map_state`](crate::OdeSystem::map_state): wrap an angle, switch MRPs to their
+//! ([`OdeSystem::map_state`]: wrap an angle, switch MRPs to their
 //! shadow set, re-reference a rotation). [`solve_with`] offers the state to the map after every
 //! accepted step except the last, after that step's events and output points (end point
 //! included) have been produced from its own dense output, in the old chart; a terminal event

@@ -64,11 +64,9 @@ pub trait Stepper<const D: usize> {
     /// [`IntegrationError::NonFinite`]; an unchanged state costs nothing.
     ///
     /// The [driver](super::solve_with) calls it after every accepted step but the last, once the
-    /// step's events and output points are produced. The default maps nothing (for steppers of
-    /// systems without maps).
-    fn map_state(&mut self) -> Result<bool, IntegrationError> {
-        Ok(false)
-    }
+    /// step's events and output points are produced. There is no default on purpose: a wrapping
+    /// stepper must forward it, or the maps of the system it drives would silently stop.
+    fn map_state(&mut self) -> Result<bool, IntegrationError>;
 }
 
 /// The five state accessors of [`Stepper`] (`t`, `y`, `t_prev`, `y_prev`, `t_final`), for a
