@@ -329,6 +329,9 @@ impl<const D: usize, St: Stepper<D>> Stepper<D> for Monitored<'_, St> {
     fn stats(&self) -> Stats {
         self.inner.stats()
     }
+    fn map_state(&mut self) -> Result<bool, IntegrationError> {
+        self.inner.map_state()
+    }
 }
 
 /// The singularity check of a run: the chart of its coordinates (none: no check) and where a
