@@ -10,7 +10,7 @@
 //!   (χ tensor, Cayley transform, A(q), Hamel coefficients, Table 2). It is the oracle the generated
 //!   code is tested against and the "generic code" it is benchmarked against.
 //! - [`maps`]: the changes of chart behind [`OdeSystem::map_state`] (angle wrapping, MRP shadow
-//!   sets) that keep the coordinates of long runs bounded.
+//!   sets, re-centred cyclic coordinates) that keep the coordinates of long runs bounded.
 //! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
 
 pub mod fma;

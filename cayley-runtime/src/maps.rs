@@ -4,7 +4,10 @@
 //! - [`wrap_angle`]: an angle on which the model is 2π-periodic, wrapped into (−π, π];
 //! - [`mrp_shadow`]: a block of modified Rodrigues parameters s with |s| > 1 switched to its
 //!   shadow set s′ = −s/|s|² (the same attitude), with the velocity ṡ mapped by the switch's
-//!   Jacobian so that the physical motion is unchanged.
+//!   Jacobian so that the physical motion is unchanged;
+//! - [`recentre`]: a cyclic coordinate (one the dynamics does not depend on, like a wheel angle or
+//!   the position along a free direction) moved into an offset kept in the state, so the
+//!   coordinate the right-hand side sees stays small while their sum keeps the physical value.
 //!
 //! Each function leaves a value inside its preferred chart untouched and reports whether it moved
 //! it, so that mapping twice is the same as mapping once.
@@ -47,6 +50,21 @@ pub fn mrp_shadow(s: &mut [f64; 3], sdot: &mut [f64; 3]) -> bool {
     true
 }
 
+/// Re-centres a cyclic coordinate: when |`x`| > `limit`, adds `x` to `offset` and sets `x` to zero;
+/// returns whether it did. The sum `x + offset` — the physical coordinate — is kept (up to one
+/// rounding), and so is every velocity, since the dynamics does not depend on a cyclic coordinate
+/// (the generated types list theirs in `CYCLIC`). `offset` is meant to be a state component with
+/// zero derivative, so that the integrator carries it along; a non-finite `x` or a `limit` that is
+/// not positive leaves both untouched.
+pub fn recentre(x: &mut f64, offset: &mut f64, limit: f64) -> bool {
+    if !(x.is_finite() && limit > 0.0 && x.abs() > limit) {
+        return false;
+    }
+    *offset += *x;
+    *x = 0.0;
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -86,6 +104,16 @@ mod tests {
         assert!(!wrap_angle(&mut inside) && inside == 1.0);
         let mut nan = f64::NAN;
         assert!(!wrap_angle(&mut nan));
+    }
+
+    #[test]
+    fn recentre_keeps_the_sum_and_only_moves_past_the_limit() {
+        let (mut x, mut offset) = (2.5, 10.0);
+        assert!(!recentre(&mut x, &mut offset, 3.0) && (x, offset) == (2.5, 10.0));
+        assert!(recentre(&mut x, &mut offset, 2.0) && (x, offset) == (0.0, 12.5));
+        let mut nan = f64::NAN;
+        assert!(!recentre(&mut nan, &mut offset, 1.0) && offset == 12.5);
+        assert!(!recentre(&mut x, &mut offset, 0.0));
     }
 
     #[test]

@@ -7,7 +7,7 @@
 use std::cell::Cell;
 use std::f64::consts::{PI, TAU};
 
-use cayley_runtime::maps::wrap_angle;
+use cayley_runtime::maps::{recentre, wrap_angle};
 use cayley_runtime::ode::{
     dop853_with_events, ode45_with_events, solve, Direction, Event, IntegrationError, Options,
     OutputMode, Rk4, Solution,
@@ -461,5 +461,49 @@ fn mrp_shadow_switching_follows_the_closed_form() {
         assert!(st.state_maps >= 9);
         assert_eq!(st.function_evaluations, base + st.state_maps, "{method:?}");
         assert_eq!(st.function_evaluations, sys.evals.get());
+    }
+}
+
+/// A ball rolling along a free direction x with linear drag on its speed only, state
+/// [x, v, offset]: the dynamics does not depend on x (cyclic), so x is re-centred into the offset
+/// whenever |x| > 1. The physical position x + offset must follow the closed form
+/// x(t) = x0 + v0 (1 − e^(−ct))/c at every output time, with the maps counted.
+#[test]
+fn recentred_cyclic_coordinate_keeps_the_physical_position() {
+    const C: f64 = 0.05;
+    struct Rolling;
+    impl OdeSystem<3> for Rolling {
+        fn rhs(&self, _t: f64, y: &[f64; 3], dydt: &mut [f64; 3]) -> Result<(), RhsError> {
+            *dydt = [y[1], -C * y[1], 0.0];
+            Ok(())
+        }
+        fn map_state(&self, _t: f64, y: &mut [f64; 3]) -> bool {
+            let [x, _, offset] = y;
+            recentre(x, offset, 1.0)
+        }
+    }
+    let (x0, v0, tf) = (0.3, 2.0, 40.0);
+    let times = linspace(tf, 401);
+    let mut opts = Options::with_tolerances(1e-12, 1e-12);
+    opts.output_times = Some(times.clone());
+    // Steps of at most 0.25 s move x by at most 0.5 (|v| ≤ 2): re-centred, |x| ≤ 1.5.
+    opts.max_step = Some(0.25);
+    for method in METHODS {
+        let sol = run(method, &Rolling, tf, [x0, v0, 0.0], &opts, &mut []).unwrap();
+        // The distance travelled is v0 (1 − e^(−40c))/c ≈ 34.6, in pieces of at most 1.5.
+        assert!(
+            sol.stats.state_maps >= 23,
+            "{method:?}: {} maps",
+            sol.stats.state_maps
+        );
+        for (t, y) in sol.t.iter().zip(&sol.y) {
+            let exact = x0 + v0 * (1.0 - (-C * t).exp()) / C;
+            let err = (y[0] + y[2] - exact).abs();
+            assert!(
+                err <= 1e-10 * exact.abs(),
+                "{method:?} at t = {t}: error {err:e}"
+            );
+            assert!(y[0].abs() <= 1.5, "{method:?}: x = {} not re-centred", y[0]);
+        }
     }
 }
