@@ -361,7 +361,8 @@ fn figure_accumulators(sc: &Scenario) -> Vec<FigureAcc> {
             ),
         ],
         ModelKind::Wheels => vec![
-            FigureAcc::new(
+            // The wrapped wheel angles jump by 2π at each wrap: shown only in a run without.
+            FigureAcc::with_shown(
                 "fig3_wheels_motion.svg",
                 "Fig. 3  Satellite-system motion variables",
                 "time (s)",
@@ -369,20 +370,32 @@ fn figure_accumulators(sc: &Scenario) -> Vec<FigureAcc> {
                 duration,
                 &[
                     (
-                        "CRP q' (–)",
-                        &[("q'1", Trad(0)), ("q'2", Trad(1)), ("q'3", Trad(2))],
+                        Show::Always,
+                        (
+                            "CRP q' (–)",
+                            &[("q'1", Trad(0)), ("q'2", Trad(1)), ("q'3", Trad(2))],
+                        ),
                     ),
                     (
-                        "wheel angle θ (rad)",
-                        &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],
+                        Show::Unmapped,
+                        (
+                            "wheel angle θ (rad)",
+                            &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],
+                        ),
                     ),
                     (
-                        "body rate ω_b (rad/s)",
-                        &[("ωb1", Trad(3)), ("ωb2", Trad(4)), ("ωb3", Trad(5))],
+                        Show::Always,
+                        (
+                            "body rate ω_b (rad/s)",
+                            &[("ωb1", Trad(3)), ("ωb2", Trad(4)), ("ωb3", Trad(5))],
+                        ),
                     ),
                     (
-                        "wheel rate θ̇ (rad/s)",
-                        &[("θ̇1", Trad(9)), ("θ̇2", Trad(10)), ("θ̇3", Trad(11))],
+                        Show::Always,
+                        (
+                            "wheel rate θ̇ (rad/s)",
+                            &[("θ̇1", Trad(9)), ("θ̇2", Trad(10)), ("θ̇3", Trad(11))],
+                        ),
                     ),
                 ],
             ),

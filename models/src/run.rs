@@ -444,19 +444,26 @@ impl CayleyImpl {
     }
 }
 
-/// The generic Cayley-form right-hand side of the spacecraft.
+/// The generic Cayley-form right-hand side of the spacecraft, with the state map of the
+/// generated form's declarations (its MRPs switched to their shadow set past |s'| = 1), computed
+/// with the runtime's own q̇ ↔ ω maps ([`CayleyRhs::with_charts`]).
 pub fn spacecraft_generic(sc: &Spacecraft) -> Result<CayleyRhs<Spacecraft, 12>, RunError> {
-    Ok(CayleyRhs::new(sc.clone())?)
+    use crate::generated::spacecraft::Spacecraft as G;
+    Ok(CayleyRhs::new(sc.clone())?.with_charts(&G::ANGLES, &G::MRP_BLOCKS)?)
 }
 
-/// The generic Cayley-form right-hand side of the wheel satellite.
+/// The generic Cayley-form right-hand side of the wheel satellite, with the state map of the
+/// generated form's declarations (the wheel angles wrapped; the CRPs are not mapped).
 pub fn wheels_generic(wh: &Wheels) -> Result<CayleyRhs<Wheels, 12>, RunError> {
-    Ok(CayleyRhs::new(wh.clone())?)
+    use crate::generated::wheels::Wheels as G;
+    Ok(CayleyRhs::new(wh.clone())?.with_charts(&G::ANGLES, &G::MRP_BLOCKS)?)
 }
 
-/// The generic Cayley-form right-hand side of the MRP wheel satellite.
+/// The generic Cayley-form right-hand side of the MRP wheel satellite, with the state map of the
+/// generated form's declarations (σ's shadow switch, the wheel angles wrapped).
 pub fn wheels_mrp_generic(wh: &WheelsMrp) -> Result<CayleyRhs<WheelsMrp, 12>, RunError> {
-    Ok(CayleyRhs::new(wh.clone())?)
+    use crate::generated::wheels_mrp::WheelsMrp as G;
+    Ok(CayleyRhs::new(wh.clone())?.with_charts(&G::ANGLES, &G::MRP_BLOCKS)?)
 }
 
 /// The generic Cayley-form right-hand side of the translation.
@@ -564,7 +571,7 @@ paper_model!(
         ("wheels.wheel_rates", 9, 12),
     ],
     Some(ChartLimit::CRP),
-    &[]
+    &[(6, 9), (7, 10), (8, 11)]
 );
 paper_model!(
     WheelsMrp,

@@ -24,6 +24,7 @@
 use nalgebra::{DMatrix, DVector};
 use num_dual::{Dual64, DualNum};
 
+use super::charts::Charts;
 use super::chi::{check_len, chi_for_matrix, chi_for_vector, Chi};
 use super::error::{check_finite, ReferenceError};
 use super::kinematics::a_matrix_generic;
@@ -297,10 +298,12 @@ pub fn lagrange_state<Mdl: LagrangianModel + ?Sized>(
 }
 
 /// The Cayley form (Table 2) of a model as a first-order [`OdeSystem`] with state
-/// y = [q; ω] of length `D` = 2·N(N−1)/2 (= 2M without padding).
+/// y = [q; ω] of length `D` = 2·N(N−1)/2 (= 2M without padding). With declared [`Charts`]
+/// ([`CayleyRhs::with_charts`]) its [state map](OdeSystem::map_state) keeps them bounded.
 #[derive(Debug, Clone)]
 pub struct CayleyRhs<Mdl, const D: usize> {
     model: Mdl,
+    charts: Charts,
 }
 
 impl<Mdl: LagrangianModel, const D: usize> CayleyRhs<Mdl, D> {
@@ -308,7 +311,24 @@ impl<Mdl: LagrangianModel, const D: usize> CayleyRhs<Mdl, D> {
     pub fn new(model: Mdl) -> Result<Self, ReferenceError> {
         let mc = Padded::new(&model)?.dof();
         check_len("Cayley state length 2N(N-1)/2", 2 * mc, D)?;
-        Ok(Self { model })
+        Ok(Self {
+            model,
+            charts: Charts::default(),
+        })
+    }
+
+    /// The same right-hand side with a state map that wraps the coordinates `angles` into
+    /// (−π, π] and switches each block of `mrp_blocks` with |s| > 1 to its shadow set (0-based
+    /// coordinate indices, as a generated type's `ANGLES` and `MRP_BLOCKS`), keeping the
+    /// physical velocity ([`Charts::map_cayley`]); fails on an index not below M or a coordinate
+    /// declared twice.
+    pub fn with_charts(
+        mut self,
+        angles: &[usize],
+        mrp_blocks: &[[usize; 3]],
+    ) -> Result<Self, ReferenceError> {
+        self.charts = Charts::new(D / 2, angles, mrp_blocks)?;
+        Ok(self)
     }
 
     /// The wrapped model.
@@ -325,5 +345,11 @@ impl<Mdl: LagrangianModel, const D: usize> OdeSystem<D> for CayleyRhs<Mdl, D> {
         dydt[..m].copy_from_slice(qdot.as_slice());
         dydt[m..].copy_from_slice(wdot.as_slice());
         Ok(())
+    }
+
+    /// The declared charts' map ([`Charts::map_cayley`]); a state whose kinematics fail is left
+    /// as it is (the next right-hand side reports it).
+    fn map_state(&self, _t: f64, y: &mut [f64; D]) -> bool {
+        self.charts.map_cayley(y).unwrap_or(false)
     }
 }

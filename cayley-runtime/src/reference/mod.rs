@@ -55,6 +55,7 @@
 //! ```
 
 pub mod cayley;
+pub mod charts;
 pub mod chi;
 pub mod eom;
 pub mod error;
@@ -67,6 +68,7 @@ pub mod rereference;
 pub mod rigid_body;
 
 pub use cayley::{cayley, cayley_generic, cayley_inverse};
+pub use charts::Charts;
 pub use chi::{chi_one_based, dof, exact_n, n_for_dof, skew, vec, Chi, ChiEntry};
 pub use eom::{
     cayley_mass_matrix, cayley_rhs, cayley_state, dt1_dq, generalized_force, gyroscopic,
