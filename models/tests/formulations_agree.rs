@@ -71,7 +71,10 @@ fn check(kind: ModelKind, imp: CayleyImpl) -> (Trajectory, Trajectory) {
     let mut t = simulate_with(&sc, Formulation::Traditional, imp).unwrap();
     assert_eq!(c.t, t.t);
     if kind == ModelKind::Wheels {
-        assert!(c.stats.state_maps > 0 && t.stats.state_maps > 0, "θ2 passes π");
+        assert!(
+            c.stats.state_maps > 0 && t.stats.state_maps > 0,
+            "θ2 passes π"
+        );
         println!("{imp:?}: {} points a turn apart", to_same_turn(&c, &mut t));
     }
     let (rq, rw) = (worst_relative(&c.q, &t.q), worst_relative(&c.w, &t.w));

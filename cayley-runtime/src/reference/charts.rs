@@ -113,7 +113,9 @@ mod tests {
     fn a_shadow_switch_and_a_wrap_keep_the_motion() {
         // N = 4 (M = 6): an MRP block and three angles, well outside their charts.
         let charts = Charts::new(6, &[3, 4, 5], &[[0, 1, 2]]).unwrap();
-        let mut y = [0.9, -0.7, 0.4, 7.0, -4.0, 0.5, 0.1, 0.03, -0.05, 0.2, 0.7, -0.1];
+        let mut y = [
+            0.9, -0.7, 0.4, 7.0, -4.0, 0.5, 0.1, 0.03, -0.05, 0.2, 0.7, -0.1,
+        ];
         let (q0, w0) = (y[..6].to_vec(), y[6..].to_vec());
         let qd0 = qdot_from_omega(&q0, &w0).unwrap();
         assert!(charts.map_cayley(&mut y).unwrap());
