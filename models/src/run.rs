@@ -28,7 +28,7 @@ use cayley_runtime::ode::{
     Tolerance,
 };
 use cayley_runtime::reference::{qdot_from_omega, CayleyRhs, ReferenceError};
-use cayley_runtime::OdeSystem;
+use cayley_runtime::{OdeSystem, Unmapped};
 use thiserror::Error;
 
 use crate::error::{num, nums, ParamError};
@@ -378,8 +378,26 @@ pub fn integrate<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
     integrate_guarded(sys, y0, sc, sink, stop, guard, ctl)
 }
 
-/// [`integrate`] with a singularity check after every accepted step.
+/// [`integrate`] with a singularity check after every accepted step; the model's state maps are
+/// applied unless the scenario turns them off (`integrator.state_maps = false`).
 pub fn integrate_guarded<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
+    sys: &S,
+    y0: [f64; D],
+    sc: &Scenario,
+    sink: &mut K,
+    stop: &Cell<bool>,
+    guard: Guard<'_>,
+    ctl: Control,
+) -> Result<Stats, IntegrationError> {
+    if sc.integrator.state_maps {
+        integrate_charted(sys, y0, sc, sink, stop, guard, ctl)
+    } else {
+        integrate_charted(&Unmapped(sys), y0, sc, sink, stop, guard, ctl)
+    }
+}
+
+/// [`integrate_guarded`] on `sys` as given (with or without its state maps).
+fn integrate_charted<const D: usize, S: OdeSystem<D>, K: Sink<D>>(
     sys: &S,
     y0: [f64; D],
     sc: &Scenario,

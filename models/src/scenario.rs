@@ -11,6 +11,7 @@
 //! refine = 4                      # ode45 output points per step (MATLAB's Refine), 1..=1000
 //! max_steps = 1000000             # ode45/dop853 limit on attempted steps, 1..=1e8
 //! step = 1.0                      # rk4 only, s: at most the duration, at most 1e8 steps
+//! state_maps = true               # apply the model's state maps (shadow sets, wrapped angles)
 //! [output]
 //! times = [0.0, 1780.27]          # optional exact output times (dense output)
 //! [spacecraft]                    # see SpacecraftParams (only in a spacecraft scenario)
@@ -131,6 +132,10 @@ pub struct IntegratorSettings {
     pub max_steps: usize,
     /// rk4 step, s.
     pub step: f64,
+    /// Whether the integrators apply the model's state maps after accepted steps (MRP shadow
+    /// switches, wrapped angles; `false` integrates the raw coordinates, e.g. to measure what the
+    /// maps buy). Models without maps are unaffected.
+    pub state_maps: bool,
 }
 
 impl Default for IntegratorSettings {
@@ -142,6 +147,7 @@ impl Default for IntegratorSettings {
             refine: 4,
             max_steps: 1_000_000,
             step: 1.0,
+            state_maps: true,
         }
     }
 }

@@ -17,7 +17,6 @@
 use nalgebra::{Matrix3, Vector3, Vector6};
 use serde::Deserialize;
 
-use cayley_runtime::maps::wrap_angle;
 use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite3, inertia3, positive, ParamError};
@@ -275,17 +274,6 @@ impl OdeSystem<12> for Wheels {
         dydt[0..3].copy_from_slice(qd.as_slice());
         self.rates(y, dydt);
         Ok(())
-    }
-
-    /// The wheel angles wrapped into (−π, π] (the dynamics do not depend on them: they are
-    /// cyclic), as the generated Cayley form's `angles` declaration does. The CRPs are left
-    /// alone: they have no shadow set, so the model keeps the paper's singularity at 180°.
-    fn map_state(&self, _t: f64, y: &mut [f64; 12]) -> bool {
-        let mut moved = false;
-        for th in &mut y[6..9] {
-            moved |= wrap_angle(th);
-        }
-        moved
     }
 }
 

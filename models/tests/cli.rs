@@ -820,10 +820,26 @@ fn the_mrp_wheels_run_past_180_degrees_and_report_their_maps() {
     assert!(stdout.contains(" state maps"), "{stdout}");
     let s = summary_of(&dir.join("o"));
     assert_eq!(s["attitude"], "mrp");
-    assert!(s["state_maps"].is_u64(), "{s}");
+    // Past 180° the MRPs switch to their shadow set, and θ2 passes π.
+    assert!(s["state_maps"].as_u64().unwrap() > 0, "{s}");
     assert_eq!(s["diverged"], false, "{s}");
     let svg = std::fs::read_to_string(dir.join("o/fig3_wheels_motion.svg")).unwrap();
     assert!(svg.contains("rotation from inertial (deg)"));
+    // `integrator.state_maps = false` integrates the raw coordinates: nothing is mapped.
+    std::fs::write(
+        dir.join("raw.toml"),
+        "model = \"wheels\"\nduration = 12.0\n[integrator]\nstate_maps = false\n\
+         [wheels]\nattitude = \"mrp\"\n",
+    )
+    .unwrap();
+    let out = cayley(&["simulate", "raw.toml", "--out", "raw"], &dir);
+    assert_eq!(
+        out.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(summary_of(&dir.join("raw"))["state_maps"], 0);
 }
 
 #[test]

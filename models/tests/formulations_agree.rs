@@ -2,11 +2,6 @@
 //! T0, f) and the hand-written traditional equations agree to 1e-9 relative in q and ω: one orbit of the
 //! spacecraft and 10 s of the wheel satellite, DOP853 at RelTol = AbsTol = 1e-12, compared at 201
 //! common output times (dense output).
-//!
-//! The wheel angles are wrapped into (−π, π] by both formulations' state maps, each after its own
-//! steps, so near a wrap the two runs may be a whole turn apart at an output time; the comparison
-//! first takes the traditional run's angles to the Cayley run's turn and recomputes its ω there
-//! (ω = A(q)⁻¹q̇ depends on the chart), so whole turns are all it forgives.
 
 use cayley_models::run::{simulate_with, CayleyImpl, Formulation, Trajectory};
 use cayley_models::scenario::{Method, ModelKind, Scenario};
@@ -40,43 +35,11 @@ fn worst_relative(a: &[Vec<f64>], b: &[Vec<f64>]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Takes the wheel angles of `b` (coordinates 3..6, traditional components 6..9) to the turn of
-/// `a`'s at each point and recomputes `b`'s ω at the shifted q from its own q̇; returns the number
-/// of points shifted.
-fn to_same_turn(a: &Trajectory, b: &mut Trajectory) -> usize {
-    use std::f64::consts::TAU;
-    let mut shifted = 0;
-    for k in 0..a.t.len() {
-        let mut moved = false;
-        for i in 3..6 {
-            let turns = ((a.q[k][i] - b.q[k][i]) / TAU).round();
-            if turns != 0.0 {
-                b.q[k][i] += TAU * turns;
-                b.traditional[k][i + 3] += TAU * turns;
-                moved = true;
-            }
-        }
-        if moved {
-            shifted += 1;
-            let w = cayley_runtime::reference::omega_from_qdot(&b.q[k], &b.qd[k]).unwrap();
-            b.w[k] = w.as_slice().to_vec();
-        }
-    }
-    shifted
-}
-
 fn check(kind: ModelKind, imp: CayleyImpl) -> (Trajectory, Trajectory) {
     let sc = tight(kind);
     let c = simulate_with(&sc, Formulation::Cayley, imp).unwrap();
-    let mut t = simulate_with(&sc, Formulation::Traditional, imp).unwrap();
+    let t = simulate_with(&sc, Formulation::Traditional, imp).unwrap();
     assert_eq!(c.t, t.t);
-    if kind == ModelKind::Wheels {
-        assert!(
-            c.stats.state_maps > 0 && t.stats.state_maps > 0,
-            "θ2 passes π"
-        );
-        println!("{imp:?}: {} points a turn apart", to_same_turn(&c, &mut t));
-    }
     let (rq, rw) = (worst_relative(&c.q, &t.q), worst_relative(&c.w, &t.w));
     assert!(rq < 1e-9, "{kind:?} {imp:?}: q differs by {rq:e} relative");
     assert!(rw < 1e-9, "{kind:?} {imp:?}: ω differs by {rw:e} relative");

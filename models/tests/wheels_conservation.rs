@@ -66,10 +66,12 @@ fn the_papers_wheel_torque_keeps_momentum_and_does_work() {
                 "{f:?}: |h| drifts to {h} from {h0}"
             );
         }
-        // T(t) − T(0) = ∫ u·θ̇ dt = u2 (θ2(t) − θ2(0)) for the constant torque on wheel 2; the
-        // state map wraps θ2 into (−π, π] (4 times in 10 s), so the balance holds modulo whole
-        // turns of θ2.
-        assert!(tr.stats.state_maps > 0, "{f:?}: θ2 was not wrapped");
+        // T(t) − T(0) = ∫ u·θ̇ dt = u2 (θ2(t) − θ2(0)) for the constant torque on wheel 2. The
+        // paper's CRP model declares no state maps, so θ2 is not wrapped.
+        assert_eq!(
+            tr.stats.state_maps, 0,
+            "{f:?}: the paper's model maps nothing"
+        );
         let last = tr.traditional.last().unwrap();
         let de = tr.energy.last().unwrap() - tr.energy[0];
         let r = de / 5.0 - (last[7] - tr.traditional[0][7]);
