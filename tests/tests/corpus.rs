@@ -882,7 +882,8 @@ fn corpus_report() {
 // Chains through the proc-macro front end: the same text as build.rs writes for the files.
 
 /// The macro's chain `$ty` (in scope) and the file's (`crate::$file`) give bit-identical `rhs`,
-/// `lagrange_rhs`, q̇ and T at 50 random states: the two front ends generate the same code.
+/// `lagrange_rhs`, q̇, T, `map_state` and `lagrange_map_state` at 50 random states: the two front
+/// ends generate the same code.
 macro_rules! macro_equals_file {
     ($file:ident, $ty:ident, $params:ident, $n:literal) => {{
         use crate::{uniform, ChaCha8Rng, ChainRef, SeedableRng, PI};
@@ -906,6 +907,21 @@ macro_rules! macro_equals_file {
                 (y[..M].try_into().unwrap(), y[M..].try_into().unwrap());
             assert_eq!(a.qdot_from_omega(&q, &w), b.qdot_from_omega(&q, &w), "q̇");
             assert_eq!(a.kinetic_energy(&q, &w), b.kinetic_energy(&q, &w), "T");
+            // The state maps of the `angles` declarations, at angles up to 3π (outside the chart).
+            let mut ya = y;
+            ya[..M].iter_mut().for_each(|x| *x *= 3.0);
+            let (mut yb, mut la, mut lb) = (ya, ya, ya);
+            assert_eq!(
+                a.map_state(0.0, &mut ya),
+                b.map_state(0.0, &mut yb),
+                "map_state"
+            );
+            assert_eq!(ya, yb, "map_state");
+            let (ma, mb) = (
+                a.lagrange_map_state(0.0, &mut la),
+                b.lagrange_map_state(0.0, &mut lb),
+            );
+            assert_eq!((ma, la), (mb, lb), "lagrange_map_state");
         }
     }};
 }
@@ -917,6 +933,7 @@ mod chain3_macro {
         /// Planar pendulum chain of 3 point masses on massless links (absolute angles from the downward vertical).
         pub struct Chain3;
         coords: [th1, th2, th3];
+        angles: [th1, th2, th3];
         params: { m: Vec3, l: Vec3, g: f64 }
         let p1 = l[0] * vec(sin(th1), -cos(th1));
         let v1 = der(p1);
@@ -942,6 +959,7 @@ mod chain10_macro {
         /// Planar pendulum chain of 10 point masses on massless links (absolute angles from the downward vertical).
         pub struct Chain10;
         coords: [th1, th2, th3, th4, th5, th6, th7, th8, th9, th10];
+        angles: [th1, th2, th3, th4, th5, th6, th7, th8, th9, th10];
         params: { m: Vec10, l: Vec10, g: f64 }
         let p1 = l[0] * vec(sin(th1), -cos(th1));
         let v1 = der(p1);

@@ -58,6 +58,8 @@ pub trait Generated<const D: usize>: OdeSystem<D> {
     fn qdot(&self, q: &[f64], w: &[f64]) -> Vec<f64>;
     /// The generated T(q, q̇).
     fn kinetic(&self, q: &[f64], qd: &[f64]) -> f64;
+    /// The indices of the declared `angles` (the generated `ANGLES`).
+    fn angles(&self) -> &'static [usize];
 }
 
 /// Implements [`Generated`] for a generated model type (by its inherent methods).
@@ -80,6 +82,9 @@ macro_rules! impl_generated {
             }
             fn kinetic(&self, q: &[f64], qd: &[f64]) -> f64 {
                 <$ty>::kinetic_energy(self, q.try_into().unwrap(), qd.try_into().unwrap())
+            }
+            fn angles(&self) -> &'static [usize] {
+                &<$ty>::ANGLES
             }
         }
     };
@@ -181,8 +186,10 @@ pub type Energy<'a> = &'a dyn Fn(&[f64], &[f64]) -> f64;
 
 /// Both routes from (q0, q̇0) (real coordinates; the fictitious ones start at rest at zero)
 /// integrated with DOP853 at rtol = atol = 1e-12 over [0, tf]: the Cayley form from
-/// [q0; A(q0)⁻¹q̇0] (reference kinematics) and the Lagrange equations from [q0; q̇0].
-/// Checks: the final q and q̇ (the Cayley route's q̇ = A(q)ω) agree to 1e-9·max(1, |x|); along
+/// [q0; A(q0)⁻¹q̇0] (reference kinematics; with the model's state map, so declared angles are
+/// wrapped) and the Lagrange equations from [q0; q̇0] (unmapped).
+/// Checks: the final q (declared angles modulo 2π) and q̇ (the Cayley route's q̇ = A(q)ω) agree
+/// to 1e-9·max(1, |x|); along
 /// both trajectories the fictitious q and q̇ stay below 1e-10 and, if given, `energy` stays
 /// within 1e-10·max(1, |E0|) of its initial value. Returns the number of accepted steps of the
 /// Cayley route.
@@ -224,9 +231,15 @@ pub fn check_routes<const D: usize, G: Generated<D>>(
     let sl = states(&lagrange, false);
     let (tc, qc, qdc) = sc.last().unwrap();
     let (tl, ql, qdl) = sl.last().unwrap();
+    // The Cayley route wraps its declared angles (its state map), the Lagrange route does not:
+    // the angles are compared modulo 2π.
+    let mut qc = qc.clone();
+    for &i in gen.angles() {
+        qc[i] = ql[i] + angle_difference(qc[i], ql[i]);
+    }
     assert_eq!((*tc, *tl), (tf, tf), "{name}: both routes reach tf");
     assert_close_tol(
-        qc,
+        &qc,
         ql,
         1e-9,
         1.0,
@@ -260,6 +273,17 @@ pub fn check_routes<const D: usize, G: Generated<D>>(
         }
     }
     cayley.stats.accepted_steps
+}
+
+/// a − b reduced modulo 2π into (−π, π] (computed independently of the runtime's `wrap_angle`).
+pub fn angle_difference(a: f64, b: f64) -> f64 {
+    let tau = 2.0 * std::f64::consts::PI;
+    let r = (a - b).rem_euclid(tau);
+    if r > std::f64::consts::PI {
+        r - tau
+    } else {
+        r
+    }
 }
 
 /// Σ_k m_k J_kᵀ J_k: the mass matrix of point masses m_k whose positions have the Jacobians J_k
