@@ -9,7 +9,10 @@
 //! - both routes integrated with DOP853 (1e-12) agree, the conserved energy (T + V, or the
 //!   Jacobi integral for K, T0 ≠ 0) stays constant, fictitious coordinates stay at zero;
 //! - for the chains also J against the closed form Σ_(k ≥ max(i,j)) m_k l_i l_j cos(θ_i − θ_j);
-//! - the 10-link chain written with `cayley_model!` gives bit-identical results to the file.
+//! - the 10-link chain written with `cayley_model!` gives bit-identical results to the file;
+//! - long runs with wrapped angles (issue 15): the double pendulum and the 5-link chain over
+//!   60 s with many turns, the Cayley form with and without its state map against the Lagrange
+//!   form at the same tolerance and a closed-form reference (`corpus_support::long_run`).
 //!
 //! Models listed in `NEEDS_EMITTER_FIX` of `tests/build.rs` are generated but not compiled here.
 
@@ -19,8 +22,9 @@ mod corpus_support;
 use std::f64::consts::PI;
 
 use cayley_runtime::reference::LagrangianModel;
+use cayley_runtime::{OdeSystem, RhsError};
 use corpus_support::{
-    check_random_states, check_routes, gradient, gram, jacobi_energy, uniform, Generated,
+    check_random_states, check_routes, gradient, gram, jacobi_energy, long_run, uniform, Generated,
 };
 use nalgebra::{DMatrix, DVector};
 use num_dual::{Dual64, DualNum};
@@ -99,6 +103,58 @@ impl ChainRef {
             t += 0.5 * self.m[k] * (vx * vx + vy * vy);
         }
         t + self.potential(q)
+    }
+}
+
+impl ChainRef {
+    /// The closed-form equations of motion of the chain, θ̈ from
+    /// Σ_j J_ij θ̈_j = −Σ_j M_ij l_i l_j sin(θ_i − θ_j) θ̇_j² − g l_i sin θ_i M_ii, with
+    /// M_ij = Σ_(k ≥ max(i,j)) m_k and J_ij = M_ij l_i l_j cos(θ_i − θ_j) (solved by Cholesky).
+    fn closed_form_qddot(&self, q: &[f64], qd: &[f64]) -> Vec<f64> {
+        let n = self.m.len();
+        let mass = |i: usize, j: usize| self.m[i.max(j)..].iter().sum::<f64>();
+        let mut a = vec![0.0; n * n];
+        let mut b = vec![0.0; n];
+        for i in 0..n {
+            b[i] = -self.g * self.l[i] * q[i].sin() * mass(i, i);
+            for j in 0..n {
+                let mll = mass(i, j) * self.l[i] * self.l[j];
+                a[i * n + j] = mll * (q[i] - q[j]).cos();
+                b[i] -= mll * (q[i] - q[j]).sin() * qd[j] * qd[j];
+            }
+        }
+        // A = L Lᵀ in place (lower triangle), then the two triangular solves.
+        for j in 0..n {
+            for k in 0..j {
+                let ljk = a[j * n + k];
+                for i in j..n {
+                    a[i * n + j] -= a[i * n + k] * ljk;
+                }
+            }
+            let d = a[j * n + j].sqrt();
+            for i in j..n {
+                a[i * n + j] /= d;
+            }
+        }
+        for i in 0..n {
+            b[i] = (b[i] - (0..i).map(|k| a[i * n + k] * b[k]).sum::<f64>()) / a[i * n + i];
+        }
+        for i in (0..n).rev() {
+            b[i] = (b[i] - (i + 1..n).map(|k| a[k * n + i] * b[k]).sum::<f64>()) / a[i * n + i];
+        }
+        b
+    }
+}
+
+/// The chain's closed-form equations of motion as a first-order system, state [θ; θ̇].
+struct ChainClosedForm<'a>(&'a ChainRef);
+
+impl<const D: usize> OdeSystem<D> for ChainClosedForm<'_> {
+    fn rhs(&self, _t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
+        let (q, qd) = y.split_at(D / 2);
+        dydt[..D / 2].copy_from_slice(qd);
+        dydt[D / 2..].copy_from_slice(&self.0.closed_form_qddot(q, qd));
+        Ok(())
     }
 }
 
@@ -274,6 +330,20 @@ impl LagrangianModel for DoublePendulumRef {
     }
 }
 
+/// The double pendulum's closed-form equations of motion, state [φ; φ̇]: the two-link chain's
+/// ([`ChainRef::closed_form_qddot`]) in the absolute angles θ1 = φ1, θ2 = φ1 + φ2.
+struct DoublePendulumClosedForm(ChainRef);
+
+impl OdeSystem<4> for DoublePendulumClosedForm {
+    fn rhs(&self, _t: f64, y: &[f64; 4], dydt: &mut [f64; 4]) -> Result<(), RhsError> {
+        let th = [y[0], y[0] + y[1]];
+        let thd = [y[2], y[2] + y[3]];
+        let thdd = self.0.closed_form_qddot(&th, &thd);
+        *dydt = [y[2], y[3], thdd[0], thdd[1] - thdd[0]];
+        Ok(())
+    }
+}
+
 /// The double pendulum padded to `n`: reference states, both routes, energy, padding.
 fn check_double_pendulum<const D: usize, G: Generated<D>>(
     name: &str,
@@ -333,6 +403,120 @@ fn double_pendulum_padded_to_n4() {
             Default::default(),
         )
     });
+}
+
+// ---------------------------------------------------------------------------------------------
+// Long runs with wrapped angles (issue 15, item 5).
+
+/// The long runs' `ode45` tolerance (rtol = atol), reference and reference-check tolerances.
+const LONG_RTOL: f64 = 1e-8;
+const LONG_REFERENCE: (f64, f64) = (1e-13, 1e-12);
+
+/// The double pendulum (N = 3, padded) from φ = (0.3, −0.2), φ̇ = (8, 6) rad/s: energy above the
+/// bottom 4.6× the height of the upright configuration, both links rotating (the angles reach 591 rad in 60 s), a regular regime (the
+/// reference's error scales with its tolerance: 4e-7 at 1e-9, 2e-9 at 1e-12). Four `ode45` runs
+/// at 1e-8 against the closed-form reference at 1e-13 (see `long_run`). Wrapping the angles
+/// brings the Cayley form from 4.8× to 1.9× the Lagrange form's error: asserted ≤ 2.5×, and
+/// the wrapped ratio below the unwrapped one. Energy drift ≤ 1e-6 (100 × rtol) in every run.
+#[test]
+fn long_run_double_pendulum_wrapped() {
+    use double_pendulum_n3::{DoublePendulumN3, DoublePendulumN3Params};
+    let r = DoublePendulumRef {
+        m: [1.0, 1.0],
+        l: [1.0, 1.0],
+        g: 9.81,
+        n: 3,
+    };
+    let gen = DoublePendulumN3::new(
+        DoublePendulumN3Params {
+            m1: r.m[0],
+            m2: r.m[1],
+            l1: r.l[0],
+            l2: r.l[1],
+            g: r.g,
+        },
+        Default::default(),
+    );
+    let energy = jacobi_energy(&r, |q| r.potential(q));
+    let s = long_run::Setting {
+        name: "double_pendulum_n3",
+        q0: &[0.3, -0.2],
+        qd0: &[8.0, 6.0],
+        tf: 60.0,
+        outputs: 120,
+        rtol: LONG_RTOL,
+        reference_rtol: LONG_REFERENCE.0,
+        check_rtol: LONG_REFERENCE.1,
+    };
+    let start = std::time::Instant::now();
+    let closed = DoublePendulumClosedForm(ChainRef {
+        m: r.m.to_vec(),
+        l: r.l.to_vec(),
+        g: r.g,
+    });
+    let report = long_run::four_ways::<6, 4, _, _>(
+        &s,
+        &gen,
+        |y| gen.lagrange_map_state(0.0, y),
+        &closed,
+        &r,
+        &energy,
+    );
+    report.print(&s);
+    println!("  {:.2} s", start.elapsed().as_secs_f64());
+    report.check(&s, 20.0, 2.5, 1e-6);
+    let unwrapped = report.cayley.error() / report.lagrange.error();
+    let wrapped = report.cayley_wrapped.error() / report.lagrange.error();
+    assert!(
+        wrapped < unwrapped,
+        "double pendulum: wrapping did not help: {wrapped:.2} vs {unwrapped:.2}"
+    );
+}
+
+/// The 5-link chain (N = 4, padded) whirling as a slightly bent line, θ̇ ≈ 3 rad/s, g = 1
+/// (energy above the bottom 8× the height of the upright line, the angles reach 175 rad in 60 s),
+/// a regular regime (the reference's error scales linearly with its tolerance: 1.1e-6 at 1e-9,
+/// 1.2e-9 at 1e-12; at g ≈ 10 and 10 rad/s the chain is chaotic and every run loses the phase).
+/// Wrapped Cayley error ≤ 2.5 × the Lagrange form's (measured 1.7×; unwrapped 1.1×); energy
+/// drift ≤ 1e-6 in every run.
+#[test]
+fn long_run_chain5_wrapped() {
+    let r = ChainRef {
+        m: vec![1.0, 0.8, 1.2, 0.9, 1.1],
+        l: vec![1.0, 0.9, 1.1, 0.8, 1.0],
+        g: 1.0,
+    };
+    let gen = chain5::Chain5::new(
+        chain5::Chain5Params {
+            m: r.m[..].try_into().unwrap(),
+            l: r.l[..].try_into().unwrap(),
+            g: r.g,
+        },
+        Default::default(),
+    );
+    let energy = |q: &[f64], qd: &[f64]| r.energy(q, qd);
+    let s = long_run::Setting {
+        name: "chain5",
+        q0: &[0.1, 0.15, 0.2, 0.25, 0.3],
+        qd0: &[3.0, 3.05, 2.95, 3.0, 3.1],
+        tf: 60.0,
+        outputs: 120,
+        rtol: LONG_RTOL,
+        reference_rtol: LONG_REFERENCE.0,
+        check_rtol: LONG_REFERENCE.1,
+    };
+    let start = std::time::Instant::now();
+    let report = long_run::four_ways::<12, 10, _, _>(
+        &s,
+        &gen,
+        |y| gen.lagrange_map_state(0.0, y),
+        &ChainClosedForm(&r),
+        &r,
+        &energy,
+    );
+    report.print(&s);
+    println!("  {:.2} s", start.elapsed().as_secs_f64());
+    report.check(&s, 20.0, 2.5, 1e-6);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -4,6 +4,8 @@
 //! energy conservation and the fictitious (padded) coordinates; plus the building blocks of the
 //! reference models (Σ m JᵀJ mass matrices, gradients of potentials by dual numbers).
 
+pub mod long_run;
+
 use cayley_runtime::ode::{dop853, Options, Solution};
 use cayley_runtime::reference::{
     self as rf, cayley_rhs, lagrange_qddot, omega_from_qdot, LagrangianModel, Padded,
