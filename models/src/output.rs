@@ -450,7 +450,8 @@ fn wheels_mrp_motion(duration: f64) -> FigureAcc {
                 ),
             ),
             (
-                Show::Unmapped,
+                // The MRP model never wraps its (cyclic) wheel angles.
+                Show::Always,
                 (
                     "wheel angle θ (rad)",
                     &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],

@@ -10,16 +10,18 @@
 //! - Cayley state z = [q, ω] (12): q = [σ, θ], ω = A(q)⁻¹ q̇ with q̇ = [σ̇, θ̇] (N = 4); the
 //!   generated form comes from `models/wheels_mrp.toml` ([`crate::generated::wheels_mrp`]).
 //! - State map: when |σ| > 1, σ is switched to its shadow set −σ/|σ|² (the same attitude; the
-//!   body rate is a physical quantity and does not change), and the wheel angles are wrapped into
-//!   (−π, π] (the dynamics do not depend on them: they are cyclic). So σ stays in the unit ball,
-//!   the wheel angles stay bounded, and no coordinate grows however long the run.
+//!   body rate is a physical quantity and does not change), so σ stays in the unit ball however
+//!   long the run. The wheel angles are cyclic (the dynamics do not depend on them) and are left
+//!   as integrated, in both formulations: wrapping them would cost the Cayley form, whose
+//!   ω = A(q)⁻¹q̇ turns with a wheel angle near zero and hardly at all with a large one, about
+//!   17× the steps on the 600 s run (BENCHMARKS.md, "Long runs").
 //!
 //! The conserved quantity "energy minus wheel work" needs the wheel angles' whole travel; the
-//! driver unwraps them across output points ([`crate::run::PaperModel::angle_rates`]).
+//! driver would unwrap them across output points if a map wrapped them ([`crate::run::PaperModel::angle_rates`]).
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use cayley_runtime::maps::{mrp_shadow, wrap_angle};
+use cayley_runtime::maps::mrp_shadow;
 use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite3, num, ParamError};
@@ -28,8 +30,7 @@ use crate::kinematics::{cayley_omega, cayley_qdot, mrp_a, mrp_b, mrp_dcm};
 use crate::wheels::{Attitude, Wheels, WheelsParams};
 
 /// The validated MRP wheel-satellite model. As an [`OdeSystem<12>`] it is the traditional
-/// formulation on the state [σ, ω_b, θ, θ̇], with the shadow switch and the wheel-angle wrap as
-/// its state map.
+/// formulation on the state [σ, ω_b, θ, θ̇], with the shadow switch as its state map.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WheelsMrp {
     /// Inertias and torques; its `initial` state holds σ(0) in place of q'(0) (its own
@@ -152,16 +153,13 @@ impl OdeSystem<12> for WheelsMrp {
         Ok(())
     }
 
-    /// σ → −σ/|σ|² when |σ| > 1 (ω_b unchanged), and θ wrapped into (−π, π].
+    /// σ → −σ/|σ|² when |σ| > 1 (ω_b and the cyclic wheel angles unchanged).
     fn map_state(&self, _t: f64, y: &mut [f64; 12]) -> bool {
         let mut s = [y[0], y[1], y[2]];
         // The traditional state carries ω_b, not σ̇: the rate needs no image.
         let mut unused_rate = [0.0; 3];
-        let mut moved = mrp_shadow(&mut s, &mut unused_rate);
+        let moved = mrp_shadow(&mut s, &mut unused_rate);
         y[0..3].copy_from_slice(&s);
-        for th in &mut y[6..9] {
-            moved |= wrap_angle(th);
-        }
         moved
     }
 }
@@ -204,7 +202,7 @@ mod tests {
     }
 
     #[test]
-    fn the_map_shadows_and_wraps_and_keeps_the_motion() {
+    fn the_map_shadows_and_keeps_the_motion() {
         let wh = model();
         let y = [
             0.9, -0.7, 0.4, 0.1, 0.03, -0.05, 7.0, -4.0, 0.5, 0.2, 0.7, -0.1,
@@ -215,12 +213,7 @@ mod tests {
         assert!(n < 1.0);
         assert!((WheelsMrp::dcm(&m) - WheelsMrp::dcm(&y)).norm() < 1e-15);
         assert_eq!(m[3..6], y[3..6]);
-        assert_eq!(m[9..12], y[9..12]);
-        for i in 6..9 {
-            assert!(m[i] > -std::f64::consts::PI && m[i] <= std::f64::consts::PI);
-            assert!((m[i].sin() - y[i].sin()).abs() < 1e-15);
-            assert!((m[i].cos() - y[i].cos()).abs() < 1e-15);
-        }
+        assert_eq!(m[6..12], y[6..12]);
         // The same rates at the image (ω_b, θ̈ do not depend on σ or θ).
         let (mut d0, mut d1) = ([0.0; 12], [0.0; 12]);
         wh.rhs(0.0, &y, &mut d0).unwrap();

@@ -96,25 +96,22 @@ fn generated_and_generic_mrp_cayley_forms_agree_with_the_traditional_mrp_wheels(
         println!("{imp:?} vs traditional: DCM {dc:.1e}, rates {dw:.1e} (relative)");
         assert!(dc < TOL, "{imp:?}: DCM differs by {dc:e}");
         assert!(dw < TOL, "{imp:?}: rates differ by {dw:e} relative");
-        // No shadow switch within 10 s (|σ| < 1), but θ2 passes π and is wrapped.
-        assert!(cay.stats.state_maps > 0, "{imp:?}: θ2 was not wrapped");
+        // No shadow switch within 10 s (|σ| < 1), and the wheel angles are not wrapped.
+        assert_eq!(cay.stats.state_maps, 0, "{imp:?}: nothing to map in 10 s");
     }
 }
 
-/// The wheel-2 energy balance T(t) − T(0) = u₂(θ₂(t) − θ₂(0)) with θ₂ as integrated, wrapped
-/// into (−π, π]: the residual after removing the whole turns the wrap took, in J.
-fn energy_residual(de: f64, u2: f64, dtheta_wrapped: f64) -> f64 {
-    let r = de / u2 - dtheta_wrapped;
-    u2 * (r - TAU * (r / TAU).round())
+/// The wheel-2 energy balance T(t) − T(0) = u₂(θ₂(t) − θ₂(0)): its residual, in J (the wheel
+/// angles are not wrapped, so θ₂ carries the wheel's whole travel).
+fn energy_residual(de: f64, u2: f64, dtheta: f64) -> f64 {
+    de - u2 * dtheta
 }
 
 #[test]
 fn mrp_wheels_keep_their_momentum_and_energy_balance() {
     // Independent of the model's own conserved quantities: |J'ω_b + J_a θ̇| is constant and
     // T(t) − T(0) = u·(θ(t) − θ(0)), to `tol` relative at RelTol 1e-12 (measured: traditional
-    // 1.7e-11 and 6.2e-12, Cayley form 5.7e-10 and 1.0e-9). The state maps wrap θ, so the
-    // balance is checked modulo whole turns of θ₂ (a wrong energy would have to be off by
-    // exactly 2πu₂k to pass).
+    // 1.7e-11 and 6.2e-12, Cayley form 5.7e-10 and 1.0e-9).
     let sc = tight_wheels(Attitude::Mrp);
     let (jp, ja, u2) = (100.0 + 10.0 + 2.0, 10.0, 5.0);
     for (f, tol) in [
@@ -122,7 +119,7 @@ fn mrp_wheels_keep_their_momentum_and_energy_balance() {
         (Formulation::Cayley, 1e-8),
     ] {
         let tr = run(&sc, f, CayleyImpl::Generated);
-        assert!(tr.stats.state_maps > 0, "{f:?}: θ2 was not wrapped");
+        assert_eq!(tr.stats.state_maps, 0, "{f:?}: nothing to map in 10 s");
         let h = |y: &[f64]| {
             let w = Vector3::new(y[3], y[4], y[5]);
             (w * jp + Vector3::new(y[9], y[10], y[11]) * ja).norm()
@@ -313,9 +310,8 @@ fn mrp_physical(y: &[f64; 12], vectors: &[usize]) -> Vec<f64> {
 fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
     // The shipped long scenario with 0.1 N m on wheel 2 instead of 5 N m, DOP853 at 1e-12,
     // compared every second: the body spins up to 0.6 rad/s (22 shadow switches of σ), the wheel
-    // to 6.6 rad/s relative to it (θ wrapped 370 times). With the shipped 5 N m the wheel reaches
-    // 300 rad/s and the Cayley form, whose ω = A(q)⁻¹q̇ turns with the wheel angle, needs 602k
-    // steps (traditional 33k): minutes in a debug build (BENCHMARKS.md, "Long runs").
+    // to 6.6 rad/s relative to it (θ2 reaches about 2000 rad; the wheel angles are cyclic and not
+    // wrapped, see models/wheels_mrp.toml), which keeps the debug-build test to seconds.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut sc = Scenario::load(&dir.join("wheels_long.toml")).unwrap();
     let (u2, tol) = (0.1, LONG_TOL);
@@ -379,14 +375,15 @@ fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
     assert!(wmax > 6.0, "the wheel spun up ({wmax} rad/s)");
 
     // Both formulations switched σ (the traditional one σ alone, the Cayley one q with ω
-    // recomputed at every map) and wrapped θ; nothing physical moved at a map.
+    // recomputed at every map), and only σ; nothing physical moved at a map.
     for (name, w) in [("traditional", &trad), ("Cayley", &cay)] {
         let (maps, switches, _) = w.counts;
-        assert!(switches > 10 && maps > switches, "{name}: {:?}", w.counts);
+        assert!(switches > 10 && maps == switches, "{name}: {:?}", w.counts);
         let (s, th) = w.bounds;
+        assert!(s <= 1.0, "{name}: |σ| {s} after a map");
         assert!(
-            s <= 1.0 && th <= PI,
-            "{name}: |σ| {s}, |θ| {th} after a map"
+            th > 100.0,
+            "{name}: |θ| reached only {th}: the wheel angles were wrapped"
         );
         assert_eq!(maps, w.stats.state_maps, "{name}");
         assert!(
@@ -403,7 +400,7 @@ fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
         cay.counts.2, cay.counts.0,
         "the Cayley form recomputes ω at every map"
     );
-    // Wheel momentum and energy balance (θ₂ modulo whole turns) over the whole run.
+    // Wheel momentum and energy balance over the whole run.
     let (jp, ja) = (112.0, 10.0);
     let h = |y: &[f64; 12]| {
         (Vector3::new(y[3], y[4], y[5]) * jp + Vector3::new(y[9], y[10], y[11]) * ja).norm()
