@@ -190,7 +190,8 @@ fn methods(model: &SymbolicModel, m: usize) -> TokenStream {
         /// while every declared coordinate is inside its chart. Fictitious coordinates are left
         /// alone. Called by the integrators after each accepted step (`OdeSystem::map_state`).
         pub fn map_state(&self, _t: f64, y: &mut [f64; #d]) -> bool {
-            if !(#outside) {
+            let outside = #outside;
+            if !outside {
                 return false;
             }
             let mut q = [#(y[#q_in]),*];
