@@ -1,6 +1,7 @@
 //! Zero heap allocations (issue 6), shown with a counting global allocator:
 //!
-//! - the generated spacecraft and wheel right-hand sides (1000 calls each) allocate nothing;
+//! - the generated spacecraft and wheel right-hand sides (1000 calls each) allocate nothing, nor
+//!   do their generated Jacobians `rhs_jacobian` and `lagrange_jacobian` (issue 12);
 //! - a whole one-orbit `ode45` run (RelTol = AbsTol = 1e-10, Refine 4, the allocation-free
 //!   `solve_with` + sink API) of the generated Cayley-form spacecraft, and of the hand-written
 //!   traditional equations, allocates nothing after set-up;
@@ -111,6 +112,45 @@ fn generated_wheels_rhs_allocates_nothing() {
     let (n, sum) = rhs_calls(&gen, &z);
     assert!(sum.is_finite());
     assert_eq!(n, 0, "generated wheels rhs: {n} allocations in 1000 calls");
+}
+
+/// 1000 calls of each Jacobian of a generated model (`$gen`, D = 12) at `$y`: the allocation count
+/// and a checksum.
+macro_rules! jacobian_calls {
+    ($gen:expr, $y:expr) => {{
+        let (gen, y) = (&$gen, &$y);
+        let mut jac = [[0.0; 12]; 12];
+        let (_, n) = count(|| {
+            let mut s = 0.0;
+            for _ in 0..1000 {
+                gen.rhs_jacobian(0.0, black_box(y), &mut jac)
+                    .expect("rhs_jacobian");
+                s += jac[7][1];
+                gen.lagrange_jacobian(0.0, black_box(y), &mut jac)
+                    .expect("lagrange_jacobian");
+                s += jac[8][2];
+            }
+            black_box(s)
+        });
+        (n, jac)
+    }};
+}
+
+#[test]
+fn generated_jacobians_allocate_nothing() {
+    let m = Spacecraft::new(&SpacecraftParams::default()).unwrap();
+    let mut y = m.initial;
+    y[0] = 0.05;
+    y[4] = 1e-3;
+    let z = m.to_cayley(&y);
+    let (n, jac) = jacobian_calls!(m.generated(), z);
+    assert!(jac.iter().flatten().all(|x| x.is_finite()));
+    assert_eq!(n, 0, "generated spacecraft Jacobians: {n} allocations");
+    let m = Wheels::new(&WheelsParams::default()).unwrap();
+    let z = m.to_cayley(&m.initial);
+    let (n, jac) = jacobian_calls!(m.generated(), z);
+    assert!(jac.iter().flatten().all(|x| x.is_finite()));
+    assert_eq!(n, 0, "generated wheels Jacobians: {n} allocations");
 }
 
 /// One orbit of ode45 (RelTol = AbsTol = 1e-10, Refine 4) through the sink API: returns the

@@ -10,6 +10,8 @@
 //! num-dual scalars, the same physics formulas); every derivative in the reference comes from
 //! dual numbers, every derivative in the generated code from symbolic differentiation.
 
+mod jacobian_support;
+
 #[allow(dead_code)]
 mod random3 {
     include!(concat!(env!("OUT_DIR"), "/random3.rs"));

@@ -14,6 +14,7 @@ use crate::model::{Decl, Shape, SymbolicModel};
 use crate::program::{OpCounts, Program};
 
 use super::equations::{Equations, OMEGA};
+use super::jacobian::{DynamicRows, Jacobians, Mode};
 use super::DynamicsError;
 
 /// One generated public function: its name, the route it takes, and its operation count.
@@ -45,6 +46,14 @@ enum Outputs<'a> {
     Scalar(&'a str, Id),
     /// An array `[f64; len]`, in blocks `(equation tag, values)`.
     Array(Vec<(&'a str, Vec<Id>)>),
+    /// A matrix `[[f64; cols]; rows]`, in blocks of whole rows `(equation tag, row-major values)`;
+    /// entries that are the graph's zero are not stored (the returned matrix starts at zero).
+    Matrix {
+        /// Columns of every row.
+        cols: usize,
+        /// The blocks of rows.
+        blocks: Vec<(&'a str, Vec<Id>)>,
+    },
 }
 
 struct Kernel<'a> {
@@ -109,6 +118,71 @@ fn rust_type(shape: Shape) -> TokenStream {
     }
 }
 
+/// The roots, output blocks and return type of a kernel's outputs.
+fn output_blocks(
+    g: &crate::expr::Graph,
+    outputs: &Outputs<'_>,
+) -> (Vec<Id>, Vec<OutputBlock>, ParamType) {
+    let mut roots: Vec<Id> = Vec::new();
+    let mut blocks = Vec::new();
+    let ret = match outputs {
+        Outputs::Scalar(tag, id) => {
+            roots.push(*id);
+            blocks.push(OutputBlock {
+                equation: tag.to_string(),
+                targets: vec![Access::Scalar(FunctionSpec::RETURN.to_string())],
+            });
+            ParamType::Scalar
+        }
+        Outputs::Array(parts) => {
+            let mut idx = 0;
+            for (tag, ids) in parts {
+                let mut targets = Vec::new();
+                for &id in ids {
+                    roots.push(id);
+                    targets.push(Access::Index {
+                        base: FunctionSpec::RETURN.to_string(),
+                        index: idx,
+                    });
+                    idx += 1;
+                }
+                blocks.push(OutputBlock {
+                    equation: tag.to_string(),
+                    targets,
+                });
+            }
+            ParamType::Array(idx)
+        }
+        Outputs::Matrix {
+            cols,
+            blocks: parts,
+        } => {
+            let mut row = 0;
+            for (tag, ids) in parts {
+                let mut targets = Vec::new();
+                for (i, &id) in ids.iter().enumerate() {
+                    if g.is_zero(id) {
+                        continue;
+                    }
+                    roots.push(id);
+                    targets.push(Access::Index2 {
+                        base: FunctionSpec::RETURN.to_string(),
+                        row: row + i / cols,
+                        col: i % cols,
+                    });
+                }
+                row += ids.len() / cols;
+                blocks.push(OutputBlock {
+                    equation: tag.to_string(),
+                    targets,
+                });
+            }
+            ParamType::Matrix(row, *cols)
+        }
+    };
+    (roots, blocks, ret)
+}
+
 struct Emitter<'m> {
     model: &'m SymbolicModel,
     eqs: &'m Equations,
@@ -120,37 +194,7 @@ impl Emitter<'_> {
     fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
         let g = &self.eqs.g;
         let m = self.m;
-        let mut roots: Vec<Id> = Vec::new();
-        let mut blocks = Vec::new();
-        let ret = match &k.outputs {
-            Outputs::Scalar(tag, id) => {
-                roots.push(*id);
-                blocks.push(OutputBlock {
-                    equation: tag.to_string(),
-                    targets: vec![Access::Scalar(FunctionSpec::RETURN.to_string())],
-                });
-                ParamType::Scalar
-            }
-            Outputs::Array(parts) => {
-                let mut idx = 0;
-                for (tag, ids) in parts {
-                    let mut targets = Vec::new();
-                    for &id in ids {
-                        roots.push(id);
-                        targets.push(Access::Index {
-                            base: FunctionSpec::RETURN.to_string(),
-                            index: idx,
-                        });
-                        idx += 1;
-                    }
-                    blocks.push(OutputBlock {
-                        equation: tag.to_string(),
-                        targets,
-                    });
-                }
-                ParamType::Array(idx)
-            }
-        };
+        let (mut roots, mut blocks, ret) = output_blocks(g, &k.outputs);
         if let Some(p) = k.pivots {
             roots.extend_from_slice(p);
             blocks.push(OutputBlock {
@@ -339,32 +383,10 @@ order with structural zeros pruned), then ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q�
 const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ \
 (unrolled LDLᵀ of J in a minimum-degree order), state (q, q̇)";
 
-/// Builds the whole generated file.
-pub(crate) fn emit(
-    model: &SymbolicModel,
-    eqs: Equations,
-    opts: &RustOptions,
-) -> Result<super::Generated, DynamicsError> {
-    let m = model.q.len();
-    let name = &model.name;
-    let ident = |s: &str| -> Result<proc_macro2::Ident, DynamicsError> {
-        syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
-            model: name.clone(),
-            name: s.to_string(),
-        })
-    };
-    let ty = ident(name)?;
-    let params_ty = ident(&format!("{name}Params"))?;
-    let inputs_ty = ident(&format!("{name}Inputs"))?;
-    let kmod = ident(&format!("{}_kernels", to_snake(name)))?;
-    for d in model.params.iter().chain(&model.inputs) {
-        ident(&d.name)?;
-    }
-
-    let e = &eqs;
+/// The kernels of the kinematics, energies and Table 2 quantities.
+fn info_kernels<'a>(model: &SymbolicModel, e: &'a Equations) -> Vec<Kernel<'a>> {
     let qdot: Vec<Id> = e.qdot_of_w.data().to_vec();
-    let lag_q: Vec<Id> = e.qd.clone();
-    let kernels = [
+    vec![
         Kernel {
             name: "qdot_from_omega",
             route: R_QDOT,
@@ -435,6 +457,14 @@ pub(crate) fn emit(
             outputs: Outputs::Array(vec![("Table 2, Eq. (11): gyroscopic term -vec([P, W])", e.gyroscopic.data().to_vec())]),
             pivots: None,
         },
+    ]
+}
+
+/// The kernels of the right-hand sides.
+fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
+    let qdot: Vec<Id> = e.qdot_of_w.data().to_vec();
+    let lag_q: Vec<Id> = e.qd.clone();
+    vec![
         Kernel {
             name: "rhs_table2",
             route: R_TABLE2,
@@ -480,7 +510,172 @@ pub(crate) fn emit(
             ]),
             pivots: Some(&e.lagrange.pivots),
         },
-    ];
+    ]
+}
+
+const R_JAC: &str = "∂ẏ/∂y of the fast route `rhs` on the DAG: ∂q̇/∂ω = A(q) (Eq. 10), ∂q̇/∂q \
+differentiated from q̇ = ½ vec((I+Q) Ω (I−Q)), ∂ω̇/∂y differentiated from the fast route's ω̇ by \
+the cheapest of forward mode, reverse mode and the implicitly differentiated solve (see the \
+docs), structural zeros not computed, CSE'd";
+const R_LAG_JAC: &str = "∂ẏ/∂y of `lagrange_rhs` on the DAG: ∂q̇/∂q = 0, ∂q̇/∂q̇ = I, ∂q̈/∂y \
+differentiated from the Lagrange route's q̈ by the cheapest of forward mode, reverse mode and \
+the implicitly differentiated solve (see the docs), structural zeros not computed, CSE'd";
+
+/// The docs of the Jacobian kernels (they name the mode chosen and both modes' flops).
+struct JacobianDocs {
+    rhs: String,
+    lagrange: String,
+}
+
+impl JacobianDocs {
+    fn new(jac: &Jacobians) -> Self {
+        let mode = |d: &DynamicRows, what: &str| {
+            let kept = match d.mode {
+                Mode::Forward => "forward mode",
+                Mode::Reverse => "reverse mode",
+                Mode::Implicit => "the implicit solve",
+            };
+            format!(
+                "{what} by {kept}: the cheapest of forward mode ({} flops with the pivots), \
+                 reverse mode ({}) and the implicitly differentiated solve ({})",
+                d.forward_flops, d.reverse_flops, d.implicit_flops
+            )
+        };
+        let layout = "Row i is ∂ẏ_i/∂y, column j the state component y_j (`jac[i][j]`).";
+        JacobianDocs {
+            rhs: format!(
+                "Jacobian ∂ẏ/∂y of [`Self::rhs`], state y = [q; ω]: rows 0..M are ∂q̇/∂y = \
+                 [∂(A(q)ω)/∂q | A(q)], rows M..2M are ∂ω̇/∂y = [∂ω̇/∂q | ∂ω̇/∂ω]. {layout} {}.",
+                mode(&jac.rhs_dynamic, "∂ω̇/∂y")
+            ),
+            lagrange: format!(
+                "Jacobian ∂ẏ/∂y of [`Self::lagrange_rhs`], state y = [q; q̇]: rows 0..M are \
+                 [0 | I], rows M..2M are ∂q̈/∂y = [∂q̈/∂q | ∂q̈/∂q̇]. {layout} {}.",
+                mode(&jac.lagrange_dynamic, "∂q̈/∂y")
+            ),
+        }
+    }
+}
+
+/// The kernels of the Jacobians of the right-hand sides (pivots of the same LDLᵀ as the RHS).
+fn jacobian_kernels<'a>(
+    e: &'a Equations,
+    jac: &Jacobians,
+    docs: &'a JacobianDocs,
+) -> Vec<Kernel<'a>> {
+    let cols = 2 * e.qd.len();
+    vec![
+        Kernel {
+            name: "rhs_jacobian",
+            route: R_JAC,
+            doc: &docs.rhs,
+            state: StateArgs::Stacked,
+            second: SymbolKind::QuasiVelocity,
+            outputs: Outputs::Matrix {
+                cols,
+                blocks: vec![
+                    (
+                        "Eqs. (8), (10): d(dq/dt)/dy = [d(A(q) w)/dq | A(q)]",
+                        jac.rhs_kinematic.clone(),
+                    ),
+                    ("Fast route: d(dw/dt)/dy", jac.rhs_dynamic.entries.clone()),
+                ],
+            },
+            pivots: Some(&e.fast_pivots),
+        },
+        Kernel {
+            name: "lagrange_jacobian",
+            route: R_LAG_JAC,
+            doc: &docs.lagrange,
+            state: StateArgs::Stacked,
+            second: SymbolKind::Velocity,
+            outputs: Outputs::Matrix {
+                cols,
+                blocks: vec![
+                    ("d(dq/dt)/dy = [0 | I]", jac.lagrange_kinematic.clone()),
+                    ("Lagrange: d(qdd)/dy", jac.lagrange_dynamic.entries.clone()),
+                ],
+            },
+            pivots: Some(&e.lagrange.pivots),
+        },
+    ]
+}
+
+/// The public wrapper of a Jacobian kernel: pivots checked like the right-hand sides', `jac`
+/// written only when they pass.
+fn jacobian_method(
+    k: &Kernel<'_>,
+    (ops, fused, uses_t): (OpCounts, Option<OpCounts>, bool),
+    extra: &[TokenStream],
+    kmod: &proc_macro2::Ident,
+    m: usize,
+) -> TokenStream {
+    let fname = format_ident!("{}", k.name);
+    let (t_arg, t_param) = if uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let arith_doc = match fused {
+        Some(f) => format!(
+            " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused multiply-adds \
+             (`cayley_runtime::fma`).",
+            ops.flops(),
+            f.instructions()
+        ),
+        None => format!(" Arithmetic: {} flops.", ops.flops()),
+    };
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    quote! {
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = #route_doc]
+        #[doc = ""]
+        #[doc = #arith_doc]
+        #[doc = ""]
+        #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `jac` untouched) when the mass matrix is not positive definite."]
+        pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #dl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+            let mut pivots = [0.0; #ml];
+            let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
+            #kmod::check_pivots(&pivots)?;
+            *jac = out;
+            Ok(())
+        }
+    }
+}
+
+/// Builds the whole generated file.
+pub(crate) fn emit(
+    model: &SymbolicModel,
+    eqs: Equations,
+    jac: Jacobians,
+    opts: &RustOptions,
+) -> Result<super::Generated, DynamicsError> {
+    let m = model.q.len();
+    let name = &model.name;
+    let ident = |s: &str| -> Result<proc_macro2::Ident, DynamicsError> {
+        syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
+            model: name.clone(),
+            name: s.to_string(),
+        })
+    };
+    let ty = ident(name)?;
+    let params_ty = ident(&format!("{name}Params"))?;
+    let inputs_ty = ident(&format!("{name}Inputs"))?;
+    let kmod = ident(&format!("{}_kernels", to_snake(name)))?;
+    for d in model.params.iter().chain(&model.inputs) {
+        ident(&d.name)?;
+    }
+
+    let jac_docs = JacobianDocs::new(&jac);
+    let mut kernels = info_kernels(model, &eqs);
+    kernels.extend(rhs_kernels(&eqs));
+    kernels.extend(jacobian_kernels(&eqs, &jac, &jac_docs));
 
     let emitter = Emitter {
         model,
@@ -522,6 +717,9 @@ pub(crate) fn emit(
         };
         let takes_t = matches!(k.name, "generalized_force");
         let method = match (&k.outputs, k.pivots.is_some()) {
+            (Outputs::Matrix { .. }, _) => {
+                jacobian_method(k, (ek.ops, ek.fused, ek.uses_t), extra, &kmod, m)
+            }
             (_, true) => {
                 let state_doc = if k.second == SymbolKind::Velocity {
                     " State y = [q; q̇]."

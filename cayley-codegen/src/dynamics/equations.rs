@@ -96,6 +96,18 @@ pub(crate) struct Equations {
     pub(crate) fast_pivots: Vec<Id>,
     /// Fast route ω̇.
     pub(crate) fast_wdot: Matrix,
+    /// The matrix of the fast route's and the Lagrange route's solves (J, both triangles).
+    pub(crate) j_solve: Matrix,
+    /// The elimination order of those solves.
+    pub(crate) order: Vec<usize>,
+    /// The Lagrange route's right-hand side h(q, q̇) of J q̈ = h.
+    pub(crate) h_lag: Matrix,
+    /// The fast route's right-hand side h(q, Aω).
+    pub(crate) h_fast: Matrix,
+    /// The fast route's q̈ = J⁻¹ h(q, Aω).
+    pub(crate) fast_qdd: Matrix,
+    /// vec(ΩQΩ) = −A⁻¹Ȧω of the fast route.
+    pub(crate) fast_oqo: Matrix,
 }
 
 /// `A⁻¹ v = vec(2 R skew(v) Rᵀ)` with `R = (I + Q)⁻¹` (Eq. 7 with Q̇ = skew(v)), R from
@@ -112,7 +124,7 @@ fn apply_a_inverse(g: &mut Graph, n: usize, q: &Matrix, v: &Matrix) -> Matrix {
 }
 
 /// A⁻¹v: the closed form for N ≤ 4, elimination beyond.
-fn a_inverse(g: &mut Graph, n: usize, q: &Matrix, qm: &Matrix, v: &Matrix) -> Matrix {
+pub(crate) fn a_inverse(g: &mut Graph, n: usize, q: &Matrix, qm: &Matrix, v: &Matrix) -> Matrix {
     match a_inverse_closed(g, n, q, qm, v) {
         Some(x) => x,
         None => apply_a_inverse(g, n, q, v),
@@ -224,6 +236,37 @@ fn factored(g: &mut Graph, model: &SymbolicModel) -> SymbolicModel {
     out
 }
 
+/// J of the solves: with T as the model wrote it, J = ∂π/∂q̇ (π is linear in q̇), which shares
+/// π's structure (B'ᵀ(J'B')… instead of the Hessian's symmetrized sums; −7 and −18 flops for the
+/// spacecraft and the wheels), common factors pulled out as for J; otherwise the model's J.
+fn solve_matrix(g: &mut Graph, model: &SymbolicModel, pi: &Matrix) -> Matrix {
+    if model.energy.is_none() {
+        return model.j.clone();
+    }
+    let m = model.q.len();
+    let mut ids = Vec::with_capacity(m * (m + 1) / 2);
+    for r in 0..m {
+        for (c, &qdc) in model.qdot.iter().enumerate().take(r + 1) {
+            let e = model.j.get(r, c);
+            ids.push(if g.is_zero(e) {
+                e
+            } else {
+                g.diff(pi.at(r), qdc)
+            });
+        }
+    }
+    let mut ids = factor_sums(g, &ids).into_iter();
+    let mut j = model.j.clone();
+    for r in 0..m {
+        for c in 0..=r {
+            let e = ids.next().expect("one entry per lower-triangle position");
+            j.set(r, c, e);
+            j.set(c, r, e);
+        }
+    }
+    j
+}
+
 impl Equations {
     /// Derives all equations of `model` (already validated by the caller).
     pub(crate) fn derive(model: &SymbolicModel) -> Equations {
@@ -287,35 +330,7 @@ impl Equations {
         let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
         // Common factors out of h as well (see the module docs).
         let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
-        // J of the solves: with T as the model wrote it, J = ∂π/∂q̇ (π is linear in q̇), which
-        // shares π's structure (B'ᵀ(J'B')… instead of the Hessian's symmetrized sums; −7 and −18
-        // flops for the spacecraft and the wheels), common factors pulled out as for J.
-        let j_solve = match model.energy {
-            Some(_) => {
-                let mut ids = Vec::with_capacity(m * (m + 1) / 2);
-                for r in 0..m {
-                    for (c, &qdc) in qd.iter().enumerate().take(r + 1) {
-                        let e = model.j.get(r, c);
-                        ids.push(if g.is_zero(e) {
-                            e
-                        } else {
-                            g.diff(pi.at(r), qdc)
-                        });
-                    }
-                }
-                let mut ids = factor_sums(&mut g, &ids).into_iter();
-                let mut j = model.j.clone();
-                for r in 0..m {
-                    for c in 0..=r {
-                        let e = ids.next().expect("one entry per lower-triangle position");
-                        j.set(r, c, e);
-                        j.set(c, r, e);
-                    }
-                }
-                j
-            }
-            None => model.j.clone(),
-        };
+        let j_solve = solve_matrix(&mut g, model, &pi);
         // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
         let order = elimination_order(&g, &j_solve);
         let lagrange = ldlt_solve_in_order(&mut g, &j_solve, &h_lag, &order);
@@ -334,6 +349,7 @@ impl Equations {
         let oq = om.matmul(&mut g, &qm);
         let oqo = vec_of_skew(&mut g, n, |g, i, k| product_entry(g, &oq, &om, i, k));
         let fast_wdot = wdot_acc.add(&mut g, &oqo);
+        let fast_qdd = fast.solution.clone();
 
         // Table 2, in (q, ω).
         let sigma_a: HashMap<Id, Id> = qd
@@ -399,6 +415,12 @@ impl Equations {
             table2,
             fast_pivots: fast.pivots,
             fast_wdot,
+            j_solve,
+            order,
+            h_lag,
+            h_fast,
+            fast_qdd,
+            fast_oqo: oqo,
         }
     }
 }

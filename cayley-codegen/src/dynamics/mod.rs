@@ -20,7 +20,8 @@
 //!   `kinetic_energy` (T(q, q̇), Eq. 20), `kinetic_energy_cayley` (T1(q, ω), Eq. 22), `momentum`
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
-//!   ordinary Lagrange equations, state (q, q̇)).
+//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian` and
+//!   `lagrange_jacobian` (below, "Jacobians").
 //! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
 //!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
 //!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
@@ -100,6 +101,30 @@
 //! reference Lagrange RHS converted through A, at 100 random states per model, to 1e-12 relative
 //! (max norm), plus p, g, the gyroscopic term, T, T1 and ω ↔ q̇.
 //!
+//! **Jacobians** (`dynamics/jacobian.rs`, issue 12). `rhs_jacobian(&self, t, y, jac: &mut [[f64;
+//! 2M]; 2M])` is ∂ẏ/∂y of `rhs`, state y = [q; ω], `jac[i][j]` = ∂ẏ_i/∂y_j: rows 0..M are
+//! ∂q̇/∂y = [∂(A(q)ω)/∂q | A(q)] (A of Eq. 10, exactly; ∂q̇/∂q differentiated from Eq. 8), rows
+//! M..2M are ∂ω̇/∂y = [∂ω̇/∂q | ∂ω̇/∂ω]. `lagrange_jacobian` is ∂ẏ/∂y of `lagrange_rhs`, state
+//! y = [q; q̇]: rows 0..M are [0 | I] (constants), rows M..2M are ∂q̈/∂y. Both are derived on the
+//! DAG from the very expressions the right-hand sides are emitted from, by the cheapest of three
+//! modes (each built, CSE'd and its flops counted at generation time; the doc of each generated
+//! method names the mode kept and all three counts):
+//!
+//! - forward mode: one memoized tangent sweep ([`crate::expr::Graph::diff`]) per state
+//!   component, shared by all rows;
+//! - reverse mode: one adjoint sweep per row;
+//! - implicit: the unrolled LDLᵀ is not differentiated; J q̈ = h gives
+//!   ∂q̈/∂y_j = J⁻¹(∂h/∂y_j − (∂J/∂y_j) q̈), solved with the same factors (the same DAG nodes as
+//!   the right-hand side's), and for ω̇ = A⁻¹q̈ + vec(ΩQΩ) the chain rule through q̈ on top
+//!   (A⁻¹z + vec(ΩQΩ) differentiated at fixed z = q̈, plus A⁻¹ ∂q̈/∂y_j).
+//!
+//! Entries that are structurally zero on the DAG are not computed (the kernel's output matrix
+//! starts at zero); the kernels are fused and split into parts like the right-hand sides, and
+//! they compute and check the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched).
+//! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
+//! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
+//! central differences of the generated right-hand sides (1e-7).
+//!
 //! **Symmetry of J.** J must be symmetric; the generator reads its lower triangle everywhere (the
 //! upper one is mirrored from it), so a model whose J is built as BᵀJ'B pays for half of it.
 //!
@@ -145,6 +170,7 @@ mod code;
 mod derivative;
 mod equations;
 mod factor;
+mod jacobian;
 mod ldlt;
 mod maps;
 
@@ -158,6 +184,7 @@ use crate::model::SymbolicModel;
 use crate::program::OpCounts;
 
 pub use code::FunctionReport;
+pub use jacobian::Mode;
 
 /// Why a model could not be turned into code.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -343,8 +370,9 @@ pub fn generate_with(
     opts: &RustOptions,
 ) -> Result<Generated, DynamicsError> {
     let model = validate(model)?;
-    let eqs = equations::Equations::derive(&model);
-    code::emit(&model, eqs, opts)
+    let mut eqs = equations::Equations::derive(&model);
+    let jac = jacobian::derive(&mut eqs, &model);
+    code::emit(&model, eqs, jac, opts)
 }
 
 /// Checks the model's contract and returns a copy whose J is mirrored from its lower triangle.

@@ -307,9 +307,10 @@ impl Out {
                 })
                 .unwrap_or(0);
             match items.remove(j) {
-                Item::Fused(Operand::Const(k), x, _) => self.push(Instr::Sum {
+                // A coefficient term of a sum inlined with −1 carries `negate`.
+                Item::Fused(Operand::Const(k), x, negate) => self.push(Instr::Sum {
                     constant: 0.0,
-                    terms: vec![(x, k)],
+                    terms: vec![(x, if negate { -k } else { k })],
                 }),
                 Item::Fused(a, b, negate) => {
                     let p = self.push(Instr::Product {

@@ -1,0 +1,493 @@
+//! Jacobians of the right-hand sides with respect to the state, derived on the DAG from the
+//! same output expressions the right-hand sides are emitted from (see the [module docs](super),
+//! "Jacobians").
+//!
+//! - `rhs_jacobian`: ∂ẏ/∂y of the fast route, y = [q; ω], row i = ∂ẏ_i/∂y. The kinematic rows
+//!   are known in closed form: ∂q̇/∂ω = A(q) (Eq. 10, [`kinematics::a_matrix`]) and ∂q̇/∂q is
+//!   differentiated from q̇ = ½ vec((I+Q) Ω (I−Q)) (linear in q and ω, so each entry is a short
+//!   bilinear form). The dynamic rows ∂ω̇/∂y are built three ways — forward mode (one memoized
+//!   tangent sweep per state component, shared by all rows), reverse mode (one adjoint sweep per
+//!   row), and the implicitly differentiated solve ([`Mode::Implicit`]) — and the one whose
+//!   straight-line program is cheapest after CSE is kept (all three counts are reported).
+//! - `lagrange_jacobian`: ∂ẏ/∂y of the Lagrange RHS, y = [q; q̇]: ∂q̇/∂q = 0 and ∂q̇/∂q̇ = I
+//!   (constants, nothing computed), ∂q̈/∂y by the cheapest of the three as above.
+//!
+//! Structural zeros (entries whose derivative is identically zero on the DAG) are not computed:
+//! the kernel's output matrix starts at zero and only the other entries are stored.
+
+use crate::expr::{Graph, Id, SymbolKind};
+use crate::kinematics;
+use crate::linalg::Matrix;
+use crate::model::SymbolicModel;
+use crate::program::Program;
+
+use super::derivative::gradient;
+use super::equations::{a_inverse, Equations, OMEGA};
+use super::ldlt::ldlt_solve_in_order;
+
+/// How a block of a Jacobian was differentiated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    /// One tangent sweep per state component (memoized [`Graph::diff`]).
+    Forward,
+    /// One adjoint sweep per output row.
+    Reverse,
+    /// The solve differentiated implicitly: J q̈ = h gives ∂q̈/∂y_j = J⁻¹(∂h/∂y_j − ∂J/∂y_j q̈),
+    /// one substitution pass through the factors the right-hand side already computes (shared),
+    /// instead of differentiating the unrolled factorization; for ω̇ = A⁻¹q̈ + vec(ΩQΩ) the chain
+    /// rule through q̈ on top (A⁻¹ and ΩQΩ differentiated at fixed q̈).
+    Implicit,
+}
+
+/// The dynamic rows of one Jacobian and the flops of both modes.
+#[derive(Debug, Clone)]
+pub(crate) struct DynamicRows {
+    /// The rows, row-major (`rows × vars`).
+    pub(crate) entries: Vec<Id>,
+    /// The mode kept.
+    pub(crate) mode: Mode,
+    /// Flops of the forward-mode rows (alone, after CSE).
+    pub(crate) forward_flops: usize,
+    /// Flops of the reverse-mode rows (alone, after CSE).
+    pub(crate) reverse_flops: usize,
+    /// Flops of the implicit rows (alone, after CSE).
+    pub(crate) implicit_flops: usize,
+}
+
+/// Both Jacobians, dense row-major D × D (D = 2M), structural zeros as the graph's zero.
+#[derive(Debug, Clone)]
+pub(crate) struct Jacobians {
+    /// ∂q̇/∂[q; ω], M × 2M: [∂q̇/∂q | A(q)].
+    pub(crate) rhs_kinematic: Vec<Id>,
+    /// ∂ω̇/∂[q; ω], M × 2M.
+    pub(crate) rhs_dynamic: DynamicRows,
+    /// ∂q̇/∂[q; q̇] = [0 | I], M × 2M.
+    pub(crate) lagrange_kinematic: Vec<Id>,
+    /// ∂q̈/∂[q; q̇], M × 2M.
+    pub(crate) lagrange_dynamic: DynamicRows,
+}
+
+/// Flops of a block of rows computed alone (with the pivots, which every kernel computes).
+fn block_flops(g: &Graph, ids: &[Id], pivots: &[Id]) -> usize {
+    let mut roots: Vec<Id> = ids.iter().copied().filter(|&i| !g.is_zero(i)).collect();
+    roots.extend_from_slice(pivots);
+    Program::build(g, &roots).op_counts().flops()
+}
+
+/// ∂outputs/∂vars row-major, forward mode (memoized tangent sweeps).
+fn forward_rows(g: &mut Graph, outputs: &[Id], vars: &[Id]) -> Vec<Id> {
+    let mut forward = Vec::with_capacity(outputs.len() * vars.len());
+    for &o in outputs {
+        for &x in vars {
+            forward.push(g.diff(o, x));
+        }
+    }
+    forward
+}
+
+/// ∂outputs/∂vars row-major, reverse mode (one adjoint sweep per output).
+fn reverse_rows(g: &mut Graph, outputs: &[Id], vars: &[Id]) -> Vec<Id> {
+    let mut reverse = Vec::with_capacity(outputs.len() * vars.len());
+    for &o in outputs {
+        reverse.extend(gradient(g, o, vars));
+    }
+    reverse
+}
+
+/// The solve J(q) x = h(q, v) differentiated implicitly: column j of the result is
+/// ∂x/∂vars_j = J⁻¹(∂h/∂vars_j − ∂J/∂vars_j x), by the same unrolled LDLᵀ (same order, so the
+/// factors are the same DAG nodes as the right-hand side's).
+fn implicit_columns(
+    g: &mut Graph,
+    eqs: &Equations,
+    h: &Matrix,
+    x: &Matrix,
+    vars: &[Id],
+) -> Vec<Matrix> {
+    let j = &eqs.j_solve;
+    let m = h.rows();
+    let mut cols = Vec::with_capacity(vars.len());
+    for &v in vars {
+        let mut b = Vec::with_capacity(m);
+        for r in 0..m {
+            let mut terms = vec![(g.diff(h.at(r), v), 1.0)];
+            for c in 0..m {
+                let dj = g.diff(j.get(r, c), v);
+                if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
+                    terms.push((g.mul(dj, x.at(c)), -1.0));
+                }
+            }
+            b.push(g.linear_combination(0.0, &terms));
+        }
+        let b = Matrix::column(b);
+        cols.push(if b.data().iter().all(|&e| g.is_zero(e)) {
+            b
+        } else {
+            ldlt_solve_in_order(g, j, &b, &eqs.order).solution
+        });
+    }
+    cols
+}
+
+/// ∂ω̇/∂y of the fast route ω̇ = A⁻¹(q) q̈ + vec(ΩQΩ), q̈ = J⁻¹h(q, Aω): with z standing for q̈,
+/// ∂ω̇/∂y_j = ∂(A⁻¹z + vec(ΩQΩ))/∂y_j at z = q̈ plus A⁻¹ ∂q̈/∂y_j (implicit columns).
+fn implicit_wdot_rows(g: &mut Graph, eqs: &Equations, n: usize, q: &[Id], vars: &[Id]) -> Vec<Id> {
+    let m = q.len();
+    let cols = implicit_columns(g, eqs, &eqs.h_fast, &eqs.fast_qdd, vars);
+    let z: Vec<Id> = (0..m)
+        .map(|i| g.sym(SymbolKind::Aux, "cayley_jacobian_qdd", i as u32))
+        .collect();
+    let qv = Matrix::column(q.to_vec());
+    let qm = kinematics::skew(g, n, &qv);
+    let az = a_inverse(g, n, &qv, &qm, &Matrix::column(z.clone()));
+    let wz = az.add(g, &eqs.fast_oqo);
+    let at_qdd: std::collections::HashMap<Id, Id> = z
+        .iter()
+        .copied()
+        .zip(eqs.fast_qdd.data().iter().copied())
+        .collect();
+    let mut rows = Vec::with_capacity(m * vars.len());
+    for i in 0..m {
+        // A⁻¹'s row i: ∂(A⁻¹z)_i/∂z_k (A⁻¹z is linear in z).
+        let ainv: Vec<Id> = z.iter().map(|&zk| g.diff(az.at(i), zk)).collect();
+        for (j, &v) in vars.iter().enumerate() {
+            let partial = g.diff(wz.at(i), v);
+            let mut terms = vec![(g.substitute(partial, &at_qdd), 1.0)];
+            for (k, &a) in ainv.iter().enumerate() {
+                let c = cols[j].at(k);
+                if !g.is_zero(a) && !g.is_zero(c) {
+                    terms.push((g.mul(a, c), 1.0));
+                }
+            }
+            rows.push(g.linear_combination(0.0, &terms));
+        }
+    }
+    rows
+}
+
+/// The cheapest of the candidate row sets (forward, reverse, implicit; the first on a tie).
+fn cheapest(
+    g: &Graph,
+    forward: Vec<Id>,
+    reverse: Vec<Id>,
+    implicit: Vec<Id>,
+    pivots: &[Id],
+) -> DynamicRows {
+    let (forward_flops, reverse_flops, implicit_flops) = (
+        block_flops(g, &forward, pivots),
+        block_flops(g, &reverse, pivots),
+        block_flops(g, &implicit, pivots),
+    );
+    let best = forward_flops.min(reverse_flops).min(implicit_flops);
+    let (entries, mode) = if forward_flops == best {
+        (forward, Mode::Forward)
+    } else if reverse_flops == best {
+        (reverse, Mode::Reverse)
+    } else {
+        (implicit, Mode::Implicit)
+    };
+    DynamicRows {
+        entries,
+        mode,
+        forward_flops,
+        reverse_flops,
+        implicit_flops,
+    }
+}
+
+/// Derives both Jacobians of `model` on the equations' graph.
+pub(crate) fn derive(eqs: &mut Equations, model: &SymbolicModel) -> Jacobians {
+    // The graph is taken out of `eqs` while the other fields are read, and put back.
+    let mut graph = std::mem::take(&mut eqs.g);
+    let jac = derive_in(&mut graph, eqs, model);
+    eqs.g = graph;
+    jac
+}
+
+fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians {
+    let m = model.q.len();
+    let w: Vec<Id> = (0..m)
+        .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
+        .collect();
+    let a = kinematics::a_matrix(g, model.n, &Matrix::column(model.q.clone()));
+    let mut rhs_kinematic = Vec::with_capacity(2 * m * m);
+    for i in 0..m {
+        let qdot_i = eqs.qdot_of_w.at(i);
+        for &qj in &model.q {
+            rhs_kinematic.push(g.diff(qdot_i, qj));
+        }
+        for j in 0..m {
+            rhs_kinematic.push(a.get(i, j));
+        }
+    }
+    let mut y_cayley = model.q.clone();
+    y_cayley.extend_from_slice(&w);
+    let wdot = eqs.fast_wdot.data().to_vec();
+    let forward = forward_rows(g, &wdot, &y_cayley);
+    let reverse = reverse_rows(g, &wdot, &y_cayley);
+    let implicit = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley);
+    let rhs_dynamic = cheapest(g, forward, reverse, implicit, &eqs.fast_pivots);
+
+    let (zero, one) = (g.zero(), g.one());
+    let mut lagrange_kinematic = Vec::with_capacity(2 * m * m);
+    for i in 0..m {
+        lagrange_kinematic.extend((0..m).map(|_| zero));
+        lagrange_kinematic.extend((0..m).map(|j| if i == j { one } else { zero }));
+    }
+    let mut y_lagrange = model.q.clone();
+    y_lagrange.extend_from_slice(&eqs.qd);
+    let qdd = eqs.lagrange.solution.data().to_vec();
+    let forward = forward_rows(g, &qdd, &y_lagrange);
+    let reverse = reverse_rows(g, &qdd, &y_lagrange);
+    let cols = implicit_columns(g, eqs, &eqs.h_lag, &eqs.lagrange.solution, &y_lagrange);
+    let implicit = (0..m)
+        .flat_map(|i| cols.iter().map(move |c| c.at(i)))
+        .collect();
+    let lagrange_dynamic = cheapest(g, forward, reverse, implicit, &eqs.lagrange.pivots);
+    Jacobians {
+        rhs_kinematic,
+        rhs_dynamic,
+        lagrange_kinematic,
+        lagrange_dynamic,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::emit::{Access, FunctionSpec};
+    use crate::expr::Symbol;
+    use crate::program::Program;
+
+    /// The value of an input of a kernel: the state from `y`, time 0.3, parameters that make the
+    /// mass matrices of the fixtures positive definite (diagonal 3 + i, off-diagonal 0.2, other
+    /// elements 0.3 + 0.1 i).
+    fn value(spec: &FunctionSpec, s: &Symbol, y: &[f64]) -> f64 {
+        let (_, a) = spec.inputs.iter().find(|(x, _)| x == s).expect("an input");
+        match a {
+            Access::Index { base, index } if base == "y" => y[*index],
+            Access::Index { index, .. } => 0.3 + 0.1 * *index as f64,
+            Access::Index2 { row, col, .. } if row == col => 3.0 + *row as f64,
+            Access::Index2 { .. } => 0.2,
+            _ => 0.3,
+        }
+    }
+
+    fn kernel<'a>(gen: &'a crate::dynamics::Generated, name: &str) -> &'a (Program, FunctionSpec) {
+        gen.kernels
+            .iter()
+            .find(|(_, s)| s.name == name)
+            .expect(name)
+    }
+
+    /// The kernel `name` at `y` as a dense matrix (`rows × cols`) from its output targets: the
+    /// program, or with `fused` its multiply-add form (what runs on a CPU with FMA) with fused
+    /// rounding.
+    fn run(
+        gen: &crate::dynamics::Generated,
+        name: &str,
+        y: &[f64],
+        cols: usize,
+        fused: bool,
+    ) -> Vec<Vec<f64>> {
+        let (p, spec) = kernel(gen, name);
+        let p = if fused {
+            p.fuse_multiply_adds()
+        } else {
+            p.clone()
+        };
+        let inputs: Vec<f64> = p.inputs().iter().map(|s| value(spec, s, y)).collect();
+        let out = p.eval_inputs_with(&inputs, fused);
+        let mut m = vec![vec![0.0; cols]; y.len()];
+        let targets = spec.blocks.iter().flat_map(|b| b.targets.iter());
+        for (v, t) in out.iter().zip(targets) {
+            match t {
+                Access::Index2 { base, row, col } if base == FunctionSpec::RETURN => {
+                    m[*row][*col] = *v
+                }
+                Access::Index { base, index } if base == FunctionSpec::RETURN => m[*index][0] = *v,
+                _ => {}
+            }
+        }
+        m
+    }
+
+    /// The Jacobian programs against central differences of the right-hand-side programs (the
+    /// interpreter, no compiled code; unfused and fused, which caught a sign lost by the
+    /// multiply-add fusion), relative 1e-7 per row.
+    fn check(text: &str, state: &[f64]) {
+        let model = crate::model::lower_model_str(text, "fixture.toml").expect("model");
+        check_generated(
+            &crate::dynamics::generate(&model).expect("generated"),
+            state,
+        );
+    }
+
+    fn check_generated(gen: &crate::dynamics::Generated, state: &[f64]) {
+        let gen = gen.clone();
+        let d = state.len();
+        let kernels = [
+            ("rhs", "rhs_jacobian"),
+            ("lagrange_rhs", "lagrange_jacobian"),
+        ];
+        for ((rhs, jac), fused) in kernels.into_iter().flat_map(|k| [(k, false), (k, true)]) {
+            let j = run(&gen, jac, state, d, fused);
+            for c in 0..d {
+                let h = 1e-5 * state[c].abs().max(0.1);
+                let (mut yp, mut ym) = (state.to_vec(), state.to_vec());
+                yp[c] += h;
+                ym[c] -= h;
+                let (fp, fm) = (run(&gen, rhs, &yp, 1, fused), run(&gen, rhs, &ym, 1, fused));
+                for r in 0..d {
+                    let fd = (fp[r][0] - fm[r][0]) / (yp[c] - ym[c]);
+                    let scale = j[r].iter().fold(1e-300f64, |m, x| m.max(x.abs()));
+                    assert!(
+                        (j[r][c] - fd).abs() <= 1e-7 * scale,
+                        "{jac}[{r}][{c}] = {} but central differences give {fd} (fused: {fused})",
+                        j[r][c]
+                    );
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn rigid_mrp_jacobians_match_central_differences() {
+        let text = include_str!("../../tests/model_fixtures/rigid_mrp.toml");
+        check(text, &[0.1, -0.2, 0.3, 0.4, -0.5, 0.6]);
+    }
+
+    /// The padded 2-DOF model of `tests/build.rs` in the model language (N = 3, one fictitious
+    /// coordinate, which is not at rest here: the Jacobian is of the whole RHS).
+    #[test]
+    fn padded_jacobians_match_central_differences() {
+        let text = r#"
+name = "Padded2"
+coords = ["a", "b"]
+[params]
+m1 = "f64"
+m2 = "f64"
+c = "f64"
+k = "f64"
+s = "f64"
+[inputs]
+u = "f64"
+[dynamics]
+kinetic_energy = "0.5 * ((m1 + c * b * b) * der(a) * der(a) + 2.0 * c * a * b * der(a) * der(b) + (m2 + c * a * a) * der(b) * der(b)) + k * b * der(a) + 0.5 * k * a * a"
+forces = "vec(-s * a - der(a), u - s * b)"
+"#;
+        check(text, &[0.4, -0.7, 0.5, 0.3, -0.6, 0.8]);
+    }
+
+    /// The padded 2-DOF model built on the DAG from J, K, T0 (no `kinetic_energy`), as
+    /// `tests/build.rs` builds it.
+    #[test]
+    fn padded_from_j_k_t0_jacobians_match_central_differences() {
+        use crate::expr::{Graph, SymbolKind};
+        use crate::linalg::Matrix;
+        use crate::model::{Decl, Shape, SymbolicModel, Visibility};
+        let mut g = Graph::new();
+        let q: Vec<_> = (0..3).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+        let qd: Vec<_> = (0..3)
+            .map(|i| g.sym(SymbolKind::Velocity, "qd", i))
+            .collect();
+        let t = g.sym(SymbolKind::Time, "t", 0);
+        let names = ["m1", "m2", "c", "k", "s"];
+        let p: Vec<_> = names
+            .iter()
+            .map(|n| g.sym(SymbolKind::Param, n, 0))
+            .collect();
+        let (m1, m2, cc, k, s) = (p[0], p[1], p[2], p[3], p[4]);
+        let u = g.sym(SymbolKind::Input, "u", 0);
+        let q1s = g.powi(q[0], 2);
+        let q2s = g.powi(q[1], 2);
+        let cq2 = g.mul(cc, q2s);
+        let cq1 = g.mul(cc, q1s);
+        let j00 = g.add(m1, cq2);
+        let j11 = g.add(m2, cq1);
+        let j01 = g.product(&[cc, q[0], q[1]]);
+        let (z, o) = (g.zero(), g.one());
+        let j = Matrix::from_vec(3, 3, vec![j00, j01, z, j01, j11, z, z, z, o]);
+        let k0 = g.mul(k, q[1]);
+        let kv = Matrix::column(vec![k0, z, z]);
+        let kq = g.mul(k, q1s);
+        let t0 = g.scale(0.5, kq);
+        let sq1 = g.mul(s, q[0]);
+        let f0 = g.linear_combination(0.0, &[(sq1, -1.0), (qd[0], -1.0)]);
+        let sq2 = g.mul(s, q[1]);
+        let f1 = g.sub(u, sq2);
+        let f = Matrix::column(vec![f0, f1, z]);
+        let decl = |n: &str| Decl {
+            name: n.to_string(),
+            shape: Shape::Scalar,
+        };
+        let model = SymbolicModel {
+            name: "Padded2".into(),
+            vis: Visibility::Public,
+            docs: vec![],
+            m: 2,
+            n: 3,
+            coords: vec!["a".into(), "b".into()],
+            params: names.iter().map(|n| decl(n)).collect(),
+            inputs: vec![decl("u")],
+            graph: g,
+            q,
+            qdot: qd,
+            t,
+            j,
+            k: kv,
+            t0,
+            energy: None,
+            f,
+            notes: Vec::new(),
+            angles: Vec::new(),
+            mrp_blocks: Vec::new(),
+        };
+        let gen = crate::dynamics::generate(&model).expect("model");
+        check_generated(&gen, &[0.4, -0.7, 0.5, 0.3, -0.6, 0.8]);
+    }
+
+    #[test]
+    fn pendulum_jacobians_match_central_differences() {
+        let text = include_str!("../../tests/model_fixtures/pendulum_angles.toml");
+        let model = crate::model::lower_model_str(text, "p.toml").expect("model");
+        let d = 2 * crate::dynamics::generate(&model)
+            .unwrap()
+            .kernels
+            .iter()
+            .find(|(_, s)| s.name == "rhs")
+            .map(|(_, s)| match s.ret {
+                Some(crate::emit::ParamType::Array(n)) => n / 2,
+                _ => 0,
+            })
+            .unwrap();
+        let y: Vec<f64> = (0..d).map(|i| 0.3 - 0.17 * i as f64).collect();
+        check(text, &y);
+    }
+}
+
+#[cfg(test)]
+mod timing {
+    /// Where the generation time goes for the paper's spacecraft model file (run with
+    /// `--ignored --nocapture`; prints, asserts nothing).
+    #[test]
+    #[ignore]
+    fn spacecraft_generation_phases() {
+        let text = include_str!("../../../models/models/spacecraft.toml");
+        let model = crate::model::lower_model_str(text, "spacecraft.toml").expect("model");
+        let start = std::time::Instant::now();
+        let model = super::super::validate(&model).expect("valid");
+        let mut eqs = super::super::equations::Equations::derive(&model);
+        let t_eqs = start.elapsed();
+        let jac = super::derive(&mut eqs, &model);
+        let t_jac = start.elapsed();
+        let opts = crate::emit::rust::RustOptions::default();
+        let gen = super::super::code::emit(&model, eqs, jac, &opts).expect("emit");
+        let t_all = start.elapsed();
+        println!(
+            "equations {t_eqs:?}, jacobians {:?}, emit {:?}\n{}",
+            t_jac - t_eqs,
+            t_all - t_jac,
+            gen.report()
+        );
+    }
+}
