@@ -47,7 +47,8 @@ enum Outputs<'a> {
     /// An array `[f64; len]`, in blocks `(equation tag, values)`.
     Array(Vec<(&'a str, Vec<Id>)>),
     /// A matrix `[[f64; cols]; rows]`, in blocks of whole rows `(equation tag, row-major values)`;
-    /// entries that are the graph's zero are not stored (the returned matrix starts at zero).
+    /// structural zeros are constant outputs (nothing computed; stored, since the C kernels'
+    /// output arrays are not pre-zeroed).
     Matrix {
         /// Columns of every row.
         cols: usize,
@@ -119,10 +120,7 @@ fn rust_type(shape: Shape) -> TokenStream {
 }
 
 /// The roots, output blocks and return type of a kernel's outputs.
-fn output_blocks(
-    g: &crate::expr::Graph,
-    outputs: &Outputs<'_>,
-) -> (Vec<Id>, Vec<OutputBlock>, ParamType) {
+fn output_blocks(outputs: &Outputs<'_>) -> (Vec<Id>, Vec<OutputBlock>, ParamType) {
     let mut roots: Vec<Id> = Vec::new();
     let mut blocks = Vec::new();
     let ret = match outputs {
@@ -161,9 +159,6 @@ fn output_blocks(
             for (tag, ids) in parts {
                 let mut targets = Vec::new();
                 for (i, &id) in ids.iter().enumerate() {
-                    if g.is_zero(id) {
-                        continue;
-                    }
                     roots.push(id);
                     targets.push(Access::Index2 {
                         base: FunctionSpec::RETURN.to_string(),
@@ -194,7 +189,7 @@ impl Emitter<'_> {
     fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
         let g = &self.eqs.g;
         let m = self.m;
-        let (mut roots, mut blocks, ret) = output_blocks(g, &k.outputs);
+        let (mut roots, mut blocks, ret) = output_blocks(&k.outputs);
         if let Some(p) = k.pivots {
             roots.extend_from_slice(p);
             blocks.push(OutputBlock {
@@ -536,8 +531,8 @@ impl JacobianDocs {
                 Mode::Implicit => "the implicit solve",
             };
             format!(
-                "{what} by {kept}: the cheapest of forward mode ({} flops with the pivots), \
-                 reverse mode ({}) and the implicitly differentiated solve ({})",
+                "{what} by {kept}: the cheapest on the DAG (operations before CSE) of forward \
+                 mode ({}), reverse mode ({}) and the implicitly differentiated solve ({})",
                 d.forward_flops, d.reverse_flops, d.implicit_flops
             )
         };

@@ -88,6 +88,13 @@ pub(crate) fn gradient(g: &mut Graph, f: Id, vars: &[Id]) -> Vec<Id> {
                     push(t, a, k.0);
                 }
             }
+            Node::Mul { factors } if factors.len() > crate::expr::LONG_PRODUCT => {
+                // ā·P·eᵢ/bᵢ, linear in the number of factors (see `LONG_PRODUCT`).
+                for &(b, e) in &factors {
+                    let v = g.product_pow(&[(a, 1), (id, 1), (b, -1)]);
+                    push(b, v, f64::from(e));
+                }
+            }
             Node::Mul { factors } => {
                 for (i, &(b, e)) in factors.iter().enumerate() {
                     let mut fs: Vec<(Id, i32)> = factors
@@ -186,6 +193,35 @@ mod tests {
                 (u - v).abs() <= 1e-13 * v.abs().max(1.0),
                 "∂f/∂x{i}: {u} vs {v}"
             );
+        }
+    }
+
+    /// A product longer than `LONG_PRODUCT` (quotient rule in both modes): reverse equals
+    /// forward and the closed form Σ_s P·e_s/x_s of Π x_s^(e_s).
+    #[test]
+    fn reverse_gradient_of_a_long_product() {
+        let mut g = Graph::new();
+        let n = crate::expr::LONG_PRODUCT + 6;
+        let x: Vec<Id> = (0..n as u32)
+            .map(|i| g.sym(SymbolKind::Coord, "q", i))
+            .collect();
+        let fs: Vec<(Id, i32)> = x
+            .iter()
+            .enumerate()
+            .map(|(i, &xi)| (xi, 1 + (i % 3) as i32))
+            .collect();
+        let f = g.product_pow(&fs);
+        let grad = gradient(&mut g, f, &x);
+        let p = g.eval(f, &env);
+        for (i, (&xi, &(_, e))) in x.iter().zip(&fs).enumerate() {
+            let fwd = g.diff(f, xi);
+            let want = p * f64::from(e) / env(&Symbol::new(SymbolKind::Coord, "q", i as u32));
+            for v in [g.eval(grad[i], &env), g.eval(fwd, &env)] {
+                assert!(
+                    (v - want).abs() <= 1e-12 * want.abs(),
+                    "∂f/∂x{i}: {v} vs {want}"
+                );
+            }
         }
     }
 

@@ -7,19 +7,22 @@
 //!   differentiated from q̇ = ½ vec((I+Q) Ω (I−Q)) (linear in q and ω, so each entry is a short
 //!   bilinear form). The dynamic rows ∂ω̇/∂y are built three ways — forward mode (one memoized
 //!   tangent sweep per state component, shared by all rows), reverse mode (one adjoint sweep per
-//!   row), and the implicitly differentiated solve ([`Mode::Implicit`]) — and the one whose
-//!   straight-line program is cheapest after CSE is kept (all three counts are reported).
+//!   row), and the implicitly differentiated solve ([`Mode::Implicit`]) — and the one with the
+//!   fewest operations on the DAG ([`dag_flops`], before CSE) is kept (all three counts are
+//!   reported in the generated docs). Counting each candidate's CSE'd program instead gave the
+//!   same choice on the paper's models (spacecraft `rhs`: forward 14 786, reverse 14 547,
+//!   implicit 14 435 flops with the pivots; `lagrange_rhs`: 6 657, 6 711, 6 589) but was 80 % of
+//!   the generation time.
 //! - `lagrange_jacobian`: ∂ẏ/∂y of the Lagrange RHS, y = [q; q̇]: ∂q̇/∂q = 0 and ∂q̇/∂q̇ = I
 //!   (constants, nothing computed), ∂q̈/∂y by the cheapest of the three as above.
 //!
 //! Structural zeros (entries whose derivative is identically zero on the DAG) are not computed:
-//! the kernel's output matrix starts at zero and only the other entries are stored.
+//! they are constant outputs of the kernel (stored as `0.0`, which the C kernels need).
 
-use crate::expr::{Graph, Id, SymbolKind};
+use crate::expr::{Graph, Id, Node, SymbolKind};
 use crate::kinematics;
 use crate::linalg::Matrix;
 use crate::model::SymbolicModel;
-use crate::program::Program;
 
 use super::derivative::gradient;
 use super::equations::{a_inverse, Equations, OMEGA};
@@ -46,11 +49,11 @@ pub(crate) struct DynamicRows {
     pub(crate) entries: Vec<Id>,
     /// The mode kept.
     pub(crate) mode: Mode,
-    /// Flops of the forward-mode rows (alone, after CSE).
+    /// Operations of the forward-mode rows on the DAG ([`dag_flops`]).
     pub(crate) forward_flops: usize,
-    /// Flops of the reverse-mode rows (alone, after CSE).
+    /// Operations of the reverse-mode rows on the DAG.
     pub(crate) reverse_flops: usize,
-    /// Flops of the implicit rows (alone, after CSE).
+    /// Operations of the implicit rows on the DAG.
     pub(crate) implicit_flops: usize,
 }
 
@@ -67,11 +70,29 @@ pub(crate) struct Jacobians {
     pub(crate) lagrange_dynamic: DynamicRows,
 }
 
-/// Flops of a block of rows computed alone (with the pivots, which every kernel computes).
-fn block_flops(g: &Graph, ids: &[Id], pivots: &[Id]) -> usize {
-    let mut roots: Vec<Id> = ids.iter().copied().filter(|&i| !g.is_zero(i)).collect();
-    roots.extend_from_slice(pivots);
-    Program::build(g, &roots).op_counts().flops()
+/// The operations of a block of rows as the DAG has them, before CSE (every node reachable from
+/// the block once: a sum of t terms t − 1 additions plus its non-unit coefficients and constant,
+/// a product Σ|eᵢ| − 1 multiplications or divisions, a function one). An estimate that ranks the
+/// candidates in linear time; building each candidate's program with CSE costs most of the
+/// generation time for no change of the choice on the paper's models (see the module docs).
+fn dag_flops(g: &Graph, ids: &[Id]) -> usize {
+    let roots: Vec<Id> = ids.iter().copied().filter(|&i| !g.is_zero(i)).collect();
+    g.reachable(&roots)
+        .iter()
+        .map(|&id| match g.node(id) {
+            Node::Const(_) | Node::Sym(_) => 0,
+            Node::Add { constant, terms } => {
+                let scaled = terms.iter().filter(|(_, k)| k.0.abs() != 1.0).count();
+                terms.len() - 1 + usize::from(constant.0 != 0.0) + scaled
+            }
+            Node::Mul { factors } => factors
+                .iter()
+                .map(|&(_, e)| e.unsigned_abs() as usize)
+                .sum::<usize>()
+                .saturating_sub(1),
+            Node::Unary(..) | Node::Atan2(..) => 1,
+        })
+        .sum()
 }
 
 /// ∂outputs/∂vars row-major, forward mode (memoized tangent sweeps).
@@ -165,18 +186,13 @@ fn implicit_wdot_rows(g: &mut Graph, eqs: &Equations, n: usize, q: &[Id], vars: 
     rows
 }
 
-/// The cheapest of the candidate row sets (forward, reverse, implicit; the first on a tie).
-fn cheapest(
-    g: &Graph,
-    forward: Vec<Id>,
-    reverse: Vec<Id>,
-    implicit: Vec<Id>,
-    pivots: &[Id],
-) -> DynamicRows {
+/// The cheapest of the candidate row sets by [`dag_flops`] (forward, reverse, implicit; the
+/// first on a tie).
+fn cheapest(g: &Graph, forward: Vec<Id>, reverse: Vec<Id>, implicit: Vec<Id>) -> DynamicRows {
     let (forward_flops, reverse_flops, implicit_flops) = (
-        block_flops(g, &forward, pivots),
-        block_flops(g, &reverse, pivots),
-        block_flops(g, &implicit, pivots),
+        dag_flops(g, &forward),
+        dag_flops(g, &reverse),
+        dag_flops(g, &implicit),
     );
     let best = forward_flops.min(reverse_flops).min(implicit_flops);
     let (entries, mode) = if forward_flops == best {
@@ -226,7 +242,7 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let forward = forward_rows(g, &wdot, &y_cayley);
     let reverse = reverse_rows(g, &wdot, &y_cayley);
     let implicit = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley);
-    let rhs_dynamic = cheapest(g, forward, reverse, implicit, &eqs.fast_pivots);
+    let rhs_dynamic = cheapest(g, forward, reverse, implicit);
 
     let (zero, one) = (g.zero(), g.one());
     let mut lagrange_kinematic = Vec::with_capacity(2 * m * m);
@@ -243,7 +259,7 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let implicit = (0..m)
         .flat_map(|i| cols.iter().map(move |c| c.at(i)))
         .collect();
-    let lagrange_dynamic = cheapest(g, forward, reverse, implicit, &eqs.lagrange.pivots);
+    let lagrange_dynamic = cheapest(g, forward, reverse, implicit);
     Jacobians {
         rhs_kinematic,
         rhs_dynamic,

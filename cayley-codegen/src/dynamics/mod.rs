@@ -118,9 +118,9 @@
 //!   the right-hand side's), and for ω̇ = A⁻¹q̈ + vec(ΩQΩ) the chain rule through q̈ on top
 //!   (A⁻¹z + vec(ΩQΩ) differentiated at fixed z = q̈, plus A⁻¹ ∂q̈/∂y_j).
 //!
-//! Entries that are structurally zero on the DAG are not computed (the kernel's output matrix
-//! starts at zero); the kernels are fused and split into parts like the right-hand sides, and
-//! they compute and check the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched).
+//! Entries that are structurally zero on the DAG are not computed (constant outputs); the
+//! kernels are fused and split into parts like the right-hand sides, and they compute and check
+//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched).
 //! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
 //! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
 //! central differences of the generated right-hand sides (1e-7).
@@ -154,6 +154,21 @@
 //! and **685** flops (`rhs_table2` 2 687 and 2 334). Before issue 6's work the spacecraft's `rhs`
 //! needed 1 718 flops and the wheels' 1 329; the steps that made the difference, and where the
 //! flops go, are in BENCHMARKS.md ("What made the difference", "Op counts").
+//!
+//! The Jacobians of the same models (flops, `tests/build.rs`; the mode kept by the DAG estimate
+//! in parentheses: F forward, I implicit):
+//!
+//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` |
+//! |---|---|---|---|---|
+//! | one-DOF (N = 2) | 11 | 13 (F) | 1 | 0 (F) |
+//! | random 3-DOF (N = 3) | 382 | 1 728 (I) | 321 | 899 (I) |
+//! | spacecraft (N = 4) | 1 258 | 14 435 (I) | 1 021 | 6 589 (I) |
+//! | momentum wheels (N = 4) | 847 | 8 132 (I) | 580 | 2 563 (I) |
+//! | padded 2-DOF (N = 3) | 101 | 485 (I) | 46 | 99 (I) |
+//! | ten oscillators (N = 5) | 1 226 | 15 549 (F) | 20 | 10 (F) |
+//!
+//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 8 739, `lagrange_rhs` 631,
+//! `lagrange_jacobian` 4 110 flops (10.1× and 6.5× the right-hand sides).
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three

@@ -7,6 +7,14 @@
 
 use super::{Func, Graph, Id, Node};
 
+/// Products of more factors than this are differentiated as P·Σᵢ eᵢ·∂bᵢ/bᵢ. The DAG's products
+/// are flat, so the division-free rule Σᵢ eᵢ·bᵢ^(eᵢ−1)·∂bᵢ·Π_{j≠i} bⱼ^eⱼ makes n products of
+/// n − 1 factors (quadratic: a product of 2000 factors in a model's forces took minutes in the
+/// Jacobians and their CSE); the quotient form is linear but not defined where a factor
+/// vanishes, so it is kept to products far longer than models write (tested by
+/// `model_long_expressions`).
+pub(crate) const LONG_PRODUCT: usize = 64;
+
 impl Graph {
     /// `∂e/∂x` where `x` is a symbol node (for any other `x` the result treats `x` as the only
     /// variable node: `∂x/∂x = 1`, every other leaf is constant).
@@ -52,6 +60,19 @@ impl Graph {
             Node::Add { terms, .. } => {
                 let t: Vec<(Id, f64)> = terms.iter().map(|&(t, k)| (self.d(t, x), k.0)).collect();
                 self.linear_combination(0.0, &t)
+            }
+            Node::Mul { factors } if factors.len() > LONG_PRODUCT => {
+                // P·Σᵢ eᵢ·∂bᵢ/bᵢ: linear in the number of factors (see `LONG_PRODUCT`).
+                let mut terms = Vec::new();
+                for &(b, e) in &factors {
+                    let db = self.d(b, x);
+                    if !self.is_zero(db) {
+                        let p = self.product_pow(&[(db, 1), (b, -1)]);
+                        terms.push((p, f64::from(e)));
+                    }
+                }
+                let s = self.linear_combination(0.0, &terms);
+                self.mul(id, s)
             }
             Node::Mul { factors } => {
                 // Σᵢ eᵢ·bᵢ^(eᵢ−1)·∂bᵢ·Π_{j≠i} bⱼ^eⱼ (no division by bᵢ, valid at bᵢ = 0).
@@ -165,6 +186,33 @@ mod tests {
         let e = g.sin(x);
         let d = g.diff(e, x);
         assert_eq!(d, g.cos(x));
+    }
+
+    /// A product longer than `LONG_PRODUCT` (the quotient rule) and a short one (the
+    /// division-free rule) against the closed form P·Σ 1/(k + x) of Π (1 + x/k).
+    #[test]
+    fn d_long_and_short_products() {
+        for n in [10, super::LONG_PRODUCT + 36] {
+            let mut g = Graph::new();
+            let x = g.sym(SymbolKind::Coord, "q", 0);
+            let fs: Vec<_> = (1..=n)
+                .map(|k| {
+                    let t = g.scale(1.0 / k as f64, x);
+                    let one = g.one();
+                    g.add(one, t)
+                })
+                .collect();
+            let e = g.product(&fs);
+            let d = g.diff(e, x);
+            let xv = 0.3;
+            let p: f64 = (1..=n).map(|k| 1.0 + xv / k as f64).product();
+            let want = p * (1..=n).map(|k| 1.0 / (k as f64 + xv)).sum::<f64>();
+            let got = g.eval(d, &|_| xv);
+            assert!(
+                (got - want).abs() <= 1e-12 * want.abs(),
+                "n = {n}: {got} vs {want}"
+            );
+        }
     }
 
     #[test]

@@ -73,6 +73,7 @@ mod eval;
 mod sexpr;
 mod trig;
 
+pub(crate) use diff::LONG_PRODUCT;
 pub use sexpr::ParseError;
 
 use rustc_hash::FxHashMap;

@@ -200,37 +200,42 @@ fn lagrange_rhs_d<R: DualForces, D: DualNum<f64> + Copy>(r: &R, t: f64, y: &[D])
     y[m..].iter().copied().chain(qdd.iter().copied()).collect()
 }
 
+/// The rows of the matrix whose columns are `cols`.
+fn transpose(cols: &[Vec<f64>]) -> Vec<Vec<f64>> {
+    (0..cols[0].len())
+        .map(|i| cols.iter().map(|c| c[i]).collect())
+        .collect()
+}
+
 /// The Jacobian of `f` at `y` by forward-mode dual numbers, row-major.
 fn dual_jacobian(y: &[f64], f: impl Fn(&[Dual64]) -> Vec<Dual64>) -> Vec<Vec<f64>> {
-    let d = y.len();
-    let mut jac = vec![vec![0.0; d]; d];
-    for j in 0..d {
-        let yd: Vec<Dual64> = (0..d)
-            .map(|k| Dual64::new(y[k], if k == j { 1.0 } else { 0.0 }))
-            .collect();
-        for (i, v) in f(&yd).iter().enumerate() {
-            jac[i][j] = v.eps;
-        }
-    }
-    jac
+    let cols: Vec<Vec<f64>> = (0..y.len())
+        .map(|j| {
+            let yd: Vec<Dual64> = y
+                .iter()
+                .enumerate()
+                .map(|(k, &x)| Dual64::new(x, if k == j { 1.0 } else { 0.0 }))
+                .collect();
+            f(&yd).iter().map(|v| v.eps).collect()
+        })
+        .collect();
+    transpose(&cols)
 }
 
 /// The Jacobian of `f` at `y` by central differences with the steps `h`, row-major.
 fn central_jacobian(y: &[f64], h: &[f64], f: impl Fn(&[f64]) -> Vec<f64>) -> Vec<Vec<f64>> {
-    let d = y.len();
-    let mut jac = vec![vec![0.0; d]; d];
-    for j in 0..d {
-        let (mut yp, mut ym) = (y.to_vec(), y.to_vec());
-        yp[j] += h[j];
-        ym[j] -= h[j];
-        // The step actually taken (exactly representable difference).
-        let step = yp[j] - ym[j];
-        let (fp, fm) = (f(&yp), f(&ym));
-        for i in 0..d {
-            jac[i][j] = (fp[i] - fm[i]) / step;
-        }
-    }
-    jac
+    let cols: Vec<Vec<f64>> = (0..y.len())
+        .map(|j| {
+            let (mut yp, mut ym) = (y.to_vec(), y.to_vec());
+            yp[j] += h[j];
+            ym[j] -= h[j];
+            // The step actually taken (exactly representable difference).
+            let step = yp[j] - ym[j];
+            let (fp, fm) = (f(&yp), f(&ym));
+            fp.iter().zip(&fm).map(|(a, b)| (a - b) / step).collect()
+        })
+        .collect();
+    transpose(&cols)
 }
 
 /// Row by row, ‖a_i − b_i‖∞ ≤ tol·‖b_i‖∞ (a zero row must be zero); returns the worst relative
