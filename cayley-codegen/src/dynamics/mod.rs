@@ -120,7 +120,8 @@
 //!
 //! Entries that are structurally zero on the DAG are not computed (constant outputs); the
 //! kernels are fused and split into parts like the right-hand sides, and they compute and check
-//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched).
+//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). They are Rust only for now:
+//! [`Generated::c_files`] leaves them out.
 //! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
 //! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
 //! central differences of the generated right-hand sides (1e-7).
@@ -303,7 +304,8 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
-    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
+    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`] (which
+    /// leaves the Jacobians out).
     pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
     /// What the file header says the code was generated from.
     pub(crate) header: String,
@@ -325,9 +327,17 @@ impl Generated {
     /// sides, then the returned array `double out[…]`; scalars return `double`). The operations
     /// are the unfused program's: compiled with `-ffp-contract=off` the results equal the Rust
     /// kernels' under `FmaPolicy::Never` (tested). The positive-definiteness check of the pivots
-    /// is the caller's (every pivot must be positive and finite).
+    /// is the caller's (every pivot must be positive and finite). The Jacobians (`rhs_jacobian`,
+    /// `lagrange_jacobian`) are not emitted as C yet.
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
-        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
+        // The Jacobians are not in the C output yet (the C driver test of `models` calls every
+        // function the header declares and does not know them).
+        let pairs: Vec<_> = self
+            .kernels
+            .iter()
+            .filter(|(_, s)| !s.name.ends_with("_jacobian"))
+            .map(|(p, s)| (p, s))
+            .collect();
         crate::emit::c::emit_files(
             &pairs,
             &format!("{stem}.h"),
