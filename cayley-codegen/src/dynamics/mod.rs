@@ -20,7 +20,8 @@
 //!   `kinetic_energy` (T(q, q̇), Eq. 20), `kinetic_energy_cayley` (T1(q, ω), Eq. 22), `momentum`
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
-//!   ordinary Lagrange equations, state (q, q̇)).
+//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian` and
+//!   `lagrange_jacobian` (below, "Jacobians").
 //! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
 //!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
 //!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
@@ -100,6 +101,31 @@
 //! reference Lagrange RHS converted through A, at 100 random states per model, to 1e-12 relative
 //! (max norm), plus p, g, the gyroscopic term, T, T1 and ω ↔ q̇.
 //!
+//! **Jacobians** (`dynamics/jacobian.rs`, issue 12). `rhs_jacobian(&self, t, y, jac: &mut [[f64;
+//! 2M]; 2M])` is ∂ẏ/∂y of `rhs`, state y = [q; ω], `jac[i][j]` = ∂ẏ_i/∂y_j: rows 0..M are
+//! ∂q̇/∂y = [∂(A(q)ω)/∂q | A(q)] (A of Eq. 10, exactly; ∂q̇/∂q differentiated from Eq. 8), rows
+//! M..2M are ∂ω̇/∂y = [∂ω̇/∂q | ∂ω̇/∂ω]. `lagrange_jacobian` is ∂ẏ/∂y of `lagrange_rhs`, state
+//! y = [q; q̇]: rows 0..M are [0 | I] (constants), rows M..2M are ∂q̈/∂y. Both are derived on the
+//! DAG from the very expressions the right-hand sides are emitted from, by the cheapest of three
+//! modes (each built, CSE'd and its flops counted at generation time; the doc of each generated
+//! method names the mode kept and all three counts):
+//!
+//! - forward mode: one memoized tangent sweep ([`crate::expr::Graph::diff`]) per state
+//!   component, shared by all rows;
+//! - reverse mode: one adjoint sweep per row;
+//! - implicit: the unrolled LDLᵀ is not differentiated; J q̈ = h gives
+//!   ∂q̈/∂y_j = J⁻¹(∂h/∂y_j − (∂J/∂y_j) q̈), solved with the same factors (the same DAG nodes as
+//!   the right-hand side's), and for ω̇ = A⁻¹q̈ + vec(ΩQΩ) the chain rule through q̈ on top
+//!   (A⁻¹z + vec(ΩQΩ) differentiated at fixed z = q̈, plus A⁻¹ ∂q̈/∂y_j).
+//!
+//! Entries that are structurally zero on the DAG are not computed (constant outputs); the
+//! kernels are fused and split into parts like the right-hand sides, and they compute and check
+//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). They are Rust only for now:
+//! [`Generated::c_files`] leaves them out.
+//! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
+//! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
+//! central differences of the generated right-hand sides (1e-7).
+//!
 //! **Symmetry of J.** J must be symmetric; the generator reads its lower triangle everywhere (the
 //! upper one is mirrored from it), so a model whose J is built as BᵀJ'B pays for half of it.
 //!
@@ -130,6 +156,21 @@
 //! needed 1 718 flops and the wheels' 1 329; the steps that made the difference, and where the
 //! flops go, are in BENCHMARKS.md ("What made the difference", "Op counts").
 //!
+//! The Jacobians of the same models (flops, `tests/build.rs`; the mode kept by the DAG estimate
+//! in parentheses: F forward, I implicit):
+//!
+//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` |
+//! |---|---|---|---|---|
+//! | one-DOF (N = 2) | 11 | 13 (F) | 1 | 0 (F) |
+//! | random 3-DOF (N = 3) | 382 | 1 728 (I) | 321 | 899 (I) |
+//! | spacecraft (N = 4) | 1 258 | 14 435 (I) | 1 021 | 6 589 (I) |
+//! | momentum wheels (N = 4) | 847 | 8 132 (I) | 580 | 2 563 (I) |
+//! | padded 2-DOF (N = 3) | 101 | 485 (I) | 46 | 99 (I) |
+//! | ten oscillators (N = 5) | 1 226 | 15 549 (F) | 20 | 10 (F) |
+//!
+//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 8 739, `lagrange_rhs` 631,
+//! `lagrange_jacobian` 4 110 flops (10.1× and 6.5× the right-hand sides).
+//!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
 //! coordinates first for the spacecraft and the wheels); the `pivot` index of
@@ -145,6 +186,7 @@ mod code;
 mod derivative;
 mod equations;
 mod factor;
+mod jacobian;
 mod ldlt;
 mod maps;
 
@@ -158,6 +200,7 @@ use crate::model::SymbolicModel;
 use crate::program::OpCounts;
 
 pub use code::FunctionReport;
+pub use jacobian::Mode;
 
 /// Why a model could not be turned into code.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -261,7 +304,8 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
-    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
+    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`] (which
+    /// leaves the Jacobians out).
     pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
     /// What the file header says the code was generated from.
     pub(crate) header: String,
@@ -283,9 +327,17 @@ impl Generated {
     /// sides, then the returned array `double out[…]`; scalars return `double`). The operations
     /// are the unfused program's: compiled with `-ffp-contract=off` the results equal the Rust
     /// kernels' under `FmaPolicy::Never` (tested). The positive-definiteness check of the pivots
-    /// is the caller's (every pivot must be positive and finite).
+    /// is the caller's (every pivot must be positive and finite). The Jacobians (`rhs_jacobian`,
+    /// `lagrange_jacobian`) are not emitted as C yet.
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
-        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
+        // The Jacobians are not in the C output yet (the C driver test of `models` calls every
+        // function the header declares and does not know them).
+        let pairs: Vec<_> = self
+            .kernels
+            .iter()
+            .filter(|(_, s)| !s.name.ends_with("_jacobian"))
+            .map(|(p, s)| (p, s))
+            .collect();
         crate::emit::c::emit_files(
             &pairs,
             &format!("{stem}.h"),
@@ -343,8 +395,9 @@ pub fn generate_with(
     opts: &RustOptions,
 ) -> Result<Generated, DynamicsError> {
     let model = validate(model)?;
-    let eqs = equations::Equations::derive(&model);
-    code::emit(&model, eqs, opts)
+    let mut eqs = equations::Equations::derive(&model);
+    let jac = jacobian::derive(&mut eqs, &model);
+    code::emit(&model, eqs, jac, opts)
 }
 
 /// Checks the model's contract and returns a copy whose J is mirrored from its lower triangle.
