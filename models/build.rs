@@ -36,6 +36,9 @@ fn run() -> Result<(), String> {
     Builder::new()
         .model(&model)
         .max_instrs_per_fn(SPLIT_PART_SIZE)
+        // The split copy exists to test splitting (its tests compare every function with the
+        // unsplit wheels); the Jacobians would triple it without testing anything more.
+        .jacobians(false)
         .c_output(true)
         .out_dir(out.join("split"))
         .quiet(true)

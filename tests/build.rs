@@ -579,6 +579,9 @@ fn corpus_model(path: &std::path::Path, dir: &std::path::Path) -> String {
     let report = cayley_codegen::builder::Builder::new()
         .out_dir(dir)
         .model(path)
+        // The corpus tests the dynamics, not its Jacobians (tested on the models of `main`):
+        // without them the corpus code is about a third the size, which keeps the test build fast.
+        .jacobians(false)
         .quiet(true)
         .generate()
         .unwrap_or_else(|e| panic!("corpus model {}: {e}", path.display()));

@@ -381,6 +381,13 @@ impl Builder {
         self
     }
 
+    /// Whether model jobs generate `rhs_jacobian` and `lagrange_jacobian`
+    /// ([`RustOptions::jacobians`]; default `true`).
+    pub fn jacobians(mut self, on: bool) -> Self {
+        self.rust.jacobians = on;
+        self
+    }
+
     /// Emit the kinematics functions with fused multiply-adds, dispatched at run time through
     /// `cayley_runtime::fma` (hardware FMA when the CPU has it, see [`RustOptions::fma`]); the
     /// crate that includes the files then needs `cayley-runtime` as a dependency (default: off,

@@ -1,7 +1,8 @@
 //! `cayley_codegen::dynamics::generate` on small hand-built models: determinism, the report, and
 //! the typed errors for models that break the `SymbolicModel` contract.
 
-use cayley_codegen::dynamics::{generate, DynamicsError};
+use cayley_codegen::dynamics::{generate, generate_with, DynamicsError};
+use cayley_codegen::emit::rust::RustOptions;
 use cayley_codegen::expr::{Graph, SymbolKind};
 use cayley_codegen::linalg::Matrix;
 use cayley_codegen::model::{Decl, Shape, SymbolicModel, Visibility};
@@ -94,6 +95,31 @@ fn generation_is_deterministic_and_reports_every_function() {
     assert!(a
         .code
         .contains("impl ::cayley_runtime::OdeSystem<6> for Bead"));
+}
+
+#[test]
+fn jacobians_are_generated_by_default_and_can_be_left_out() {
+    let with = generate(&model()).unwrap();
+    let opts = RustOptions {
+        jacobians: false,
+        ..RustOptions::default()
+    };
+    let without = generate_with(&model(), &opts).unwrap();
+    for f in ["rhs_jacobian", "lagrange_jacobian"] {
+        assert!(
+            with.code.contains(&format!("pub fn {f}(")),
+            "{f} not generated"
+        );
+        assert!(with.ops(f).is_some(), "{f} not reported");
+        assert!(
+            !without.code.contains(&format!("fn {f}(")),
+            "{f} generated anyway"
+        );
+        assert!(without.ops(f).is_none(), "{f} reported anyway");
+    }
+    // Everything else is the same code.
+    assert_eq!(with.ops("rhs"), without.ops("rhs"));
+    assert!(without.code.contains("pub fn lagrange_rhs("));
 }
 
 #[test]

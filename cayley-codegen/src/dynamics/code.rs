@@ -648,7 +648,7 @@ fn jacobian_method(
 pub(crate) fn emit(
     model: &SymbolicModel,
     eqs: Equations,
-    jac: Jacobians,
+    jac: Option<Jacobians>,
     opts: &RustOptions,
 ) -> Result<super::Generated, DynamicsError> {
     let m = model.q.len();
@@ -667,10 +667,12 @@ pub(crate) fn emit(
         ident(&d.name)?;
     }
 
-    let jac_docs = JacobianDocs::new(&jac);
+    let jac_docs = jac.as_ref().map(JacobianDocs::new);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
-    kernels.extend(jacobian_kernels(&eqs, &jac, &jac_docs));
+    if let (Some(jac), Some(docs)) = (&jac, &jac_docs) {
+        kernels.extend(jacobian_kernels(&eqs, jac, docs));
+    }
 
     let emitter = Emitter {
         model,

@@ -388,15 +388,16 @@ pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
 }
 
 /// [`generate`] with emitter options: [`RustOptions::max_instrs_per_fn`] bounds every generated
-/// function (longer kernels are split into parts, fused ones included); the other fields are set
-/// per kernel (the right-hand sides are fused, the rest not).
+/// function (longer kernels are split into parts, fused ones included), and
+/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian` and `lagrange_jacobian`; the
+/// other fields are set per kernel (the right-hand sides are fused, the rest not).
 pub fn generate_with(
     model: &SymbolicModel,
     opts: &RustOptions,
 ) -> Result<Generated, DynamicsError> {
     let model = validate(model)?;
     let mut eqs = equations::Equations::derive(&model);
-    let jac = jacobian::derive(&mut eqs, &model);
+    let jac = opts.jacobians.then(|| jacobian::derive(&mut eqs, &model));
     code::emit(&model, eqs, jac, opts)
 }
 
