@@ -497,7 +497,7 @@ mod timing {
         let jac = super::derive(&mut eqs, &model);
         let t_jac = start.elapsed();
         let opts = crate::emit::rust::RustOptions::default();
-        let gen = super::super::code::emit(&model, eqs, jac, &opts).expect("emit");
+        let gen = super::super::code::emit(&model, eqs, Some(jac), &opts).expect("emit");
         let t_all = start.elapsed();
         println!(
             "equations {t_eqs:?}, jacobians {:?}, emit {:?}\n{}",
