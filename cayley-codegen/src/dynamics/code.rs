@@ -552,12 +552,15 @@ impl JacobianDocs {
     }
 }
 
-/// The kernels of the Jacobians of the right-hand sides (pivots of the same LDLᵀ as the RHS).
+/// The kernels of the Jacobians of the right-hand sides (pivots of the same LDLᵀ as the RHS); none
+/// when the Jacobians were not derived ([`RustOptions::jacobians`] off).
 fn jacobian_kernels<'a>(
     e: &'a Equations,
-    jac: &Jacobians,
-    docs: &'a JacobianDocs,
+    jac: Option<(&Jacobians, &'a JacobianDocs)>,
 ) -> Vec<Kernel<'a>> {
+    let Some((jac, docs)) = jac else {
+        return Vec::new();
+    };
     let cols = 2 * e.qd.len();
     vec![
         Kernel {
@@ -670,9 +673,7 @@ pub(crate) fn emit(
     let jac_docs = jac.as_ref().map(JacobianDocs::new);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
-    if let (Some(jac), Some(docs)) = (&jac, &jac_docs) {
-        kernels.extend(jacobian_kernels(&eqs, jac, docs));
-    }
+    kernels.extend(jacobian_kernels(&eqs, jac.as_ref().zip(jac_docs.as_ref())));
 
     let emitter = Emitter {
         model,
