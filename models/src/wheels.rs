@@ -188,13 +188,7 @@ impl Wheels {
 
     /// Traditional state → Cayley state [q, ω] (q = [q', θ], ω = A⁻¹[q̇', θ̇]).
     pub fn to_cayley(&self, y: &[f64; 12]) -> [f64; 12] {
-        let qd = self.qdot(y);
-        let q = Vector6::new(y[0], y[1], y[2], y[6], y[7], y[8]);
-        let om = cayley_omega(&q, &Vector6::from_column_slice(&qd));
-        let mut z = [0.0; 12];
-        z[0..6].copy_from_slice(q.as_slice());
-        z[6..12].copy_from_slice(om.as_slice());
-        z
+        cayley_state(y, &self.qdot(y))
     }
 
     /// Cayley state → traditional state (ω_b = B'q̇', θ̇ from q̇).
@@ -275,6 +269,17 @@ impl OdeSystem<12> for Wheels {
         self.rates(y, dydt);
         Ok(())
     }
+}
+
+/// The Cayley state [q, ω] of a wheel-satellite state y = [attitude, ω_b, θ, θ̇] whose generalized
+/// velocity is `qd`: q = [attitude, θ], ω = A(q)⁻¹q̇ (for the CRP and the MRP model alike).
+pub(crate) fn cayley_state(y: &[f64; 12], qd: &[f64; 6]) -> [f64; 12] {
+    let q = Vector6::new(y[0], y[1], y[2], y[6], y[7], y[8]);
+    let om = cayley_omega(&q, &Vector6::from_column_slice(qd));
+    let mut z = [0.0; 12];
+    z[0..6].copy_from_slice(q.as_slice());
+    z[6..12].copy_from_slice(om.as_slice());
+    z
 }
 
 #[cfg(test)]

@@ -26,7 +26,7 @@ use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite3, num, ParamError};
 use crate::invariants::Conserved;
-use crate::kinematics::{cayley_omega, cayley_qdot, mrp_a, mrp_b, mrp_dcm};
+use crate::kinematics::{cayley_qdot, mrp_a, mrp_b, mrp_dcm};
 use crate::wheels::{Attitude, Wheels, WheelsParams};
 
 /// The validated MRP wheel-satellite model. As an [`OdeSystem<12>`] it is the traditional
@@ -99,13 +99,7 @@ impl WheelsMrp {
 
     /// Traditional state → Cayley state [q, ω] (q = [σ, θ], ω = A⁻¹[σ̇, θ̇]).
     pub fn to_cayley(&self, y: &[f64; 12]) -> [f64; 12] {
-        let qd = self.qdot(y);
-        let q = Vector6::new(y[0], y[1], y[2], y[6], y[7], y[8]);
-        let om = cayley_omega(&q, &Vector6::from_column_slice(&qd));
-        let mut z = [0.0; 12];
-        z[0..6].copy_from_slice(q.as_slice());
-        z[6..12].copy_from_slice(om.as_slice());
-        z
+        crate::wheels::cayley_state(y, &self.qdot(y))
     }
 
     /// Cayley state → traditional state (ω_b = B(σ)σ̇, θ̇ from q̇).
