@@ -1,7 +1,7 @@
 //! χ tensor (Eq. 3), skew/vec (Eqs. 1–2) and the Table 1 identities as corrected in
 //! CONVENTIONS.md, for N = 2..7.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     chi_one_based, dof, exact_n, n_for_dof, skew, vec, Chi, ReferenceError,

@@ -1,7 +1,7 @@
 //! Test support shared by the `reference_*` tests: random vectors, a random Lagrangian model with
 //! q-dependent J (SPD), K and T0, and matrix helpers.
 
-#![allow(dead_code)] // each test binary uses a different subset of these helpers
+#![allow(dead_code)] // helpers shared by the modules; not every one is used
 
 use cayley_runtime::reference::LagrangianModel;
 use nalgebra::{DMatrix, DVector};

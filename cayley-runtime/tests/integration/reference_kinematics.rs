@@ -2,7 +2,7 @@
 //! closed forms for N = 2, 3, Ω = −Ċ Cᵀ (CONVENTIONS.md), orthogonality, round trips and the
 //! AD derivatives of A.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     a_dot, a_matrix, a_matrix_eq8, cayley, cayley_generic, cayley_inverse, da_dq, dof,

@@ -2,7 +2,7 @@
 //! direct [q; ω] right-hand side and the generic Cayley/Lagrange machinery agree, it reduces to
 //! Euler's equations for N = 3, and a long run conserves the energy and the spectrum of L.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     a_dot, a_matrix, dof, lagrange_qddot, CayleyRhs, LagrangianModel, RigidBody, RigidBodyLax,

@@ -1,7 +1,7 @@
 //! Table 2: the vector form (literal χ contraction), the Hamel form (Eq. 11) and the Lax matrix
 //! form L̇ = [L, Ω] + G of the gyroscopic term agree, and reduce to Euler's ω × p for N = 3.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     dof, gyroscopic, gyroscopic_commutator, hamel, lax_ldot, skew, vec,

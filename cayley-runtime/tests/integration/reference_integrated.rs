@@ -2,7 +2,7 @@
 //! (converted through A(q)) for random models with q-dependent J, K, T0 at N = 2, 3, 4, and the
 //! Jacobi integral of a force-free model is conserved in both.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     cayley_state, dof, jacobi_integral, jacobi_integral_omega, lagrange_state, CayleyRhs,

@@ -2,7 +2,7 @@
 //! pointwise against the ordinary Lagrange equations of the same model, against finite
 //! differences of T1 and p, and against the N = 2 closed form of CONVENTIONS.md.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::reference::{
     a_dot, a_matrix, cayley_mass_matrix, cayley_rhs, cayley_state, dof, dt1_dq, dt_dq,

@@ -4,7 +4,7 @@
 //! invariants, an orthogonal attitude that agrees with an independent integration of Ċ = −ΩC,
 //! and the conserved spatial angular momentum CᵀLC — while the same runs without the map fail.
 
-mod reference_support;
+use crate::reference_support;
 
 use cayley_runtime::ode::{dop853, IntegrationError, Options, Solution};
 use cayley_runtime::reference::{
