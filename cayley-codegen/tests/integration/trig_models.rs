@@ -6,7 +6,7 @@
 //! forms need (which they do not without the rewrites of `expr/trig.rs`). The property tests of
 //! the rewrites on random sums are in [`properties`] (one test binary for both).
 
-#[path = "trig_models/properties.rs"]
+#[path = "../trig_models/properties.rs"]
 mod properties;
 
 use cayley_codegen::compile::generate_model_str;
