@@ -107,6 +107,7 @@ fn compare_all() {
 
 #[test]
 fn split_kernels_equal_the_unsplit_ones_bit_for_bit() {
+    let _policy = crate::lock_policy();
     // The split variant really is split, the fused right-hand sides included.
     for needle in [
         "fn rhs_unfused_part1(",

@@ -137,6 +137,7 @@ fn c_array(v: &[f64]) -> String {
 
 #[test]
 fn c_kernels_of_a_model_equal_the_rust() {
+    let _policy = crate::lock_policy();
     let header = std::fs::read_to_string(Path::new(OUT).join("wheels.h")).unwrap();
     let protos = prototypes(&header);
     assert_eq!(protos.len(), 10, "every function of the model is declared");

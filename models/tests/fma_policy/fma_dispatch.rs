@@ -82,6 +82,7 @@ fn check<M: LagrangianModel + Clone>(model: &M, generated: &impl OdeSystem<12>, 
 
 #[test]
 fn both_variants_agree_with_the_generic_path() {
+    let _policy = crate::lock_policy();
     assert!(fma::fused() == fma::hardware_fma());
     let sc = Spacecraft::new(&SpacecraftParams::default()).unwrap();
     check(&sc, &sc.generated(), 1.0);
