@@ -15,6 +15,7 @@
 //! | [`invariants`] | the conserved quantities checked after a run (divergence warning) |
 //! | [`bench`](mod@bench) | `cayley bench`: generated vs generic vs traditional RHS, interleaved |
 //! | [`error`] | the typed parameter error and the validation helpers |
+//! | [`campaign`] | Monte Carlo campaigns: dispersions, samples on all cores, resume, shards and merge, envelopes |
 //!
 //! The `cayley` binary (`src/main.rs`) puts it together:
 //!
@@ -24,10 +25,13 @@
 //!        [--out DIR] [--allow-divergence]
 //! cayley compare <scenario>          # both formulations, largest differences in q and ω
 //! cayley bench [--model spacecraft|wheels] [--json] [--time S]
+//! cayley campaign <scenario> [--samples N] [--threads T] [--out DIR] [--resume] [--shard K/N]
+//! cayley merge DIR... --out DIR      # join a campaign's shards
 //! cayley                             # = cayley simulate spacecraft --out out
 //! ```
 
 pub mod bench;
+pub mod campaign;
 pub mod error;
 pub mod generated;
 pub mod invariants;

@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use cayley_models::bench::{self, BenchModel};
+use cayley_models::campaign;
 use cayley_models::error::num;
 use cayley_models::outdir::OutputDir;
 use cayley_models::output::{self, Recorder, RunInfo};
@@ -88,6 +89,40 @@ enum Command {
         #[command(flatten)]
         run: RunArgs,
     },
+    /// Run a Monte Carlo campaign of a scenario with `[campaign]` and `[dispersions]` sections
+    /// (see README): DIR/samples.csv, envelope.csv, summary.json and SVG figures.
+    Campaign {
+        /// A scenario file `FILE.toml` (or a built-in scenario, undispersed).
+        scenario: String,
+        /// Number of samples (overrides `[campaign] samples`).
+        #[arg(long, value_name = "N")]
+        samples: Option<usize>,
+        /// Worker threads (default: all cores).
+        #[arg(long, value_name = "T")]
+        threads: Option<usize>,
+        /// Output directory (samples are appended as they finish).
+        #[arg(long, value_name = "DIR", default_value = "campaign")]
+        out: PathBuf,
+        /// Complete the interrupted campaign in DIR without recomputing its finished samples.
+        #[arg(long)]
+        resume: bool,
+        /// Run only shard K of N (0 ≤ K < N: the samples i with i mod N = K); join the shards'
+        /// directories with `cayley merge`.
+        #[arg(long, value_name = "K/N")]
+        shard: Option<String>,
+        /// Stop as if interrupted after K samples (for tests).
+        #[arg(long, value_name = "K", hide = true)]
+        stop_after: Option<usize>,
+    },
+    /// Join the output directories of a campaign's shards into one complete campaign.
+    Merge {
+        /// The shard directories.
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<PathBuf>,
+        /// Where the merged campaign goes.
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
     /// Measure ns per evaluation of the generated, generic and traditional right-hand sides at a
     /// fixed realistic state, interleaved in one process, with their ratios.
     Bench {
@@ -118,6 +153,15 @@ fn input_error(message: impl Into<String>) -> Failure {
     Failure {
         message: message.into(),
         code: 2,
+    }
+}
+
+impl From<campaign::CampaignError> for Failure {
+    fn from(e: campaign::CampaignError) -> Self {
+        Failure {
+            message: e.message,
+            code: e.code,
+        }
     }
 }
 
@@ -303,6 +347,32 @@ fn run(cli: Cli) -> Result<(), Failure> {
             allow_divergence,
         } => simulate(&run, formulation, out.as_deref(), allow_divergence),
         Command::Compare { run } => compare(&run),
+        Command::Campaign {
+            scenario,
+            samples,
+            threads,
+            out,
+            resume,
+            shard,
+            stop_after,
+        } => {
+            let args = campaign::CampaignArgs {
+                scenario,
+                samples,
+                threads,
+                out,
+                resume,
+                shard,
+                stop_after,
+                progress: campaign::progress_wanted(),
+            };
+            print!("{}", campaign::run(&args)?);
+            Ok(())
+        }
+        Command::Merge { dirs, out } => {
+            print!("{}", campaign::merge(&dirs, &out)?);
+            Ok(())
+        }
         Command::Bench { model, json, time } => {
             if !(time.is_finite() && time >= 0.01) {
                 return Err(input_error(format!(

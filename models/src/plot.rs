@@ -137,12 +137,12 @@ impl Decimator {
     }
 }
 
-const WIDTH: u32 = 900;
+pub(crate) const WIDTH: u32 = 900;
 const PANEL_H: u32 = 230;
 const TITLE_H: u32 = 40;
 /// Room right of each panel for its legend.
 const LEGEND_W: u32 = 110;
-const PALETTE: [RGBColor; 6] = [
+pub(crate) const PALETTE: [RGBColor; 6] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -152,7 +152,7 @@ const PALETTE: [RGBColor; 6] = [
 ];
 
 /// The data range of a panel, padded by 5 % (a constant series gets a non-empty range).
-fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+pub(crate) fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
         lo = lo.min(v);
@@ -170,7 +170,7 @@ fn range(values: impl Iterator<Item = f64>) -> (f64, f64) {
 }
 
 /// A power of ten to factor out of the tick labels (0 when the values read well as they are).
-fn exponent_for(lo: f64, hi: f64) -> i32 {
+pub(crate) fn exponent_for(lo: f64, hi: f64) -> i32 {
     let m = lo.abs().max(hi.abs());
     if m == 0.0 || (1e-2..1e4).contains(&m) {
         0
@@ -180,7 +180,7 @@ fn exponent_for(lo: f64, hi: f64) -> i32 {
 }
 
 /// A tick label: up to 4 significant decimals, no trailing zeros, no "-0".
-fn tick_label(v: f64) -> String {
+pub(crate) fn tick_label(v: f64) -> String {
     let s = format!("{v:.4}");
     let s = s.trim_end_matches('0').trim_end_matches('.');
     if s == "-0" || s.is_empty() {
@@ -191,7 +191,7 @@ fn tick_label(v: f64) -> String {
 }
 
 /// The SVG colour of a palette entry.
-fn hex(c: RGBColor) -> String {
+pub(crate) fn hex(c: RGBColor) -> String {
     format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
 }
 

@@ -175,6 +175,13 @@ struct ScenarioFile {
     spacecraft: Option<toml::Spanned<SpacecraftParams>>,
     wheels: Option<toml::Spanned<WheelsParams>>,
     translation: Option<toml::Spanned<TranslationParams>>,
+    /// `[campaign]` and `[dispersions]` configure `cayley campaign`, which reads them itself
+    /// ([`crate::campaign::spec`]); every other command runs the nominal scenario.
+    #[allow(dead_code)]
+    campaign: Option<toml::Value>,
+    /// See `campaign`.
+    #[allow(dead_code)]
+    dispersions: Option<toml::Value>,
 }
 
 /// A complete, validated scenario.
@@ -534,7 +541,7 @@ fn header_start(text: &str, offset: usize) -> usize {
 
 /// The dotted key (`table.key`) whose value or name contains the byte offset, found from the
 /// nearest `key =` line at or above it and the table header above that; `None` outside any key.
-fn key_at(text: &str, offset: usize) -> Option<String> {
+pub(crate) fn key_at(text: &str, offset: usize) -> Option<String> {
     let mut end = offset.min(text.len());
     while !text.is_char_boundary(end) {
         end -= 1;
@@ -558,7 +565,7 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
 }
 
 /// 1-based line and column of a byte offset.
-fn line_column(text: &str, offset: usize) -> (usize, usize) {
+pub(crate) fn line_column(text: &str, offset: usize) -> (usize, usize) {
     let mut end = offset.min(text.len());
     while !text.is_char_boundary(end) {
         end -= 1;

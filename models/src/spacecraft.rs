@@ -13,7 +13,7 @@
 //! - Cayley state z = [q, ω] (12): q = [s', x], ω = A(q)⁻¹ q̇ with q̇ = [ṡ', v] (N = 4).
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use cayley_runtime::maps::mrp_shadow;
 use cayley_runtime::{OdeSystem, RhsError};
@@ -26,7 +26,7 @@ use crate::kinematics::{
 
 /// The scenario's `[spacecraft]` table: physical inputs in the user's units. The defaults are the
 /// paper's case (8000 km circular orbit at 30° inclination, body rotated −10° about â3).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SpacecraftParams {
     /// J', kg m², body axes (rows).

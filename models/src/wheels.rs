@@ -15,7 +15,7 @@
 //! [`crate::wheels_mrp::WheelsMrp`]; the scenario's `attitude` key chooses ([`Attitude`]).
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use cayley_runtime::{OdeSystem, RhsError};
 
@@ -24,7 +24,7 @@ use crate::invariants::Conserved;
 use crate::kinematics::{cayley_omega, cayley_qdot, crp_a, crp_b};
 
 /// Which attitude parameters the wheel satellite is written in (the scenario's `wheels.attitude`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Attitude {
     /// Classical Rodrigues parameters q' (the paper's model, [`Wheels`]): infinite at 180°.
@@ -47,7 +47,7 @@ impl Attitude {
 
 /// The scenario's `[wheels]` table. The defaults are the paper's case plus the project's choice of
 /// the initial spin (0.1 rad/s about b̂1, `CONVENTIONS.md`).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct WheelsParams {
     /// J_b, kg m², body principal axes (rows).
