@@ -869,3 +869,256 @@ fn the_attitude_keys_must_match_the_chosen_parameters() {
         "s.toml:3:12: wheels.attitude: unknown variant `euler`",
     );
 }
+
+/// A short dispersed spacecraft campaign (600 s, 11 output times, 6 samples).
+const CAMPAIGN: &str = "model = \"spacecraft\"\nduration = 600.0\n\
+    [campaign]\nsamples = 6\nseed = 7\noutput_points = 11\n\
+    [dispersions]\nattitude_mrp = { rotation_sigma = 2.0 }\nrate_lvlh = { sigma = 1e-4 }\n\
+    inertia = { sigma = 0.02, relative = true }\n";
+
+fn campaign_ok(dir: &Path, args: &[&str]) -> Output {
+    let mut all = vec!["campaign", "c.toml"];
+    all.extend_from_slice(args);
+    let out = cayley(&all, dir);
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// The files whose bytes must not depend on how the campaign was computed.
+fn campaign_files(dir: &Path) -> Vec<String> {
+    ["samples.csv", "series.csv", "envelope.csv"]
+        .iter()
+        .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+        .collect()
+}
+
+#[test]
+fn campaigns_are_identical_at_any_threads_shards_and_interruptions() {
+    let dir = temp_dir("campaign");
+    std::fs::write(dir.join("c.toml"), CAMPAIGN).unwrap();
+    campaign_ok(&dir, &["--threads", "1", "--out", "one"]);
+    let reference = campaign_files(&dir.join("one"));
+    assert_eq!(reference[0].lines().count(), 7, "{}", reference[0]);
+    campaign_ok(&dir, &["--threads", "2", "--out", "two"]);
+    assert_eq!(campaign_files(&dir.join("two")), reference, "2 threads");
+    // Three shards, merged.
+    for k in 0..3 {
+        let shard = format!("{k}/3");
+        campaign_ok(&dir, &["--shard", &shard, "--out", &format!("s{k}")]);
+    }
+    let lines = std::fs::read_to_string(dir.join("s1/samples.csv")).unwrap();
+    let idx: Vec<&str> = lines.lines().skip(1).map(|l| &l[..1]).collect();
+    assert_eq!(idx, ["1", "4"]);
+    let out = cayley(&["merge", "s0", "s1", "s2", "--out", "merged"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(
+        campaign_files(&dir.join("merged")),
+        reference,
+        "merged shards"
+    );
+    // A missing shard is an error, not a smaller campaign.
+    let out = cayley(&["merge", "s0", "s2", "--out", "partial"], &dir);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("2 of 6 samples are missing"));
+    // Interrupted after 2 samples (streamed: 2 lines on disk), a line cut short by a kill
+    // appended, then resumed: only the 4 others are computed.
+    let out = cayley(
+        &[
+            "campaign",
+            "c.toml",
+            "--threads",
+            "1",
+            "--stop-after",
+            "2",
+            "--out",
+            "cut",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(1));
+    let partial = std::fs::read_to_string(dir.join("cut/samples.csv")).unwrap();
+    assert_eq!(partial.lines().count(), 3, "{partial}");
+    let mut f = std::fs::OpenOptions::new()
+        .append(true)
+        .open(dir.join("cut/samples.csv"))
+        .unwrap();
+    std::io::Write::write_all(&mut f, b"5,ok,1,0.01").unwrap();
+    campaign_ok(&dir, &["--resume", "--out", "cut"]);
+    assert_eq!(campaign_files(&dir.join("cut")), reference, "resumed");
+    let s = summary_of(&dir.join("cut"));
+    assert_eq!(
+        (
+            s["computed_this_run"].as_u64(),
+            s["resumed_samples"].as_u64()
+        ),
+        (Some(4), Some(2))
+    );
+    assert_eq!((s["ok"].as_u64(), s["lanes"].as_u64()), (Some(6), Some(1)));
+    // Resuming with another campaign is refused.
+    let out = cayley(
+        &[
+            "campaign",
+            "c.toml",
+            "--samples",
+            "7",
+            "--resume",
+            "--out",
+            "cut",
+        ],
+        &dir,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("another campaign (its samples differ)"));
+    for f in ["angle_envelope.svg", "max_angle_histogram.svg"] {
+        let svg = std::fs::read_to_string(dir.join("one").join(f)).unwrap();
+        assert!(
+            svg.starts_with("<svg") && svg.contains("<polygon") | svg.contains("<rect"),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn a_campaign_sample_is_the_run_of_its_recorded_inputs() {
+    // Sample 3's inputs from samples.csv, run by `cayley simulate` from a scenario file at the
+    // campaign's output times: the same largest angle and energy change.
+    let dir = temp_dir("campaign-sample");
+    std::fs::write(dir.join("c.toml"), CAMPAIGN).unwrap();
+    campaign_ok(&dir, &["--out", "c"]);
+    let csv = std::fs::read_to_string(dir.join("c/samples.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let row: Vec<&str> = csv.lines().nth(4).unwrap().split(',').collect();
+    assert_eq!(row[0], "3");
+    let v = |name: &str| row[head.iter().position(|h| *h == name).unwrap()];
+    let i = |a: usize, b: usize| v(&format!("spacecraft.inertia[{}][{}]", a.min(b), a.max(b)));
+    let meta: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("c/campaign.json")).unwrap())
+            .unwrap();
+    let times: Vec<String> = meta["times"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|t| format!("{:?}", t.as_f64().unwrap()))
+        .collect();
+    let toml = format!(
+        "model = \"spacecraft\"\nduration = 600.0\n[output]\ntimes = [{}]\n[spacecraft]\n\
+         attitude_mrp = [{}, {}, {}]\nrate_lvlh = [{}, {}, {}]\n\
+         inertia = [[{}, {}, {}], [{}, {}, {}], [{}, {}, {}]]\n",
+        times.join(", "),
+        v("spacecraft.attitude_mrp[0]"),
+        v("spacecraft.attitude_mrp[1]"),
+        v("spacecraft.attitude_mrp[2]"),
+        v("spacecraft.rate_lvlh[0]"),
+        v("spacecraft.rate_lvlh[1]"),
+        v("spacecraft.rate_lvlh[2]"),
+        i(0, 0),
+        i(0, 1),
+        i(0, 2),
+        i(1, 0),
+        i(1, 1),
+        i(1, 2),
+        i(2, 0),
+        i(2, 1),
+        i(2, 2),
+    );
+    std::fs::write(dir.join("s.toml"), toml).unwrap();
+    let out = cayley(&["simulate", "s.toml", "--out", "s"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let s = summary_of(&dir.join("s"));
+    let f = |x: &str| x.parse::<f64>().unwrap();
+    assert_eq!(
+        s["max_angle_from_lvlh_deg"].as_f64(),
+        Some(f(v("max_angle_deg")))
+    );
+    assert_eq!(
+        s["max_angle_time_s"].as_f64(),
+        Some(f(v("max_angle_time_s")))
+    );
+    let de = s["energy_end"].as_f64().unwrap() - s["energy_start"].as_f64().unwrap();
+    assert_eq!(de, f(v("energy_change_J")));
+    assert_eq!(s["accepted_steps"].as_f64(), Some(f(v("accepted_steps"))));
+    // The attitude was dispersed: not the nominal one.
+    assert_ne!(v("spacecraft.attitude_mrp[2]"), "-0.04366094290851206");
+}
+
+#[test]
+fn failing_campaign_samples_are_recorded_and_bad_campaigns_refused() {
+    // The CRP wheel satellite spun up past 180° in 10 s by some of the dispersed rates.
+    let dir = temp_dir("campaign-fail");
+    std::fs::write(
+        dir.join("c.toml"),
+        "model = \"wheels\"\nduration = 10.0\n[campaign]\nsamples = 8\noutput_points = 5\n\
+         [dispersions]\nbody_rate = { sigma = 0.3 }\n",
+    )
+    .unwrap();
+    campaign_ok(&dir, &["--out", "o"]);
+    let s = summary_of(&dir.join("o"));
+    let (ok, failed) = (s["ok"].as_u64().unwrap(), s["failed"].as_u64().unwrap());
+    assert!(ok > 0 && failed > 0 && ok + failed == 8, "{s}");
+    let reason = s["failures"][0]["reason"].as_str().unwrap();
+    assert!(
+        reason.contains("CRPs are infinite at a 180° rotation"),
+        "{reason}"
+    );
+    let csv = std::fs::read_to_string(dir.join("o/samples.csv")).unwrap();
+    assert_eq!(
+        csv.lines().filter(|l| l.contains(",failed,")).count() as u64,
+        failed
+    );
+    // Bad input: one line naming the key or option, exit 2.
+    let bad = |name: &str, toml: &str, extra: &[&str], needle: &str| {
+        std::fs::write(dir.join(format!("{name}.toml")), toml).unwrap();
+        let file = format!("{name}.toml");
+        let mut args = vec!["campaign", file.as_str(), "--out", "bad"];
+        args.extend_from_slice(extra);
+        let out = cayley(&args, &dir);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{name}: {err}");
+        assert!(err.contains(needle), "{name}: `{needle}` not in {err}");
+    };
+    let sc = "model = \"spacecraft\"\n[dispersions]\n";
+    bad(
+        "key",
+        &format!("{sc}mas = {{ sigma = 1.0 }}\n"),
+        &[],
+        "key.toml:3:7: dispersions.mas: unknown key",
+    );
+    bad(
+        "spec",
+        &format!("{sc}mass = {{ sigma = 1.0, half_width = 1.0 }}\n"),
+        &[],
+        "dispersions.mass: give exactly one",
+    );
+    bad("shard", sc, &["--shard", "3/3"], "--shard: 3/3");
+    bad(
+        "samples",
+        sc,
+        &["--samples", "0"],
+        "--samples: must be between 1",
+    );
+    bad(
+        "metric",
+        "model = \"spacecraft\"\n[campaign]\nmetrics = [\"angel\"]\n",
+        &[],
+        "campaign.metrics: unknown quantity `angel`",
+    );
+    bad(
+        "model",
+        "model = \"translation\"\n",
+        &[],
+        "campaigns run the spacecraft and wheels",
+    );
+}

@@ -7,6 +7,7 @@
 //! seed = 1                      # default 0
 //! metrics = ["angle", "energy_change"]   # quantities followed in time (the default)
 //! output_points = 201           # evenly spaced output times (default 201; or give output.times)
+//! max_draws = 100               # draws of an invalid sample's inputs before it is rejected
 //!
 //! [dispersions]                 # keys of the model's section ([spacecraft] or [wheels])
 //! rate_lvlh = { sigma = 1e-4 }                    # normal, every component, absolute
@@ -30,8 +31,8 @@
 //! campaign's seed, on the stream numbered by the sample's index, so a sample's inputs depend on
 //! (seed, index) alone. The dispersions are drawn in key order. A draw whose inputs fail the
 //! model's validation (an inertia that is not positive definite or violates the triangle
-//! inequality, |s| > 1, …) is drawn again from the same stream, up to [`MAX_DRAWS`] times; a sample
-//! still invalid then is recorded as rejected.
+//! inequality, |s| > 1, …) is drawn again from the same stream, up to `max_draws` times (default
+//! [`MAX_DRAWS`]); a sample still invalid then is recorded as rejected.
 
 use std::collections::BTreeMap;
 
@@ -56,7 +57,7 @@ pub const MAX_SAMPLES: usize = 10_000_000;
 pub const DEFAULT_OUTPUT_POINTS: usize = 201;
 /// Most output times of a campaign (each sample keeps its metrics at every one).
 pub const MAX_OUTPUT_POINTS: usize = 100_000;
-/// Draws of a sample's inputs before it is recorded as rejected.
+/// Draws of a sample's inputs before it is recorded as rejected, by default.
 pub const MAX_DRAWS: usize = 100;
 /// The metrics followed in time without `metrics`.
 pub const DEFAULT_METRICS: [&str; 2] = ["angle", "energy_change"];
@@ -74,6 +75,7 @@ struct CampaignSection {
     seed: Option<u64>,
     metrics: Option<Vec<String>>,
     output_points: Option<usize>,
+    max_draws: Option<usize>,
 }
 
 /// A number or an array of numbers.
@@ -166,6 +168,8 @@ pub struct CampaignSpec {
     pub metrics: Vec<String>,
     /// `output_points` if given.
     pub output_points: Option<usize>,
+    /// Draws of a sample's inputs before it is rejected.
+    pub max_draws: usize,
     /// The dispersions, in key order.
     pub dispersions: Vec<Dispersion>,
 }
@@ -241,6 +245,7 @@ pub fn parse(text: &str, path: &str, sc: &Scenario) -> Result<CampaignSpec, Spec
         seed: None,
         metrics: None,
         output_points: None,
+        max_draws: None,
     });
     let samples = c.samples.unwrap_or(DEFAULT_SAMPLES);
     check_samples("campaign.samples", samples)?;
@@ -255,6 +260,12 @@ pub fn parse(text: &str, path: &str, sc: &Scenario) -> Result<CampaignSpec, Spec
                 "campaign.output_points: give either it or output.times, not both".into(),
             ));
         }
+    }
+    let max_draws = c.max_draws.unwrap_or(MAX_DRAWS);
+    if !(1..=10_000).contains(&max_draws) {
+        return Err(SpecError(format!(
+            "campaign.max_draws: must be between 1 and 10000, got {max_draws}"
+        )));
     }
     let metrics = c
         .metrics
@@ -283,6 +294,7 @@ pub fn parse(text: &str, path: &str, sc: &Scenario) -> Result<CampaignSpec, Spec
         seed: c.seed.unwrap_or(0),
         metrics,
         output_points: c.output_points,
+        max_draws,
         dispersions,
     })
 }
@@ -672,7 +684,7 @@ pub fn draw_sample(base: &Scenario, spec: &CampaignSpec, index: usize) -> Drawn 
     };
     let mut last = String::new();
     let mut inputs = Vec::new();
-    for draw in 1..=MAX_DRAWS {
+    for draw in 1..=spec.max_draws {
         let mut section = nominal.clone();
         inputs.clear();
         for d in &spec.dispersions {
@@ -692,8 +704,9 @@ pub fn draw_sample(base: &Scenario, spec: &CampaignSpec, index: usize) -> Drawn 
             Err(e) => last = e,
         }
     }
-    let reason = format!("inputs invalid in all {MAX_DRAWS} draws; the last: {last}");
-    rejected(base, inputs, MAX_DRAWS, reason)
+    let n = spec.max_draws;
+    let reason = format!("inputs invalid in all {n} draws; the last: {last}");
+    rejected(base, inputs, n, reason)
 }
 
 fn rejected(base: &Scenario, inputs: Vec<f64>, draws: usize, reason: String) -> Drawn {
@@ -702,5 +715,210 @@ fn rejected(base: &Scenario, inputs: Vec<f64>, draws: usize, reason: String) -> 
         inputs,
         draws,
         rejected: Some(reason),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kinematics::cross_matrix;
+
+    fn spacecraft_with(dispersions: &str) -> Result<(Scenario, CampaignSpec), SpecError> {
+        let text = format!(
+            "model = \"spacecraft\"\nduration = 10.0\n[campaign]\nsamples = 3\n\
+             [dispersions]\n{dispersions}"
+        );
+        let sc = Scenario::from_toml(&text, "d.toml").map_err(|e| SpecError(e.to_string()))?;
+        let spec = parse(&text, "d.toml", &sc)?;
+        Ok((sc, spec))
+    }
+
+    /// The passive rotation matrix of rotation vector φ (Rodrigues' formula, independent of the
+    /// Rodrigues-parameter code): cos θ I + (1 − cos θ) e eᵀ − sin θ [e×].
+    fn rotation(phi: &Vector3<f64>) -> Matrix3<f64> {
+        let t = phi.norm();
+        let e = phi / t;
+        Matrix3::identity() * t.cos() + e * e.transpose() * (1.0 - t.cos())
+            - cross_matrix(&e) * t.sin()
+    }
+
+    #[test]
+    fn compositions_are_products_of_rotations() {
+        let s0: Vector3<f64> = Vector3::new(0.1, -0.2, 0.3);
+        for phi in [
+            Vector3::new(0.3, -0.1, 0.2),
+            Vector3::new(2.0, 1.0, -0.5),
+            // Nearly a full turn combined with s0: through the shadow set.
+            s0.normalize() * ((std::f64::consts::TAU - 4.0 * s0.norm().atan()) * 0.999_999),
+        ] {
+            for chart in [Chart::Mrp, Chart::Crp] {
+                let p = rotate_attitude(&s0, &phi, chart);
+                let want = rotation(&phi) * dcm(&s0, chart);
+                let d = (dcm(&p, chart) - want).amax();
+                assert!(d < 1e-12, "{chart:?} {phi:?}: {d:e}");
+                if chart == Chart::Mrp {
+                    assert!(p.norm() <= 1.0);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_dispersions_are_one_line_errors_naming_the_key() {
+        let cases = [
+            (
+                "masss = { sigma = 1.0 }",
+                "d.toml:6:9: dispersions.masss: unknown key of [spacecraft]",
+            ),
+            (
+                "\"rate_lvlh[3]\" = { sigma = 1.0 }",
+                "dispersions.rate_lvlh[3]: index 0 is 3",
+            ),
+            (
+                "rate_lvlh = { sigma = 1.0, half_width = 2.0 }",
+                "exactly one of",
+            ),
+            (
+                "rate_lvlh = { sigma = -1.0 }",
+                "sigma must be finite and non-negative",
+            ),
+            (
+                "rate_lvlh = { sigma = [1.0, 2.0] }",
+                "sigma has 2 entries for 3 components",
+            ),
+            (
+                "mass = { sigam = 1.0 }",
+                "d.toml:6:10: dispersions.mass: unknown field `sigam`",
+            ),
+            (
+                "mass = { rotation_sigma = 1.0 }",
+                "rotation_sigma applies to attitude_mrp",
+            ),
+            (
+                "mass = { covariance = [[1.0]] }",
+                "covariance applies to a whole vector key",
+            ),
+            (
+                "rate_lvlh = { covariance = [[1.0, 2.0, 0.0], [2.0, 1.0, 0.0], [0.0, 0.0, 1.0]] }",
+                "positive semidefinite",
+            ),
+            (
+                "rate_lvlh = { sigma = 1.0 }\n\"rate_lvlh[1]\" = { sigma = 1.0 }",
+                "perturbs a component",
+            ),
+            (
+                "\"inertia[1][0]\" = { sigma = 1.0 }\n\"inertia[0][1]\" = { sigma = 1.0 }",
+                "perturbs a component",
+            ),
+            (
+                "rate_lvlh = { sigma = 1.0, relative = true, covariance = [[1.0]] }",
+                "exactly one",
+            ),
+        ];
+        for (d, needle) in cases {
+            let e = spacecraft_with(d).unwrap_err().0;
+            assert!(e.contains(needle), "{d}: `{needle}` not in `{e}`");
+            assert_eq!(e.lines().count(), 1, "{e}");
+        }
+        // The wheels' CRP attitude cannot be dispersed in an MRP scenario.
+        let text = "model = \"wheels\"\n[wheels]\nattitude = \"mrp\"\n[dispersions]\n\
+                    attitude_crp = { sigma = 0.1 }\n";
+        let sc = Scenario::from_toml(text, "w.toml").unwrap();
+        let e = parse(text, "w.toml", &sc).unwrap_err().0;
+        assert!(
+            e.contains("dispersions.attitude_crp: cannot be dispersed"),
+            "{e}"
+        );
+    }
+
+    /// Mean and standard deviation.
+    fn moments(x: &[f64]) -> (f64, f64) {
+        let n = x.len() as f64;
+        let m = x.iter().sum::<f64>() / n;
+        (
+            m,
+            (x.iter().map(|v| (v - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt(),
+        )
+    }
+
+    #[test]
+    fn draws_follow_their_distributions() {
+        let (sc, mut spec) = spacecraft_with(
+            "rate_lvlh = { covariance = [[4e-8, 1e-8, 0.0], [1e-8, 1e-8, 0.0], [0.0, 0.0, 0.0]] }\n\
+             inertia = { sigma = 0.02, relative = true }\nmass = { half_width = 3.0 }\n",
+        )
+        .unwrap();
+        spec.samples = 3000;
+        let cols = spec.input_columns("spacecraft");
+        let col = |name: &str| cols.iter().position(|c| c == name).unwrap();
+        let draws: Vec<Vec<f64>> = (0..spec.samples)
+            .map(|i| draw_sample(&sc, &spec, i).inputs)
+            .collect();
+        let n = draws.len() as f64;
+        let get = |c: usize| draws.iter().map(|d| d[c]).collect::<Vec<_>>();
+        // Normal, relative 2 %: mean 200, σ 4 (5σ bounds of the estimators).
+        let (m, s) = moments(&get(col("spacecraft.inertia[1][1]")));
+        assert!((m - 200.0).abs() < 5.0 * 4.0 / n.sqrt(), "{m}");
+        assert!((s - 4.0).abs() < 5.0 * 4.0 / (2.0 * n).sqrt(), "{s}");
+        // Zero off-diagonal terms stay zero.
+        assert!(get(col("spacecraft.inertia[0][1]"))
+            .iter()
+            .all(|x| *x == 0.0));
+        // Uniform on [97, 103]: inside, variance h²/3.
+        let mass = get(col("spacecraft.mass"));
+        assert!(mass.iter().all(|x| (97.0..=103.0).contains(x)));
+        let (m, s) = moments(&mass);
+        assert!((m - 100.0).abs() < 5.0 * 3.0 / (3.0 * n).sqrt(), "{m}");
+        assert!(
+            (s * s - 3.0).abs() < 5.0 * 9.0 * (4.0f64 / 45.0).sqrt() / n.sqrt(),
+            "{s}"
+        );
+        // Covariance: Σ entries (estimator sd √((ΣiiΣjj + Σij²)/n)); the zero-variance component
+        // stays nominal.
+        let (a, b) = (
+            get(col("spacecraft.rate_lvlh[0]")),
+            get(col("spacecraft.rate_lvlh[1]")),
+        );
+        let cov = a.iter().zip(&b).map(|(x, y)| x * y).sum::<f64>() / n;
+        assert!(
+            (cov - 1e-8).abs() < 5.0 * (4e-16f64 + 1e-16).sqrt() / n.sqrt(),
+            "{cov}"
+        );
+        let var0 = a.iter().map(|x| x * x).sum::<f64>() / n;
+        assert!(
+            (var0 - 4e-8).abs() < 5.0 * (2.0 * 16e-16f64).sqrt() / n.sqrt(),
+            "{var0}"
+        );
+        assert!(get(col("spacecraft.rate_lvlh[2]"))
+            .iter()
+            .all(|x| *x == 0.0));
+        // Each sample depends on (seed, index) alone.
+        assert_eq!(draw_sample(&sc, &spec, 17).inputs, draws[17]);
+        assert_ne!(draws[17], draws[18]);
+        spec.seed += 1;
+        assert_ne!(draw_sample(&sc, &spec, 17).inputs, draws[17]);
+    }
+
+    #[test]
+    fn invalid_draws_are_redrawn_or_rejected() {
+        // Damping nominal 0 with σ = 1: half the draws are negative, hence invalid.
+        let (sc, mut spec) = spacecraft_with("damping = { sigma = 1.0 }\n").unwrap();
+        let draws: Vec<Drawn> = (0..40).map(|i| draw_sample(&sc, &spec, i)).collect();
+        assert!(draws
+            .iter()
+            .all(|d| d.rejected.is_none() && d.inputs[0] >= 0.0));
+        assert!(draws.iter().any(|d| d.draws > 1));
+        assert!(draws
+            .iter()
+            .all(|d| d.scenario.spacecraft.damping == d.inputs[0]));
+        spec.max_draws = 1;
+        let once: Vec<Drawn> = (0..40).map(|i| draw_sample(&sc, &spec, i)).collect();
+        for (a, b) in once.iter().zip(&draws) {
+            // The first draw is the same; it is rejected exactly when it was invalid.
+            assert_eq!(a.rejected.is_some(), b.draws > 1);
+            if let Some(r) = &a.rejected {
+                assert!(r.contains("spacecraft.damping") && a.inputs[0] < 0.0, "{r}");
+            }
+        }
     }
 }

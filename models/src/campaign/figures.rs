@@ -253,7 +253,10 @@ mod tests {
             assert_eq!(c, edge(b as f64 + 1.0) - edge(b as f64), "bin {b}");
         }
         let svg = histogram_svg(&v, "angle (deg)").unwrap();
-        assert_eq!(svg.matches("<rect x=").count(), 10 + 1);
+        assert_eq!(
+            svg.matches(r#"fill-opacity="0.7" stroke="white""#).count(),
+            10
+        );
         let stats: Vec<[f64; 7]> = (0..5).map(|k| [k as f64; 7]).collect();
         let svg = envelope_svg(&[0.0, 1.0, 2.0, 3.0, 4.0], &stats, "angle (deg)", 3).unwrap();
         assert_eq!(svg.matches("<polygon").count(), 2);

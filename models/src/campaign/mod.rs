@@ -39,7 +39,7 @@ use rayon::prelude::*;
 use serde_json::{json, Value};
 
 use crate::scenario::{limits, ModelKind, Scenario};
-use dispersions::{check_samples, CampaignSpec, DEFAULT_OUTPUT_POINTS, MAX_DRAWS};
+use dispersions::{check_samples, CampaignSpec, DEFAULT_OUTPUT_POINTS};
 use envelope::{envelope, envelope_csv, stats, LEVEL_NAMES};
 use sample::{Job, ModelInfo};
 use store::{read_lines, samples_header, series_header, write_sorted, Meta, Shard, Store};
@@ -171,6 +171,7 @@ pub fn load(args: &CampaignArgs) -> Result<(Job, Meta), CampaignError> {
         metrics: spec.metrics.clone(),
         angle_label: info.angle_label.to_string(),
         samples_header: header,
+        max_draws: spec.max_draws,
     };
     let job = Job {
         base: sc,
@@ -453,7 +454,8 @@ fn summary(
         "redrawn": rows.iter().filter(|r| r.draws > 1 && r.status != "rejected").count(),
         "invalid_inputs": format!(
             "a draw whose inputs fail validation is drawn again from the sample's own stream, \
-             up to {MAX_DRAWS} draws; a sample still invalid is recorded as rejected"
+             up to {} draws (campaign.max_draws); a sample still invalid is recorded as rejected",
+            meta.max_draws
         ),
         "failures": listed("failed"),
         "rejections": listed("rejected"),

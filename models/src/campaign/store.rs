@@ -98,13 +98,16 @@ pub struct Meta {
     pub angle_label: String,
     /// samples.csv's header.
     pub samples_header: String,
+    /// Draws before a sample is rejected.
+    pub max_draws: usize,
 }
 
 impl Meta {
     /// The first field in which two metas of one campaign differ, ignoring the scenario path and
     /// (with `any_shard`) the shard.
     pub fn differs(&self, other: &Meta, any_shard: bool) -> Option<&'static str> {
-        let checks: [(&str, bool); 9] = [
+        let checks: [(&str, bool); 10] = [
+            ("max_draws", self.max_draws == other.max_draws),
             ("format", self.format == other.format),
             ("model", self.model == other.model),
             ("scenario text", self.scenario_text == other.scenario_text),
