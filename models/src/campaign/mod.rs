@@ -493,7 +493,9 @@ fn human_summary(s: &Value, dir: &Path) -> String {
         s["computed_this_run"],
         f("wall_time_s"),
         f("samples_per_second"),
-        s["threads"],
+        s["threads"]
+            .as_u64()
+            .map_or("-".to_string(), |t| t.to_string()),
         LANES,
         s["angle"].as_str().unwrap_or("angle"),
         g("p50"),
