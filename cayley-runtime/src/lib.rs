@@ -12,11 +12,15 @@
 //! - [`maps`]: the changes of chart behind [`OdeSystem::map_state`] (angle wrapping, MRP shadow
 //!   sets, re-centred cyclic coordinates) that keep the coordinates of long runs bounded.
 //! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
+//! - [`variational`]: the [`OdeJacobian`] trait and the generic [`Variational`] system that
+//!   propagates the state transition matrix Φ(t, t0) with the state.
 
 pub mod fma;
 pub mod maps;
 pub mod ode;
 pub mod reference;
 pub mod system;
+pub mod variational;
 
 pub use system::{FnSystem, OdeSystem, RhsError, Unmapped};
+pub use variational::{OdeJacobian, Variational};

@@ -4,7 +4,9 @@
 //! of Hairer's Fortran code `dop853.f`:
 //!
 //! - error `err = |h|·err5²/√(n·(err5² + 0.01·err3²))`, where err5, err3 are the RMS norms of the
-//!   two estimates weighted by `atol_i + rtol·max(|y_i|, |y_new,i|)`; accepted when err ≤ 1;
+//!   two estimates weighted by `atol_i + rtol·max(|y_i|, |y_new,i|)`; accepted when err ≤ 1
+//!   (n and the norms, in `hinit` too, over the components chosen by
+//!   [`Options::error_control`], all of them by default);
 //! - new step `h/fac`, `fac = max(1/fac2, min(1/fac1, err^(1/8 − 0.2β)/(facold^β·safe)))` with
 //!   safe = 0.9, fac1 = 0.333, fac2 = 6, β = 0 (Lund stabilization off), after a rejection the
 //!   next step may not grow, and |h| ≤ hmax;
@@ -49,6 +51,8 @@ pub struct Dop853<'s, const D: usize, S: ?Sized> {
     posneg: f64,
     rtol: f64,
     atol: [f64; D],
+    /// Number of leading components the error norms measure ([`Options::error_control`]).
+    controlled: usize,
     hmax: f64,
     /// Signed step to try next.
     h_next: f64,
@@ -103,6 +107,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
             posneg,
             rtol: opts.rtol,
             atol: opts.atol.to_array(),
+            controlled: opts.error_control.len(D),
             hmax,
             h_next: 0.0,
             facold: 1e-4,
@@ -144,7 +149,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         let (t, y, f0) = (self.t_old, self.y_old, self.k[0]);
         let sk = |i: usize| self.atol[i] + self.rtol * y[i].abs();
         let (mut dnf, mut dny) = (0.0, 0.0);
-        for i in 0..D {
+        for i in 0..self.controlled {
             dnf += (f0[i] / sk(i)).powi(2);
             dny += (y[i] / sk(i)).powi(2);
         }
@@ -159,7 +164,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         eval_rhs(self.sys, t + h, &y1, &mut f1)?;
         self.stats.function_evaluations += 1;
         let mut der2 = 0.0;
-        for i in 0..D {
+        for i in 0..self.controlled {
             der2 += ((f1[i] - f0[i]) / sk(i)).powi(2);
         }
         let der2 = der2.sqrt() / h;
@@ -204,10 +209,12 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
             let inc: f64 = B.iter().map(|&(j, b)| b * k[j][i]).sum();
             self.ynew[i] = self.y_old[i] + h * inc;
             let sk = self.atol[i] + self.rtol * self.y_old[i].abs().max(self.ynew[i].abs());
-            let e3 = BHH.iter().fold(inc, |acc, &(j, b)| acc - b * k[j][i]);
-            let e5: f64 = ER.iter().map(|&(j, e)| e * k[j][i]).sum();
-            err3 += (e3 / sk).powi(2);
-            err5 += (e5 / sk).powi(2);
+            if i < self.controlled {
+                let e3 = BHH.iter().fold(inc, |acc, &(j, b)| acc - b * k[j][i]);
+                let e5: f64 = ER.iter().map(|&(j, e)| e * k[j][i]).sum();
+                err3 += (e3 / sk).powi(2);
+                err5 += (e5 / sk).powi(2);
+            }
         }
         if !all_finite(&self.ynew) {
             return Err(IntegrationError::NonFinite { t: self.t_old + h });
@@ -216,7 +223,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         if deno <= 0.0 {
             deno = 1.0;
         }
-        Ok(h.abs() * err5 * (1.0 / (D as f64 * deno)).sqrt())
+        Ok(h.abs() * err5 * (1.0 / (self.controlled as f64 * deno)).sqrt())
     }
 
     /// Computes the three extra stages and the coefficients of the 7th-order dense output of the

@@ -14,6 +14,9 @@
 //!   shrink `max(0.1, 0.8·(rtol/err)^(1/5))`, halving on later failures, and the growth
 //!   `1/(1.25·(err/rtol)^(1/5))` capped at 5 after a step without failures; FSAL.
 //!
+//! Both norms run over the components chosen by [`Options::error_control`] (all of them by
+//! default, as in MATLAB).
+//!
 //! The continuous extension is MATLAB's `ntrp45` (a 4th-order interpolant through the seven
 //! stages), evaluated in the Horner form of `ntrp45split`.
 //!
@@ -102,6 +105,8 @@ pub struct Ode45<'s, const D: usize, S: ?Sized> {
     tdir: f64,
     rtol: f64,
     threshold: [f64; D],
+    /// Number of leading components the error norm measures ([`Options::error_control`]).
+    controlled: usize,
     hmax: f64,
     /// Magnitude of the next step to try.
     absh: f64,
@@ -136,6 +141,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
         let span = (tf - t0).abs();
         let rtol = opts.rtol.max(100.0 * f64::EPSILON);
         let threshold: [f64; D] = core::array::from_fn(|i| opts.atol.get(i) / rtol);
+        let controlled = opts.error_control.len(D);
         let default_hmax = (0.1 * span).max(16.0 * f64::EPSILON * t0.abs().max(tf.abs()));
         let hmax = span.min(opts.max_step.unwrap_or(default_hmax));
         // MATLAB: htspan = |tspan(2) − tspan(1)|, i.e. the distance to the first requested time.
@@ -153,7 +159,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
             None => {
                 let mut absh = hmax.min(htspan);
                 let mut norm = 0.0f64;
-                for i in 0..D {
+                for i in 0..controlled {
                     norm = norm.max((f0[i] / y0[i].abs().max(threshold[i])).abs());
                 }
                 let rh = norm / (0.8 * rtol.powf(POW));
@@ -172,6 +178,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
             tdir,
             rtol,
             threshold,
+            controlled,
             hmax,
             absh,
             t_old: t0,
@@ -249,7 +256,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
         eval_rhs(self.sys, tnew, &self.ynew, &mut k[6])?;
         self.stats.function_evaluations += 6;
         let mut norm = 0.0f64;
-        for i in 0..D {
+        for i in 0..self.controlled {
             let fe = k[0][i] * E1
                 + k[2][i] * E3
                 + k[3][i] * E4

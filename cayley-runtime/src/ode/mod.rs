@@ -73,7 +73,7 @@ pub use dopri5::{matlab_eps, Ode45};
 pub use driver::{solve_with, OutputMode, RunSummary, Sink};
 pub use error::IntegrationError;
 pub use events::{Direction, Event, EventHit};
-pub use options::{Options, Tolerance};
+pub use options::{ErrorControl, Options, Tolerance};
 pub use rk4::Rk4;
 pub use solution::{Solution, Stats};
 pub use stepper::Stepper;

@@ -1,5 +1,5 @@
-//! [`Options`] and [`Tolerance`]: the settings shared by the adaptive integrators, with MATLAB's
-//! `odeset` defaults, and their validation.
+//! [`Options`], [`Tolerance`] and [`ErrorControl`]: the settings shared by the adaptive
+//! integrators, with MATLAB's `odeset` defaults, and their validation.
 
 use super::driver::OutputMode;
 use super::error::IntegrationError;
@@ -36,6 +36,37 @@ impl<const D: usize> Default for Tolerance<D> {
     }
 }
 
+/// The components of the state whose local error estimate the step-size control measures
+/// (in the error norm and in the automatic initial step) in `ode45` and DOP853. RK4 has no error
+/// control and ignores it.
+///
+/// The default is [`ErrorControl::All`], as MATLAB, which always controls every component.
+/// [`ErrorControl::First`] measures only the first `n`: for a variational system on
+/// [y; vec(Φ)] (see [`Variational`](crate::Variational)), `First(D)` controls the state alone,
+/// so the state part takes exactly the steps of the state-only run (bit-identical) and Φ is
+/// propagated along them without influencing them. The other components are still integrated,
+/// checked for finiteness and written to the output.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum ErrorControl {
+    /// Every component (the default).
+    #[default]
+    All,
+    /// Components `0..n` only; `n` must be in `1..=D` (checked by [`Options::validate`]).
+    First(usize),
+}
+
+impl ErrorControl {
+    /// The number of measured components of a state of length `d` (`n` clamped to `d`; the
+    /// unclamped value is rejected by [`Options::validate`]).
+    #[inline]
+    pub fn len(self, d: usize) -> usize {
+        match self {
+            ErrorControl::All => d,
+            ErrorControl::First(n) => n.min(d),
+        }
+    }
+}
+
 /// Settings of the adaptive integrators ([`ode45`](super::ode45), [`dop853`](super::dop853)).
 ///
 /// The defaults are MATLAB's (`RelTol = 1e-3`, `AbsTol = 1e-6`, `Refine = 4`, `MaxStep =
@@ -63,6 +94,9 @@ pub struct Options<const D: usize> {
     /// integration, inside `[t0, tf]`), evaluated from the dense output; step control is unchanged.
     /// This is MATLAB's behaviour for a `tspan` with more than two entries.
     pub output_times: Option<Vec<f64>>,
+    /// The components the step-size control measures (default [`ErrorControl::All`], as
+    /// MATLAB); [`ErrorControl::First`]`(n)` with `n` in `1..=D` measures only the first `n`.
+    pub error_control: ErrorControl,
 }
 
 impl<const D: usize> Default for Options<D> {
@@ -75,6 +109,7 @@ impl<const D: usize> Default for Options<D> {
             refine: 4,
             max_steps: 1_000_000,
             output_times: None,
+            error_control: ErrorControl::All,
         }
     }
 }
@@ -131,6 +166,13 @@ impl<const D: usize> Options<D> {
         }
         if self.max_steps == 0 {
             return Err(invalid("max_steps must be >= 1".into()));
+        }
+        if let ErrorControl::First(n) = self.error_control {
+            if n == 0 || n > D {
+                return Err(invalid(format!(
+                    "error_control: First({n}) must measure 1..={D} components"
+                )));
+            }
         }
         if let Some(times) = &self.output_times {
             validate_output_times(t0, tf, times)?;
