@@ -388,6 +388,14 @@ impl Builder {
         self
     }
 
+    /// Whether model jobs generate the variational systems `FooWithStm` and
+    /// `FooLagrangeWithStm` ([`RustOptions::stm`]; default `true`; they need the Jacobians, so
+    /// `jacobians(false)` leaves them out too).
+    pub fn stm(mut self, on: bool) -> Self {
+        self.rust.stm = on;
+        self
+    }
+
     /// Emit the kinematics functions with fused multiply-adds, dispatched at run time through
     /// `cayley_runtime::fma` (hardware FMA when the CPU has it, see [`RustOptions::fma`]); the
     /// crate that includes the files then needs `cayley-runtime` as a dependency (default: off,

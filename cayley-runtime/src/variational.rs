@@ -126,3 +126,114 @@ impl<S: OdeJacobian<D>, const D: usize, const E: usize> OdeSystem<E> for Variati
         Ok(())
     }
 }
+
+/// The augmented state [y; vec(Φ)] (Φ row-major) of a state `y` and a matrix `phi`; `E` must be
+/// `D + D*D` (a compile-time error otherwise).
+pub fn pack<const D: usize, const E: usize>(y: &[f64; D], phi: &[[f64; D]; D]) -> [f64; E] {
+    let () = Variational::<(), D, E>::LAYOUT;
+    let mut z = [0.0; E];
+    z[..D].copy_from_slice(y);
+    for (i, row) in phi.iter().enumerate() {
+        z[D + i * D..D + (i + 1) * D].copy_from_slice(row);
+    }
+    z
+}
+
+/// Writes the state derivative `dy` into the first `D` components of an augmented derivative
+/// (the generated `…WithStm` systems call it; `E` checked as in [`pack`]).
+pub fn write_state<const D: usize, const E: usize>(dy: &[f64; D], dzdt: &mut [f64; E]) {
+    let () = Variational::<(), D, E>::LAYOUT;
+    dzdt[..D].copy_from_slice(dy);
+}
+
+/// Φ of the Cayley state [q; ω] turned into Φ of the Lagrange state [q; q̇] at the same point:
+/// rows M..2M become ∂q̇/∂y0 = [∂(A(q)ω)/∂q | A(q)] Φ, where `kinematic` holds that block in its
+/// rows 0..M (rows 0..M of the model's `rhs_jacobian`; the other rows are not read). Part of the
+/// state-map Jacobian of the generated `…WithStm` systems.
+pub fn cayley_to_lagrange_stm<const M: usize, const D: usize>(
+    kinematic: &[[f64; D]; D],
+    phi: &mut [[f64; D]; D],
+) {
+    let () = assert_twice::<M, D>();
+    let mut rows = [[0.0; D]; M];
+    for (row, f) in rows.iter_mut().zip(kinematic.iter()) {
+        for (j, r) in row.iter_mut().enumerate() {
+            *r = (0..D).map(|k| f[k] * phi[k][j]).sum();
+        }
+    }
+    phi[M..].copy_from_slice(&rows);
+}
+
+/// The inverse of [`cayley_to_lagrange_stm`] at a (possibly other) point: Φ of [q; q̇] turned
+/// into Φ of [q; ω], rows M..2M solved from A(q) Φ_ω = Φ_q̇ − ∂(A(q)ω)/∂q Φ_q, with `kinematic`
+/// the kinematic rows of `rhs_jacobian` at that point and `a_inverse(v) = A(q)⁻¹ v` (the
+/// model's `omega_from_qdot` at its q).
+pub fn lagrange_to_cayley_stm<const M: usize, const D: usize>(
+    kinematic: &[[f64; D]; D],
+    a_inverse: impl Fn(&[f64; M]) -> [f64; M],
+    phi: &mut [[f64; D]; D],
+) {
+    let () = assert_twice::<M, D>();
+    for j in 0..D {
+        let v: [f64; M] = core::array::from_fn(|i| {
+            phi[M + i][j] - (0..M).map(|k| kinematic[i][k] * phi[k][j]).sum::<f64>()
+        });
+        let w = a_inverse(&v);
+        for (i, wi) in w.iter().enumerate() {
+            phi[M + i][j] = *wi;
+        }
+    }
+}
+
+/// Φ of a Lagrange state [q; q̇] carried through the MRP shadow switch of the block of
+/// coordinates `block` ([`mrp_shadow`](crate::maps::mrp_shadow)): when (and only when) that
+/// switch applies to `s` (|s| > 1, finite), the rows of s and ṡ (`block[a]` and `M + block[a]`)
+/// are multiplied by the switch's Jacobian ∂(s′, ṡ′)/∂(s, ṡ) = [[P, 0], [R, P]] with
+/// P = 2ssᵀ/|s|⁴ − I/|s|² and R_ab = 2(ṡ_a s_b + s_a ṡ_b + δ_ab s·ṡ)/|s|⁴ − 8 s_a s_b (s·ṡ)/|s|⁶,
+/// `s`, `sdot` taken before the switch. Returns whether it applied.
+pub fn mrp_shadow_stm<const M: usize, const D: usize>(
+    s: &[f64; 3],
+    sdot: &[f64; 3],
+    block: [usize; 3],
+    phi: &mut [[f64; D]; D],
+) -> bool {
+    let () = assert_twice::<M, D>();
+    let n = s[0] * s[0] + s[1] * s[1] + s[2] * s[2];
+    if !(n > 1.0 && n.is_finite()) {
+        return false;
+    }
+    let sd = s[0] * sdot[0] + s[1] * sdot[1] + s[2] * sdot[2];
+    let (n2, n3) = (n * n, n * n * n);
+    let p: [[f64; 3]; 3] = core::array::from_fn(|a| {
+        core::array::from_fn(|b| 2.0 * s[a] * s[b] / n2 - if a == b { 1.0 / n } else { 0.0 })
+    });
+    let r: [[f64; 3]; 3] = core::array::from_fn(|a| {
+        core::array::from_fn(|b| {
+            let diag = if a == b { sd } else { 0.0 };
+            2.0 * (sdot[a] * s[b] + s[a] * sdot[b] + diag) / n2 - 8.0 * s[a] * s[b] * sd / n3
+        })
+    });
+    let rows_s = block.map(|i| phi[i]);
+    let rows_sd = block.map(|i| phi[M + i]);
+    for a in 0..3 {
+        for j in 0..D {
+            let (mut ps, mut psd) = (0.0, 0.0);
+            for b in 0..3 {
+                ps += p[a][b] * rows_s[b][j];
+                psd += r[a][b] * rows_s[b][j] + p[a][b] * rows_sd[b][j];
+            }
+            phi[block[a]][j] = ps;
+            phi[M + block[a]][j] = psd;
+        }
+    }
+    true
+}
+
+/// Compile-time check that `D == 2 * M`.
+const fn assert_twice<const M: usize, const D: usize>() {
+    struct Check<const M: usize, const D: usize>;
+    impl<const M: usize, const D: usize> Check<M, D> {
+        const OK: () = assert!(D == 2 * M, "the state has D = 2M components");
+    }
+    Check::<M, D>::OK
+}

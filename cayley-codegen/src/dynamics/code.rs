@@ -796,6 +796,20 @@ pub(crate) fn emit(
         }
     }
 
+    let (stm_items, jac_impl) = match &jac {
+        Some(j) => {
+            let stm = if opts.stm {
+                let s = super::stm::stm_items(&eqs.g, model, j, opts, &ty, &kmod)?;
+                kernel_items.extend(s.kernels);
+                reports.extend(s.reports);
+                s.items
+            } else {
+                TokenStream::new()
+            };
+            (stm, super::stm::ode_jacobian_impl(&ty, m))
+        }
+        None => (TokenStream::new(), TokenStream::new()),
+    };
     let pfields = fields(&model.params, "Parameter", &ident)?;
     let ifields = fields(&model.inputs, "Input", &ident)?;
     let maps = super::maps::map_items(model, m);
@@ -875,6 +889,8 @@ pub(crate) fn emit(
             #map_forward
         }
 
+        #jac_impl
+        #stm_items
     };
     kernel_items.insert(0, check_pivots_text(m));
     let header = format!("model `{name}` (N = {}, M = {m})", model.n);

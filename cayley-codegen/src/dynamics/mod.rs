@@ -189,6 +189,7 @@ mod factor;
 mod jacobian;
 mod ldlt;
 mod maps;
+mod stm;
 
 use std::collections::HashSet;
 

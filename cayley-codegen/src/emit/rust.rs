@@ -46,6 +46,10 @@ pub struct RustOptions {
     /// sides (read by [`crate::dynamics`]; on by default). They roughly triple a model's
     /// generated code, so a caller that never needs them may turn them off.
     pub jacobians: bool,
+    /// Generate the variational systems `FooWithStm` and `FooLagrangeWithStm` (state transition
+    /// matrix, read by [`crate::dynamics`]; on by default, and only with
+    /// [`RustOptions::jacobians`], whose kernels they call).
+    pub stm: bool,
 }
 
 impl Default for RustOptions {
@@ -56,6 +60,7 @@ impl Default for RustOptions {
             fma: false,
             allow_lints: true,
             jacobians: true,
+            stm: true,
         }
     }
 }

@@ -1,0 +1,458 @@
+//! The variational equations of a model (issue 12): the `OdeJacobian` implementation of the
+//! model type and the systems `FooWithStm` (Cayley state [q; ω]) and `FooLagrangeWithStm`
+//! (Lagrange state [q; q̇]) on z = [y; vec(Φ)], E = D + D², Φ row-major, Φ̇ = F(t, y) Φ.
+//!
+//! - The ẏ part is the model's own `rhs` / `lagrange_rhs` (the same code, so the state part is
+//!   bit-identical to the plain system's), F its `rhs_jacobian` / `lagrange_jacobian`.
+//! - The product F·Φ is one straight-line kernel per system (`rhs_stm_product`,
+//!   `lagrange_stm_product`), built as a program on its own small DAG: F's structural zeros are
+//!   skipped and its constant entries folded (the [0 | I] rows of the Lagrange Jacobian are
+//!   copies of Φ's velocity rows), fused multiply-adds and split into parts like every kernel.
+//! - The state map (only for models with `angles` / `mrp` declarations) carries Φ along:
+//!   Φ ← (∂map/∂y) Φ. The map acts on (q, q̇) — angles wrapped (Jacobian I), MRP blocks
+//!   switched to their shadow sets (Jacobian [[P, 0], [R, P]],
+//!   `cayley_runtime::variational::mrp_shadow_stm`) — and for the Cayley state ω = A(q)⁻¹q̇ is
+//!   recomputed at the mapped q, so there ∂map/∂y = L(y′)⁻¹ · ∂(q′, q̇′)/∂(q, q̇) · L(y) with
+//!   L(y) = ∂(q, q̇)/∂(q, ω) = [[I, 0], [∂(Aω)/∂q, A]], the kinematic rows of `rhs_jacobian`
+//!   (`cayley_to_lagrange_stm`, `lagrange_to_cayley_stm`; A⁻¹ through `omega_from_qdot`).
+//!   Even a bare angle wrap is not the identity on [q; ω]: A(q) is not 2π-periodic.
+
+use proc_macro2::{Ident, Literal, TokenStream};
+use quote::quote;
+
+use crate::emit::rust::{emit_prepared, fma_program, RustOptions};
+use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
+use crate::expr::{Graph, Id, Symbol, SymbolKind};
+use crate::model::SymbolicModel;
+use crate::program::{OpCounts, Program};
+
+use super::code::FunctionReport;
+use super::jacobian::Jacobians;
+use super::DynamicsError;
+
+/// What the STM adds to a model's file.
+pub(super) struct StmItems {
+    /// The product kernels (text for the kernel module).
+    pub(super) kernels: Vec<String>,
+    /// The outer items: the two `…WithStm` types and their impls.
+    pub(super) items: TokenStream,
+    /// The product kernels' reports.
+    pub(super) reports: Vec<FunctionReport>,
+}
+
+const R_PRODUCT: &str = "Φ̇ = F Φ unrolled (F = ∂ẏ/∂y, Φ row-major in z[D..]), F's structural \
+zeros skipped and its constant entries folded";
+
+/// `impl ::cayley_runtime::OdeJacobian<D> for Ty` through `rhs_jacobian`.
+pub(super) fn ode_jacobian_impl(ty: &Ident, m: usize) -> TokenStream {
+    let d = Literal::usize_unsuffixed(2 * m);
+    quote! {
+        impl ::cayley_runtime::OdeJacobian<#d> for #ty {
+            /// ∂ẏ/∂y of the fast right-hand side: [`Self::rhs_jacobian`].
+            fn jacobian(&self, t: f64, y: &[f64; #d], jac: &mut [[f64; #d]; #d]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+                #ty::rhs_jacobian(self, t, y, jac)
+            }
+        }
+    }
+}
+
+/// The product kernel `dzdt[D + i*D + j] = Σ_k F_ik z[D + k*D + j]` of the D × D Jacobian
+/// `entries` (row-major ids on `g`): text, unfused and fused operation counts.
+fn product_kernel(
+    g: &Graph,
+    entries: &[Id],
+    d: usize,
+    name: &str,
+    opts: &RustOptions,
+) -> Result<(String, OpCounts, Option<OpCounts>), String> {
+    let e = d + d * d;
+    let mut pg = Graph::new();
+    let phi: Vec<Id> = (0..d * d)
+        .map(|i| pg.sym(SymbolKind::Aux, "stm_phi", i as u32))
+        .collect();
+    // F's entries on the product graph: None for a structural zero, a constant or a symbol.
+    let f: Vec<Option<Result<f64, Id>>> = entries
+        .iter()
+        .enumerate()
+        .map(|(i, &id)| match g.as_const(id) {
+            Some(c) if c == 0.0 => None,
+            Some(c) => Some(Ok(c)),
+            None => Some(Err(pg.sym(SymbolKind::Aux, "stm_f", i as u32))),
+        })
+        .collect();
+    let mut roots = Vec::with_capacity(d * d);
+    let mut blocks = Vec::with_capacity(d);
+    for i in 0..d {
+        for j in 0..d {
+            let mut terms = Vec::new();
+            for k in 0..d {
+                match f[i * d + k] {
+                    None => {}
+                    Some(Ok(c)) => terms.push((phi[k * d + j], c)),
+                    Some(Err(s)) => terms.push((pg.mul(s, phi[k * d + j]), 1.0)),
+                }
+            }
+            roots.push(pg.linear_combination(0.0, &terms));
+        }
+        blocks.push(OutputBlock {
+            equation: format!("dPhi/dt row {i} = F[{i}] Phi"),
+            targets: (0..d)
+                .map(|j| Access::Index {
+                    base: "dzdt".into(),
+                    index: d + i * d + j,
+                })
+                .collect(),
+        });
+    }
+    let program = Program::build(&pg, &roots);
+    let used = program.inputs();
+    let f_used = used.iter().any(|s| s.name == "stm_f");
+    let (f_name, z_name) = (
+        if f_used { "f" } else { "_f" },
+        if used.iter().any(|s| s.name == "stm_phi") {
+            "z"
+        } else {
+            "_z"
+        },
+    );
+    let mut inputs: Vec<(Symbol, Access)> = (0..d * d)
+        .map(|i| {
+            (
+                Symbol::new(SymbolKind::Aux, "stm_phi", i as u32),
+                Access::Index {
+                    base: z_name.into(),
+                    index: d + i,
+                },
+            )
+        })
+        .collect();
+    inputs.extend((0..d * d).map(|i| {
+        (
+            Symbol::new(SymbolKind::Aux, "stm_f", i as u32),
+            Access::Index2 {
+                base: f_name.into(),
+                row: i / d,
+                col: i % d,
+            },
+        )
+    }));
+    let spec = FunctionSpec {
+        name: name.to_string(),
+        doc: vec![
+            "The variational part of the augmented right-hand side: dz/dt[D..] = F Φ.".into(),
+            String::new(),
+            format!("Route: {R_PRODUCT}."),
+        ],
+        params: vec![
+            Param::input(f_name, ParamType::Matrix(d, d)),
+            Param::input(z_name, ParamType::Array(e)),
+            Param::output("dzdt", ParamType::Array(e)),
+        ],
+        ret: None,
+        blocks,
+        inputs,
+    };
+    let opts = RustOptions {
+        fma: true,
+        public: true,
+        allow_lints: false,
+        ..opts.clone()
+    };
+    let fused = fma_program(&program, &opts);
+    let text = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| e.to_string())?;
+    Ok((text, program.op_counts(), fused.map(|f| f.op_counts())))
+}
+
+/// The product kernels, the `…WithStm` types and their impls.
+pub(super) fn stm_items(
+    g: &Graph,
+    model: &SymbolicModel,
+    jac: &Jacobians,
+    opts: &RustOptions,
+    ty: &Ident,
+    kmod: &Ident,
+) -> Result<StmItems, DynamicsError> {
+    let m = model.q.len();
+    let d = 2 * m;
+    let mut kernels = Vec::new();
+    let mut reports = Vec::new();
+    let rhs_entries: Vec<Id> = jac
+        .rhs_kinematic
+        .iter()
+        .chain(&jac.rhs_dynamic.entries)
+        .copied()
+        .collect();
+    let lag_entries: Vec<Id> = jac
+        .lagrange_kinematic
+        .iter()
+        .chain(&jac.lagrange_dynamic.entries)
+        .copied()
+        .collect();
+    for (name, entries) in [
+        ("rhs_stm_product", &rhs_entries),
+        ("lagrange_stm_product", &lag_entries),
+    ] {
+        let (text, ops, fused) =
+            product_kernel(g, entries, d, name, opts).map_err(|message| DynamicsError::Emit {
+                model: model.name.clone(),
+                function: name.to_string(),
+                message,
+            })?;
+        kernels.push(text);
+        reports.push(FunctionReport {
+            name,
+            route: R_PRODUCT,
+            ops,
+            fused,
+        });
+    }
+    let ident = |s: String| {
+        syn::parse_str::<Ident>(&s).map_err(|_| DynamicsError::InvalidName {
+            model: model.name.clone(),
+            name: s,
+        })
+    };
+    let cayley = ident(format!("{}WithStm", model.name))?;
+    let lagrange = ident(format!("{}LagrangeWithStm", model.name))?;
+    let maps = !(model.angles.is_empty() && model.mrp_blocks.is_empty());
+    let (cayley_map, lagrange_map) = if maps {
+        (cayley_map(model, m), lagrange_map(model, m))
+    } else {
+        (TokenStream::new(), TokenStream::new())
+    };
+    let vis = match model.vis {
+        crate::model::Visibility::Public => quote!(pub),
+        crate::model::Visibility::Crate => quote!(pub(crate)),
+        crate::model::Visibility::Private => quote!(),
+    };
+    let spec = SystemSpec {
+        ty,
+        kmod,
+        m,
+        maps,
+        vis,
+    };
+    let c = spec.system(
+        &cayley,
+        Route {
+            rhs: quote!(rhs),
+            jacobian: quote!(rhs_jacobian),
+            product: quote!(rhs_stm_product),
+            state: "the Cayley state y = [q; ω]",
+            map: cayley_map,
+            map_doc: "`map_state` maps the state by the model's `map_state` and carries Φ \
+                      through the map's Jacobian (see the docs of `map_state`).",
+        },
+    );
+    let l = spec.system(
+        &lagrange,
+        Route {
+            rhs: quote!(lagrange_rhs),
+            jacobian: quote!(lagrange_jacobian),
+            product: quote!(lagrange_stm_product),
+            state: "the Lagrange state y = [q; q̇]",
+            map: lagrange_map,
+            map_doc: "`map_state` maps the state by the model's `lagrange_map_state` and carries \
+                      Φ through the map's Jacobian (see the docs of `map_state`).",
+        },
+    );
+    Ok(StmItems {
+        kernels,
+        items: quote!(#c #l),
+        reports,
+    })
+}
+
+/// The model-wide facts every `…WithStm` type needs.
+struct SystemSpec<'a> {
+    ty: &'a Ident,
+    kmod: &'a Ident,
+    m: usize,
+    maps: bool,
+    /// The model type's visibility (the systems get the same).
+    vis: TokenStream,
+}
+
+/// What differs between the Cayley and the Lagrange system.
+struct Route {
+    rhs: TokenStream,
+    jacobian: TokenStream,
+    product: TokenStream,
+    state: &'static str,
+    map: TokenStream,
+    map_doc: &'static str,
+}
+
+impl SystemSpec<'_> {
+    /// One `…WithStm` type: struct, `new`/`initial`/`state`/`stm`, `OdeSystem<E>`.
+    fn system(&self, name: &Ident, r: Route) -> TokenStream {
+        let (ty, kmod, vis) = (self.ty, self.kmod, &self.vis);
+        let d = 2 * self.m;
+        let (dl, el) = (
+            Literal::usize_unsuffixed(d),
+            Literal::usize_unsuffixed(d + d * d),
+        );
+        let Route {
+            rhs,
+            jacobian,
+            product,
+            state,
+            map,
+            map_doc,
+        } = r;
+        let doc = format!(
+            " The variational equations of [`{ty}`] on {state}: the augmented state z = [y; vec(Φ)] \
+             of length D + D² = {}, Φ = ∂y(t)/∂y(t0) row-major (`z[D + i*D + j]` = Φ_ij), \
+             Φ̇ = F Φ with F = [`{ty}::{jacobian}`]. The ẏ part is [`{ty}::{rhs}`] itself \
+             (bit-identical to the plain system); F Φ is unrolled with F's structural zeros \
+             skipped. Same layout and associated functions as `cayley_runtime::Variational`.",
+            d + d * d
+        );
+        let map_doc = if self.maps {
+            format!(" {map_doc}")
+        } else {
+            " The model declares no state map, so neither does this system.".to_string()
+        };
+        let var = quote!(::cayley_runtime::Variational::<#ty, #dl, #el>);
+        let vmod = quote!(::cayley_runtime::variational);
+        quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #map_doc]
+            #[derive(Debug, Clone, Copy, PartialEq, Default)]
+            #vis struct #name {
+                /// The state-only system.
+                pub system: #ty,
+            }
+
+            impl #name {
+                /// The variational system of `system`.
+                pub fn new(system: #ty) -> Self {
+                    Self { system }
+                }
+
+                /// The augmented initial state [y0; vec(I)]: Φ(t0, t0) = I.
+                pub fn initial(y0: &[f64; #dl]) -> [f64; #el] {
+                    #var::initial(y0)
+                }
+
+                /// The state part y of an augmented state.
+                pub fn state(z: &[f64; #el]) -> [f64; #dl] {
+                    #var::state(z)
+                }
+
+                /// The state transition matrix Φ of an augmented state (row i = ∂y_i(t)/∂y(t0)).
+                pub fn stm(z: &[f64; #el]) -> [[f64; #dl]; #dl] {
+                    #var::stm(z)
+                }
+            }
+
+            impl ::cayley_runtime::OdeSystem<#el> for #name {
+                /// ẏ by the model's own right-hand side, Φ̇ = F Φ by the unrolled product.
+                fn rhs(&self, t: f64, z: &[f64; #el], dzdt: &mut [f64; #el]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+                    let y = Self::state(z);
+                    let mut dy = [0.0; #dl];
+                    self.system.#rhs(t, &y, &mut dy)?;
+                    let mut f = [[0.0; #dl]; #dl];
+                    self.system.#jacobian(t, &y, &mut f)?;
+                    #kmod::#product(&f, z, dzdt);
+                    #vmod::write_state(&dy, dzdt);
+                    Ok(())
+                }
+                #map
+            }
+        }
+    }
+}
+
+/// `map_state` of `FooWithStm`: the model's map, Φ carried through its Jacobian.
+fn cayley_map(model: &SymbolicModel, m: usize) -> TokenStream {
+    let ml = Literal::usize_unsuffixed(m);
+    let dl = Literal::usize_unsuffixed(2 * m);
+    let el = Literal::usize_unsuffixed(2 * m + 4 * m * m);
+    let vmod = quote!(::cayley_runtime::variational);
+    let q_in = (0..m).map(Literal::usize_unsuffixed);
+    let w_in = (m..2 * m).map(Literal::usize_unsuffixed);
+    let q1_in = (0..m).map(Literal::usize_unsuffixed);
+    // q̇ at the old state, for the MRP blocks' switch Jacobians.
+    let qd0 = if model.mrp_blocks.is_empty() {
+        quote!()
+    } else {
+        quote! {
+            let q0 = [#(y0[#q_in]),*];
+            let w0 = [#(y0[#w_in]),*];
+            let qd0 = self.system.qdot_from_omega(&q0, &w0);
+        }
+    };
+    let blocks = model.mrp_blocks.iter().map(|b| {
+        let [a, b2, c] = b.map(Literal::usize_unsuffixed);
+        quote! {
+            #vmod::mrp_shadow_stm::<#ml, #dl>(&[q0[#a], q0[#b2], q0[#c]], &[qd0[#a], qd0[#b2], qd0[#c]], [#a, #b2, #c], &mut phi);
+        }
+    });
+    quote! {
+        /// The model's [state map](::cayley_runtime::OdeSystem::map_state) on the state part,
+        /// and Φ ← (∂map/∂y) Φ: Φ turned into Φ of [q; q̇] through the kinematic rows of
+        /// `rhs_jacobian` at the old state, through the chart change of (q, q̇) (angles: the
+        /// identity; each switched MRP block: the shadow set's Jacobian), and back to [q; ω]
+        /// at the mapped state (A⁻¹ by `omega_from_qdot`). Maps nothing if a Jacobian cannot be
+        /// evaluated (never at a state an integrator accepted).
+        fn map_state(&self, t: f64, z: &mut [f64; #el]) -> bool {
+            let y0 = Self::state(z);
+            let mut y1 = y0;
+            if !self.system.map_state(t, &mut y1) {
+                return false;
+            }
+            let mut f0 = [[0.0; #dl]; #dl];
+            let mut f1 = [[0.0; #dl]; #dl];
+            if self.system.rhs_jacobian(t, &y0, &mut f0).is_err()
+                || self.system.rhs_jacobian(t, &y1, &mut f1).is_err()
+            {
+                return false;
+            }
+            let q1 = [#(y1[#q1_in]),*];
+            #qd0
+            let mut phi = Self::stm(z);
+            #vmod::cayley_to_lagrange_stm::<#ml, #dl>(&f0, &mut phi);
+            #(#blocks)*
+            #vmod::lagrange_to_cayley_stm::<#ml, #dl>(&f1, |v| self.system.omega_from_qdot(&q1, v), &mut phi);
+            *z = #vmod::pack(&y1, &phi);
+            true
+        }
+    }
+}
+
+/// `map_state` of `FooLagrangeWithStm`: `lagrange_map_state`, Φ carried through its Jacobian.
+fn lagrange_map(model: &SymbolicModel, m: usize) -> TokenStream {
+    let ml = Literal::usize_unsuffixed(m);
+    let dl = Literal::usize_unsuffixed(2 * m);
+    let el = Literal::usize_unsuffixed(2 * m + 4 * m * m);
+    let vmod = quote!(::cayley_runtime::variational);
+    let blocks = model.mrp_blocks.iter().map(|b| {
+        let [a, b2, c] = b.map(Literal::usize_unsuffixed);
+        let [av, bv, cv] = b.map(|i| Literal::usize_unsuffixed(m + i));
+        quote! {
+            #vmod::mrp_shadow_stm::<#ml, #dl>(&[y0[#a], y0[#b2], y0[#c]], &[y0[#av], y0[#bv], y0[#cv]], [#a, #b2, #c], &mut phi);
+        }
+    });
+    let phi_mut = if model.mrp_blocks.is_empty() {
+        quote!()
+    } else {
+        quote!(mut)
+    };
+    quote! {
+        /// The model's `lagrange_map_state` on the state part, and Φ ← (∂map/∂y) Φ (angles:
+        /// the identity; each switched MRP block: the shadow set's Jacobian on its s and ṡ rows).
+        fn map_state(&self, t: f64, z: &mut [f64; #el]) -> bool {
+            let y0 = Self::state(z);
+            let mut y1 = y0;
+            if !self.system.lagrange_map_state(t, &mut y1) {
+                return false;
+            }
+            let #phi_mut phi = Self::stm(z);
+            #(#blocks)*
+            *z = #vmod::pack(&y1, &phi);
+            true
+        }
+    }
+}
