@@ -6,7 +6,9 @@
 //!   `solve_with` + sink API) of the generated Cayley-form spacecraft, and of the hand-written
 //!   traditional equations, allocates nothing after set-up;
 //! - so do one orbit of DOP853 (with dense output) and of RK4, and an `ode45` orbit that locates
-//!   events (the equator crossings; the event function is boxed at set-up, outside the count).
+//!   events (the equator crossings; the event function is boxed at set-up, outside the count);
+//! - and one orbit of the generated variational system `SpacecraftWithStm` (state and the 12×12
+//!   state transition matrix, 156 components; error control on the state), issue 12.
 //!
 //! The allocator counts per thread (the test harness runs tests on several threads), and a
 //! positive control checks that it does see an allocation made in the counted region, so a zero
@@ -270,4 +272,29 @@ fn event_location_over_one_orbit_allocates_nothing() {
         "descending node at {t1}, expected {}",
         0.5 * period
     );
+}
+
+#[test]
+fn one_orbit_with_the_state_transition_matrix_allocates_nothing() {
+    use cayley_models::generated::spacecraft::SpacecraftWithStm;
+    use cayley_runtime::ode::ErrorControl;
+    let m = Spacecraft::new(&SpacecraftParams::default()).unwrap();
+    let sys = SpacecraftWithStm::new(m.generated());
+    let z0 = SpacecraftWithStm::initial(&m.to_cayley(&m.initial));
+    let mut opts = Options::with_tolerances(1e-10, 1e-10);
+    opts.error_control = ErrorControl::First(12);
+    let mut stepper = Ode45::new(&sys, 0.0, m.orbit_period(), z0, &opts).expect("set-up");
+    let mut points = 0usize;
+    let mut last = [0.0; 156];
+    let mut sink = |_t: f64, z: &[f64; 156]| {
+        points += 1;
+        last = *z;
+    };
+    let (summary, n) =
+        count(|| solve_with(&mut stepper, OutputMode::Refine(4), &mut [], &mut sink));
+    summary.expect("one orbit with the STM");
+    assert_eq!(n, 0, "one orbit with the STM: {n} allocations");
+    // The state takes the state-only run's 247 steps (error control on the state alone).
+    assert_eq!(points, 4 * 247 + 1);
+    assert!(last[12..].iter().all(|v| v.is_finite()));
 }

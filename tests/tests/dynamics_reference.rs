@@ -9,8 +9,12 @@
 //! The reference models below are written independently of `tests/build.rs` (nalgebra over
 //! num-dual scalars, the same physics formulas); every derivative in the reference comes from
 //! dual numbers, every derivative in the generated code from symbolic differentiation.
+//!
+//! The Jacobians are tested in `jacobian_support/`, the state transition matrices of the
+//! generated `…WithStm` systems in `stm_support/`.
 
 mod jacobian_support;
+mod stm_support;
 
 #[allow(dead_code)]
 mod random3 {

@@ -4,6 +4,12 @@
 //! the body rate of an independent B(s)), the energy is unchanged, mapping again does nothing,
 //! the fictitious coordinates of a padded model are left alone, and both the Lagrange and the
 //! Cayley right-hand sides give the same physical acceleration at the mapped state.
+//!
+//! The variational systems `…WithStm` / `…LagrangeWithStm` (issue 12) carry Φ through the map:
+//! Φ ← (∂map/∂y) Φ, with ∂map/∂y checked against central differences of the model's own
+//! `map_state` / `lagrange_map_state` (1e-7 relative; steps of 1e-6 stay inside one branch of
+//! the map). On the Cayley state even a bare angle wrap is not the identity (A(q) is not
+//! 2π-periodic), which the test also shows.
 
 use cayley_macros::cayley_model;
 use cayley_runtime::OdeSystem;
@@ -323,4 +329,132 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
 
 fn concat(a: &[f64; 6], b: &[f64; 6]) -> [f64; 12] {
     std::array::from_fn(|i| if i < 6 { a[i] } else { b[i - 6] })
+}
+
+/// ∂map/∂y by central differences of `map` (which must map every perturbed state), times `phi0`.
+fn map_jacobian_times<const D: usize>(
+    map: impl Fn(&mut [f64; D]) -> bool,
+    y: &[f64; D],
+    phi0: &[[f64; D]; D],
+) -> [[f64; D]; D] {
+    let mut jm = [[0.0; D]; D];
+    for j in 0..D {
+        let h = 1e-6 * y[j].abs().max(0.1);
+        let (mut yp, mut ym) = (*y, *y);
+        yp[j] += h;
+        ym[j] -= h;
+        assert!(
+            map(&mut yp) && map(&mut ym),
+            "a perturbed state was not mapped"
+        );
+        for i in 0..D {
+            jm[i][j] = (yp[i] - ym[i]) / (2.0 * h);
+        }
+    }
+    std::array::from_fn(|i| std::array::from_fn(|j| (0..D).map(|k| jm[i][k] * phi0[k][j]).sum()))
+}
+
+macro_rules! check_stm_map {
+    ($what:expr, $stm:ty, $sys:expr, $map:expr, $y:expr, $d:literal, $e:literal, $rng:expr) => {{
+        let y: [f64; $d] = $y;
+        let phi0: [[f64; $d]; $d] =
+            std::array::from_fn(|_| std::array::from_fn(|_| $rng.gen_range(-1.0..1.0)));
+        let want = map_jacobian_times(|s: &mut [f64; $d]| $map(s), &y, &phi0);
+        let mut z: [f64; $e] = cayley_runtime::variational::pack(&y, &phi0);
+        let mut y1 = y;
+        assert!($map(&mut y1));
+        assert!(OdeSystem::map_state(&<$stm>::new($sys), 0.0, &mut z));
+        assert_eq!(<$stm>::state(&z), y1, "{}: state part", $what);
+        let got = <$stm>::stm(&z);
+        let flat = |m: &[[f64; $d]; $d]| m.iter().flatten().copied().collect::<Vec<_>>();
+        let r = rel(&flat(&got), &flat(&want));
+        assert!(
+            r < 1e-7,
+            "{}: Φ after the map vs differences, relative {r:e}",
+            $what
+        );
+        rel(&flat(&got), &flat(&phi0))
+    }};
+}
+
+#[test]
+fn stm_systems_carry_phi_through_the_state_maps() {
+    let mut rng = ChaCha8Rng::seed_from_u64(17);
+    let (p, m) = (pendulum(), mrp_wheel());
+    for case in 0..6 {
+        // Pendulum: both angles outside (−π, π], away from the branch points.
+        let th = [4.0 + 0.1 * case as f64, -7.5 + 0.2 * case as f64];
+        let w: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let y = [th[0], th[1], 0.0, w[0], w[1], w[2]];
+        let moved = check_stm_map!(
+            "pendulum, Cayley",
+            Pendulum2WithStm,
+            p,
+            |s: &mut [f64; 6]| p.map_state(0.0, s),
+            y,
+            6,
+            42,
+            rng
+        );
+        // A bare angle wrap is not the identity on [q; ω].
+        assert!(
+            moved > 1e-3,
+            "pendulum: Φ unchanged by the wrap ({moved:e})"
+        );
+        let qd = p.qdot_from_omega(&[y[0], y[1], y[2]], &[y[3], y[4], y[5]]);
+        let yl = [th[0], th[1], 0.0, qd[0], qd[1], qd[2]];
+        let moved = check_stm_map!(
+            "pendulum, Lagrange",
+            Pendulum2LagrangeWithStm,
+            p,
+            |s: &mut [f64; 6]| p.lagrange_map_state(0.0, s),
+            yl,
+            6,
+            42,
+            rng
+        );
+        assert_eq!(moved, 0.0, "an angle wrap of [q; q̇] is the identity");
+
+        // MRP wheel: |s| in 1.2..3 (switched), the wheel angle outside (−π, π].
+        let r = rng.gen_range(1.2..3.0);
+        let dir: [f64; 3] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let len = (dir[0] * dir[0] + dir[1] * dir[1] + dir[2] * dir[2]).sqrt();
+        let w: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        let q = [
+            r * dir[0] / len,
+            r * dir[1] / len,
+            r * dir[2] / len,
+            5.0,
+            0.0,
+            0.0,
+        ];
+        let y = concat(&q, &w);
+        check_stm_map!(
+            "mrp wheel, Cayley",
+            MrpWheelWithStm,
+            m,
+            |s: &mut [f64; 12]| m.map_state(0.0, s),
+            y,
+            12,
+            156,
+            rng
+        );
+        let qd = m.qdot_from_omega(&q, &w);
+        check_stm_map!(
+            "mrp wheel, Lagrange",
+            MrpWheelLagrangeWithStm,
+            m,
+            |s: &mut [f64; 12]| m.lagrange_map_state(0.0, s),
+            concat(&q, &qd),
+            12,
+            156,
+            rng
+        );
+    }
+    // Inside the charts nothing is mapped, Φ included.
+    let mut z =
+        MrpWheelWithStm::initial(&[0.1, 0.2, 0.3, 0.5, 0.0, 0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]);
+    let z0 = z;
+    assert!(!OdeSystem::map_state(&MrpWheelWithStm::new(m), 0.0, &mut z));
+    assert_eq!(z, z0);
 }
