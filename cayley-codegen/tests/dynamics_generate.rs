@@ -123,6 +123,43 @@ fn jacobians_are_generated_by_default_and_can_be_left_out() {
 }
 
 #[test]
+fn stm_systems_are_generated_by_default_and_can_be_left_out() {
+    let with = generate(&model()).unwrap();
+    for item in [
+        "pub struct BeadWithStm",
+        "pub struct BeadLagrangeWithStm",
+        "impl ::cayley_runtime::OdeSystem<42> for BeadWithStm",
+        "impl ::cayley_runtime::OdeJacobian<6> for Bead",
+        "fn rhs_stm_product(",
+        "fn lagrange_stm_product(",
+    ] {
+        assert!(with.code.contains(item), "{item} not generated");
+    }
+    assert!(with.ops("rhs_stm_product").is_some());
+    // `stm(false)` leaves out the systems only; `jacobians(false)` leaves out both.
+    for opts in [
+        RustOptions {
+            stm: false,
+            ..RustOptions::default()
+        },
+        RustOptions {
+            jacobians: false,
+            ..RustOptions::default()
+        },
+    ] {
+        let without = generate_with(&model(), &opts).unwrap();
+        assert!(!without.code.contains("WithStm"), "STM generated anyway");
+        assert!(!without.code.contains("stm_product"));
+        assert!(without.ops("rhs_stm_product").is_none());
+        assert_eq!(
+            without.code.contains("OdeJacobian"),
+            opts.jacobians,
+            "OdeJacobian follows the Jacobians"
+        );
+    }
+}
+
+#[test]
 fn wrong_shapes_are_typed_errors() {
     let mut m = model();
     m.j = Matrix::zeros(&mut m.graph, 3, 2);

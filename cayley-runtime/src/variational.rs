@@ -168,6 +168,8 @@ pub fn cayley_to_lagrange_stm<const M: usize, const D: usize>(
 /// into Φ of [q; ω], rows M..2M solved from A(q) Φ_ω = Φ_q̇ − ∂(A(q)ω)/∂q Φ_q, with `kinematic`
 /// the kinematic rows of `rhs_jacobian` at that point and `a_inverse(v) = A(q)⁻¹ v` (the
 /// model's `omega_from_qdot` at its q).
+// Column j runs through several rows of Φ at once; iterators would obscure it.
+#[allow(clippy::needless_range_loop)]
 pub fn lagrange_to_cayley_stm<const M: usize, const D: usize>(
     kinematic: &[[f64; D]; D],
     a_inverse: impl Fn(&[f64; M]) -> [f64; M],
@@ -191,6 +193,8 @@ pub fn lagrange_to_cayley_stm<const M: usize, const D: usize>(
 /// are multiplied by the switch's Jacobian ∂(s′, ṡ′)/∂(s, ṡ) = [[P, 0], [R, P]] with
 /// P = 2ssᵀ/|s|⁴ − I/|s|² and R_ab = 2(ṡ_a s_b + s_a ṡ_b + δ_ab s·ṡ)/|s|⁴ − 8 s_a s_b (s·ṡ)/|s|⁶,
 /// `s`, `sdot` taken before the switch. Returns whether it applied.
+// Column j runs through several rows of Φ at once; iterators would obscure it.
+#[allow(clippy::needless_range_loop)]
 pub fn mrp_shadow_stm<const M: usize, const D: usize>(
     s: &[f64; 3],
     sdot: &[f64; 3],

@@ -133,8 +133,10 @@ fn first_d_error_control_reproduces_the_state_only_steps() {
 #[test]
 fn invalid_error_control_is_an_option_error() {
     for n in [0, 3, 100] {
-        let mut opts = Options::<2>::default();
-        opts.error_control = ErrorControl::First(n);
+        let opts = Options::<2> {
+            error_control: ErrorControl::First(n),
+            ..Options::default()
+        };
         for r in [
             ode45(&Duffing, 0.0, 1.0, [1.0, 0.0], &opts),
             dop853(&Duffing, 0.0, 1.0, [1.0, 0.0], &opts),
@@ -147,8 +149,10 @@ fn invalid_error_control_is_an_option_error() {
             }
         }
     }
-    let mut ok = Options::<2>::default();
-    ok.error_control = ErrorControl::First(2);
+    let ok = Options::<2> {
+        error_control: ErrorControl::First(2),
+        ..Options::default()
+    };
     assert!(ode45(&Duffing, 0.0, 1.0, [1.0, 0.0], &ok).is_ok());
 }
 

@@ -796,30 +796,14 @@ pub(crate) fn emit(
         }
     }
 
-    let (stm_items, jac_impl) = match &jac {
-        Some(j) => {
-            let stm = if opts.stm {
-                let s = super::stm::stm_items(&eqs.g, model, j, opts, &ty, &kmod)?;
-                kernel_items.extend(s.kernels);
-                reports.extend(s.reports);
-                s.items
-            } else {
-                TokenStream::new()
-            };
-            (stm, super::stm::ode_jacobian_impl(&ty, m))
-        }
-        None => (TokenStream::new(), TokenStream::new()),
-    };
+    let stm_items = super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&ty, &kmod))?
+        .into_parts(&mut kernel_items, &mut reports);
     let pfields = fields(&model.params, "Parameter", &ident)?;
     let ifields = fields(&model.inputs, "Input", &ident)?;
     let maps = super::maps::map_items(model, m);
     let (map_docs, map_consts, map_methods, map_forward) =
         (maps.docs, maps.consts, maps.methods, maps.forward);
-    let vis = match model.vis {
-        crate::model::Visibility::Public => quote!(pub),
-        crate::model::Visibility::Crate => quote!(pub(crate)),
-        crate::model::Visibility::Private => quote!(),
-    };
+    let vis = super::stm::visibility(model);
     let docs: Vec<TokenStream> = model
         .docs
         .iter()
@@ -889,7 +873,6 @@ pub(crate) fn emit(
             #map_forward
         }
 
-        #jac_impl
         #stm_items
     };
     kernel_items.insert(0, check_pivots_text(m));

@@ -126,6 +126,17 @@
 //! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
 //! central differences of the generated right-hand sides (1e-7).
 //!
+//! **Variational equations** (`dynamics/stm.rs`, issue 12; with the Jacobians and
+//! [`RustOptions::stm`], on by default). `impl ::cayley_runtime::OdeJacobian<2M> for Foo`
+//! (through `rhs_jacobian`), and `FooWithStm` / `FooLagrangeWithStm` implementing
+//! `OdeSystem<2M + 4M²>` on z = [y; vec(Φ)] (Φ row-major, the layout of
+//! `cayley_runtime::Variational`): ẏ by `rhs` / `lagrange_rhs` themselves (bit-identical to the
+//! plain system), Φ̇ = FΦ by one unrolled kernel (`rhs_stm_product`, `lagrange_stm_product`;
+//! F's structural zeros skipped, constant entries folded), and a `map_state` that carries Φ
+//! through ∂map/∂y. Tests: `tests/tests/stm_support/` (differences of the flow, composition,
+//! Liouville, the generic `Variational`, `ErrorControl::First(D)` bit-identical),
+//! `tests/tests/state_maps.rs` (∂map/∂y against differences), `alloc_one_orbit.rs`.
+//!
 //! **Symmetry of J.** J must be symmetric; the generator reads its lower triangle everywhere (the
 //! upper one is mirrored from it), so a model whose J is built as BᵀJ'B pays for half of it.
 //!

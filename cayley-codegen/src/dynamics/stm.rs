@@ -40,11 +40,63 @@ pub(super) struct StmItems {
     pub(super) reports: Vec<FunctionReport>,
 }
 
+impl StmItems {
+    /// Appends the kernels and reports to the file's and returns the outer items.
+    pub(super) fn into_parts(
+        self,
+        kernels: &mut Vec<String>,
+        reports: &mut Vec<FunctionReport>,
+    ) -> TokenStream {
+        kernels.extend(self.kernels);
+        reports.extend(self.reports);
+        self.items
+    }
+}
+
+/// The model type's visibility as tokens (`pub`, `pub(crate)` or nothing).
+pub(super) fn visibility(model: &SymbolicModel) -> TokenStream {
+    match model.vis {
+        crate::model::Visibility::Public => quote!(pub),
+        crate::model::Visibility::Crate => quote!(pub(crate)),
+        crate::model::Visibility::Private => quote!(),
+    }
+}
+
 const R_PRODUCT: &str = "Φ̇ = F Φ unrolled (F = ∂ẏ/∂y, Φ row-major in z[D..]), F's structural \
 zeros skipped and its constant entries folded";
 
+/// Everything the Jacobians and the STM add to a model's file: with the Jacobians, the
+/// `OdeJacobian` impl and (with [`RustOptions::stm`]) [`stm_items`]; nothing without them.
+pub(super) fn model_items(
+    g: &Graph,
+    model: &SymbolicModel,
+    jac: Option<&Jacobians>,
+    opts: &RustOptions,
+    (ty, kmod): (&Ident, &Ident),
+) -> Result<StmItems, DynamicsError> {
+    let Some(jac) = jac else {
+        return Ok(StmItems {
+            kernels: Vec::new(),
+            items: TokenStream::new(),
+            reports: Vec::new(),
+        });
+    };
+    let jac_impl = ode_jacobian_impl(ty, model.q.len());
+    if !opts.stm {
+        return Ok(StmItems {
+            kernels: Vec::new(),
+            items: jac_impl,
+            reports: Vec::new(),
+        });
+    }
+    let mut items = stm_items(g, model, jac, opts, ty, kmod)?;
+    let stm = items.items;
+    items.items = quote!(#jac_impl #stm);
+    Ok(items)
+}
+
 /// `impl ::cayley_runtime::OdeJacobian<D> for Ty` through `rhs_jacobian`.
-pub(super) fn ode_jacobian_impl(ty: &Ident, m: usize) -> TokenStream {
+fn ode_jacobian_impl(ty: &Ident, m: usize) -> TokenStream {
     let d = Literal::usize_unsuffixed(2 * m);
     quote! {
         impl ::cayley_runtime::OdeJacobian<#d> for #ty {
@@ -75,7 +127,7 @@ fn product_kernel(
         .iter()
         .enumerate()
         .map(|(i, &id)| match g.as_const(id) {
-            Some(c) if c == 0.0 => None,
+            Some(0.0) => None,
             Some(c) => Some(Ok(c)),
             None => Some(Err(pg.sym(SymbolKind::Aux, "stm_f", i as u32))),
         })
@@ -164,7 +216,7 @@ fn product_kernel(
 }
 
 /// The product kernels, the `…WithStm` types and their impls.
-pub(super) fn stm_items(
+fn stm_items(
     g: &Graph,
     model: &SymbolicModel,
     jac: &Jacobians,
@@ -220,11 +272,7 @@ pub(super) fn stm_items(
     } else {
         (TokenStream::new(), TokenStream::new())
     };
-    let vis = match model.vis {
-        crate::model::Visibility::Public => quote!(pub),
-        crate::model::Visibility::Crate => quote!(pub(crate)),
-        crate::model::Visibility::Private => quote!(),
-    };
+    let vis = visibility(model);
     let spec = SystemSpec {
         ty,
         kmod,
