@@ -14,7 +14,8 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use cayley_codegen::dynamics::generate;
+use cayley_codegen::dynamics::generate_with;
+use cayley_codegen::emit::rust::RustOptions;
 use cayley_codegen::expr::{Graph, Id, SymbolKind};
 use cayley_codegen::linalg::Matrix;
 use cayley_codegen::model::{Decl, Shape, SymbolicModel, Visibility};
@@ -445,8 +446,14 @@ fn main() {
         ("padded2", padded2()),
         ("free5", free5()),
     ] {
+        // free5 (N = 5) checks the right-hand side only: its Jacobians and STM kernels, which
+        // no test uses, would be a third of the generated lines to compile.
+        let opts = RustOptions {
+            jacobians: file != "free5",
+            ..RustOptions::default()
+        };
         let start = std::time::Instant::now();
-        let gen = generate(&model).unwrap_or_else(|e| panic!("generating {file}: {e}"));
+        let gen = generate_with(&model, &opts).unwrap_or_else(|e| panic!("generating {file}: {e}"));
         let secs = start.elapsed().as_secs_f64();
         let code = &gen.code;
         std::fs::write(out.join(format!("{file}.rs")), code).expect("write generated code");

@@ -23,3 +23,4 @@ mod reference_kinematics;
 mod reference_rereference;
 mod reference_rigid_body;
 mod reference_table2;
+mod variational;
