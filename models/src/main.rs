@@ -12,6 +12,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 use cayley_models::bench::{self, BenchModel};
+use cayley_models::covariance;
 use cayley_models::error::num;
 use cayley_models::outdir::OutputDir;
 use cayley_models::output::{self, Recorder, RunInfo};
@@ -81,6 +82,22 @@ enum Command {
         /// Exit 0 even when the conserved quantities say the result diverged.
         #[arg(long)]
         allow_divergence: bool,
+        /// Also propagate the state transition matrix Φ of the Cayley state and write
+        /// DIR/stm.csv (t, then Φ row-major, `phi_i_j`).
+        #[arg(long)]
+        stm: bool,
+    },
+    /// Print the Jacobian ∂ẏ/∂y of the generated Cayley-form right-hand side at the state the
+    /// scenario reaches at time T (text table, or JSON with --json).
+    Linearize {
+        /// A built-in scenario (`spacecraft`, `wheels`, `translation`) or a scenario file.
+        scenario: String,
+        /// The time, s, within [0, duration] (default 0).
+        #[arg(long, value_name = "T", allow_hyphen_values = true)]
+        at: Option<f64>,
+        /// Print one JSON object instead of a table.
+        #[arg(long)]
+        json: bool,
     },
     /// Integrate a scenario in both formulations and print the largest differences in q and ω at
     /// the output times (101 evenly spaced times unless --times or the file gives them).
@@ -190,8 +207,11 @@ fn simulate(
     formulation: Formulation,
     out: Option<&Path>,
     allow_divergence: bool,
+    stm: bool,
 ) -> Result<(), Failure> {
     let sc = scenario(run)?;
+    let generated = formulation == Formulation::Cayley && run.cayley_impl == CayleyImpl::Generated;
+    covariance::check_run(&sc, generated, stm).map_err(input_error)?;
     let mut dir = match out {
         Some(d) => Some(OutputDir::prepare(d).map_err(|e| input_error(format!("--out {e}")))?),
         None => None,
@@ -223,6 +243,12 @@ fn simulate(
     let summary = output::summary(&rec, &info, &sc);
     let figures = rec.finish(stats.state_maps).map_err(write_failed)?;
     if let Some(mut d) = dir {
+        if stm || sc.covariance.is_some() {
+            covariance::write_outputs(&sc, &mut d, stm).map_err(|e| match e {
+                RunError::Output(e) => write_failed(e),
+                e => Failure::from(e),
+            })?;
+        }
         output::write_rest(&mut d, &summary, &figures).map_err(write_failed)?;
         d.commit().map_err(write_failed)?;
     }
@@ -280,6 +306,26 @@ fn compare(run: &RunArgs) -> Result<(), Failure> {
     Ok(())
 }
 
+/// `cayley linearize`: the Cayley-form Jacobian at a time of the run.
+fn linearize(name: &str, at: Option<f64>, json: bool) -> Result<(), Failure> {
+    let sc = scenario(&RunArgs {
+        scenario: name.to_string(),
+        method: None,
+        rtol: None,
+        atol: None,
+        step: None,
+        times: None,
+        cayley_impl: CayleyImpl::Generated,
+    })?;
+    let lin = cayley_models::linearize::linearize(&sc, at)?;
+    if json {
+        println!("{}", lin.to_json());
+    } else {
+        print!("{}", lin.to_table());
+    }
+    Ok(())
+}
+
 fn run(cli: Cli) -> Result<(), Failure> {
     let command = cli.command.unwrap_or(Command::Simulate {
         run: RunArgs {
@@ -294,6 +340,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
         formulation: Formulation::Cayley,
         out: Some(PathBuf::from("out")),
         allow_divergence: false,
+        stm: false,
     });
     match command {
         Command::Simulate {
@@ -301,7 +348,9 @@ fn run(cli: Cli) -> Result<(), Failure> {
             formulation,
             out,
             allow_divergence,
-        } => simulate(&run, formulation, out.as_deref(), allow_divergence),
+            stm,
+        } => simulate(&run, formulation, out.as_deref(), allow_divergence, stm),
+        Command::Linearize { scenario, at, json } => linearize(&scenario, at, json),
         Command::Compare { run } => compare(&run),
         Command::Bench { model, json, time } => {
             if !(time.is_finite() && time >= 0.01) {

@@ -169,6 +169,7 @@ fn eye_plus<D: DualNum<f64> + Copy>(q: &M4<D>, sign: f64) -> M4<D> {
 
 /// X = (I + Q)⁻¹ B by Gaussian elimination without pivoting (see the module docs: every leading
 /// principal minor of I + Q is at least 1).
+#[allow(clippy::needless_range_loop)] // index-based elimination reads as the algorithm
 fn solve_i_plus_q<D: DualNum<f64> + Copy>(q: &M4<D>, b: &M4<D>) -> M4<D> {
     let mut a = eye_plus(q, 1.0);
     let mut x = *b;
@@ -177,10 +178,10 @@ fn solve_i_plus_q<D: DualNum<f64> + Copy>(q: &M4<D>, b: &M4<D>) -> M4<D> {
         for i in k + 1..4 {
             let f = a[i][k] * inv;
             for j in k..4 {
-                a[i][j] = a[i][j] - f * a[k][j];
+                a[i][j] -= f * a[k][j];
             }
             for j in 0..4 {
-                x[i][j] = x[i][j] - f * x[k][j];
+                x[i][j] -= f * x[k][j];
             }
         }
     }
@@ -189,7 +190,7 @@ fn solve_i_plus_q<D: DualNum<f64> + Copy>(q: &M4<D>, b: &M4<D>) -> M4<D> {
         for j in 0..4 {
             let mut s = x[k][j];
             for l in k + 1..4 {
-                s = s - a[k][l] * x[l][j];
+                s -= a[k][l] * x[l][j];
             }
             x[k][j] = s * inv;
         }

@@ -18,6 +18,8 @@
 //! [wheels]                        # see WheelsParams (only in a wheels scenario); its
 //!                                 # `attitude = "crp" | "mrp"` picks the model (CRP default)
 //! [translation]                   # see TranslationParams (only in a translation scenario)
+//! [covariance]                    # optional: `sigma = [...]` or `matrix = [[...]]`, the initial
+//!                                 # covariance in traditional coordinates (crate::covariance)
 //! ```
 //!
 //! Errors are one line: a parse error carries the file, line and column and the serde message
@@ -175,6 +177,7 @@ struct ScenarioFile {
     spacecraft: Option<toml::Spanned<SpacecraftParams>>,
     wheels: Option<toml::Spanned<WheelsParams>>,
     translation: Option<toml::Spanned<TranslationParams>>,
+    covariance: Option<crate::covariance::CovarianceSettings>,
 }
 
 /// A complete, validated scenario.
@@ -194,6 +197,9 @@ pub struct Scenario {
     pub wheels: WheelsParams,
     /// Translation parameters.
     pub translation: TranslationParams,
+    /// The initial covariance of the traditional state (`[covariance]`, optional; see
+    /// [`crate::covariance`]).
+    pub covariance: Option<crate::covariance::CovarianceSettings>,
 }
 
 /// Why a scenario could not be loaded.
@@ -243,6 +249,7 @@ impl Scenario {
             spacecraft,
             wheels: WheelsParams::default(),
             translation: TranslationParams::default(),
+            covariance: None,
         }
     }
 
@@ -265,6 +272,7 @@ impl Scenario {
         let mut sc = Scenario::builtin(file.model);
         sc.integrator = file.integrator;
         sc.output = file.output;
+        sc.covariance = file.covariance;
         // A section for another model would be ignored: reject it, located at its header.
         let foreign = |kind: ModelKind, span: Option<std::ops::Range<usize>>| match span {
             Some(span) if kind != file.model => {
@@ -337,6 +345,7 @@ impl Scenario {
         }
         self.validate_integrator()?;
         self.validate_output()?;
+        crate::covariance::initial_covariance(self)?;
         match self.model {
             ModelKind::Spacecraft => Spacecraft::new(&self.spacecraft).map(|_| ()),
             ModelKind::Wheels => match self.wheels.attitude {
