@@ -869,3 +869,449 @@ fn the_attitude_keys_must_match_the_chosen_parameters() {
         "s.toml:3:12: wheels.attitude: unknown variant `euler`",
     );
 }
+
+// ---- issue 12: --stm, [covariance], linearize ----
+
+/// The header and the rows of a CSV file.
+fn read_csv(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().unwrap().split(',').map(String::from).collect();
+    let rows = lines
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    (header, rows)
+}
+
+#[test]
+fn stm_csv_starts_with_the_identity_at_the_trajectory_times() {
+    // ode45 with Refine output: the STM run controls the error of the state alone, so it takes
+    // the steps of the trajectory's run and its rows are at the same times.
+    let (dir, out) = run_file(
+        "stm",
+        "model = \"wheels\"\nduration = 2.0\n",
+        &["--stm", "--out", "o"],
+    );
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, rows) = read_csv(&dir.join("o/stm.csv"));
+    assert_eq!(header.len(), 1 + 144);
+    assert_eq!((header[0].as_str(), header[1].as_str()), ("t", "phi_1_1"));
+    assert_eq!(
+        (header[2].as_str(), header[13].as_str()),
+        ("phi_1_2", "phi_2_1")
+    );
+    assert_eq!(header[144], "phi_12_12");
+    assert_eq!(rows[0][0], 0.0);
+    for i in 0..12 {
+        for j in 0..12 {
+            assert_eq!(
+                rows[0][1 + 12 * i + j],
+                if i == j { 1.0 } else { 0.0 },
+                "Φ(0)[{i}][{j}]"
+            );
+        }
+    }
+    let (_, traj) = read_csv(&dir.join("o/trajectory.csv"));
+    assert!(traj.len() > 10);
+    let t_stm: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+    let t_traj: Vec<f64> = traj.iter().map(|r| r[0]).collect();
+    assert_eq!(t_stm, t_traj);
+    // Φ was propagated: the wheel angles move with the wheel rates, ∂θ1(2 s)/∂θ̇… ≠ 0.
+    let last = rows.last().unwrap();
+    assert!(
+        (1..=144).any(|k| (last[k] - rows[0][k]).abs() > 0.1),
+        "Φ(2 s) = I"
+    );
+    let manifest = std::fs::read_to_string(dir.join("o/manifest.json")).unwrap();
+    assert!(manifest.contains("stm.csv"), "{manifest}");
+}
+
+const SPACECRAFT_600: &str =
+    "model = \"spacecraft\"\nduration = 600.0\n[output]\ntimes = [0.0, 300.0, 600.0]\n";
+
+#[test]
+fn bad_covariance_input_names_its_key() {
+    let twelve = |v: &str| format!("[{}]", [v; 12].join(", "));
+    let sigma = |s: &str| format!("{SPACECRAFT_600}[covariance]\nsigma = {s}\n");
+    let matrix = |edit: &dyn Fn(&mut Vec<Vec<String>>)| {
+        let mut m: Vec<Vec<String>> = (0..12)
+            .map(|i| {
+                (0..12)
+                    .map(|j| if i == j { "1.0" } else { "0.0" }.to_string())
+                    .collect()
+            })
+            .collect();
+        edit(&mut m);
+        let rows: Vec<String> = m.iter().map(|r| format!("[{}]", r.join(", "))).collect();
+        format!(
+            "{SPACECRAFT_600}[covariance]\nmatrix = [{}]\n",
+            rows.join(", ")
+        )
+    };
+    let mut neg: Vec<&str> = vec!["1e-3"; 12];
+    neg[3] = "-1e-3";
+    let mut nan: Vec<&str> = vec!["1e-3"; 12];
+    nan[7] = "nan";
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "cov-size",
+            sigma("[1e-3, 1e-3]"),
+            "covariance.sigma: has 2 entries, need 12",
+        ),
+        (
+            "cov-neg",
+            sigma(&format!("[{}]", neg.join(", "))),
+            "covariance.sigma: entry 3 must be finite and non-negative, got -0.001",
+        ),
+        (
+            "cov-nan",
+            sigma(&format!("[{}]", nan.join(", "))),
+            "covariance.sigma: entry 7 must be finite",
+        ),
+        (
+            "cov-rows",
+            matrix(&|m| {
+                m.pop();
+            }),
+            "covariance.matrix: has 11 rows, need 12",
+        ),
+        (
+            "cov-row",
+            matrix(&|m| {
+                m[4].pop();
+            }),
+            "covariance.matrix: row 4 has 11 entries",
+        ),
+        (
+            "cov-sym",
+            matrix(&|m| {
+                m[0][1] = "0.1".into();
+                m[1][0] = "0.1000001".into();
+            }),
+            "covariance.matrix: is not symmetric: [0][1] = 0.1 but [1][0] = 0.1000001",
+        ),
+        (
+            "cov-psd",
+            matrix(&|m| {
+                m[0][1] = "2.0".into();
+                m[1][0] = "2.0".into();
+            }),
+            "covariance.matrix: is not positive semi-definite",
+        ),
+        (
+            "cov-diag",
+            matrix(&|m| {
+                m[5][5] = "-1.0".into();
+            }),
+            "covariance.matrix: is not positive semi-definite: diagonal entry [5][5]",
+        ),
+        (
+            "cov-zero",
+            matrix(&|m| {
+                m[2][2] = "0.0".into();
+                m[2][3] = "0.5".into();
+                m[3][2] = "0.5".into();
+            }),
+            "covariance.matrix: is not positive semi-definite: [2][2] = 0",
+        ),
+        (
+            "cov-inf",
+            matrix(&|m| {
+                m[9][9] = "inf".into();
+            }),
+            "covariance.matrix: entry [9][9] must be finite",
+        ),
+        (
+            "cov-both",
+            format!(
+                "{SPACECRAFT_600}[covariance]\nsigma = {}\nmatrix = [[1.0]]\n",
+                twelve("1.0")
+            ),
+            "covariance: give either `sigma` or `matrix`",
+        ),
+        (
+            "cov-none",
+            format!("{SPACECRAFT_600}[covariance]\n"),
+            "covariance: needs `sigma`",
+        ),
+        (
+            "cov-key",
+            format!("{SPACECRAFT_600}[covariance]\nsigmas = [1.0]\n"),
+            "s.toml:6:1: covariance.sigmas: unknown field `sigmas`",
+        ),
+        (
+            "cov-model",
+            "model = \"translation\"\n[covariance]\nsigma = [1.0, 1.0]\n".to_string(),
+            "covariance: only the spacecraft and wheels models",
+        ),
+    ];
+    for (name, toml, needle) in &cases {
+        expect_input_error(name, toml, &[], needle);
+    }
+}
+
+#[test]
+fn the_stm_needs_the_generated_cayley_form() {
+    // The STM needs the generated Cayley form.
+    let ok = format!(
+        "{SPACECRAFT_600}[covariance]\nsigma = [{}]\n",
+        ["1e-3"; 12].join(", ")
+    );
+    expect_input_error(
+        "cov-trad",
+        &ok,
+        &["--formulation", "traditional", "--out", "o"],
+        "covariance: the state transition matrix is propagated in the Cayley form",
+    );
+    expect_input_error(
+        "stm-generic",
+        SPACECRAFT_600,
+        &["--stm", "--cayley-impl", "generic"],
+        "--stm: the state transition matrix",
+    );
+}
+
+#[test]
+fn covariance_csv_starts_at_p0_and_reports_one_sigma() {
+    // A full, correlated P0 = D L Lᵀ D over blocks of very different sizes.
+    let d = [
+        1e-3, 2e-3, 5e-4, 1e-5, 2e-5, 1e-5, 1e-4, 3e-4, 2e-4, 1e-7, 2e-7, 5e-8,
+    ];
+    let l = |i: usize, j: usize| match i.cmp(&j) {
+        std::cmp::Ordering::Equal => 1.0,
+        std::cmp::Ordering::Greater => 0.3 * ((7 * i + 3 * j) as f64).sin(),
+        std::cmp::Ordering::Less => 0.0,
+    };
+    let g = |i: usize, j: usize| (0..12).map(|k| l(i, k) * l(j, k)).sum::<f64>();
+    let p0: Vec<Vec<f64>> = (0..12)
+        .map(|i| (0..12).map(|j| d[i] * g(i, j) * d[j]).collect())
+        .collect();
+    let rows: Vec<String> = p0
+        .iter()
+        .map(|r| {
+            format!(
+                "[{}]",
+                r.iter()
+                    .map(|v| format!("{v:?}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        })
+        .collect();
+    let toml = format!(
+        "{SPACECRAFT_600}[covariance]\nmatrix = [{}]\n",
+        rows.join(",\n  ")
+    );
+    let (dir, out) = run_file("cov", &toml, &["--out", "o"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (header, csv) = read_csv(&dir.join("o/covariance.csv"));
+    assert_eq!(header.len(), 1 + 78 + 2);
+    assert_eq!(
+        (header[1].as_str(), header[2].as_str(), header[13].as_str()),
+        ("p_1_1", "p_1_2", "p_2_2")
+    );
+    assert_eq!(&header[79..], ["sigma_position_km", "sigma_attitude_deg"]);
+    assert_eq!(
+        csv.iter().map(|r| r[0]).collect::<Vec<_>>(),
+        [0.0, 300.0, 600.0]
+    );
+    // At t0, M0 Φ(0) N0 = M0 M0⁻¹ = I: P(0) = P0 to round-off.
+    let mut k = 1;
+    for i in 0..12 {
+        for j in i..12 {
+            let e = (csv[0][k] - p0[i][j]).abs() / (p0[i][i] * p0[j][j]).sqrt();
+            assert!(e < 1e-12, "P(0)[{i}][{j}] = {} vs {}", csv[0][k], p0[i][j]);
+            k += 1;
+        }
+    }
+    // 1σ position: RSS of x1..x3 in km (ER = 6378 km); attitude: the MRP rotation
+    // δθ = B'δs with B' = 4/(1 + |s|²)·(a rotation), s'(0) = [0, 0, tan(−10°/4)].
+    let pos = (p0[6][6] + p0[7][7] + p0[8][8]).sqrt() * 6378.0;
+    let s3 = (-10f64.to_radians() / 4.0).tan();
+    let att = (4.0 / (1.0 + s3 * s3) * (p0[0][0] + p0[1][1] + p0[2][2]).sqrt()).to_degrees();
+    assert!(
+        (csv[0][79] - pos).abs() < 1e-12 * pos,
+        "{} vs {pos}",
+        csv[0][79]
+    );
+    assert!(
+        (csv[0][80] - att).abs() < 1e-12 * att,
+        "{} vs {att}",
+        csv[0][80]
+    );
+    // P is propagated: the position uncertainty changes along the orbit (through the velocity's).
+    assert!(
+        (csv[2][79] - pos).abs() > 0.05 * pos,
+        "{} vs {pos}",
+        csv[2][79]
+    );
+    let svg = std::fs::read_to_string(dir.join("o/covariance.svg")).unwrap();
+    assert!(
+        svg.starts_with("<svg") && svg.contains("position uncertainty (km)") && svg.contains("3σ")
+    );
+    assert!(!dir.join("o/stm.csv").exists());
+}
+
+#[test]
+fn the_shipped_covariance_scenario_runs() {
+    let dir = temp_dir("cov-shipped");
+    let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/spacecraft_covariance.toml");
+    let out = cayley(&["simulate", file.to_str().unwrap(), "--out", "o"], &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (_, csv) = read_csv(&dir.join("o/covariance.csv"));
+    assert_eq!(csv.len(), 13);
+    // sigma = 1e-4 ER on each axis: √3 · 1e-4 · 6378 km at t0.
+    let pos = 3f64.sqrt() * 1e-4 * 6378.0;
+    assert!((csv[0][79] - pos).abs() < 1e-12 * pos);
+}
+
+fn linearize_json(args: &[&str]) -> serde_json::Value {
+    let dir = temp_dir("lin");
+    let mut all = vec!["linearize", "spacecraft", "--json"];
+    all.extend_from_slice(args);
+    let out = cayley(&all, &dir);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn matrix_of(v: &serde_json::Value) -> [[f64; 12]; 12] {
+    let mut m = [[0.0; 12]; 12];
+    for (i, row) in m.iter_mut().enumerate() {
+        for (j, x) in row.iter_mut().enumerate() {
+            *x = v[i][j].as_f64().unwrap();
+        }
+    }
+    m
+}
+
+/// max |a − b| relative to the largest |b| of each row.
+fn row_relative(a: &[[f64; 12]; 12], b: &[[f64; 12]; 12]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(ra, rb)| {
+            let s = rb.iter().fold(0.0f64, |x, v| x.max(v.abs()));
+            ra.iter()
+                .zip(rb)
+                .fold(0.0f64, |x, (p, q)| x.max((p - q).abs()))
+                / s
+        })
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn linearize_prints_the_generated_jacobian_at_the_state() {
+    use cayley_models::spacecraft::{Spacecraft, SpacecraftParams};
+    let sc = Spacecraft::new(&SpacecraftParams::default()).unwrap();
+    let g = sc.generated();
+    // At t0: the initial Cayley state, and the generated rhs_jacobian there.
+    let js = linearize_json(&[]);
+    assert_eq!(js["t"], 0.0);
+    assert_eq!(js["state_names"][0], "q1");
+    assert_eq!(js["state_names"][11], "w6");
+    let z0 = sc.to_cayley(&sc.initial);
+    // (serde_json's float parser may be off by an ulp.)
+    for (i, v) in js["y"].as_array().unwrap().iter().enumerate() {
+        let v = v.as_f64().unwrap();
+        assert!(
+            (v - z0[i]).abs() <= 1e-15 * z0[i].abs(),
+            "y{i}: {v} vs {}",
+            z0[i]
+        );
+    }
+    let mut expect = [[0.0; 12]; 12];
+    g.rhs_jacobian(0.0, &z0, &mut expect).unwrap();
+    assert!(row_relative(&matrix_of(&js["jacobian"]), &expect) < 1e-14);
+    // At t = 600 s: the state of the run there (against a separate simulate run), and again the
+    // generated Jacobian at it.
+    let js = linearize_json(&["--at", "600"]);
+    let y: [f64; 12] = std::array::from_fn(|i| js["y"][i].as_f64().unwrap());
+    let dir = temp_dir("lin-traj");
+    let out = cayley(
+        &["simulate", "spacecraft", "--times", "0,600", "--out", "o"],
+        &dir,
+    );
+    assert!(out.status.success());
+    let (_, traj) = read_csv(&dir.join("o/trajectory.csv"));
+    for i in 0..12 {
+        let scale = if i < 6 { 1.0 } else { 1e-3 };
+        assert!(
+            (traj[1][1 + i] - y[i]).abs() < 1e-8 * scale,
+            "y{i}: {} vs {}",
+            y[i],
+            traj[1][1 + i]
+        );
+    }
+    let mut expect = [[0.0; 12]; 12];
+    g.rhs_jacobian(600.0, &y, &mut expect).unwrap();
+    let jac = matrix_of(&js["jacobian"]);
+    assert!(row_relative(&jac, &expect) < 1e-14);
+    assert!(
+        row_relative(&jac, &{
+            let mut j0 = [[0.0; 12]; 12];
+            g.rhs_jacobian(0.0, &z0, &mut j0).unwrap();
+            j0
+        }) > 1e-3,
+        "the Jacobian at 600 s is the one at t0"
+    );
+    // The text table: the same numbers to its 7 digits, under the state names.
+    let out = cayley(&["linearize", "spacecraft", "--at", "600"], &dir);
+    assert!(out.status.success());
+    let text = String::from_utf8(out.stdout).unwrap();
+    let names: Vec<&str> = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("q1 ") && l.contains("w6"))
+        .unwrap()
+        .split_whitespace()
+        .collect();
+    assert_eq!(names.len(), 12);
+    let table: Vec<Vec<f64>> = text
+        .lines()
+        .filter(|l| l.split_whitespace().count() == 13)
+        .map(|l| {
+            l.split_whitespace()
+                .skip(1)
+                .map(|v| v.parse().unwrap())
+                .collect()
+        })
+        .collect();
+    assert_eq!(table.len(), 12);
+    for i in 0..12 {
+        for j in 0..12 {
+            assert!(
+                (table[i][j] - jac[i][j]).abs() <= 1e-6 * jac[i][j].abs(),
+                "[{i}][{j}]"
+            );
+        }
+    }
+}
+
+#[test]
+fn linearize_refuses_times_outside_the_run() {
+    let dir = temp_dir("lin-bad");
+    for at in ["nan", "-1", "1e9", "inf"] {
+        let out = cayley(&["linearize", "spacecraft", "--at", at], &dir);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{at}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(
+            err.contains("--at: must be a time within the run [0, duration = 7121.081580257805] s"),
+            "{err}"
+        );
+    }
+}
