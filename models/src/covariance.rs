@@ -5,15 +5,14 @@
 //! # The propagation
 //!
 //! Φ(t) = ∂z(t)/∂z(0) of the Cayley state z = [q; ω] comes from the variational equations
-//! Φ̇ = F Φ ([`cayley_runtime::Variational`] on the generated model's `rhs_jacobian`), integrated
-//! in a second run with the scenario's method, tolerances and output times and the error
-//! control on the state alone ([`ErrorControl::First`]): the state part then takes exactly the
-//! steps of the state-only run, so the rows of `stm.csv` and `covariance.csv` are at the output
-//! times of `trajectory.csv`. Two limits: the variational system maps no state (the Jacobian of
-//! a shadow switch is not carried), so Φ is that of the **unmapped** Cayley flow — a run whose
-//! trajectory made state maps (`state_maps` in `summary.json`) has its STM rows at their own
-//! times unless `output.times` gives them; and the STM needs the Cayley formulation with the
-//! generated code (the default; other choices are refused before integrating).
+//! Φ̇ = F Φ of the generated model (`…WithStm`: its `rhs_jacobian`, the product F·Φ unrolled, Φ
+//! carried through the model's state maps as Φ ← (∂map/∂z) Φ), integrated in a second run with
+//! the scenario's method, tolerances, output times and state maps and the error control on the
+//! state alone ([`ErrorControl::First`]): the state part then takes exactly the steps of the
+//! state-only run, so the rows of `stm.csv` and `covariance.csv` are at the output times of
+//! `trajectory.csv` (tested). After a state map (an MRP shadow switch) Φ and P refer to the
+//! mapped chart, like the trajectory's own coordinates. The STM needs the Cayley formulation
+//! with the generated code (the default; other choices are refused before integrating).
 //!
 //! # `[covariance]`
 //!
@@ -48,11 +47,12 @@ use cayley_runtime::ode::{
     solve_with, Dop853, ErrorControl, IntegrationError, Ode45, Options, OutputMode, Rk4, Sink,
     Stats, Tolerance,
 };
-use cayley_runtime::{OdeJacobian, OdeSystem, RhsError, Variational};
+use cayley_runtime::{OdeSystem, Unmapped};
 use nalgebra::{DMatrix, SymmetricEigen};
 use serde::Deserialize;
 
 use crate::error::{num, ParamError};
+use crate::generated as g;
 use crate::map_jacobians::{mat_mul, transpose, StateMap};
 use crate::outdir::{OutFile, OutputDir};
 use crate::plot::{Decimator, Figure, Panel, Series, DECIMATION_COLUMNS};
@@ -205,72 +205,88 @@ pub fn check_run(sc: &Scenario, cayley_generated: bool, stm: bool) -> Result<(),
     Ok(())
 }
 
-/// A generated model as an [`OdeJacobian`]: its `rhs` and its `rhs_jacobian`, no state map.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WithJacobian<G>(pub G);
+/// A generated model's variational system (`…WithStm`, generated with Φ carried through the
+/// model's state maps), on z = [y; vec(Φ)], E = D + D².
+pub trait WithStm<const D: usize, const E: usize> {
+    /// The generated `…WithStm` type.
+    type Stm: OdeSystem<E>;
+    /// The variational system of this model.
+    fn with_stm(self) -> Self::Stm;
+    /// [y0; vec(I)].
+    fn stm_initial(y0: &[f64; D]) -> [f64; E];
+}
 
-macro_rules! with_jacobian {
-    ($($ty:ty, $d:literal);*) => {$(
-        impl OdeSystem<$d> for WithJacobian<$ty> {
-            fn rhs(&self, t: f64, y: &[f64; $d], dydt: &mut [f64; $d]) -> Result<(), RhsError> {
-                self.0.rhs(t, y, dydt)
+macro_rules! with_stm {
+    ($($ty:ty, $stm:ty, $d:literal, $e:literal);*) => {$(
+        impl WithStm<$d, $e> for $ty {
+            type Stm = $stm;
+            fn with_stm(self) -> $stm {
+                <$stm>::new(self)
             }
-        }
-        impl OdeJacobian<$d> for WithJacobian<$ty> {
-            fn jacobian(
-                &self,
-                t: f64,
-                y: &[f64; $d],
-                jac: &mut [[f64; $d]; $d],
-            ) -> Result<(), RhsError> {
-                self.0.rhs_jacobian(t, y, jac)
+            fn stm_initial(y0: &[f64; $d]) -> [f64; $e] {
+                <$stm>::initial(y0)
             }
         }
     )*};
 }
 
-with_jacobian!(
-    crate::generated::spacecraft::Spacecraft, 12;
-    crate::generated::wheels::Wheels, 12;
-    crate::generated::wheels_mrp::WheelsMrp, 12;
-    crate::generated::translation::Translation, 2
+with_stm!(
+    g::spacecraft::Spacecraft, g::spacecraft::SpacecraftWithStm, 12, 156;
+    g::wheels::Wheels, g::wheels::WheelsWithStm, 12, 156;
+    g::wheels_mrp::WheelsMrp, g::wheels_mrp::WheelsMrpWithStm, 12, 156;
+    g::translation::Translation, g::translation::TranslationWithStm, 2, 6
 );
 
-/// Integrates the variational system of `sys` from the Cayley state `z0` over the scenario's
-/// span, with its method, tolerances and output times, error control on the state alone.
-pub fn integrate_stm<const D: usize, const E: usize, S: OdeJacobian<D>, K: Sink<E>>(
-    sys: S,
-    z0: &[f64; D],
+/// Integrates the variational system `sys` from [y0; vec(I)] = `x0` over the scenario's span,
+/// with its method, tolerances, output times and state maps, error control on the state alone
+/// (the first `d` components).
+pub fn integrate_stm<const E: usize, S: OdeSystem<E>, K: Sink<E>>(
+    sys: &S,
+    x0: [f64; E],
+    d: usize,
     sc: &Scenario,
     sink: &mut K,
 ) -> Result<Stats, IntegrationError> {
-    let v = Variational::<S, D, E>::new(sys);
-    let x0 = Variational::<S, D, E>::initial(z0);
+    if sc.integrator.state_maps {
+        integrate_charted(sys, x0, d, sc, sink)
+    } else {
+        integrate_charted(&Unmapped(sys), x0, d, sc, sink)
+    }
+}
+
+/// [`integrate_stm`] on `sys` as given (with or without its state maps).
+fn integrate_charted<const E: usize, S: OdeSystem<E>, K: Sink<E>>(
+    sys: &S,
+    x0: [f64; E],
+    d: usize,
+    sc: &Scenario,
+    sink: &mut K,
+) -> Result<Stats, IntegrationError> {
     let it = &sc.integrator;
     let mut opts = Options::<E>::with_tolerances(it.rtol, it.atol);
     opts.atol = Tolerance::Scalar(it.atol);
     opts.refine = it.refine;
     opts.max_steps = it.max_steps;
     opts.output_times = sc.output.times.clone();
-    opts.error_control = ErrorControl::First(D);
+    opts.error_control = ErrorControl::First(d);
     let times = sc.output.times.as_deref();
     let one_per_step = times.map_or(OutputMode::Refine(1), OutputMode::Times);
     let tf = sc.duration;
     let summary = match it.method {
         Method::Ode45 => solve_with(
-            &mut Ode45::new(&v, 0.0, tf, x0, &opts)?,
+            &mut Ode45::new(sys, 0.0, tf, x0, &opts)?,
             opts.output_mode(),
             &mut [],
             sink,
         )?,
         Method::Dop853 => solve_with(
-            &mut Dop853::new(&v, 0.0, tf, x0, &opts)?,
+            &mut Dop853::new(sys, 0.0, tf, x0, &opts)?,
             one_per_step,
             &mut [],
             sink,
         )?,
         Method::Rk4 => solve_with(
-            &mut Rk4::new(&v, 0.0, tf, x0, it.step)?,
+            &mut Rk4::new(sys, 0.0, tf, x0, it.step)?,
             one_per_step,
             &mut [],
             sink,
@@ -477,8 +493,9 @@ pub fn write_outputs(sc: &Scenario, dir: &mut OutputDir, stm: bool) -> Result<St
                 error: None,
                 line: String::new(),
             };
-            let g = WithJacobian(m.generated_rhs());
-            let stats = integrate_stm::<2, 6, _, _>(g, &z0, sc, &mut sink)?;
+            let sys = m.generated_rhs().with_stm();
+            let x0 = g::translation::Translation::stm_initial(&z0);
+            let stats = integrate_stm(&sys, x0, 2, sc, &mut sink)?;
             finish(sink, stats, dir, sc)
         }
     }
@@ -495,7 +512,7 @@ fn run_12<P: PaperModel<12>>(
     p0: Option<[[f64; DIM]; DIM]>,
 ) -> Result<StmReport, RunError>
 where
-    WithJacobian<P::Generated>: OdeJacobian<12>,
+    P::Generated: WithStm<12, 156>,
 {
     let (y0, z0) = initial_states(m)?;
     let x_scale = if km_per_er.is_some() { 1.0 / 60.0 } else { 1.0 };
@@ -525,8 +542,8 @@ where
         error: None,
         line: String::new(),
     };
-    let g = WithJacobian(m.generated_rhs());
-    let stats = integrate_stm::<12, 156, _, _>(g, &z0, sc, &mut sink)?;
+    let sys = m.generated_rhs().with_stm();
+    let stats = integrate_stm(&sys, P::Generated::stm_initial(&z0), 12, sc, &mut sink)?;
     finish(sink, stats, dir, sc)
 }
 

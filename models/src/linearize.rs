@@ -19,7 +19,6 @@ use cayley_runtime::ode::IntegrationError;
 use cayley_runtime::OdeJacobian;
 use serde_json::{json, Value};
 
-use crate::covariance::WithJacobian;
 use crate::error::{num, ParamError};
 use crate::run::{initial_states, integrate, Control, PaperModel, RunError};
 use crate::scenario::{ModelKind, Scenario};
@@ -75,10 +74,10 @@ fn at_time<const D: usize, P: PaperModel<D>>(
     t: f64,
 ) -> Result<Linearization, RunError>
 where
-    WithJacobian<P::Generated>: OdeJacobian<D>,
+    P::Generated: OdeJacobian<D>,
 {
     let (_, z0) = initial_states(m)?;
-    let g = WithJacobian(m.generated_rhs());
+    let g = m.generated_rhs();
     let mut y = z0;
     if t > 0.0 {
         let mut to = sc.clone();
@@ -88,7 +87,7 @@ where
         let mut last = None;
         let stop = Cell::new(false);
         integrate(
-            &m.generated_rhs(),
+            &g,
             z0,
             &to,
             &mut |tt: f64, yy: &[f64; D]| last = Some((tt, *yy)),

@@ -1315,3 +1315,44 @@ fn linearize_refuses_times_outside_the_run() {
         );
     }
 }
+
+#[test]
+fn the_stm_is_carried_through_a_shadow_switch() {
+    // The MRP wheel satellite passes 180° near t = 11.4 s and its MRPs switch to the shadow set:
+    // Φ is mapped with the state (Φ ← (∂map/∂z) Φ), so the STM rows stay at the trajectory's
+    // times and the attitude's 1σ — a physical small rotation, the same in either chart — has
+    // no jump at the switch (a Φ left in the old chart would make one of order 1).
+    let sigma = ["1e-3", "1e-3", "1e-3", "1e-4", "1e-4", "1e-4"]
+        .repeat(2)
+        .join(", ");
+    let toml = format!(
+        "model = \"wheels\"\nduration = 12.0\n[integrator]\nrefine = 1\n[wheels]\nattitude = \"mrp\"\n\
+         [covariance]\nsigma = [{sigma}]\n"
+    );
+    let (dir, out) = run_file("stm-map", &toml, &["--stm", "--out", "o"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(summary_of(&dir.join("o"))["state_maps"], 1);
+    let (_, traj) = read_csv(&dir.join("o/trajectory.csv"));
+    let (_, stm) = read_csv(&dir.join("o/stm.csv"));
+    let (_, cov) = read_csv(&dir.join("o/covariance.csv"));
+    let times = |rows: &[Vec<f64>]| rows.iter().map(|r| r[0]).collect::<Vec<_>>();
+    assert_eq!(times(&stm), times(&traj));
+    assert_eq!(times(&cov), times(&traj));
+    // At the switch |s| ≈ 1 and s → −s/|s|²: the MRPs reverse.
+    let dot = |a: &Vec<f64>, b: &Vec<f64>| a[1] * b[1] + a[2] * b[2] + a[3] * b[3];
+    let k = (1..traj.len())
+        .find(|&k| dot(&traj[k], &traj[k - 1]) < 0.0)
+        .expect("a shadow switch");
+    let att: Vec<f64> = cov.iter().map(|r| *r.last().unwrap()).collect();
+    let step = |i: usize| (att[i] - att[i - 1]).abs();
+    let around = (k - 5..k).chain(k + 1..k + 6).map(step).fold(0.0, f64::max);
+    assert!(
+        step(k) < 2.0 * around,
+        "σ_att jumps by {} at the switch, by at most {around} around it",
+        step(k)
+    );
+}

@@ -94,13 +94,11 @@ fn the_streamed_comparison_equals_the_collected_one() {
 
 // ---- issue 12: the map Jacobians and Φ of the traditional state through them ----
 
-use cayley_models::covariance::WithJacobian;
 use cayley_models::map_jacobians::{mat_mul, StateMap};
 use cayley_models::spacecraft::{Spacecraft, SpacecraftParams};
 use cayley_models::wheels::{Attitude, Wheels, WheelsParams};
 use cayley_models::wheels_mrp::WheelsMrp;
 use cayley_runtime::ode::{dop853, Options};
-use cayley_runtime::Variational;
 
 type Mat = [[f64; 12]; 12];
 
@@ -255,7 +253,7 @@ fn the_traditional_stm_is_the_cayley_stm_through_the_map_jacobians() {
     // The spacecraft without damper over a quarter orbit (1780 s): Φ of the traditional state by
     // central differences of the hand-written traditional flow (DOP853, RelTol = AbsTol = 1e-13,
     // steps 1e-6 of each component's typical size) against M(t) Φ_cayley N0, Φ_cayley from the
-    // variational equations of the generated rhs_jacobian (DOP853, 1e-12, error control on all
+    // generated variational equations SpacecraftWithStm (DOP853, 1e-12, error control on all
     // 156 components). Compared unit-free (D⁻¹ΦD) relative to its largest entry: the tolerance
     // 1e-8 bounds the differences' integration noise (the flow is accurate to ~1e-12, divided by
     // the step 1e-6) and truncation (h² ~ 1e-12); measured 2.8e-10 (1.1e-9 of entries up to 4.1).
@@ -276,8 +274,8 @@ fn the_traditional_stm_is_the_cayley_stm_through_the_map_jacobians() {
             .unwrap()
     };
     let phi_trad = central(flow, &y0, &TRAD_SCALE);
-    type V = Variational<WithJacobian<cayley_models::generated::spacecraft::Spacecraft>, 12, 156>;
-    let sys = V::new(WithJacobian(sc.generated()));
+    type V = cayley_models::generated::spacecraft::SpacecraftWithStm;
+    let sys = V::new(sc.generated());
     let z0 = sc.to_cayley(&y0);
     let opts = Options::<156>::with_tolerances(1e-12, 1e-12);
     let end = *dop853(&sys, 0.0, tf, V::initial(&z0), &opts)
