@@ -253,6 +253,14 @@ fn simulate(
         d.commit().map_err(write_failed)?;
     }
     print!("{}", output::human_summary(&summary, out));
+    if let Some(dir) = out.filter(|_| stm || sc.covariance.is_some()) {
+        let files = match (stm, sc.covariance.is_some()) {
+            (true, true) => "stm.csv, covariance.csv, covariance.svg",
+            (true, false) => "stm.csv",
+            _ => "covariance.csv, covariance.svg",
+        };
+        println!("  and {}/{{{files}}}", dir.display());
+    }
     if rec.invariants().diverged() && !allow_divergence {
         return Err(Failure {
             message: format!(
