@@ -13,11 +13,29 @@ fn cayley(args: &[&str], dir: &Path) -> Output {
         .expect("run cayley")
 }
 
-fn temp_dir(name: &str) -> PathBuf {
+fn temp_dir(name: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("cayley-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
+}
+
+/// A test's scratch directory: removed when the test passes, kept for inspection when it fails.
+struct Scratch(PathBuf);
+
+impl std::ops::Deref for Scratch {
+    type Target = Path;
+    fn deref(&self) -> &Path {
+        &self.0
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.0);
+        }
+    }
 }
 
 /// Runs with a scenario file and expects exit code 2 and one stderr line containing `needle`.
@@ -283,7 +301,7 @@ fn bench_json_has_the_documented_keys() {
 
 /// Runs `cayley` with a scenario file `s.toml` in a fresh directory; returns the directory and
 /// the output.
-fn run_file(name: &str, toml: &str, args: &[&str]) -> (PathBuf, Output) {
+fn run_file(name: &str, toml: &str, args: &[&str]) -> (Scratch, Output) {
     let dir = temp_dir(name);
     std::fs::write(dir.join("s.toml"), toml).unwrap();
     let mut all = vec!["simulate", "s.toml"];
@@ -625,7 +643,8 @@ fn a_full_disk_leaves_the_previous_output_intact() {
     use cayley_models::run::{simulate_into, CayleyImpl, Control, Formulation, RunError};
     use cayley_models::scenario::{ModelKind, Scenario};
 
-    let dir = temp_dir("full").join("o");
+    let scratch = temp_dir("full");
+    let dir = scratch.join("o");
     let sc = Scenario::builtin(ModelKind::Translation);
     let run = |limit: Option<u64>| -> Result<(), RunError> {
         let mut out = OutputDir::prepare(&dir).unwrap();
