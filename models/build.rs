@@ -11,6 +11,9 @@
 //!   as C (`split/wheels.{h,c}`), which `tests/c_kernels.rs` compiles with the system C compiler
 //!   and checks against the Rust.
 //!
+//! `wheels.{h,c}` (and `wheels_mrp.{h,c}`) are the unsplit models as C, Jacobians included, also
+//! checked by `tests/c_kernels.rs`.
+//!
 //! The operation counts of the generated functions are associated constants of the generated
 //! types (`Wheels::RHS_FLOPS`, …), so nothing here re-reads the generated code.
 
@@ -31,6 +34,8 @@ fn run() -> Result<(), String> {
     Builder::new()
         .model(&model)
         .model(manifest.join("models/wheels_mrp.toml"))
+        // `wheels.{h,c}` with the Jacobians, for `tests/c_kernels.rs`.
+        .c_output(true)
         .generate()
         .map_err(|e| e.to_string())?;
     Builder::new()

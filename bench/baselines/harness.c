@@ -2,9 +2,10 @@
  * Timing harness for the baseline right-hand sides (bench/baselines/run.py).
  *
  * Links against one generated translation unit that defines
- *     void bench_rhs(const double z[12], const double *p, double out[12]);
- * (an N = 4 Cayley-form RHS: state z = [q, omega], parameters and inputs p), compiled
- * separately so the compiler cannot hoist the call out of the timing loop.
+ *     void bench_rhs(const double z[12], const double *p, double out[NOUT]);
+ * (an N = 4 Cayley-form RHS, NOUT = 12, or its Jacobian, NOUT = its number of stored entries:
+ * state z = [q, omega], parameters and inputs p), compiled separately so the compiler cannot
+ * hoist the call out of the timing loop. NOUT is 12 unless given with -DNOUT=...
  *
  * Usage: harness INPUT_FILE
  *   INPUT_FILE holds z[0..12] followed by the parameters (at most 64 numbers in all).
@@ -22,7 +23,11 @@
 #include <stdlib.h>
 #include <time.h>
 
-void bench_rhs(const double z[12], const double *p, double out[12]);
+#ifndef NOUT
+#define NOUT 12
+#endif
+
+void bench_rhs(const double z[12], const double *p, double out[NOUT]);
 
 #define ROUNDS 101
 
@@ -65,7 +70,7 @@ int main(int argc, char **argv) {
         fprintf(stderr, "%s: expected z[12] and the parameters\n", argv[1]);
         return 2;
     }
-    double *z = in, *p = in + 12, out[12];
+    double *z = in, *p = in + 12, out[NOUT];
 
     /* Calibration: the fastest of 5 trials per size, so that a preempted trial cannot make the
        batches too small. */
@@ -91,7 +96,7 @@ int main(int argc, char **argv) {
            sorted[ROUNDS / 2], sorted[0], n);
     for (int r = 0; r < ROUNDS; r++) printf("%s%.4f", r ? ", " : "", t[r]);
     printf("], \"out\": [");
-    for (int i = 0; i < 12; i++) printf("%s%.17g", i ? ", " : "", out[i]);
+    for (int i = 0; i < NOUT; i++) printf("%s%.17g", i ? ", " : "", out[i]);
     printf("]}\n");
     return 0;
 }

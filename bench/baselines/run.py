@@ -5,7 +5,11 @@
   (a) CasADi SX -> C (CasADi's own code generator), gcc -O3 -march=native;
   (b) SymPy -> cse -> C (the PyDy practice: symbolic mass matrix and forcing vector, common
       subexpressions eliminated, a numeric Cholesky solve in C), gcc -O3 -march=native;
-  (c) a numpy generic (runtime-N) implementation, derivatives by complex step.
+  (c) a numpy generic (runtime-N) implementation, derivatives by complex step;
+  (d) CasADi's `jacobian` of (a) with respect to z = [q, w] (issue 12), generated to C and timed
+      the same way, its output checked against central differences of the independent reference
+      (results under "casadi_jacobian"; `cayley bench` reports our `rhs_jacobian` as
+      ns_per_eval.jacobian in the same rounds).
 
 Every baseline implements exactly the model of `models/models/spacecraft.toml` (the paper's
 Eqs. (13)-(36), CONVENTIONS.md) with the parameters as run-time inputs, and the Table 2 route:
@@ -485,7 +489,7 @@ CFLAGS = ["-O3", "-march=native"]
 TIMED = []
 
 
-def compile_and_time(workdir, name, c_source, z, p):
+def compile_and_time(workdir, name, c_source, z, p, nout=12):
     src = os.path.join(workdir, f"{name}.c")
     with open(src, "w") as f:
         f.write(c_source)
@@ -493,9 +497,9 @@ def compile_and_time(workdir, name, c_source, z, p):
     harness = os.path.join(HERE, "harness.c")
     t0 = time.perf_counter()
     subprocess.check_call(["gcc", *CFLAGS, "-c", src, "-o", src[:-2] + ".o"])
-    subprocess.check_call(["gcc", *CFLAGS, "-c", harness, "-o", os.path.join(workdir, "harness.o")])
-    subprocess.check_call(["gcc", "-o", exe, src[:-2] + ".o", os.path.join(workdir, "harness.o"),
-                           "-lm"])
+    harness_o = os.path.join(workdir, f"harness_{nout}.o")
+    subprocess.check_call(["gcc", *CFLAGS, f"-DNOUT={nout}", "-c", harness, "-o", harness_o])
+    subprocess.check_call(["gcc", "-o", exe, src[:-2] + ".o", harness_o, "-lm"])
     compile_s = time.perf_counter() - t0
     inp = os.path.join(workdir, f"{name}_input.txt")
     with open(inp, "w") as f:
@@ -564,11 +568,13 @@ def casadi_op_counts(fun):
     return counts
 
 
-def build_casadi(model, solver, cse):
+def build_casadi(model, solver, cse, jacobian=False):
     """The Table 2 RHS in CasADi SX: dT1/dq by ca.gradient (reverse AD on the expression graph),
     (dp/dq) q' by ca.jtimes (forward AD), (A^T J A) w' = b solved by `solver` (`ca.solve`, or an
     LDL^T unrolled on the SX graph); with `cse`, CasADi's own common-subexpression elimination
-    (`ca.cse`) is applied to the outputs before code generation."""
+    (`ca.cse`) is applied to the outputs before code generation. With `jacobian`, the function
+    is CasADi's `ca.jacobian` of that RHS with respect to z = [q, w] (12 x 12, CasADi's sparse
+    output: only its structural nonzeros are stored, column by column), named `cayley_jac`."""
     import casadi as ca
     qs = ca.SX.sym("q", M)
     ws = ca.SX.sym("w", M)
@@ -600,9 +606,12 @@ def build_casadi(model, solver, cse):
         wdot = ca.vertcat(*wdot)
     z = ca.vertcat(qs, ws)
     out = ca.vertcat(qd, wdot)
+    if jacobian:
+        # z was assembled from qs and ws, so differentiate with respect to both and stack.
+        out = ca.horzcat(ca.jacobian(out, qs), ca.jacobian(out, ws))
     if cse:
         out = ca.cse(out)
-    return ca.Function("cayley_rhs", [z, ps], [out])
+    return ca.Function("cayley_jac" if jacobian else "cayley_rhs", [z, ps], [out])
 
 
 def ldlt_solve(a, b):
@@ -664,6 +673,63 @@ void bench_rhs(const double z[12], const double *p, double out[12]) {{
             c_lines=gen_c.count("\n"),
         )
     return results
+
+
+def reference_jacobian(model, z):
+    """The Jacobian of the independent reference RHS (traditional equations converted to Cayley
+    variables) by central differences, h_j = eps^(1/3) max(|z_j|, 0.1): truncation and rounding
+    both ~eps^(2/3) ~ 4e-11 relative, so agreement to ~1e-8 checks every entry."""
+    z = np.asarray(z, float)
+    cols = []
+    for j in range(len(z)):
+        h = np.finfo(float).eps ** (1.0 / 3.0) * max(abs(z[j]), 0.1)
+        zp, zm = z.copy(), z.copy()
+        zp[j] += h
+        zm[j] -= h
+        cols.append((model.reference(zp) - model.reference(zm)) / (zp[j] - zm[j]))
+    return np.array(cols).T
+
+
+def run_casadi_jacobian(model, workdir, z, p, solver):
+    """CasADi's `jacobian` of the Table 2 RHS (with `ca.cse`), generated to C and timed like the
+    RHS; its C output (CasADi's nonzeros, densified here) checked against central differences of
+    the independent reference."""
+    import casadi as ca
+    t0 = time.perf_counter()
+    fun = build_casadi(model, solver, True, jacobian=True)
+    name = f"{model.name}_casadi_{solver}_cse_jacobian"
+    cg = ca.CodeGenerator(name + "_gen.c", {"with_header": False})
+    cg.add(fun)
+    gen_c = cg.dump()
+    gen_s = time.perf_counter() - t0
+    sp = fun.sparsity_out(0)
+    nnz = sp.nnz()
+    wrapper = f"""
+void bench_rhs(const double z[12], const double *p, double out[{nnz}]) {{
+  static casadi_real w[{max(fun.sz_w(), 1)}];
+  static casadi_int iw[{max(fun.sz_iw(), 1)}];
+  const casadi_real *arg[{max(fun.sz_arg(), 2)}] = {{z, p}};
+  casadi_real *res[{max(fun.sz_res(), 1)}] = {{out}};
+  cayley_jac(arg, res, iw, w, 0);
+}}
+"""
+    timing = compile_and_time(workdir, name, gen_c + wrapper, z, p, nout=nnz)
+    rows, cols = sp.get_triplet()
+    dense = np.zeros((12, 12))
+    dense[rows, cols] = timing["out"][:nnz]
+    direct = np.array(fun(z, p).full())
+    ref = reference_jacobian(model, z)
+    timing["out"] = dense.ravel().tolist()
+    return dict(
+        timing=timing,
+        nnz=nnz,
+        flops=casadi_op_counts(fun),
+        c_flops=count_c_ops(function_body(gen_c, "static int casadi_f0")),
+        generation_s=gen_s,
+        err_vs_traditional=rel_err(dense, ref),
+        err_python_vs_c=rel_err(direct, dense),
+        c_lines=gen_c.count("\n"),
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -951,6 +1017,10 @@ def main():
                    params=model.params)
         if "casadi" not in skip:
             res["casadi"] = run_casadi(model, workdir, z, model.params, ref)
+            res["casadi_jacobian"] = {
+                f"{solver}+cse": run_casadi_jacobian(model, workdir, z, model.params, solver)
+                for solver in ("solve", "ldlt")
+            }
         if "sympy" not in skip:
             res["sympy"] = run_sympy(model, workdir, z, model.params, ref)
         if "numpy" not in skip and name == "spacecraft":
@@ -962,7 +1032,9 @@ def main():
         res = out["models"][name]
         if name in cayley:
             res["cayley_bench"] = cayley[name]
-        for r in list(res.get("casadi", {}).values()) + ([res["sympy"]] if "sympy" in res else []):
+        for r in (list(res.get("casadi", {}).values())
+                  + list(res.get("casadi_jacobian", {}).values())
+                  + ([res["sympy"]] if "sympy" in res else [])):
             t = r.pop("timing")
             r.update(ns_per_eval=t["ns_per_eval"], round_medians=t["round_medians"],
                      min_ns=t["min"], compile_s=t["compile_s"])
@@ -977,6 +1049,10 @@ def main():
         rows = []
         for variant, r in res.get("casadi", {}).items():
             rows.append((f"CasADi {ca.__version__} SX ({variant})", r["ns_per_eval"], r["min_ns"],
+                         r["flops"]["flops"], r["generation_s"], r["err_vs_traditional"]))
+        # The Jacobians' error is against central differences of the reference (~1e-8).
+        for variant, r in res.get("casadi_jacobian", {}).items():
+            rows.append((f"CasADi jacobian ({variant})", r["ns_per_eval"], r["min_ns"],
                          r["flops"]["flops"], r["generation_s"], r["err_vs_traditional"]))
         if "sympy" in res:
             r = res["sympy"]

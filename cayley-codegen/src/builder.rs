@@ -381,7 +381,7 @@ impl Builder {
         self
     }
 
-    /// Whether model jobs generate `rhs_jacobian` and `lagrange_jacobian`
+    /// Whether model jobs generate `rhs_jacobian`, `lagrange_jacobian` and `rhs_param_jacobian`
     /// ([`RustOptions::jacobians`]; default `true`).
     pub fn jacobians(mut self, on: bool) -> Self {
         self.rust.jacobians = on;

@@ -105,7 +105,9 @@ fn jacobians_are_generated_by_default_and_can_be_left_out() {
         ..RustOptions::default()
     };
     let without = generate_with(&model(), &opts).unwrap();
-    for f in ["rhs_jacobian", "lagrange_jacobian"] {
+    assert!(with.code.contains("PARAM_JACOBIAN_COLUMNS"));
+    assert!(!without.code.contains("PARAM_JACOBIAN_COLUMNS"));
+    for f in ["rhs_jacobian", "lagrange_jacobian", "rhs_param_jacobian"] {
         assert!(
             with.code.contains(&format!("pub fn {f}(")),
             "{f} not generated"

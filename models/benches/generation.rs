@@ -1,7 +1,9 @@
 //! Criterion benchmarks of code generation (issue 6): the whole pipeline from a model file to
 //! formatted Rust (parse → lower to the expression DAG → derive the Cayley-form equations → CSE
 //! and straight-line programs → emit with quote + prettyplease) for the paper's spacecraft and
-//! momentum-wheel models (`models/models/*.toml`, N = 4), as `build.rs` runs it.
+//! momentum-wheel models (`models/models/*.toml`, N = 4), as `build.rs` runs it; and the
+//! spacecraft without its Jacobians (`RustOptions::jacobians` off), whose difference to the
+//! whole file is the generation time of the three Jacobians.
 //!
 //! Before measuring, it writes the operation counts of the generated programs to
 //! `<target>/criterion/cayley_op_counts.json` (every function of both models, and the kinematics
@@ -15,7 +17,8 @@ use std::time::Duration;
 
 use criterion::{criterion_group, criterion_main, Criterion};
 
-use cayley_codegen::compile::generate_model_str;
+use cayley_codegen::compile::{generate_model_str, generate_model_str_with};
+use cayley_codegen::emit::rust::RustOptions;
 use cayley_codegen::kinematics::{self, Item};
 use serde_json::{json, Map, Value};
 
@@ -83,6 +86,16 @@ fn generation(c: &mut Criterion) {
             b.iter(|| generate_model_str(black_box(&text), &path).map(|g| g.code.len()))
         });
     }
+    // What the Jacobians (rhs_jacobian, lagrange_jacobian, rhs_param_jacobian) cost: the same
+    // spacecraft file without them, in the same group.
+    let (text, path) = model("spacecraft.toml");
+    let opts = RustOptions {
+        jacobians: false,
+        ..RustOptions::default()
+    };
+    g.bench_function("spacecraft_without_jacobians", |b| {
+        b.iter(|| generate_model_str_with(black_box(&text), &path, &opts).map(|g| g.code.len()))
+    });
     g.finish();
 }
 

@@ -4,7 +4,9 @@
 //! automatic-differentiation Cayley path, and the hand-written traditional equations, for the
 //! spacecraft and the momentum-wheel satellite at a fixed realistic state; and a whole one-orbit
 //! `ode45` integration (RelTol = AbsTol = 1e-10, Refine 4, allocation-free sink API) of the
-//! spacecraft in the traditional and the Cayley form.
+//! spacecraft in the traditional and the Cayley form. The Jacobians (issue 12): the spacecraft's
+//! and the wheels' generated `rhs_jacobian` (∂ẏ/∂y, 12 × 12) and `rhs_param_jacobian` (∂ẏ/∂p)
+//! next to their `rhs` in the same group, so the ratios are of the same run.
 //!
 //! The states are those of `cayley bench`: the paper's default case 30 min into the orbit
 //! (spacecraft, about a quarter orbit) or 5 s into the run (wheels), reached by integrating the
@@ -111,6 +113,46 @@ fn wheels_rhs(c: &mut Criterion) {
     g.finish();
 }
 
+/// The generated `rhs`, `rhs_jacobian` and `rhs_param_jacobian` of one model at `z`, in one
+/// group (same run).
+macro_rules! bench_jacobians {
+    ($c:expr, $group:expr, $gen:expr, $z:expr, $p:expr) => {{
+        let (gen, z) = (&$gen, &$z);
+        let mut jac = [[0.0; 12]; 12];
+        let mut pjac = [[0.0; $p]; 12];
+        gen.rhs_jacobian(0.0, z, &mut jac)
+            .expect("Jacobian at the benchmark state");
+        let mut g = $c.benchmark_group($group);
+        bench_rhs(&mut g, "rhs", gen, z);
+        g.bench_function("rhs_jacobian", |b| {
+            b.iter(|| {
+                let r = gen.rhs_jacobian(0.0, black_box(z), black_box(&mut jac));
+                black_box(r)
+            })
+        });
+        g.bench_function("rhs_param_jacobian", |b| {
+            b.iter(|| {
+                let r = gen.rhs_param_jacobian(0.0, black_box(z), black_box(&mut pjac));
+                black_box(r)
+            })
+        });
+        g.finish();
+    }};
+}
+
+fn jacobians(c: &mut Criterion) {
+    let m = Spacecraft::new(&SpacecraftParams::default()).expect("default spacecraft");
+    let y = state_at(&m, m.initial, 1800.0);
+    let p = cayley_models::generated::spacecraft::Spacecraft::PARAM_JACOBIAN_COLUMNS.len();
+    assert_eq!(p, 13);
+    bench_jacobians!(c, "spacecraft_jacobian", m.generated(), m.to_cayley(&y), 13);
+    let m = Wheels::new(&WheelsParams::default()).expect("default wheels");
+    let y = state_at(&m, m.initial, 5.0);
+    let p = cayley_models::generated::wheels::Wheels::PARAM_JACOBIAN_COLUMNS.len();
+    assert_eq!(p, 17);
+    bench_jacobians!(c, "wheels_jacobian", m.generated(), m.to_cayley(&y), 17);
+}
+
 /// One orbit of `ode45` at RelTol = AbsTol = 1e-10 with Refine 4 through the sink API; returns the
 /// number of output points (consumed by `black_box`).
 fn one_orbit<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], period: f64, opts: &Options<12>) -> usize {
@@ -158,7 +200,7 @@ criterion_group! {
         .warm_up_time(Duration::from_millis(500))
         .measurement_time(Duration::from_secs(2))
         .sample_size(30);
-    targets = spacecraft_rhs, wheels_rhs
+    targets = spacecraft_rhs, wheels_rhs, jacobians
 }
 
 criterion_group! {

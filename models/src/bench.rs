@@ -5,6 +5,9 @@
 //! measurement gave 334 and 224 ns for the same code back to back), and the spread of its batches
 //! (interquartile range over median) is reported with it.
 //!
+//! The generated Jacobian `rhs_jacobian` (∂ẏ/∂y, issue 12) is measured in the same rounds, so
+//! its ratio to the generated right-hand side is of the same run.
+//!
 //! The state is the paper's default case 30 min into the orbit (spacecraft) or 5 s into the run
 //! (wheels), obtained by integrating the traditional equations; the Cayley implementations are
 //! evaluated at the same physical state converted to [q, ω].
@@ -13,7 +16,7 @@ use std::hint::black_box;
 use std::time::Instant;
 
 use cayley_runtime::ode::{ode45, Options};
-use cayley_runtime::OdeSystem;
+use cayley_runtime::{OdeSystem, RhsError};
 use serde_json::json;
 
 use cayley_runtime::fma::{self, FmaPolicy};
@@ -22,6 +25,7 @@ use crate::generated::ops::{
     SPACECRAFT_RHS_FLOPS, SPACECRAFT_RHS_FMA_INSTRUCTIONS, WHEELS_RHS_FLOPS,
     WHEELS_RHS_FMA_INSTRUCTIONS,
 };
+use crate::generated::{spacecraft::Spacecraft as GenSpacecraft, wheels::Wheels as GenWheels};
 use crate::run::{PaperModel, RunError};
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
 use crate::wheels::{Wheels, WheelsParams};
@@ -60,6 +64,10 @@ pub struct BenchReport {
     pub generic: f64,
     /// Hand-written traditional equations.
     pub traditional: f64,
+    /// The generated Jacobian `rhs_jacobian` of the fast route (∂ẏ/∂y, 12 × 12).
+    pub jacobian: f64,
+    /// Floating-point operations of the generated `rhs_jacobian`.
+    pub jacobian_flops: usize,
     /// Floating-point operations of the generated RHS, counted from its straight-line program.
     pub generated_flops: usize,
     /// Its floating-point instructions with fused multiply-adds (a multiply-add counts 1).
@@ -67,8 +75,8 @@ pub struct BenchReport {
     /// The CPU model (from /proc/cpuinfo).
     pub machine: String,
     /// Spread of the batches, (q3 − q1)/median, of generated, generated without FMA, generic,
-    /// traditional.
-    pub spread: [f64; 4],
+    /// traditional, jacobian.
+    pub spread: [f64; 5],
     /// Seconds of measurement per variant.
     pub seconds: f64,
 }
@@ -139,6 +147,44 @@ impl<const D: usize, S: OdeSystem<D>> Bench for Case<'_, D, S> {
     }
 }
 
+/// The generated Jacobian of a model: `rhs_jacobian(0, y, jac)`.
+type JacobianFn<'a> = &'a dyn Fn(&[f64; 12], &mut [[f64; 12]; 12]) -> Result<(), RhsError>;
+
+/// A Jacobian to measure at `y`.
+struct JacobianCase<'a> {
+    jac: JacobianFn<'a>,
+    y: [f64; 12],
+}
+
+impl JacobianCase<'_> {
+    fn time(&self, n: usize) -> f64 {
+        let mut out = [[0.0; 12]; 12];
+        let start = Instant::now();
+        for _ in 0..n {
+            // An error cannot occur at the benchmark state; consumed by black_box.
+            let r = (self.jac)(black_box(&self.y), black_box(&mut out));
+            black_box(&r);
+        }
+        start.elapsed().as_nanos() as f64 / n as f64
+    }
+}
+
+impl Bench for JacobianCase<'_> {
+    fn calibrate(&self, target_ns: f64) -> usize {
+        let mut n = 1;
+        loop {
+            let per = self.time(n);
+            if per * n as f64 > 0.2 * target_ns || n > 1 << 24 {
+                return ((target_ns / per.max(0.1)) as usize).max(1);
+            }
+            n *= 4;
+        }
+    }
+    fn batch(&self, n: usize) -> f64 {
+        self.time(n)
+    }
+}
+
 /// A case measured with [`FmaPolicy::Never`] (the policy is restored after each batch).
 struct Unfused<'a>(&'a dyn Bench);
 
@@ -195,12 +241,14 @@ fn state_at<S: OdeSystem<12>>(sys: &S, y0: [f64; 12], t: f64) -> Result<[f64; 12
 }
 
 /// Measures one model's generated (with and without FMA), generic and traditional right-hand
-/// sides at its traditional state after `t` seconds: ns per evaluation in that order.
+/// sides and its generated Jacobian `jac` at its traditional state after `t` seconds: ns per
+/// evaluation in that order.
 fn measure_model<M: PaperModel<12>>(
     m: &M,
+    jac: JacobianFn<'_>,
     t: f64,
     seconds: f64,
-) -> Result<[(f64, f64); 4], RunError> {
+) -> Result<[(f64, f64); 5], RunError> {
     let y = state_at(m, m.initial_state(), t)?;
     let (generated, generic) = (m.generated_rhs(), m.generic_rhs()?);
     let z = m.cayley_state(&y);
@@ -208,7 +256,7 @@ fn measure_model<M: PaperModel<12>>(
         sys: &generated,
         y: z,
     };
-    let cases: [&dyn Bench; 4] = [
+    let cases: [&dyn Bench; 5] = [
         &gen,
         &Unfused(&gen),
         &Case {
@@ -216,30 +264,39 @@ fn measure_model<M: PaperModel<12>>(
             y: z,
         },
         &Case { sys: m, y },
+        &JacobianCase { jac, y: z },
     ];
     let ns = measure(&cases, seconds);
-    Ok([ns[0], ns[1], ns[2], ns[3]])
+    Ok([ns[0], ns[1], ns[2], ns[3], ns[4]])
 }
 
 /// Runs the benchmark of one model, measuring each variant for `seconds`.
 pub fn run(model: BenchModel, seconds: f64) -> Result<BenchReport, RunError> {
-    let (ns, flops, fma_instructions) = match model {
-        BenchModel::Spacecraft => (
-            measure_model(
-                &Spacecraft::new(&SpacecraftParams::default())?,
-                1800.0,
-                seconds,
-            )?,
-            SPACECRAFT_RHS_FLOPS,
-            SPACECRAFT_RHS_FMA_INSTRUCTIONS,
-        ),
-        BenchModel::Wheels => (
-            measure_model(&Wheels::new(&WheelsParams::default())?, 5.0, seconds)?,
-            WHEELS_RHS_FLOPS,
-            WHEELS_RHS_FMA_INSTRUCTIONS,
-        ),
+    let (ns, flops, fma_instructions, jacobian_flops) = match model {
+        BenchModel::Spacecraft => {
+            let m = Spacecraft::new(&SpacecraftParams::default())?;
+            let g = m.generated();
+            let jac = |y: &[f64; 12], out: &mut [[f64; 12]; 12]| g.rhs_jacobian(0.0, y, out);
+            (
+                measure_model(&m, &jac, 1800.0, seconds)?,
+                SPACECRAFT_RHS_FLOPS,
+                SPACECRAFT_RHS_FMA_INSTRUCTIONS,
+                GenSpacecraft::RHS_JACOBIAN_FLOPS,
+            )
+        }
+        BenchModel::Wheels => {
+            let m = Wheels::new(&WheelsParams::default())?;
+            let g = m.generated();
+            let jac = |y: &[f64; 12], out: &mut [[f64; 12]; 12]| g.rhs_jacobian(0.0, y, out);
+            (
+                measure_model(&m, &jac, 5.0, seconds)?,
+                WHEELS_RHS_FLOPS,
+                WHEELS_RHS_FMA_INSTRUCTIONS,
+                GenWheels::RHS_JACOBIAN_FLOPS,
+            )
+        }
     };
-    let [generated, generated_unfused, generic, traditional] = ns;
+    let [generated, generated_unfused, generic, traditional, jacobian] = ns;
     Ok(BenchReport {
         model,
         generated: generated.0,
@@ -247,7 +304,15 @@ pub fn run(model: BenchModel, seconds: f64) -> Result<BenchReport, RunError> {
         fma: fma::fused(),
         generic: generic.0,
         traditional: traditional.0,
-        spread: [generated.1, generated_unfused.1, generic.1, traditional.1],
+        jacobian: jacobian.0,
+        jacobian_flops,
+        spread: [
+            generated.1,
+            generated_unfused.1,
+            generic.1,
+            traditional.1,
+            jacobian.1,
+        ],
         seconds,
         generated_flops: flops,
         generated_fma_instructions: fma_instructions,
@@ -256,8 +321,9 @@ pub fn run(model: BenchModel, seconds: f64) -> Result<BenchReport, RunError> {
 }
 
 impl BenchReport {
-    /// `{"model", "ns_per_eval": {"generated", "generic", "traditional", "generated_unfused"},
-    /// "spread": {same keys}, "seconds_per_variant", "flops": {"generated"},
+    /// `{"model", "ns_per_eval": {"generated", "generic", "traditional", "generated_unfused",
+    /// "jacobian"}, "spread": {same keys}, "seconds_per_variant", "flops": {"generated",
+    /// "jacobian"},
     /// "fma": {"used", "instructions"}, "machine"}`.
     pub fn to_json(&self) -> String {
         json!({
@@ -267,15 +333,17 @@ impl BenchReport {
                 "generic": self.generic,
                 "traditional": self.traditional,
                 "generated_unfused": self.generated_unfused,
+                "jacobian": self.jacobian,
             },
             "spread": {
                 "generated": self.spread[0],
                 "generated_unfused": self.spread[1],
                 "generic": self.spread[2],
                 "traditional": self.spread[3],
+                "jacobian": self.spread[4],
             },
             "seconds_per_variant": self.seconds,
-            "flops": { "generated": self.generated_flops },
+            "flops": { "generated": self.generated_flops, "jacobian": self.jacobian_flops },
             "fma": { "used": self.fma, "instructions": self.generated_fma_instructions },
             "machine": self.machine,
         })
@@ -290,7 +358,8 @@ impl BenchReport {
              \x20 generated   {:>12.1} ±{:>4.1} %  ({} flops; {})\n\
              \x20 generic     {:>12.1} ±{:>4.1} %  ({:.0}x the generated)\n\
              \x20 traditional {:>12.1} ±{:>4.1} %  (generated = {:.2}x this)\n\
-             \x20 generated without FMA {:>6.1} ±{:>4.1} %  ({} flops as {} instructions)\n",
+             \x20 generated without FMA {:>6.1} ±{:>4.1} %  ({} flops as {} instructions)\n\
+             \x20 jacobian    {:>12.1} ±{:>4.1} %  (rhs_jacobian, {} flops; {:.2}x the generated)\n",
             self.model.name(),
             self.seconds,
             self.machine,
@@ -315,6 +384,10 @@ impl BenchReport {
             100.0 * self.spread[1],
             self.generated_flops,
             self.generated_flops,
+            self.jacobian,
+            100.0 * self.spread[4],
+            self.jacobian_flops,
+            self.jacobian / self.generated,
         )
     }
 }

@@ -1,8 +1,11 @@
-//! The C of a whole model (`Builder::c_output(true)` on a model file: `OUT_DIR/split/wheels.{h,c}`,
-//! see `build.rs`) compiled by the system C compiler (`cc`, C99, `-ffp-contract=off`) computes what
-//! the generated Rust computes under `FmaPolicy::Never`, for every function of the model, at 20
-//! random states, to 1e-14 relative. The C driver is written from the header's prototypes, so
-//! every function the header declares is called.
+//! The C of a whole model (`Builder::c_output(true)` on a model file, see `build.rs`) compiled by
+//! the system C compiler (`cc`, C99, `-ffp-contract=off`) computes what the generated Rust
+//! computes under `FmaPolicy::Never`, for every function of the model, at 20 random states, to
+//! 1e-14 relative: the split copy without Jacobians (`OUT_DIR/split/wheels.{h,c}`, 10 functions)
+//! and the model with its Jacobians (`OUT_DIR/wheels.{h,c}`, 13 functions: `rhs_jacobian`,
+//! `lagrange_jacobian` and `rhs_param_jacobian` compared entry by entry with the Rust methods).
+//! The C driver is written from the header's prototypes, so every function the header declares
+//! is called.
 //!
 //! This is its own test binary: it changes the process-wide FMA policy.
 
@@ -14,12 +17,13 @@ use std::collections::HashMap;
 use std::path::Path;
 use std::process::Command;
 
-const OUT: &str = concat!(env!("OUT_DIR"), "/split");
+const OUT: &str = env!("OUT_DIR");
 
-/// One C parameter: name, element count, whether it is written.
+/// One C parameter: name, element count, dimensions (`[12][12]`), whether it is written.
 struct CParam {
     name: String,
     len: usize,
+    dims: String,
     output: bool,
 }
 
@@ -54,6 +58,11 @@ fn prototypes(header: &str) -> Vec<(String, Vec<CParam>, bool)> {
                 CParam {
                     name: pname.to_string(),
                     len: if dims.is_empty() { 1 } else { len },
+                    dims: if dims.is_empty() {
+                        String::new()
+                    } else {
+                        format!("[{dims}")
+                    },
                     output,
                 }
             })
@@ -109,7 +118,22 @@ fn rust(f: &str, s: &HashMap<&str, Vec<f64>>) -> Vec<f64> {
     let (q, w, t) = (a6("q"), a6("w"), s["t"][0]);
     let y: [f64; 12] = s["y"][..].try_into().unwrap();
     let mut d = [0.0; 12];
+    let mut jac = [[0.0; 12]; 12];
+    let mut pjac = [[0.0; 17]; 12];
+    let flat = |j: &[[f64; 12]; 12]| j.iter().flatten().copied().collect::<Vec<f64>>();
     match f {
+        "rhs_jacobian" => {
+            m.rhs_jacobian(t, &y, &mut jac).unwrap();
+            flat(&jac)
+        }
+        "lagrange_jacobian" => {
+            m.lagrange_jacobian(t, &y, &mut jac).unwrap();
+            flat(&jac)
+        }
+        "rhs_param_jacobian" => {
+            m.rhs_param_jacobian(t, &y, &mut pjac).unwrap();
+            pjac.iter().flatten().copied().collect()
+        }
         "qdot_from_omega" => m.qdot_from_omega(&q, &w).to_vec(),
         "omega_from_qdot" => m.omega_from_qdot(&q, &w).to_vec(),
         "kinetic_energy" => vec![m.kinetic_energy(&q, &w)],
@@ -135,11 +159,23 @@ fn c_array(v: &[f64]) -> String {
     format!("{{{}}}", items.join(", "))
 }
 
+/// One test for both C outputs: each check switches the process-wide FMA policy.
 #[test]
 fn c_kernels_of_a_model_equal_the_rust() {
-    let header = std::fs::read_to_string(Path::new(OUT).join("wheels.h")).unwrap();
+    check_c(&Path::new(OUT).join("split"), 10);
+    check_c(Path::new(OUT), 13);
+}
+
+/// Compiles `dir/wheels.{h,c}` with a driver calling each of its `count` functions at 20 random
+/// states and compares every output with the Rust.
+fn check_c(dir_in: &Path, count: usize) {
+    let header = std::fs::read_to_string(dir_in.join("wheels.h")).unwrap();
     let protos = prototypes(&header);
-    assert_eq!(protos.len(), 10, "every function of the model is declared");
+    assert_eq!(
+        protos.len(),
+        count,
+        "every function of the model is declared"
+    );
     let mut rng = ChaCha8Rng::seed_from_u64(3);
     let states: Vec<_> = (0..20).map(|_| state(&mut rng)).collect();
     // The driver: every function at every state, outputs printed with 17 digits.
@@ -151,7 +187,7 @@ fn c_kernels_of_a_model_equal_the_rust() {
             for p in params {
                 let key = p.name.trim_start_matches('_');
                 if p.output {
-                    main.push_str(&format!("        double {}[{}];\n", p.name, p.len));
+                    main.push_str(&format!("        double {}{};\n", p.name, p.dims));
                 } else if p.len == 1 {
                     main.push_str(&format!("        double {} = {:e};\n", p.name, s[key][0]));
                 } else {
@@ -177,14 +213,14 @@ fn c_kernels_of_a_model_equal_the_rust() {
                 main.push_str(&format!("        {call};\n"));
                 let len = params.iter().find(|p| p.name == "out").unwrap().len;
                 main.push_str(&format!(
-                    "        for (int i = 0; i < {len}; i++) printf(\" %.17g\", out[i]);\n"
+                    "        for (int i = 0; i < {len}; i++) printf(\" %.17g\", ((double *)out)[i]);\n"
                 ));
             }
             main.push_str("        printf(\"\\n\");\n    }\n");
         }
     }
     main.push_str("    return 0;\n}\n");
-    let dir = std::env::temp_dir().join(format!("cayley-c-kernels-{}", std::process::id()));
+    let dir = std::env::temp_dir().join(format!("cayley-c-kernels-{}-{count}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(dir.join("main.c"), &main).unwrap();
     let exe = dir.join("prog");
@@ -197,12 +233,12 @@ fn c_kernels_of_a_model_equal_the_rust() {
             "-Werror",
             "-ffp-contract=off",
             "-I",
-            OUT,
-            "-o",
         ])
+        .arg(dir_in)
+        .arg("-o")
         .arg(&exe)
         .arg(dir.join("main.c"))
-        .arg(Path::new(OUT).join("wheels.c"))
+        .arg(dir_in.join("wheels.c"))
         .arg("-lm")
         .output()
         .expect("the system C compiler `cc`");

@@ -270,6 +270,7 @@ fn bench_json_has_the_documented_keys() {
     assert!(js["ns_per_eval"]["traditional"].as_f64().unwrap() > 0.0);
     assert!(js["ns_per_eval"]["generated"].as_f64().unwrap() > 0.0);
     assert!(js["ns_per_eval"]["generated_unfused"].as_f64().unwrap() > 0.0);
+    assert!(js["ns_per_eval"]["jacobian"].as_f64().unwrap() > 0.0);
     let flops = js["flops"]["generated"].as_u64().unwrap();
     assert!(flops > 0);
     let fma_instructions = js["fma"]["instructions"].as_u64().unwrap();

@@ -520,6 +520,8 @@ the implicitly differentiated solve (see the docs), structural zeros not compute
 struct JacobianDocs {
     rhs: String,
     lagrange: String,
+    /// Of `rhs_param_jacobian`, when generated.
+    param: Option<String>,
 }
 
 impl JacobianDocs {
@@ -530,11 +532,20 @@ impl JacobianDocs {
                 Mode::Reverse => "reverse mode",
                 Mode::Implicit => "the implicit solve",
             };
-            format!(
-                "{what} by {kept}: the cheapest on the DAG (operations before CSE) of forward \
-                 mode ({}), reverse mode ({}) and the implicitly differentiated solve ({})",
-                d.forward_flops, d.reverse_flops, d.implicit_flops
-            )
+            match d.forward_flops {
+                Some(f) => format!(
+                    "{what} by {kept}: the cheapest on the DAG (operations before CSE) of forward \
+                     mode ({f}), reverse mode ({}) and the implicitly differentiated solve ({})",
+                    d.reverse_flops, d.implicit_flops
+                ),
+                None => format!(
+                    "{what} by {kept}: the cheaper on the DAG (operations before CSE) of reverse \
+                     mode ({}) and the implicitly differentiated solve ({}); forward mode, which \
+                     differentiates the solve on top of what the implicit mode differentiates, \
+                     is not built",
+                    d.reverse_flops, d.implicit_flops
+                ),
+            }
         };
         let layout = "Row i is ∂ẏ_i/∂y, column j the state component y_j (`jac[i][j]`).";
         JacobianDocs {
@@ -548,6 +559,16 @@ impl JacobianDocs {
                  [0 | I], rows M..2M are ∂q̈/∂y = [∂q̈/∂q | ∂q̈/∂q̇]. {layout} {}.",
                 mode(&jac.lagrange_dynamic, "∂q̈/∂y")
             ),
+            param: jac.rhs_param.as_ref().map(|p| {
+                format!(
+                    "Jacobian ∂ẏ/∂p of [`Self::rhs`] with respect to every scalar component of the \
+                     parameters and then of the inputs (declaration order, vectors and matrices \
+                     component by component, row-major; column j is named by \
+                     [`Self::PARAM_JACOBIAN_COLUMNS`]`[j]`), state y = [q; ω]: rows 0..M are \
+                     ∂q̇/∂p = 0 (q̇ = A(q)ω), rows M..2M are ∂ω̇/∂p, `jac[i][j]` = ∂ẏ_i/∂p_j. {}.",
+                    mode(&p.dynamic, "∂ω̇/∂p")
+                )
+            }),
         }
     }
 }
@@ -562,7 +583,7 @@ fn jacobian_kernels<'a>(
         return Vec::new();
     };
     let cols = 2 * e.qd.len();
-    vec![
+    let mut kernels = vec![
         Kernel {
             name: "rhs_jacobian",
             route: R_JAC,
@@ -596,7 +617,48 @@ fn jacobian_kernels<'a>(
             },
             pivots: Some(&e.lagrange.pivots),
         },
-    ]
+    ];
+    kernels.extend(param_jacobian_kernel(e, jac, docs));
+    kernels
+}
+
+const R_PARAM_JAC: &str = "∂ẏ/∂p of the fast route `rhs` on the DAG: ∂q̇/∂p = 0, ∂ω̇/∂p \
+differentiated from the fast route's ω̇ by the cheaper of reverse mode and the implicitly \
+differentiated solve A⁻¹J⁻¹(∂h/∂p − ∂J/∂p q̈) (see the docs), structural zeros not computed, CSE'd";
+
+/// The kernel of `rhs_param_jacobian` (none when the model has no parameters and no inputs).
+fn param_jacobian_kernel<'a>(
+    e: &'a Equations,
+    jac: &Jacobians,
+    docs: &'a JacobianDocs,
+) -> Option<Kernel<'a>> {
+    let (p, doc) = jac.rhs_param.as_ref().zip(docs.param.as_ref())?;
+    Some(Kernel {
+        name: "rhs_param_jacobian",
+        route: R_PARAM_JAC,
+        doc,
+        state: StateArgs::Stacked,
+        second: SymbolKind::QuasiVelocity,
+        outputs: Outputs::Matrix {
+            cols: p.columns.len(),
+            blocks: vec![
+                ("d(dq/dt)/dp = 0", p.kinematic.clone()),
+                ("Fast route: d(dw/dt)/dp", p.dynamic.entries.clone()),
+            ],
+        },
+        pivots: Some(&e.fast_pivots),
+    })
+}
+
+/// `PARAM_JACOBIAN_COLUMNS`: the name of every column of `rhs_param_jacobian`.
+fn param_columns_const(jac: Option<&Jacobians>) -> Option<TokenStream> {
+    let cols = &jac?.rhs_param.as_ref()?.columns;
+    let n = Literal::usize_unsuffixed(cols.len());
+    Some(quote! {
+        /// The column names of [`Self::rhs_param_jacobian`] in order: every scalar component of
+        /// the parameters, then of the inputs, in declaration order (matrices row-major).
+        pub const PARAM_JACOBIAN_COLUMNS: [&'static str; #n] = [#(#cols),*];
+    })
 }
 
 /// The public wrapper of a Jacobian kernel: pivots checked like the right-hand sides', `jac`
@@ -625,9 +687,14 @@ fn jacobian_method(
         ),
         None => format!(" Arithmetic: {} flops.", ops.flops()),
     };
-    let (ml, dl) = (
+    let cols = match k.outputs {
+        Outputs::Matrix { cols, .. } => cols,
+        _ => 2 * m,
+    };
+    let (ml, dl, cl) = (
         Literal::usize_unsuffixed(m),
         Literal::usize_unsuffixed(2 * m),
+        Literal::usize_unsuffixed(cols),
     );
     quote! {
         #[doc = #doc]
@@ -637,7 +704,7 @@ fn jacobian_method(
         #[doc = #arith_doc]
         #[doc = ""]
         #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `jac` untouched) when the mass matrix is not positive definite."]
-        pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #dl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+        pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #cl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
             let mut pivots = [0.0; #ml];
             let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
             #kmod::check_pivots(&pivots)?;
@@ -684,7 +751,7 @@ pub(crate) fn emit(
     let mut kernel_items = Vec::new();
     let mut methods = Vec::new();
     let mut c_kernels = Vec::new();
-    let mut consts = Vec::new();
+    let mut consts: Vec<TokenStream> = param_columns_const(jac.as_ref()).into_iter().collect();
     let mut reports = Vec::new();
     let ml = Literal::usize_unsuffixed(m);
     let dl = Literal::usize_unsuffixed(2 * m);

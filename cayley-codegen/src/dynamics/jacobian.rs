@@ -13,6 +13,12 @@
 //!   same choice on the paper's models (spacecraft `rhs`: forward 14 786, reverse 14 547,
 //!   implicit 14 435 flops with the pivots; `lagrange_rhs`: 6 657, 6 711, 6 589) but was 80 % of
 //!   the generation time.
+//!   The implicit candidate forms its right-hand sides ∂h/∂y_j two ways and keeps the cheaper:
+//!   differentiated along y_j directly, or chained through q̇ = A(q)ω ([`chained_columns`]:
+//!   ∂h/∂ω = (∂h/∂q̇) A, ∂h/∂q|_ω = ∂h/∂q|_q̇ + (∂h/∂q̇) ∂q̇/∂q), which keeps h's sparsity in q̇
+//!   (`models/models/spacecraft.toml`: `rhs_jacobian` 8 739 → 5 571 flops).
+//! - `rhs_param_jacobian`: ∂ẏ/∂p ([`param_components`] gives the column order), by the cheaper
+//!   of reverse mode and the implicit solve (∂q̇/∂p = 0).
 //! - `lagrange_jacobian`: ∂ẏ/∂y of the Lagrange RHS, y = [q; q̇]: ∂q̇/∂q = 0 and ∂q̇/∂q̇ = I
 //!   (constants, nothing computed), ∂q̈/∂y by the cheapest of the three as above.
 //!
@@ -22,7 +28,7 @@
 use crate::expr::{Graph, Id, Node, SymbolKind};
 use crate::kinematics;
 use crate::linalg::Matrix;
-use crate::model::SymbolicModel;
+use crate::model::{Shape, SymbolicModel};
 
 use super::derivative::gradient;
 use super::equations::{a_inverse, Equations, OMEGA};
@@ -49,15 +55,27 @@ pub(crate) struct DynamicRows {
     pub(crate) entries: Vec<Id>,
     /// The mode kept.
     pub(crate) mode: Mode,
-    /// Operations of the forward-mode rows on the DAG ([`dag_flops`]).
-    pub(crate) forward_flops: usize,
+    /// Operations of the forward-mode rows on the DAG ([`dag_flops`]); `None` when they were
+    /// not built (the parameter Jacobian, where forward mode is never the cheapest).
+    pub(crate) forward_flops: Option<usize>,
     /// Operations of the reverse-mode rows on the DAG.
     pub(crate) reverse_flops: usize,
     /// Operations of the implicit rows on the DAG.
     pub(crate) implicit_flops: usize,
 }
 
-/// Both Jacobians, dense row-major D × D (D = 2M), structural zeros as the graph's zero.
+/// ∂ẏ/∂p of the fast route, D × P row-major (P scalar parameter and input components).
+#[derive(Debug, Clone)]
+pub(crate) struct ParamJacobian {
+    /// The column names in order (`"jp[0][1]"`, `"mass"`, `"u[2]"`).
+    pub(crate) columns: Vec<String>,
+    /// ∂q̇/∂p = 0, M × P (q̇ = A(q)ω does not depend on them): structural zeros.
+    pub(crate) kinematic: Vec<Id>,
+    /// ∂ω̇/∂p, M × P.
+    pub(crate) dynamic: DynamicRows,
+}
+
+/// The Jacobians, dense row-major D × D (D = 2M) and D × P, structural zeros as the graph's zero.
 #[derive(Debug, Clone)]
 pub(crate) struct Jacobians {
     /// ∂q̇/∂[q; ω], M × 2M: [∂q̇/∂q | A(q)].
@@ -68,6 +86,8 @@ pub(crate) struct Jacobians {
     pub(crate) lagrange_kinematic: Vec<Id>,
     /// ∂q̈/∂[q; q̇], M × 2M.
     pub(crate) lagrange_dynamic: DynamicRows,
+    /// ∂ẏ/∂p of `rhs`; `None` when the model has neither parameters nor inputs (P = 0).
+    pub(crate) rhs_param: Option<ParamJacobian>,
 }
 
 /// The operations of a block of rows as the DAG has them, before CSE (every node reachable from
@@ -150,11 +170,75 @@ fn implicit_columns(
     cols
 }
 
-/// ∂ω̇/∂y of the fast route ω̇ = A⁻¹(q) q̈ + vec(ΩQΩ), q̈ = J⁻¹h(q, Aω): with z standing for q̈,
-/// ∂ω̇/∂y_j = ∂(A⁻¹z + vec(ΩQΩ))/∂y_j at z = q̈ plus A⁻¹ ∂q̈/∂y_j (implicit columns).
-fn implicit_wdot_rows(g: &mut Graph, eqs: &Equations, n: usize, q: &[Id], vars: &[Id]) -> Vec<Id> {
+/// The columns ∂q̈/∂y_j of the fast route, y = [q; ω], with the right-hand sides ∂h/∂y_j chained
+/// through q̇ = A(q)ω instead of differentiated along it: with H_q = ∂h/∂q|_q̇ and H_v = ∂h/∂q̇ of
+/// the Lagrange route's h(q, q̇) (at q̇ = Aω), ∂h/∂q_j|_ω = H_q e_j + H_v ∂q̇/∂q_j and ∂h/∂ω_j =
+/// H_v A e_j. H_v keeps h's sparsity in q̇ (the spacecraft's orbit rows do not depend on it, its
+/// attitude rows only on ṡ), where a tangent along A e_j touches every velocity.
+/// `kinematic` is ∂q̇/∂[q; ω] (M × 2M, [∂q̇/∂q | A]).
+fn chained_columns(g: &mut Graph, eqs: &Equations, q: &[Id], kinematic: &[Id]) -> Vec<Matrix> {
     let m = q.len();
-    let cols = implicit_columns(g, eqs, &eqs.h_fast, &eqs.fast_qdd, vars);
+    let sigma: std::collections::HashMap<Id, Id> = eqs
+        .qd
+        .iter()
+        .copied()
+        .zip(eqs.qdot_of_w.data().iter().copied())
+        .collect();
+    let partials = |g: &mut Graph, vars: &[Id]| -> Vec<Vec<Id>> {
+        (0..m)
+            .map(|r| {
+                let d: Vec<Id> = vars.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
+                g.substitute_many(&d, &sigma)
+            })
+            .collect()
+    };
+    let (h_q, h_v) = (partials(g, q), partials(g, &eqs.qd));
+    let x = &eqs.fast_qdd;
+    let mut cols = Vec::with_capacity(2 * m);
+    for j in 0..2 * m {
+        let mut b = Vec::with_capacity(m);
+        for r in 0..m {
+            let mut terms = Vec::new();
+            if j < m {
+                terms.push((h_q[r][j], 1.0));
+                for c in 0..m {
+                    let dj = g.diff(eqs.j_solve.get(r, c), q[j]);
+                    if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
+                        terms.push((g.mul(dj, x.at(c)), -1.0));
+                    }
+                }
+            }
+            for (k, &hv) in h_v[r].iter().enumerate() {
+                let dk = kinematic[k * 2 * m + j];
+                if !g.is_zero(hv) && !g.is_zero(dk) {
+                    terms.push((g.mul(hv, dk), 1.0));
+                }
+            }
+            b.push(g.linear_combination(0.0, &terms));
+        }
+        let b = Matrix::column(b);
+        cols.push(if b.data().iter().all(|&e| g.is_zero(e)) {
+            b
+        } else {
+            ldlt_solve_in_order(g, &eqs.j_solve, &b, &eqs.order).solution
+        });
+    }
+    cols
+}
+
+/// ∂ω̇/∂y of the fast route ω̇ = A⁻¹(q) q̈ + vec(ΩQΩ), q̈ = J⁻¹h(q, Aω): with z standing for q̈,
+/// ∂ω̇/∂y_j = ∂(A⁻¹z + vec(ΩQΩ))/∂y_j at z = q̈ plus A⁻¹ ∂q̈/∂y_j, the columns ∂q̈/∂y_j given
+/// (`cols`, one per variable), or by [`implicit_columns`] when `None`.
+fn implicit_wdot_rows(
+    g: &mut Graph,
+    eqs: &Equations,
+    n: usize,
+    q: &[Id],
+    vars: &[Id],
+    cols: Option<Vec<Matrix>>,
+) -> Vec<Id> {
+    let m = q.len();
+    let cols = cols.unwrap_or_else(|| implicit_columns(g, eqs, &eqs.h_fast, &eqs.fast_qdd, vars));
     let z: Vec<Id> = (0..m)
         .map(|i| g.sym(SymbolKind::Aux, "cayley_jacobian_qdd", i as u32))
         .collect();
@@ -186,21 +270,24 @@ fn implicit_wdot_rows(g: &mut Graph, eqs: &Equations, n: usize, q: &[Id], vars: 
     rows
 }
 
-/// The cheapest of the candidate row sets by [`dag_flops`] (forward, reverse, implicit; the
-/// first on a tie).
-fn cheapest(g: &Graph, forward: Vec<Id>, reverse: Vec<Id>, implicit: Vec<Id>) -> DynamicRows {
-    let (forward_flops, reverse_flops, implicit_flops) = (
-        dag_flops(g, &forward),
-        dag_flops(g, &reverse),
-        dag_flops(g, &implicit),
-    );
-    let best = forward_flops.min(reverse_flops).min(implicit_flops);
-    let (entries, mode) = if forward_flops == best {
-        (forward, Mode::Forward)
-    } else if reverse_flops == best {
-        (reverse, Mode::Reverse)
-    } else {
-        (implicit, Mode::Implicit)
+/// The cheapest of the candidate row sets by [`dag_flops`] (forward when built, reverse,
+/// implicit; the first on a tie).
+fn cheapest(
+    g: &Graph,
+    forward: Option<Vec<Id>>,
+    reverse: Vec<Id>,
+    implicit: Vec<Id>,
+) -> DynamicRows {
+    let forward_flops = forward.as_ref().map(|f| dag_flops(g, f));
+    let (reverse_flops, implicit_flops) = (dag_flops(g, &reverse), dag_flops(g, &implicit));
+    let best = forward_flops
+        .unwrap_or(usize::MAX)
+        .min(reverse_flops)
+        .min(implicit_flops);
+    let (entries, mode) = match forward {
+        Some(f) if forward_flops == Some(best) => (f, Mode::Forward),
+        _ if reverse_flops == best => (reverse, Mode::Reverse),
+        _ => (implicit, Mode::Implicit),
     };
     DynamicRows {
         entries,
@@ -241,8 +328,16 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let wdot = eqs.fast_wdot.data().to_vec();
     let forward = forward_rows(g, &wdot, &y_cayley);
     let reverse = reverse_rows(g, &wdot, &y_cayley);
-    let implicit = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley);
-    let rhs_dynamic = cheapest(g, forward, reverse, implicit);
+    let implicit = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley, None);
+    let cols = chained_columns(g, eqs, &model.q, &rhs_kinematic);
+    let chained = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley, Some(cols));
+    // The implicit candidate is the cheaper of its two ways of forming ∂h/∂y.
+    let implicit = if dag_flops(g, &chained) < dag_flops(g, &implicit) {
+        chained
+    } else {
+        implicit
+    };
+    let rhs_dynamic = cheapest(g, Some(forward), reverse, implicit);
 
     let (zero, one) = (g.zero(), g.one());
     let mut lagrange_kinematic = Vec::with_capacity(2 * m * m);
@@ -259,13 +354,60 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let implicit = (0..m)
         .flat_map(|i| cols.iter().map(move |c| c.at(i)))
         .collect();
-    let lagrange_dynamic = cheapest(g, forward, reverse, implicit);
+    let lagrange_dynamic = cheapest(g, Some(forward), reverse, implicit);
+    let rhs_param = param_jacobian(g, eqs, model);
     Jacobians {
         rhs_kinematic,
         rhs_dynamic,
         lagrange_kinematic,
         lagrange_dynamic,
+        rhs_param,
     }
+}
+
+/// The scalar components of the parameters and then of the inputs, in declaration order
+/// (vectors and matrices component by component, row-major): their symbols and column names.
+pub(crate) fn param_components(g: &mut Graph, model: &SymbolicModel) -> (Vec<Id>, Vec<String>) {
+    let (mut syms, mut names) = (Vec::new(), Vec::new());
+    for (kind, decls) in [
+        (SymbolKind::Param, &model.params),
+        (SymbolKind::Input, &model.inputs),
+    ] {
+        for d in decls {
+            for e in 0..d.shape.len() {
+                syms.push(g.sym(kind, &d.name, e as u32));
+                names.push(match d.shape {
+                    Shape::Scalar => d.name.clone(),
+                    Shape::Vector(_) => format!("{}[{e}]", d.name),
+                    Shape::Matrix(_, c) => format!("{}[{}][{}]", d.name, e / c, e % c),
+                });
+            }
+        }
+    }
+    (syms, names)
+}
+
+/// ∂ω̇/∂p of the fast route by the cheaper of reverse mode (one adjoint sweep per row) and the
+/// implicit solve. The parameters enter ω̇ = A⁻¹q̈ + vec(ΩQΩ) only through q̈ = J⁻¹h, so the
+/// implicit rows are A⁻¹ J⁻¹(∂h/∂p_j − ∂J/∂p_j q̈) (one substitution pass through the right-hand
+/// side's own factors per parameter). Forward mode is not built: per parameter it
+/// differentiates the same h and J and then the unrolled solve on top, so it is never the
+/// cheaper (on the six models of `tests/build.rs` it was 13–40 % above the implicit rows, and
+/// building it took a third of the parameter Jacobian's generation time).
+fn param_jacobian(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Option<ParamJacobian> {
+    let (vars, columns) = param_components(g, model);
+    if vars.is_empty() {
+        return None;
+    }
+    let wdot = eqs.fast_wdot.data().to_vec();
+    let reverse = reverse_rows(g, &wdot, &vars);
+    let implicit = implicit_wdot_rows(g, eqs, model.n, &model.q, &vars, None);
+    let kinematic = vec![g.zero(); model.q.len() * vars.len()];
+    Some(ParamJacobian {
+        kinematic,
+        columns,
+        dynamic: cheapest(g, None, reverse, implicit),
+    })
 }
 
 #[cfg(test)]
@@ -460,6 +602,27 @@ forces = "vec(-s * a - der(a), u - s * b)"
         };
         let gen = crate::dynamics::generate(&model).expect("model");
         check_generated(&gen, &[0.4, -0.7, 0.5, 0.3, -0.6, 0.8]);
+    }
+
+    /// A model without parameters and inputs has no parameter Jacobian (P = 0), the other two
+    /// Jacobians as usual.
+    #[test]
+    fn no_parameters_no_parameter_jacobian() {
+        let text = r#"
+name = "Bare"
+coords = ["a", "b", "c"]
+[dynamics]
+kinetic_energy = "0.5 * (der(a) * der(a) + der(b) * der(b) + der(c) * der(c))"
+forces = "vec(-a, -b, -c)"
+"#;
+        let model = crate::model::lower_model_str(text, "bare.toml").expect("model");
+        let gen = crate::dynamics::generate(&model).expect("generated");
+        assert!(gen.ops("rhs_jacobian").is_some());
+        assert!(gen.ops("rhs_param_jacobian").is_none());
+        assert!(!gen.code.contains("PARAM_JACOBIAN_COLUMNS"));
+        let c = gen.c_files("bare").expect("C");
+        assert!(c.header.contains("cayley_bare_rhs_jacobian("));
+        assert!(!c.header.contains("param_jacobian"));
     }
 
     #[test]

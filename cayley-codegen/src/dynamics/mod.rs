@@ -20,8 +20,8 @@
 //!   `kinetic_energy` (T(q, q̇), Eq. 20), `kinetic_energy_cayley` (T1(q, ω), Eq. 22), `momentum`
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
-//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian` and
-//!   `lagrange_jacobian` (below, "Jacobians").
+//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian`,
+//!   `lagrange_jacobian` and `rhs_param_jacobian` (below, "Jacobians").
 //! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
 //!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
 //!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
@@ -120,8 +120,26 @@
 //!
 //! Entries that are structurally zero on the DAG are not computed (constant outputs); the
 //! kernels are fused and split into parts like the right-hand sides, and they compute and check
-//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). They are Rust only for now:
-//! [`Generated::c_files`] leaves them out.
+//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). [`Generated::c_files`]
+//! emits them as C like every other kernel (`double out[rows][cols]`).
+//!
+//! `rhs_param_jacobian(&self, t, y, jac: &mut [[f64; P]; 2M])` is ∂ẏ/∂p of `rhs` with respect
+//! to every scalar component of the parameters and then of the inputs: declaration order, a
+//! vector component by component, a matrix row-major (the spacecraft file: `jp[0][0]`,
+//! `jp[0][1]`, …, `jp[2][2]`, `mass`, `mu`, `n`, `kd`, P = 13); the constant
+//! `PARAM_JACOBIAN_COLUMNS: [&str; P]` names the columns. Rows 0..M are ∂q̇/∂p = 0 (constant
+//! outputs), rows M..2M are ∂ω̇/∂p. The parameters enter only through q̈ = J⁻¹h, so the implicit
+//! mode gives ∂ω̇/∂p_j = A⁻¹J⁻¹(∂h/∂p_j − (∂J/∂p_j) q̈) with the right-hand side's own factors;
+//! the cheaper of it and reverse mode (one adjoint sweep per row) is kept; forward mode, which
+//! differentiates the unrolled solve on top of what the implicit mode differentiates, is not
+//! built. It is the derivative of the generated function with respect to its inputs as they are
+//! read: J is read from its lower triangle, so a component of a full inertia matrix J' in
+//! B'ᵀJ'B' is differentiated through that lower triangle (what `rhs` computes), and a `SymK`
+//! parameter of the model language reads only its upper triangle (the columns of its entries
+//! below the diagonal are zero, an entry above it stands for both); a symmetric perturbation of
+//! a full matrix is the sum of its two columns. Models without parameters and inputs (P = 0) get
+//! no `rhs_param_jacobian`. [`RustOptions::jacobians`] `false` leaves out all
+//! three Jacobians.
 //! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
 //! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
 //! central differences of the generated right-hand sides (1e-7).
@@ -304,8 +322,7 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
-    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`] (which
-    /// leaves the Jacobians out).
+    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
     pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
     /// What the file header says the code was generated from.
     pub(crate) header: String,
@@ -328,16 +345,10 @@ impl Generated {
     /// are the unfused program's: compiled with `-ffp-contract=off` the results equal the Rust
     /// kernels' under `FmaPolicy::Never` (tested). The positive-definiteness check of the pivots
     /// is the caller's (every pivot must be positive and finite). The Jacobians (`rhs_jacobian`,
-    /// `lagrange_jacobian`) are not emitted as C yet.
+    /// `lagrange_jacobian`, `rhs_param_jacobian`, when generated) are C functions like the others,
+    /// their matrix written to `double out[rows][cols]` row by row, structural zeros included.
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
-        // The Jacobians are not in the C output yet (the C driver test of `models` calls every
-        // function the header declares and does not know them).
-        let pairs: Vec<_> = self
-            .kernels
-            .iter()
-            .filter(|(_, s)| !s.name.ends_with("_jacobian"))
-            .map(|(p, s)| (p, s))
-            .collect();
+        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
         crate::emit::c::emit_files(
             &pairs,
             &format!("{stem}.h"),
@@ -389,7 +400,8 @@ pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
 
 /// [`generate`] with emitter options: [`RustOptions::max_instrs_per_fn`] bounds every generated
 /// function (longer kernels are split into parts, fused ones included), and
-/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian` and `lagrange_jacobian`; the
+/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian`, `lagrange_jacobian` and
+/// `rhs_param_jacobian`; the
 /// other fields are set per kernel (the right-hand sides are fused, the rest not).
 pub fn generate_with(
     model: &SymbolicModel,

@@ -42,8 +42,8 @@ pub struct RustOptions {
     /// Put `#[allow(clippy::…)]` on every function (long, many-argument functions with long
     /// literals). Off when the caller puts one `allow` on the module that holds the functions.
     pub allow_lints: bool,
-    /// Generate the Jacobians `rhs_jacobian` and `lagrange_jacobian` of a model's right-hand
-    /// sides (read by [`crate::dynamics`]; on by default). They roughly triple a model's
+    /// Generate the Jacobians `rhs_jacobian`, `lagrange_jacobian` and `rhs_param_jacobian` of a
+    /// model's right-hand sides (read by [`crate::dynamics`]; on by default). They roughly triple a model's
     /// generated code, so a caller that never needs them may turn them off.
     pub jacobians: bool,
 }

@@ -1,4 +1,5 @@
-//! The generated `rhs_jacobian` and `lagrange_jacobian` (issue 12) against two independent
+//! The generated `rhs_jacobian` and `lagrange_jacobian` (issue 12; `rhs_param_jacobian` in
+//! [`param`]) against two independent
 //! computations, for the random 3-DOF model, the spacecraft, the wheels and the padded 2-DOF model
 //! of `tests/build.rs` (a module of `dynamics_reference`, which owns the reference models):
 //!
@@ -13,6 +14,8 @@
 //!   the component in the sampled states) balances the truncation error ∝ h² against rounding
 //!   ∝ ε/h: both are then ≈ ε^(2/3) ≈ 4e-11 relative to the row's scale times the ratio of the
 //!   third derivative to the row's size, which the 1e-7 bound leaves room for on these models.
+
+mod param;
 
 use cayley_runtime::reference::{a_matrix_generic, Chi, LagrangianModel, Padded};
 use nalgebra::{DMatrix, DVector};
