@@ -174,20 +174,21 @@
 //! needed 1 718 flops and the wheels' 1 329; the steps that made the difference, and where the
 //! flops go, are in BENCHMARKS.md ("What made the difference", "Op counts").
 //!
-//! The Jacobians of the same models (flops, `tests/build.rs`; the mode kept by the DAG estimate
-//! in parentheses: F forward, I implicit):
+//! The Jacobians of the same models (flops, `tests/build.rs`; `rhs_jacobian` with the implicit
+//! right-hand sides chained through q̇ = Aω where that is cheaper, see `dynamics/jacobian.rs`):
 //!
-//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` |
-//! |---|---|---|---|---|
-//! | one-DOF (N = 2) | 11 | 13 (F) | 1 | 0 (F) |
-//! | random 3-DOF (N = 3) | 382 | 1 728 (I) | 321 | 899 (I) |
-//! | spacecraft (N = 4) | 1 258 | 14 435 (I) | 1 021 | 6 589 (I) |
-//! | momentum wheels (N = 4) | 847 | 8 132 (I) | 580 | 2 563 (I) |
-//! | padded 2-DOF (N = 3) | 101 | 485 (I) | 46 | 99 (I) |
-//! | ten oscillators (N = 5) | 1 226 | 15 549 (F) | 20 | 10 (F) |
+//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` | `rhs_param_jacobian` |
+//! |---|---|---|---|---|---|
+//! | one-DOF (N = 2) | 11 | 13 | 1 | 0 | 10 |
+//! | random 3-DOF (N = 3) | 382 | 1 272 | 321 | 899 | 1 706 (P = 49) |
+//! | spacecraft (N = 4) | 1 258 | 8 229 | 1 021 | 6 589 | 4 151 (P = 13) |
+//! | momentum wheels (N = 4) | 847 | 4 904 | 580 | 2 563 | 3 521 (P = 17) |
+//! | padded 2-DOF (N = 3) | 101 | 364 | 46 | 99 | 202 (P = 6) |
+//! | ten oscillators (N = 5) | 1 226 | 15 549 | 20 | 10 | 1 394 (P = 11) |
 //!
-//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 8 739, `lagrange_rhs` 631,
-//! `lagrange_jacobian` 4 110 flops (10.1× and 6.5× the right-hand sides).
+//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 5 571, `lagrange_rhs` 631,
+//! `lagrange_jacobian` 4 109, `rhs_param_jacobian` 2 422 flops (6.4×, 6.5× and 2.8× the
+//! right-hand side; `rhs_jacobian` was 8 739 before the chaining).
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
