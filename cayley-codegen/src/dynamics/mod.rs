@@ -20,8 +20,8 @@
 //!   `kinetic_energy` (T(q, q̇), Eq. 20), `kinetic_energy_cayley` (T1(q, ω), Eq. 22), `momentum`
 //!   (p, Eq. 24), `generalized_force` (g, Eq. 12), `gyroscopic` (−vec([P, Ω]), Table 2),
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
-//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian` and
-//!   `lagrange_jacobian` (below, "Jacobians").
+//!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian`,
+//!   `lagrange_jacobian` and `rhs_param_jacobian` (below, "Jacobians").
 //! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
 //!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
 //!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
@@ -120,8 +120,26 @@
 //!
 //! Entries that are structurally zero on the DAG are not computed (constant outputs); the
 //! kernels are fused and split into parts like the right-hand sides, and they compute and check
-//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). They are Rust only for now:
-//! [`Generated::c_files`] leaves them out.
+//! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). [`Generated::c_files`]
+//! emits them as C like every other kernel (`double out[rows][cols]`).
+//!
+//! `rhs_param_jacobian(&self, t, y, jac: &mut [[f64; P]; 2M])` is ∂ẏ/∂p of `rhs` with respect
+//! to every scalar component of the parameters and then of the inputs: declaration order, a
+//! vector component by component, a matrix row-major (the spacecraft file: `jp[0][0]`,
+//! `jp[0][1]`, …, `jp[2][2]`, `mass`, `mu`, `n`, `kd`, P = 13); the constant
+//! `PARAM_JACOBIAN_COLUMNS: [&str; P]` names the columns. Rows 0..M are ∂q̇/∂p = 0 (constant
+//! outputs), rows M..2M are ∂ω̇/∂p. The parameters enter only through q̈ = J⁻¹h, so the implicit
+//! mode gives ∂ω̇/∂p_j = A⁻¹J⁻¹(∂h/∂p_j − (∂J/∂p_j) q̈) with the right-hand side's own factors;
+//! the cheaper of it and reverse mode (one adjoint sweep per row) is kept; forward mode, which
+//! differentiates the unrolled solve on top of what the implicit mode differentiates, is not
+//! built. It is the derivative of the generated function with respect to its inputs as they are
+//! read: J is read from its lower triangle, so a component of a full inertia matrix J' in
+//! B'ᵀJ'B' is differentiated through that lower triangle (what `rhs` computes), and a `SymK`
+//! parameter of the model language reads only its upper triangle (the columns of its entries
+//! below the diagonal are zero, an entry above it stands for both); a symmetric perturbation of
+//! a full matrix is the sum of its two columns. Models without parameters and inputs (P = 0) get
+//! no `rhs_param_jacobian`. [`RustOptions::jacobians`] `false` leaves out all
+//! three Jacobians.
 //! Tests (`tests/tests/jacobian_support/`, part of the `dynamics_reference` binary) compare them
 //! with a dual-number evaluation of the reference models' Lagrange equations (1e-12) and with
 //! central differences of the generated right-hand sides (1e-7).
@@ -167,20 +185,21 @@
 //! needed 1 718 flops and the wheels' 1 329; the steps that made the difference, and where the
 //! flops go, are in BENCHMARKS.md ("What made the difference", "Op counts").
 //!
-//! The Jacobians of the same models (flops, `tests/build.rs`; the mode kept by the DAG estimate
-//! in parentheses: F forward, I implicit):
+//! The Jacobians of the same models (flops, `tests/build.rs`; `rhs_jacobian` with the implicit
+//! right-hand sides chained through q̇ = Aω where that is cheaper, see `dynamics/jacobian.rs`):
 //!
-//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` |
-//! |---|---|---|---|---|
-//! | one-DOF (N = 2) | 11 | 13 (F) | 1 | 0 (F) |
-//! | random 3-DOF (N = 3) | 382 | 1 728 (I) | 321 | 899 (I) |
-//! | spacecraft (N = 4) | 1 258 | 14 435 (I) | 1 021 | 6 589 (I) |
-//! | momentum wheels (N = 4) | 847 | 8 132 (I) | 580 | 2 563 (I) |
-//! | padded 2-DOF (N = 3) | 101 | 485 (I) | 46 | 99 (I) |
-//! | ten oscillators (N = 5) | 1 226 | 15 549 (F) | 20 | 10 (F) |
+//! | model | `rhs` | `rhs_jacobian` | `lagrange_rhs` | `lagrange_jacobian` | `rhs_param_jacobian` |
+//! |---|---|---|---|---|---|
+//! | one-DOF (N = 2) | 11 | 13 | 1 | 0 | 10 |
+//! | random 3-DOF (N = 3) | 382 | 1 272 | 321 | 899 | 1 706 (P = 49) |
+//! | spacecraft (N = 4) | 1 258 | 8 229 | 1 021 | 6 589 | 4 151 (P = 13) |
+//! | momentum wheels (N = 4) | 847 | 4 904 | 580 | 2 563 | 3 521 (P = 17) |
+//! | padded 2-DOF (N = 3) | 101 | 364 | 46 | 99 | 202 (P = 6) |
+//! | ten oscillators (N = 5) | 1 226 | 15 549 | 20 | 10 | 1 394 (P = 11) |
 //!
-//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 8 739, `lagrange_rhs` 631,
-//! `lagrange_jacobian` 4 110 flops (10.1× and 6.5× the right-hand sides).
+//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 5 571, `lagrange_rhs` 631,
+//! `lagrange_jacobian` 4 109, `rhs_param_jacobian` 2 422 flops (6.4×, 6.5× and 2.8× the
+//! right-hand side; `rhs_jacobian` was 8 739 before the chaining).
 //!
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
@@ -316,8 +335,7 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
-    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`] (which
-    /// leaves the Jacobians out).
+    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
     pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
     /// What the file header says the code was generated from.
     pub(crate) header: String,
@@ -340,16 +358,10 @@ impl Generated {
     /// are the unfused program's: compiled with `-ffp-contract=off` the results equal the Rust
     /// kernels' under `FmaPolicy::Never` (tested). The positive-definiteness check of the pivots
     /// is the caller's (every pivot must be positive and finite). The Jacobians (`rhs_jacobian`,
-    /// `lagrange_jacobian`) are not emitted as C yet.
+    /// `lagrange_jacobian`, `rhs_param_jacobian`, when generated) are C functions like the others,
+    /// their matrix written to `double out[rows][cols]` row by row, structural zeros included.
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
-        // The Jacobians are not in the C output yet (the C driver test of `models` calls every
-        // function the header declares and does not know them).
-        let pairs: Vec<_> = self
-            .kernels
-            .iter()
-            .filter(|(_, s)| !s.name.ends_with("_jacobian"))
-            .map(|(p, s)| (p, s))
-            .collect();
+        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
         crate::emit::c::emit_files(
             &pairs,
             &format!("{stem}.h"),
@@ -401,7 +413,8 @@ pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
 
 /// [`generate`] with emitter options: [`RustOptions::max_instrs_per_fn`] bounds every generated
 /// function (longer kernels are split into parts, fused ones included), and
-/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian` and `lagrange_jacobian`; the
+/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian`, `lagrange_jacobian` and
+/// `rhs_param_jacobian`; the
 /// other fields are set per kernel (the right-hand sides are fused, the rest not).
 pub fn generate_with(
     model: &SymbolicModel,
