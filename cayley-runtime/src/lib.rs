@@ -12,7 +12,10 @@
 //! - [`maps`]: the changes of chart behind [`OdeSystem::map_state`] (angle wrapping, MRP shadow
 //!   sets, re-centred cyclic coordinates) that keep the coordinates of long runs bounded.
 //! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
+//! - [`ensemble`]: L trajectories in lockstep over lane kernels ([`ensemble::Lanes`],
+//!   [`ensemble::LaneSystem`], the lockstep [`ensemble::ode45`]).
 
+pub mod ensemble;
 pub mod fma;
 pub mod maps;
 pub mod ode;

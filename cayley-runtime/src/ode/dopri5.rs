@@ -29,45 +29,45 @@ use super::stepper::{apply_map, finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Stage times (MATLAB's `A`): c2..c5; stages 6 and 7 are at `t + h`.
-const A2: f64 = 1.0 / 5.0;
-const A3: f64 = 3.0 / 10.0;
-const A4: f64 = 4.0 / 5.0;
-const A5: f64 = 8.0 / 9.0;
+pub(crate) const A2: f64 = 1.0 / 5.0;
+pub(crate) const A3: f64 = 3.0 / 10.0;
+pub(crate) const A4: f64 = 4.0 / 5.0;
+pub(crate) const A5: f64 = 8.0 / 9.0;
 
 /// Runge–Kutta matrix (MATLAB's `B`, row by stage).
-const B21: f64 = 1.0 / 5.0;
-const B31: f64 = 3.0 / 40.0;
-const B32: f64 = 9.0 / 40.0;
-const B41: f64 = 44.0 / 45.0;
-const B42: f64 = -56.0 / 15.0;
-const B43: f64 = 32.0 / 9.0;
-const B51: f64 = 19372.0 / 6561.0;
-const B52: f64 = -25360.0 / 2187.0;
-const B53: f64 = 64448.0 / 6561.0;
-const B54: f64 = -212.0 / 729.0;
-const B61: f64 = 9017.0 / 3168.0;
-const B62: f64 = -355.0 / 33.0;
-const B63: f64 = 46732.0 / 5247.0;
-const B64: f64 = 49.0 / 176.0;
-const B65: f64 = -5103.0 / 18656.0;
+pub(crate) const B21: f64 = 1.0 / 5.0;
+pub(crate) const B31: f64 = 3.0 / 40.0;
+pub(crate) const B32: f64 = 9.0 / 40.0;
+pub(crate) const B41: f64 = 44.0 / 45.0;
+pub(crate) const B42: f64 = -56.0 / 15.0;
+pub(crate) const B43: f64 = 32.0 / 9.0;
+pub(crate) const B51: f64 = 19372.0 / 6561.0;
+pub(crate) const B52: f64 = -25360.0 / 2187.0;
+pub(crate) const B53: f64 = 64448.0 / 6561.0;
+pub(crate) const B54: f64 = -212.0 / 729.0;
+pub(crate) const B61: f64 = 9017.0 / 3168.0;
+pub(crate) const B62: f64 = -355.0 / 33.0;
+pub(crate) const B63: f64 = 46732.0 / 5247.0;
+pub(crate) const B64: f64 = 49.0 / 176.0;
+pub(crate) const B65: f64 = -5103.0 / 18656.0;
 /// 5th-order weights (stage 2 has weight 0).
-const B71: f64 = 35.0 / 384.0;
-const B73: f64 = 500.0 / 1113.0;
-const B74: f64 = 125.0 / 192.0;
-const B75: f64 = -2187.0 / 6784.0;
-const B76: f64 = 11.0 / 84.0;
+pub(crate) const B71: f64 = 35.0 / 384.0;
+pub(crate) const B73: f64 = 500.0 / 1113.0;
+pub(crate) const B74: f64 = 125.0 / 192.0;
+pub(crate) const B75: f64 = -2187.0 / 6784.0;
+pub(crate) const B76: f64 = 11.0 / 84.0;
 
 /// Error estimate weights `E` (5th minus 4th order; stage 2 has weight 0).
-const E1: f64 = 71.0 / 57600.0;
-const E3: f64 = -71.0 / 16695.0;
-const E4: f64 = 71.0 / 1920.0;
-const E5: f64 = -17253.0 / 339200.0;
-const E6: f64 = 22.0 / 525.0;
-const E7: f64 = -1.0 / 40.0;
+pub(crate) const E1: f64 = 71.0 / 57600.0;
+pub(crate) const E3: f64 = -71.0 / 16695.0;
+pub(crate) const E4: f64 = 71.0 / 1920.0;
+pub(crate) const E5: f64 = -17253.0 / 339200.0;
+pub(crate) const E6: f64 = 22.0 / 525.0;
+pub(crate) const E7: f64 = -1.0 / 40.0;
 
 /// `ntrp45`'s `BI` matrix, columns 2..4 (coefficients of s², s³, s⁴) of stages 1, 3..7;
 /// column 1 is (1, 0, …, 0).
-const BI: [[f64; 3]; 6] = [
+pub(crate) const BI: [[f64; 3]; 6] = [
     [-183.0 / 64.0, 37.0 / 12.0, -145.0 / 128.0],
     [1500.0 / 371.0, -1000.0 / 159.0, 1000.0 / 371.0],
     [-125.0 / 32.0, 125.0 / 12.0, -375.0 / 64.0],
@@ -77,7 +77,7 @@ const BI: [[f64; 3]; 6] = [
 ];
 
 /// Exponent of the step-size rule, 1/(p + 1) with p = 4.
-const POW: f64 = 1.0 / 5.0;
+pub(crate) const POW: f64 = 1.0 / 5.0;
 
 /// MATLAB's `eps(x)`: the distance from |x| to the next larger double (`2^(e − 52)` for
 /// 2^e ≤ |x| < 2^(e+1)); for zero and subnormals the smallest subnormal, 2⁻¹⁰⁷⁴.

@@ -57,7 +57,7 @@
 
 mod dop853;
 mod dop853_coefficients;
-mod dopri5;
+pub(crate) mod dopri5;
 mod driver;
 mod error;
 mod events;

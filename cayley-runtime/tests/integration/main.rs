@@ -2,6 +2,7 @@
 //! numerics; rust-analyzer's rule). The counting-allocator test `ode_alloc` stays a binary of
 //! its own: its `#[global_allocator]` would count every other test's allocations.
 //!
+//! - `ensemble_lockstep`: the lockstep ensemble integrator against the scalar one;
 //! - `ode_*`: the integrators (orders of convergence, MATLAB compatibility, events, errors,
 //!   state maps, the paper's spacecraft integrated);
 //! - `reference_*`: the generic nalgebra/num-dual reference of the Cayley form (χ, kinematics,
@@ -10,6 +11,7 @@
 
 mod reference_support;
 
+mod ensemble_lockstep;
 mod ode_convergence;
 mod ode_errors;
 mod ode_events;

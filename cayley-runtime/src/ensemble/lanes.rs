@@ -1,0 +1,249 @@
+//! [`Lanes`]: L doubles evaluated together, the value type of generated lane kernels.
+//!
+//! Every operation is elementwise and `#[inline(always)]`, written as a loop over the L
+//! elements that LLVM turns into vector instructions (SSE2 by default, AVX2 and FMA inside the
+//! `#[target_feature]` function of [`crate::fma::run`]). Each element goes through exactly the
+//! operation the scalar code applies to it, so a lane kernel computes, lane by lane, the bits of
+//! the scalar kernel under the same FMA policy.
+
+use core::ops::{Add, Div, Mul, Neg, Sub};
+
+use crate::fma::Fma;
+use crate::system::RhsError;
+
+/// L doubles, one per lane (structure-of-arrays element of a lane kernel).
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const L: usize>(pub [f64; L]);
+
+impl<const L: usize> Default for Lanes<L> {
+    fn default() -> Self {
+        Self::ZERO
+    }
+}
+
+impl<const L: usize> Lanes<L> {
+    /// Every lane zero.
+    pub const ZERO: Self = Lanes([0.0; L]);
+
+    /// Every lane `v`.
+    #[inline(always)]
+    pub fn splat(v: f64) -> Self {
+        Lanes([v; L])
+    }
+
+    /// `f` applied to every lane.
+    #[inline(always)]
+    pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut o = self;
+        for x in o.0.iter_mut() {
+            *x = f(*x);
+        }
+        o
+    }
+
+    /// `f` applied to every pair of lanes.
+    #[inline(always)]
+    pub fn zip(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut o = self;
+        for (x, y) in o.0.iter_mut().zip(other.0) {
+            *x = f(*x, y);
+        }
+        o
+    }
+
+    /// Lane `k` (0 when `k ≥ L`).
+    #[inline]
+    pub fn lane(&self, k: usize) -> f64 {
+        self.0.get(k).copied().unwrap_or(0.0)
+    }
+}
+
+macro_rules! binary {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl<const L: usize> $tr for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            #[allow(clippy::assign_op_pattern)]
+            fn $f(self, rhs: Self) -> Self {
+                let mut o = self;
+                for (x, y) in o.0.iter_mut().zip(rhs.0) {
+                    *x = *x $op y;
+                }
+                o
+            }
+        }
+        impl<const L: usize> $tr<f64> for Lanes<L> {
+            type Output = Self;
+            #[inline(always)]
+            #[allow(clippy::assign_op_pattern)]
+            fn $f(self, rhs: f64) -> Self {
+                let mut o = self;
+                for x in o.0.iter_mut() {
+                    *x = *x $op rhs;
+                }
+                o
+            }
+        }
+        impl<const L: usize> $tr<Lanes<L>> for f64 {
+            type Output = Lanes<L>;
+            #[inline(always)]
+            #[allow(clippy::assign_op_pattern)]
+            fn $f(self, rhs: Lanes<L>) -> Lanes<L> {
+                let mut o = rhs;
+                for x in o.0.iter_mut() {
+                    *x = self $op *x;
+                }
+                o
+            }
+        }
+    };
+}
+
+binary!(Add, add, +);
+binary!(Sub, sub, -);
+binary!(Mul, mul, *);
+binary!(Div, div, /);
+
+impl<const L: usize> Neg for Lanes<L> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|x| -x)
+    }
+}
+
+macro_rules! unary {
+    ($($f:ident),*) => {
+        impl<const L: usize> Lanes<L> {
+            $(
+                #[doc = concat!("`f64::", stringify!($f), "` of every lane.")]
+                #[inline(always)]
+                pub fn $f(self) -> Self {
+                    self.map(f64::$f)
+                }
+            )*
+        }
+    };
+}
+
+unary!(sqrt, sin, cos, tan, asin, acos, atan, sinh, cosh, tanh, exp, ln);
+
+impl<const L: usize> Lanes<L> {
+    /// `f64::atan2(y, x)` of every lane (`self` is y).
+    #[inline(always)]
+    pub fn atan2(self, x: Self) -> Self {
+        self.zip(x, f64::atan2)
+    }
+}
+
+/// `a·b + c` in every lane with the multiply-add of `F` (one rounding for
+/// [`Fused`](crate::fma::Fused)).
+#[inline(always)]
+pub fn lane_fma<F: Fma, const L: usize>(a: Lanes<L>, b: Lanes<L>, c: Lanes<L>) -> Lanes<L> {
+    let mut o = a;
+    for ((x, y), z) in o.0.iter_mut().zip(b.0).zip(c.0) {
+        *x = F::fma(*x, y, z);
+    }
+    o
+}
+
+/// The per-lane check of a lane kernel's LDLᵀ pivots (what the scalar `check_pivots` of a
+/// generated model does, lane by lane): lane k's error is the first pivot of that lane that is
+/// not a positive finite number.
+pub fn check_pivots<const M: usize, const L: usize>(
+    pivots: &[Lanes<L>; M],
+) -> [Option<RhsError>; L] {
+    core::array::from_fn(|k| {
+        pivots.iter().enumerate().find_map(|(i, p)| {
+            let v = p.0[k];
+            (!(v > 0.0 && v < f64::INFINITY))
+                .then_some(RhsError::NotPositiveDefinite { pivot: i, value: v })
+        })
+    })
+}
+
+/// A value with one scalar counterpart per lane: [`Lanes`] (an `f64` per lane) and arrays of
+/// them (an array per lane), so that a generated lane parameter struct can take one sample's
+/// parameters into one lane.
+pub trait LaneValue {
+    /// The value of one lane.
+    type Scalar;
+    /// Sets lane `k` to `v` (nothing when `k` is not a lane).
+    fn set_lane(&mut self, k: usize, v: &Self::Scalar);
+}
+
+impl<const L: usize> LaneValue for Lanes<L> {
+    type Scalar = f64;
+    #[inline]
+    fn set_lane(&mut self, k: usize, v: &f64) {
+        if let Some(x) = self.0.get_mut(k) {
+            *x = *v;
+        }
+    }
+}
+
+impl<T: LaneValue, const N: usize> LaneValue for [T; N] {
+    type Scalar = [T::Scalar; N];
+    #[inline]
+    fn set_lane(&mut self, k: usize, v: &Self::Scalar) {
+        for (x, s) in self.iter_mut().zip(v) {
+            x.set_lane(k, s);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::fma::{Fused, Unfused};
+
+    #[test]
+    fn operations_are_elementwise_and_exact() {
+        let a = Lanes([1.0, -2.5, 3.0, 0.1]);
+        let b = Lanes([0.3, 4.0, -1.0, 7.0]);
+        for k in 0..4 {
+            let (x, y) = (a.0[k], b.0[k]);
+            assert_eq!((a + b).0[k], x + y);
+            assert_eq!((a - b).0[k], x - y);
+            assert_eq!((a * b).0[k], x * y);
+            assert_eq!((a / b).0[k], x / y);
+            assert_eq!((2.0 * a).0[k], 2.0 * x);
+            assert_eq!((1.0 / a).0[k], 1.0 / x);
+            assert_eq!((a - 0.5).0[k], x - 0.5);
+            assert_eq!((-a).0[k], -x);
+            assert_eq!(a.sin().0[k], x.sin());
+            assert_eq!(b.atan2(a).0[k], y.atan2(x));
+        }
+        let e = 2f64.powi(-30);
+        let (p, q, r) = (
+            Lanes::<2>::splat(1.0 + e),
+            Lanes::splat(1.0 - e),
+            Lanes::splat(-1.0),
+        );
+        assert_eq!(lane_fma::<Fused, 2>(p, q, r).0, [-(e * e); 2]);
+        assert_eq!(lane_fma::<Unfused, 2>(p, q, r).0, [0.0; 2]);
+    }
+
+    #[test]
+    fn pivots_are_checked_per_lane() {
+        let p = [Lanes([1.0, 2.0, 3.0]), Lanes([1.0, -1.0, f64::NAN])];
+        let e = check_pivots(&p);
+        assert_eq!(e[0], None);
+        assert_eq!(
+            e[1],
+            Some(RhsError::NotPositiveDefinite {
+                pivot: 1,
+                value: -1.0
+            })
+        );
+        assert!(matches!(
+            e[2],
+            Some(RhsError::NotPositiveDefinite { pivot: 1, .. })
+        ));
+        let mut m = [[Lanes::<3>::ZERO; 2]; 2];
+        m.set_lane(1, &[[1.0, 2.0], [3.0, 4.0]]);
+        m.set_lane(7, &[[9.0; 2]; 2]);
+        assert_eq!(m[1][0].0, [0.0, 3.0, 0.0]);
+    }
+}

@@ -1,0 +1,58 @@
+//! Ensembles in lockstep: L trajectories of one model (each with its own parameters and initial
+//! state) advanced together with one common step, every value a [`Lanes`] of L doubles.
+//!
+//! - [`Lanes`], [`lane_fma`], [`check_pivots`], [`LaneValue`]: what generated lane kernels are
+//!   written in (`cayley_codegen`'s `RustOptions::lanes`: a model `Foo` gets `FooLanes<L>`
+//!   implementing [`LaneSystem`]).
+//! - [`LaneSystem`]: the right-hand side of L systems at once, with an error per lane.
+//! - [`ode45`]: the lockstep Dormand–Prince 5(4) pair with MATLAB's step control applied to the
+//!   ensemble (a step is accepted only when every active lane's error norm is within the
+//!   tolerance, so each lane meets its own), lanes that fail are masked and the others go on;
+//!   dense output at common output times; allocation-free.
+//!
+//! Each lane's trajectory is a valid `ode45` solution of its own problem to the same
+//! tolerances, on a step sequence at least as fine as its own; with L copies of one problem it
+//! is the scalar [`Ode45`](crate::ode::Ode45) run bit for bit (tested).
+
+mod lanes;
+mod ode45;
+
+pub use lanes::{check_pivots, lane_fma, LaneValue, Lanes};
+pub use ode45::{ode45, LaneOutcome};
+
+use crate::system::RhsError;
+
+/// L first-order systems ẏ = F_k(t, y) (k < L) of one model with a state of `D` components,
+/// evaluated together in structure-of-arrays form: component i of every lane is `y[i]`.
+pub trait LaneSystem<const D: usize, const L: usize> {
+    /// Evaluates every lane's ẏ into `dydt`; lane k's entry of the result is its error (its
+    /// `dydt` lane is then unspecified). Must not allocate.
+    fn rhs(&self, t: f64, y: &[Lanes<L>; D], dydt: &mut [Lanes<L>; D]) -> [Option<RhsError>; L];
+
+    /// Lane `k`'s state map (see [`OdeSystem::map_state`](crate::OdeSystem::map_state)): may
+    /// replace the lane's state `y` at time `t` by an equivalent one and return `true`. The
+    /// default maps nothing.
+    fn map_lane(&self, t: f64, k: usize, y: &mut [f64; D]) -> bool {
+        let _ = (t, k, y);
+        false
+    }
+}
+
+/// Receives the output points of a lockstep integration.
+pub trait LaneSink<const D: usize, const L: usize> {
+    /// Output point `index` (of the output times) at time `t`: lane k's state is lane k of `y`,
+    /// meaningful where `active[k]` (a lane that failed before `t` is not active).
+    fn output(&mut self, index: usize, t: f64, y: &[Lanes<L>; D], active: &[bool; L]);
+}
+
+/// Lane `k` of a lane state as a scalar state.
+pub fn lane_of<const D: usize, const L: usize>(y: &[Lanes<L>; D], k: usize) -> [f64; D] {
+    core::array::from_fn(|i| y[i].lane(k))
+}
+
+/// Sets lane `k` of a lane state to the scalar state `v`.
+pub fn set_lane_of<const D: usize, const L: usize>(y: &mut [Lanes<L>; D], k: usize, v: &[f64; D]) {
+    for (x, s) in y.iter_mut().zip(v) {
+        x.set_lane(k, s);
+    }
+}
