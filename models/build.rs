@@ -5,6 +5,8 @@
 //! - `wheels.rs`: the satellite with three momentum wheels, from `models/wheels.toml`;
 //! - `wheels_mrp.rs`: the same satellite with its attitude in modified Rodrigues parameters (the
 //!   model for long runs), from `models/wheels_mrp.toml`;
+//! - `lanes/spacecraft.rs`: the lane kernel of the spacecraft's fast `rhs` (`SpacecraftLanes<L>`,
+//!   from `models/spacecraft.toml`, only the lane items), which campaigns integrate in lockstep;
 //! - `split/wheels.rs`: the same model with every function split into parts of at most
 //!   [`SPLIT_PART_SIZE`] statements (fused right-hand sides included), which
 //!   `tests/split_kernels.rs` checks against the unsplit code bit for bit; and the same kernels
@@ -31,6 +33,15 @@ fn run() -> Result<(), String> {
     Builder::new()
         .model(&model)
         .model(manifest.join("models/wheels_mrp.toml"))
+        .generate()
+        .map_err(|e| e.to_string())?;
+    // The lane kernel of the spacecraft's `rhs` for campaigns (`lanes/spacecraft.rs`: only the
+    // lane items; the model type itself comes from the `cayley_model!` macro in
+    // src/generated.rs, which declares the same model).
+    Builder::new()
+        .model(manifest.join("models/spacecraft.toml"))
+        .lanes_only(true)
+        .out_dir(out.join("lanes"))
         .generate()
         .map_err(|e| e.to_string())?;
     Builder::new()

@@ -388,6 +388,20 @@ impl Builder {
         self
     }
 
+    /// Whether model jobs also generate the lane kernel of `rhs` (`FooLanes<L>`, see
+    /// [`RustOptions::lanes`]; default `false`).
+    pub fn lanes(mut self, on: bool) -> Self {
+        self.rust.lanes = on;
+        self
+    }
+
+    /// Whether model jobs generate only their lane items ([`RustOptions::lanes_only`]: a file
+    /// to include where the model's type is in scope; default `false`).
+    pub fn lanes_only(mut self, on: bool) -> Self {
+        self.rust.lanes_only = on;
+        self
+    }
+
     /// Emit the kinematics functions with fused multiply-adds, dispatched at run time through
     /// `cayley_runtime::fma` (hardware FMA when the CPU has it, see [`RustOptions::fma`]); the
     /// crate that includes the files then needs `cayley-runtime` as a dependency (default: off,

@@ -949,7 +949,7 @@ fn check_pivots_text(m: usize) -> String {
 }
 
 /// `FooBar` → `foo_bar`.
-fn to_snake(s: &str) -> String {
+pub(super) fn to_snake(s: &str) -> String {
     let mut out = String::new();
     for (i, c) in s.chars().enumerate() {
         if c.is_uppercase() {

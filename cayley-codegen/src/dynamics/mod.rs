@@ -187,6 +187,7 @@ mod derivative;
 mod equations;
 mod factor;
 mod jacobian;
+mod lanes;
 mod ldlt;
 mod maps;
 
@@ -389,16 +390,27 @@ pub fn generate(model: &SymbolicModel) -> Result<Generated, DynamicsError> {
 
 /// [`generate`] with emitter options: [`RustOptions::max_instrs_per_fn`] bounds every generated
 /// function (longer kernels are split into parts, fused ones included), and
-/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian` and `lagrange_jacobian`; the
-/// other fields are set per kernel (the right-hand sides are fused, the rest not).
+/// [`RustOptions::jacobians`] `false` leaves out `rhs_jacobian` and `lagrange_jacobian`,
+/// [`RustOptions::lanes`] adds the lane kernel of `rhs` (`FooLanes<L>`, see `dynamics/lanes.rs`)
+/// and [`RustOptions::lanes_only`] emits nothing else; the other fields are set per kernel (the
+/// right-hand sides are fused, the rest not).
 pub fn generate_with(
     model: &SymbolicModel,
     opts: &RustOptions,
 ) -> Result<Generated, DynamicsError> {
     let model = validate(model)?;
     let mut eqs = equations::Equations::derive(&model);
+    if opts.lanes_only {
+        return lanes::emit_only(&model, &eqs, opts);
+    }
+    let lane_items = opts.lanes.then(|| lanes::emit(&model, &eqs)).transpose()?;
     let jac = opts.jacobians.then(|| jacobian::derive(&mut eqs, &model));
-    code::emit(&model, eqs, jac, opts)
+    let mut generated = code::emit(&model, eqs, jac, opts)?;
+    if let Some(items) = lane_items {
+        generated.code.push('\n');
+        generated.code.push_str(&items);
+    }
+    Ok(generated)
 }
 
 /// Checks the model's contract and returns a copy whose J is mirrored from its lower triangle.

@@ -46,6 +46,14 @@ pub struct RustOptions {
     /// sides (read by [`crate::dynamics`]; on by default). They roughly triple a model's
     /// generated code, so a caller that never needs them may turn them off.
     pub jacobians: bool,
+    /// Also generate the lane kernel of a model's fast `rhs` (read by [`crate::dynamics`]: a
+    /// model `Foo` gets `FooLanes<const L: usize>`, L samples evaluated at once in
+    /// structure-of-arrays form, implementing `cayley_runtime::ensemble::LaneSystem`). It adds
+    /// two more bodies of `rhs` per lane count used, so it is off by default.
+    pub lanes: bool,
+    /// Generate only the lane items of a model (for a file included next to the model's type
+    /// generated elsewhere, e.g. by the `cayley_model!` macro). Off by default.
+    pub lanes_only: bool,
 }
 
 impl Default for RustOptions {
@@ -56,6 +64,8 @@ impl Default for RustOptions {
             fma: false,
             allow_lints: true,
             jacobians: true,
+            lanes: false,
+            lanes_only: false,
         }
     }
 }

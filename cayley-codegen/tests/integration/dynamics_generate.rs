@@ -241,3 +241,41 @@ fn a_kinetic_energy_must_match_j_k_and_t0() {
         Err(DynamicsError::ForbiddenDependency { what: "T", .. })
     ));
 }
+
+/// `RustOptions::lanes` (off by default) appends the lane items to the unchanged model code;
+/// `lanes_only` emits them alone; both parse as Rust, and the lane kernel reads parameters and
+/// inputs as lanes.
+#[test]
+fn lane_kernels_are_opt_in_and_appended() {
+    let plain = generate(&model()).unwrap();
+    assert!(!plain.code.contains("Lanes"));
+    let lanes = RustOptions {
+        lanes: true,
+        ..RustOptions::default()
+    };
+    let with = generate_with(&model(), &lanes).unwrap();
+    assert!(with.code.starts_with(&plain.code));
+    let extra = &with.code[plain.code.len()..];
+    for item in [
+        "pub struct BeadLanes<const L: usize>",
+        "pub struct BeadLaneInputs<const L: usize>",
+        "pub u: [::cayley_runtime::ensemble::Lanes<L>; 3],",
+        "impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<6, L> for BeadLanes<L>",
+        "fn rhs_fused<F: ::cayley_runtime::fma::Fma, const L: usize>(",
+        "fn rhs_unfused<const L: usize>(",
+    ] {
+        assert!(extra.contains(item), "missing: {item}");
+    }
+    syn::parse_file(&with.code).unwrap();
+    let only = generate_with(
+        &model(),
+        &RustOptions {
+            lanes_only: true,
+            ..RustOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(!only.code.contains("OdeSystem<6> for Bead"));
+    assert!(only.code.contains("LaneSystem<6, L> for BeadLanes<L>"));
+    syn::parse_file(&only.code).unwrap();
+}

@@ -9,14 +9,20 @@
 //!   ensemble (a step is accepted only when every active lane's error norm is within the
 //!   tolerance, so each lane meets its own), lanes that fail are masked and the others go on;
 //!   dense output at common output times; allocation-free.
+//! - [`ode45_each`]: L lanes each with its own steps (MATLAB's algorithm per lane), the
+//!   right-hand side evaluated for all lanes at once: every lane is the scalar `ode45` run of
+//!   its problem bit for bit, whatever its companions — what campaigns use, so that a sample's
+//!   result depends on nothing but the sample.
 //!
 //! Each lane's trajectory is a valid `ode45` solution of its own problem to the same
 //! tolerances, on a step sequence at least as fine as its own; with L copies of one problem it
 //! is the scalar [`Ode45`](crate::ode::Ode45) run bit for bit (tested).
 
+mod each;
 mod lanes;
 mod ode45;
 
+pub use each::{ode45_each, EachSink};
 pub use lanes::{check_pivots, lane_fma, LaneValue, Lanes};
 pub use ode45::{ode45, LaneOutcome};
 
@@ -25,9 +31,14 @@ use crate::system::RhsError;
 /// L first-order systems ẏ = F_k(t, y) (k < L) of one model with a state of `D` components,
 /// evaluated together in structure-of-arrays form: component i of every lane is `y[i]`.
 pub trait LaneSystem<const D: usize, const L: usize> {
-    /// Evaluates every lane's ẏ into `dydt`; lane k's entry of the result is its error (its
-    /// `dydt` lane is then unspecified). Must not allocate.
-    fn rhs(&self, t: f64, y: &[Lanes<L>; D], dydt: &mut [Lanes<L>; D]) -> [Option<RhsError>; L];
+    /// Evaluates every lane's ẏ (lane k at time `t[k]`) into `dydt`; lane k's entry of the
+    /// result is its error (its `dydt` lane is then unspecified). Must not allocate.
+    fn rhs(
+        &self,
+        t: Lanes<L>,
+        y: &[Lanes<L>; D],
+        dydt: &mut [Lanes<L>; D],
+    ) -> [Option<RhsError>; L];
 
     /// Lane `k`'s state map (see [`OdeSystem::map_state`](crate::OdeSystem::map_state)): may
     /// replace the lane's state `y` at time `t` by an equivalent one and return `true`. The

@@ -73,7 +73,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 self.fail(k, IntegrationError::NonFinite { t });
             }
         }
-        let errs = self.sys.rhs(t, y, &mut self.k[stage]);
+        let errs = self.sys.rhs(Lanes::splat(t), y, &mut self.k[stage]);
         for (k, e) in errs.into_iter().enumerate() {
             if let Some(source) = e {
                 self.fail(k, IntegrationError::Rhs { t, source });

@@ -2,7 +2,8 @@
 //! problem reproduce the scalar run bit for bit (same steps, same outputs, same statistics);
 //! lanes with different problems each meet their tolerance (Kepler orbits of different
 //! eccentricities, which return exactly to their start after one period 2π); a failing lane
-//! stops alone.
+//! stops alone. `ode45_each` (each lane its own steps): every lane is its scalar run bit for
+//! bit, failure included.
 
 use cayley_runtime::ensemble::{self, LaneSink, LaneSystem, Lanes};
 use cayley_runtime::ode::{ode45, IntegrationError, Options};
@@ -31,10 +32,17 @@ impl OdeSystem<4> for Kepler {
 struct KeplerLanes<const L: usize>([Kepler; L]);
 
 impl<const L: usize> LaneSystem<4, L> for KeplerLanes<L> {
-    fn rhs(&self, t: f64, y: &[Lanes<L>; 4], dydt: &mut [Lanes<L>; 4]) -> [Option<RhsError>; L] {
+    fn rhs(
+        &self,
+        t: Lanes<L>,
+        y: &[Lanes<L>; 4],
+        dydt: &mut [Lanes<L>; 4],
+    ) -> [Option<RhsError>; L] {
         core::array::from_fn(|k| {
             let mut d = [0.0; 4];
-            let r = self.0[k].rhs(t, &ensemble::lane_of(y, k), &mut d).err();
+            let r = self.0[k]
+                .rhs(t.0[k], &ensemble::lane_of(y, k), &mut d)
+                .err();
             ensemble::set_lane_of(dydt, k, &d);
             r
         })
@@ -171,5 +179,53 @@ fn a_failing_lane_does_not_stop_the_others() {
             .fold(0.0, f64::max);
         assert!(d < 1e-7, "lane {l}: {d:e}");
         assert!(lanes.active.last().unwrap()[l]);
+    }
+}
+
+/// Collects `ode45_each`'s output points per lane.
+struct PerLane<const L: usize>([Vec<(usize, f64, [f64; 4])>; L]);
+
+impl<const L: usize> ensemble::EachSink<4> for PerLane<L> {
+    fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; 4]) {
+        self.0[lane].push((index, t, *y));
+    }
+}
+
+/// `ode45_each`: every lane — different eccentricities, one lane failing part-way, one lane not
+/// integrated — is the scalar `ode45` run of its own problem bit for bit: the same output
+/// points, the same statistics, the same error.
+#[test]
+fn each_lane_with_its_own_steps_is_the_scalar_run_bit_for_bit() {
+    let es = [0.1, 0.7, 0.5, 0.3, 0.6, 0.2, 0.4, 0.05];
+    let mut ks = [Kepler { limit: 10.0 }; 8];
+    ks[1].limit = 1.5;
+    let sys = KeplerLanes(ks);
+    let o = opts(1e-10);
+    let y0 = es.map(start);
+    let mut active = [true; 8];
+    active[6] = false;
+    let mut sink = PerLane::<8>(core::array::from_fn(|_| Vec::new()));
+    let tf = std::f64::consts::TAU;
+    let out = ensemble::ode45_each(&sys, 0.0, tf, &y0, active, &o, &mut sink);
+    for l in 0..8 {
+        if !active[l] {
+            assert!(out[l].is_err() && sink.0[l].is_empty());
+            continue;
+        }
+        let scalar = ode45(&ks[l], 0.0, tf, y0[l], &o);
+        match (&out[l], scalar) {
+            (Ok(stats), Ok(sol)) => {
+                assert_eq!(*stats, sol.stats, "lane {l}");
+                assert_eq!(sink.0[l].len(), sol.t.len());
+                for (i, (idx, t, y)) in sink.0[l].iter().enumerate() {
+                    assert_eq!((*idx, *t, *y), (i, sol.t[i], sol.y[i]), "lane {l}");
+                }
+            }
+            (Err(a), Err(b)) => {
+                assert_eq!(*a, b, "lane {l}");
+                assert_eq!(l, 1);
+            }
+            (a, b) => panic!("lane {l}: {a:?} vs {:?}", b.map(|s| s.stats)),
+        }
     }
 }

@@ -1,0 +1,514 @@
+//! The lane kernel of a model's fast `rhs` ([`RustOptions::lanes`]): the same straight-line
+//! program evaluated on L states at once, in structure-of-arrays form.
+//!
+//! For a model `Foo` with state length D = 2M it emits
+//!
+//! - `FooLaneParams<const L: usize>` and `FooLaneInputs<L>`: every parameter and input as
+//!   `cayley_runtime::ensemble::Lanes<L>` (arrays of them for vectors and matrices), one sample
+//!   per lane, and `FooLanes<L> { params, inputs }` with `set_lane(k, &Foo)`, `from_models`;
+//! - `FooLanes::rhs_lanes` and `impl cayley_runtime::ensemble::LaneSystem<D, L>`: the kernel on
+//!   `[Lanes<L>; D]`, the LDLᵀ pivots checked lane by lane (`ensemble::check_pivots`, a failing
+//!   lane gets its own `RhsError::NotPositiveDefinite`);
+//! - a module `foo_lane_kernels` with the kernel: the program of `rhs` (the same roots, so the
+//!   same instructions in the same order) printed through [`LaneSyntax`] — every operand a
+//!   `Lanes<L>`, constants splatted, elementary functions and multiply-adds elementwise — as a
+//!   fused body generic over `F: Fma` and an unfused body, dispatched by
+//!   `cayley_runtime::fma::run` exactly like the scalar kernel (hardware FMA and AVX2 detected at
+//!   run time and enabled in the caller the fused body is inlined into, where LLVM vectorizes the
+//!   elementwise loops).
+//!
+//! Each lane therefore computes the scalar `rhs`'s operations on its own values, and its result is
+//! the scalar result bit for bit under the same FMA policy (tested in `cayley-models`).
+//!
+//! With [`RustOptions::lanes_only`] the file holds only these items; it is meant to be included
+//! into a module where the model's own type `Foo` (from the macro or another file of the same
+//! model) is in scope.
+
+use crate::emit::print::{push_line, Printer, Rust, Syntax};
+use crate::emit::rust::{header as file_header, indent, push_allow, RustOptions};
+use crate::emit::{Access, EmitError};
+use crate::expr::{Func, Symbol, SymbolKind};
+use crate::model::{Decl, Shape, SymbolicModel};
+use crate::program::{Operand, Program};
+
+use super::equations::{Equations, OMEGA};
+use super::DynamicsError;
+
+/// The Rust syntax of lane kernels: values are `Lanes<L>`.
+pub struct LaneSyntax;
+
+impl Syntax for LaneSyntax {
+    fn number(&self, v: f64) -> String {
+        format!("Lanes::<L>::splat({})", Rust.number(v))
+    }
+
+    fn func(&self, f: Func) -> &'static str {
+        match f {
+            Func::Sqrt => "Lanes::sqrt",
+            Func::Sin => "Lanes::sin",
+            Func::Cos => "Lanes::cos",
+            Func::Tan => "Lanes::tan",
+            Func::Asin => "Lanes::asin",
+            Func::Acos => "Lanes::acos",
+            Func::Atan => "Lanes::atan",
+            Func::Sinh => "Lanes::sinh",
+            Func::Cosh => "Lanes::cosh",
+            Func::Tanh => "Lanes::tanh",
+            Func::Exp => "Lanes::exp",
+            Func::Ln => "Lanes::ln",
+        }
+    }
+
+    fn atan2(&self) -> &'static str {
+        "Lanes::atan2"
+    }
+
+    fn fma(&self) -> &'static str {
+        "lane_fma::<F, L>"
+    }
+
+    fn binding(&self) -> &'static str {
+        "let "
+    }
+
+    fn comment(&self, text: &str) -> String {
+        Rust.comment(text)
+    }
+
+    fn access(&self, a: &Access, deref: bool) -> Result<String, EmitError> {
+        Rust.access(a, deref)
+    }
+}
+
+/// The lane type of a declaration (`lanes`: the path of `Lanes`).
+fn lane_type(shape: Shape, lanes: &str) -> String {
+    match shape {
+        Shape::Scalar => format!("{lanes}<L>"),
+        Shape::Vector(n) => format!("[{lanes}<L>; {n}]"),
+        Shape::Matrix(r, c) => format!("[[{lanes}<L>; {c}]; {r}]"),
+    }
+}
+
+/// The access of element `e` of a declaration passed as `arg`.
+fn decl_access(arg: &str, shape: Shape, e: usize) -> Access {
+    match shape {
+        Shape::Scalar => Access::Scalar(arg.to_string()),
+        Shape::Vector(_) => Access::Index {
+            base: arg.to_string(),
+            index: e,
+        },
+        Shape::Matrix(_, c) => Access::Index2 {
+            base: arg.to_string(),
+            row: e / c,
+            col: e % c,
+        },
+    }
+}
+
+/// The kernel's parameters: `(name, type, call argument in the wrapper)`, in the scalar
+/// kernel's order (state, t, parameters, inputs, pivots), and the access of every program input.
+struct Signature {
+    params: Vec<(String, String, String)>,
+    accesses: Vec<Access>,
+}
+
+fn signature(model: &SymbolicModel, eqs: &Equations, program: &Program) -> Signature {
+    let g = &eqs.g;
+    let m = model.q.len();
+    let used = program.inputs();
+    let mut params = vec![(
+        "y".to_string(),
+        format!("&[Lanes<L>; {}]", 2 * m),
+        "y".to_string(),
+    )];
+    let mut map: Vec<(Symbol, Access)> = Vec::new();
+    for i in 0..m {
+        if let Some(s) = g.as_symbol(model.q[i]) {
+            map.push((s.clone(), decl_access("y", Shape::Vector(2 * m), i)));
+        }
+        map.push((
+            Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32),
+            decl_access("y", Shape::Vector(2 * m), m + i),
+        ));
+    }
+    if let Some(time) = g.as_symbol(model.t) {
+        if used.contains(time) {
+            params.push(("t".into(), "Lanes<L>".into(), "t".into()));
+            map.push((time.clone(), Access::Scalar("t".into())));
+        }
+    }
+    for (kind, decls, prefix, field) in [
+        (SymbolKind::Param, &model.params, "par_", "params"),
+        (SymbolKind::Input, &model.inputs, "inp_", "inputs"),
+    ] {
+        for Decl { name, shape } in decls.iter() {
+            if !used.iter().any(|s| s.kind == kind && s.name == *name) {
+                continue;
+            }
+            let arg = format!("{prefix}{name}");
+            let (ty, call) = match shape {
+                Shape::Scalar => (lane_type(*shape, "Lanes"), format!("self.{field}.{name}")),
+                _ => (
+                    format!("&{}", lane_type(*shape, "Lanes")),
+                    format!("&self.{field}.{name}"),
+                ),
+            };
+            params.push((arg.clone(), ty, call));
+            for e in 0..shape.len() {
+                map.push((
+                    Symbol::new(kind, name, e as u32),
+                    decl_access(&arg, *shape, e),
+                ));
+            }
+        }
+    }
+    params.push((
+        "pivots".into(),
+        format!("&mut [Lanes<L>; {m}]"),
+        "&mut pivots".into(),
+    ));
+    let accesses = used
+        .iter()
+        .map(|s| {
+            map.iter()
+                .find(|(k, _)| k == s)
+                .map_or_else(|| Access::Scalar("unbound".into()), |(_, a)| a.clone())
+        })
+        .collect();
+    Signature { params, accesses }
+}
+
+/// The body of a lane kernel of `program` (instructions, then `out` and `pivots` stores).
+fn push_body(
+    out: &mut String,
+    program: &Program,
+    accesses: &[Access],
+    d: usize,
+) -> Result<(), EmitError> {
+    let p = Printer::new(&LaneSyntax, accesses)?;
+    push_line(out, 4, &format!("let mut out = [Lanes::<L>::ZERO; {d}];"));
+    for (i, ins) in program.instrs().iter().enumerate() {
+        p.statement(out, 4, i, ins);
+    }
+    for (o, &v) in program.outputs().iter().enumerate() {
+        if o < d {
+            // The scalar kernel leaves zero entries of its zeroed `out` unstored.
+            if v != Operand::Const(0.0) {
+                p.store(out, 4, &format!("out[{o}]"), &p.operand(v));
+            }
+        } else {
+            p.store(out, 4, &format!("pivots[{}]", o - d), &p.operand(v));
+        }
+    }
+    push_line(out, 4, "out");
+    Ok(())
+}
+
+/// The kernel module's text: `rhs` (dispatching), its `Kernel` struct, the fused and unfused
+/// bodies.
+fn kernel_module(
+    kmod: &str,
+    sig: &Signature,
+    program: &Program,
+    fused: Option<&Program>,
+    d: usize,
+) -> Result<String, EmitError> {
+    let names: Vec<&str> = sig.params.iter().map(|p| p.0.as_str()).collect();
+    let list = names.join(", ");
+    let params = |lt: &str| -> Vec<String> {
+        sig.params
+            .iter()
+            .map(|(n, t, _)| format!("{n}: {}", t.replacen('&', &format!("&{lt}"), 1)))
+            .collect()
+    };
+    let ret = format!("[Lanes<L>; {d}]");
+    let mut s = String::new();
+    push_line(
+        &mut s,
+        0,
+        "/// Lane kernels (generated; use the `…Lanes` type).",
+    );
+    push_line(&mut s, 0, "#[doc(hidden)]");
+    push_allow(&mut s, 0);
+    push_line(&mut s, 0, &format!("mod {kmod} {{"));
+    let mut b = String::new();
+    push_line(
+        &mut b,
+        0,
+        "use ::cayley_runtime::ensemble::{lane_fma, Lanes};",
+    );
+    b.push('\n');
+    push_line(
+        &mut b,
+        0,
+        "/// The fast-route `rhs` on L lanes (FMA picked at run time).",
+    );
+    push_line(&mut b, 0, "#[inline]");
+    push_line(
+        &mut b,
+        0,
+        &format!(
+            "pub fn rhs<const L: usize>({}) -> {ret} {{",
+            params("").join(", ")
+        ),
+    );
+    match fused {
+        Some(_) => push_line(
+            &mut b,
+            4,
+            &format!("::cayley_runtime::fma::run(RhsLanesArgs {{ {list} }})"),
+        ),
+        None => push_line(&mut b, 4, &format!("rhs_unfused::<L>({list})")),
+    }
+    push_line(&mut b, 0, "}");
+    if let Some(fp) = fused {
+        b.push('\n');
+        push_line(&mut b, 0, "/// The arguments of [`rhs`], as a kernel.");
+        push_line(&mut b, 0, "struct RhsLanesArgs<'a, const L: usize> {");
+        for p in params("'a ") {
+            push_line(&mut b, 4, &format!("{p},"));
+        }
+        push_line(&mut b, 0, "}");
+        b.push('\n');
+        push_line(
+            &mut b,
+            0,
+            "impl<const L: usize> ::cayley_runtime::fma::Kernel for RhsLanesArgs<'_, L> {",
+        );
+        push_line(&mut b, 4, &format!("type Output = {ret};"));
+        push_line(&mut b, 4, "#[inline(always)]");
+        push_line(
+            &mut b,
+            4,
+            &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
+        );
+        push_line(&mut b, 8, &format!("let RhsLanesArgs {{ {list} }} = self;"));
+        push_line(&mut b, 8, "if F::FUSED {");
+        push_line(&mut b, 12, &format!("rhs_fused::<F, L>({list})"));
+        push_line(&mut b, 8, "} else {");
+        push_line(&mut b, 12, &format!("rhs_unfused::<L>({list})"));
+        push_line(&mut b, 8, "}");
+        push_line(&mut b, 4, "}");
+        push_line(&mut b, 0, "}");
+        b.push('\n');
+        push_line(
+            &mut b,
+            0,
+            "/// [`rhs`] with multiply-adds `F::fma` in every lane.",
+        );
+        push_line(&mut b, 0, "#[inline(always)]");
+        push_line(
+            &mut b,
+            0,
+            &format!(
+                "fn rhs_fused<F: ::cayley_runtime::fma::Fma, const L: usize>({}) -> {ret} {{",
+                params("").join(", ")
+            ),
+        );
+        push_body(&mut b, fp, &sig.accesses_of(fp, program), d)?;
+        push_line(&mut b, 0, "}");
+    }
+    b.push('\n');
+    push_line(&mut b, 0, "/// [`rhs`] without multiply-adds.");
+    push_line(
+        &mut b,
+        0,
+        &format!(
+            "fn rhs_unfused<const L: usize>({}) -> {ret} {{",
+            params("").join(", ")
+        ),
+    );
+    push_body(&mut b, program, &sig.accesses, d)?;
+    push_line(&mut b, 0, "}");
+    s.push_str(&indent(&b, 4));
+    push_line(&mut s, 0, "}");
+    Ok(s)
+}
+
+impl Signature {
+    /// The accesses of `fused`'s inputs (the fused program may order or drop inputs differently).
+    fn accesses_of(&self, fused: &Program, plain: &Program) -> Vec<Access> {
+        fused
+            .inputs()
+            .iter()
+            .map(|s| {
+                plain.inputs().iter().position(|x| x == s).map_or_else(
+                    || Access::Scalar("unbound".into()),
+                    |i| self.accesses[i].clone(),
+                )
+            })
+            .collect()
+    }
+}
+
+/// The lane structs, their methods and the `LaneSystem` impl.
+fn lane_items(model: &SymbolicModel, sig: &Signature, kmod: &str) -> String {
+    let name = &model.name;
+    let m = model.q.len();
+    let d = 2 * m;
+    let vis = match model.vis {
+        crate::model::Visibility::Public => "pub ",
+        crate::model::Visibility::Crate => "pub(crate) ",
+        crate::model::Visibility::Private => "",
+    };
+    let lanes = "::cayley_runtime::ensemble::Lanes";
+    let mut s = String::new();
+    for (what, decls, ty) in [
+        ("Parameters", &model.params, format!("{name}LaneParams")),
+        ("Inputs", &model.inputs, format!("{name}LaneInputs")),
+    ] {
+        push_line(
+            &mut s,
+            0,
+            &format!("/// {what} of [`{name}`] over `L` lanes (lane k: one model's values)."),
+        );
+        push_line(
+            &mut s,
+            0,
+            "#[derive(Debug, Clone, Copy, PartialEq, Default)]",
+        );
+        push_line(&mut s, 0, &format!("{vis}struct {ty}<const L: usize> {{"));
+        for dcl in decls.iter() {
+            push_line(
+                &mut s,
+                4,
+                &format!("/// `{}` ({}) of each lane.", dcl.name, dcl.shape),
+            );
+            push_line(
+                &mut s,
+                4,
+                &format!("pub {}: {},", dcl.name, lane_type(dcl.shape, lanes)),
+            );
+        }
+        push_line(&mut s, 0, "}");
+        s.push('\n');
+    }
+    let setters: Vec<String> = model
+        .params
+        .iter()
+        .map(|p| format!("self.params.{0}.set_lane(k, &model.params.{0});", p.name))
+        .chain(
+            model
+                .inputs
+                .iter()
+                .map(|p| format!("self.inputs.{0}.set_lane(k, &model.inputs.{0});", p.name)),
+        )
+        .collect();
+    let args: Vec<&str> = sig.params.iter().map(|p| p.2.as_str()).collect();
+    let text = format!(
+        r#"/// [`{name}`] over `L` lanes: L samples of the model (own parameters and inputs) whose fast
+/// right-hand side [`{name}::rhs`] is evaluated on L states at once (structure of arrays, a
+/// generated lane kernel; lane k's result is the scalar `rhs` of lane k's model and state bit for
+/// bit under the same FMA policy).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+{vis}struct {name}Lanes<const L: usize> {{
+    /// The parameters, lane by lane.
+    pub params: {name}LaneParams<L>,
+    /// The inputs, lane by lane.
+    pub inputs: {name}LaneInputs<L>,
+}}
+
+impl<const L: usize> {name}Lanes<L> {{
+    /// Sets lane `k` to the parameters and inputs of `model` (nothing when `k ≥ L`).
+    pub fn set_lane(&mut self, k: usize, model: &{name}) {{
+        #[allow(unused_imports)]
+        use ::cayley_runtime::ensemble::LaneValue as _;
+        let _ = (k, model);
+{setters}
+    }}
+
+    /// Lane k from `models[k]`.
+    pub fn from_models(models: &[{name}; L]) -> Self {{
+        let mut s = Self::default();
+        for (k, m) in models.iter().enumerate() {{
+            s.set_lane(k, m);
+        }}
+        s
+    }}
+
+    /// The fast-route Cayley-form right-hand side of every lane into `dydt` (state y = [q; ω]
+    /// per lane, lane k at time `t[k]`); lane k's entry of the result is `RhsError::NotPositiveDefinite` when its mass
+    /// matrix is not positive definite (its `dydt` lane is then meaningless).
+    pub fn rhs_lanes(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        let _ = t;
+        let mut pivots = [{lanes}::<L>::ZERO; {m}];
+        *dydt = {kmod}::rhs({args});
+        ::cayley_runtime::ensemble::check_pivots(&pivots)
+    }}
+}}
+
+impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}Lanes<L> {{
+    fn rhs(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        self.rhs_lanes(t, y, dydt)
+    }}
+}}
+"#,
+        setters = indent(&setters.join("\n"), 8).trim_end_matches('\n'),
+        args = args.join(", "),
+    );
+    s.push_str(&text);
+    s
+}
+
+/// The lane items of `model` as text (see the module docs).
+pub(crate) fn emit(model: &SymbolicModel, eqs: &Equations) -> Result<String, DynamicsError> {
+    let err = |e: EmitError| DynamicsError::Emit {
+        model: model.name.clone(),
+        function: "rhs (lanes)".to_string(),
+        message: e.to_string(),
+    };
+    let m = model.q.len();
+    let mut roots: Vec<_> = eqs.qdot_of_w.data().to_vec();
+    roots.extend_from_slice(eqs.fast_wdot.data());
+    roots.extend_from_slice(&eqs.fast_pivots);
+    let program = Program::build(&eqs.g, &roots);
+    let fused = Some(program.fuse_multiply_adds()).filter(|f| f.op_counts().fma > 0);
+    let sig = signature(model, eqs, &program);
+    if sig.accesses.iter().any(|a| a.base() == "unbound") {
+        return Err(err(EmitError::InvalidIdent("unbound lane input".into())));
+    }
+    let kmod = format!("{}_lane_kernels", super::code::to_snake(&model.name));
+    let mut s = lane_items(model, &sig, &kmod);
+    s.push('\n');
+    s.push_str(&kernel_module(&kmod, &sig, &program, fused.as_ref(), 2 * m).map_err(err)?);
+    Ok(s)
+}
+
+/// A file of lane items only ([`RustOptions::lanes_only`]).
+pub(crate) fn emit_only(
+    model: &SymbolicModel,
+    eqs: &Equations,
+    _opts: &RustOptions,
+) -> Result<super::Generated, DynamicsError> {
+    let header = format!(
+        "lane kernels of model `{}` (N = {}, M = {})",
+        model.name,
+        model.n,
+        model.q.len()
+    );
+    let mut code = file_header(
+        &header,
+        &[&format!(
+            "Include where `{}` (the model type) is in scope.",
+            model.name
+        )],
+    );
+    code.push_str(&emit(model, eqs)?);
+    Ok(super::Generated {
+        name: model.name.clone(),
+        code,
+        functions: Vec::new(),
+        kernels: Vec::new(),
+        header,
+    })
+}

@@ -1,0 +1,462 @@
+//! `ode45` on L lanes, each lane with its own step: every lane runs MATLAB's algorithm of
+//! [`Ode45`](crate::ode::Ode45) on its own problem — own time, step size, accepted and rejected
+//! steps, errors — while the right-hand side is evaluated for all lanes at once (one lane-kernel
+//! call per stage, each lane at its own stage time).
+//!
+//! Every lane's arithmetic is the scalar stepper's, operation for operation, so each lane's
+//! output points, statistics and failure are those of the scalar `ode45` run of its sample bit
+//! for bit (under the same FMA policy; tested): the result of a sample does not depend on the
+//! other lanes, on how samples are grouped into lanes, or on L. A lane that has finished or
+//! failed idles (its slot is evaluated at its last state with a zero step) until the last lane
+//! is done. Nothing is allocated after the start.
+
+#![allow(clippy::needless_range_loop)] // index loops mirror the scalar stepper's
+
+use super::{lane_of, set_lane_of, LaneOutcome, LaneSystem, Lanes};
+use crate::ode::dopri5::*;
+use crate::ode::{IntegrationError, Options, Stats};
+
+/// Receives the output points of [`ode45_each`], lane by lane.
+pub trait EachSink<const D: usize> {
+    /// Lane `lane`'s output point `index` (of the output times) at time `t`, state `y`.
+    fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; D]);
+}
+
+/// Per-lane scalars of the run.
+struct Lane {
+    t_old: f64,
+    tnew: f64,
+    /// The purified length of the last accepted step (0 after a restart).
+    h_acc: f64,
+    /// The next step magnitude (MATLAB's `absh` between steps).
+    absh: f64,
+    /// The current attempt: signed step, magnitude, whether it lands on `tf`, `hmin`.
+    h: f64,
+    try_absh: f64,
+    done: bool,
+    hmin: f64,
+    nofailed: bool,
+    running: bool,
+    next: usize,
+    stats: Stats,
+    error: Option<IntegrationError>,
+}
+
+struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
+    sys: &'s S,
+    tf: f64,
+    tdir: f64,
+    rtol: f64,
+    threshold: [f64; D],
+    hmax: f64,
+    max_steps: usize,
+    y_old: [Lanes<L>; D],
+    ynew: [Lanes<L>; D],
+    k: [[Lanes<L>; D]; 7],
+    lanes: [Lane; L],
+}
+
+impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
+    fn fail(&mut self, k: usize, e: IntegrationError) {
+        let l = &mut self.lanes[k];
+        if l.running {
+            l.running = false;
+            l.error = Some(e);
+        }
+    }
+
+    /// Evaluates every lane at its own time `t[k]` into stage `stage`; running lanes with a
+    /// non-finite state, an error or a non-finite derivative fail (the scalar `eval_rhs`).
+    fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
+        for k in 0..L {
+            if self.lanes[k].running && y.iter().any(|v| !v.0[k].is_finite()) {
+                self.fail(k, IntegrationError::NonFinite { t: t.0[k] });
+            }
+        }
+        let errs = self.sys.rhs(t, y, &mut self.k[stage]);
+        for (k, e) in errs.into_iter().enumerate() {
+            let t = t.0[k];
+            if let Some(source) = e {
+                self.fail(k, IntegrationError::Rhs { t, source });
+            } else if self.k[stage].iter().any(|v| !v.0[k].is_finite()) {
+                self.fail(k, IntegrationError::NonFinite { t });
+            }
+        }
+    }
+
+    /// Starts lane k's next step from its last accepted state (FSAL) with MATLAB's clamping and
+    /// stretch onto `tf`.
+    fn begin(&mut self, k: usize, fsal: bool) {
+        if fsal {
+            for i in 0..D {
+                self.y_old[i].0[k] = self.ynew[i].0[k];
+                self.k[0][i].0[k] = self.k[6][i].0[k];
+            }
+            self.lanes[k].t_old = self.lanes[k].tnew;
+        }
+        let (tf, tdir, hmax) = (self.tf, self.tdir, self.hmax);
+        let l = &mut self.lanes[k];
+        let t = l.t_old;
+        l.hmin = 16.0 * matlab_eps(t);
+        let mut absh = hmax.min(l.hmin.max(l.absh));
+        let mut h = tdir * absh;
+        let mut done = false;
+        if 1.1 * absh >= (tf - t).abs() {
+            h = tf - t;
+            absh = h.abs();
+            done = true;
+        }
+        (l.h, l.try_absh, l.done, l.nofailed) = (h, absh, done, true);
+    }
+
+    /// One attempt of every running lane's current step: stages, `ynew`, the error norms.
+    fn attempt(&mut self) -> [f64; L] {
+        let h = Lanes(core::array::from_fn(|k| {
+            if self.lanes[k].running {
+                self.lanes[k].h
+            } else {
+                0.0
+            }
+        }));
+        let t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+        let y = self.y_old;
+        let mut ys = [Lanes::<L>::ZERO; D];
+        let k = &self.k;
+        for i in 0..D {
+            ys[i] = y[i] + h * (B21 * k[0][i]);
+        }
+        self.eval(t + h * A2, &ys, 1);
+        let k = &self.k;
+        for i in 0..D {
+            ys[i] = y[i] + h * (B31 * k[0][i] + B32 * k[1][i]);
+        }
+        self.eval(t + h * A3, &ys, 2);
+        let k = &self.k;
+        for i in 0..D {
+            ys[i] = y[i] + h * (B41 * k[0][i] + B42 * k[1][i] + B43 * k[2][i]);
+        }
+        self.eval(t + h * A4, &ys, 3);
+        let k = &self.k;
+        for i in 0..D {
+            ys[i] = y[i] + h * (B51 * k[0][i] + B52 * k[1][i] + B53 * k[2][i] + B54 * k[3][i]);
+        }
+        self.eval(t + h * A5, &ys, 4);
+        let k = &self.k;
+        for i in 0..D {
+            ys[i] = y[i]
+                + h * (B61 * k[0][i]
+                    + B62 * k[1][i]
+                    + B63 * k[2][i]
+                    + B64 * k[3][i]
+                    + B65 * k[4][i]);
+        }
+        self.eval(t + h, &ys, 5);
+        let tnew = Lanes(core::array::from_fn(|k| {
+            if self.lanes[k].done {
+                self.tf
+            } else {
+                t.0[k] + h.0[k]
+            }
+        }));
+        let hp = tnew - t;
+        let k = &self.k;
+        for i in 0..D {
+            self.ynew[i] = y[i]
+                + hp * (B71 * k[0][i]
+                    + B73 * k[2][i]
+                    + B74 * k[3][i]
+                    + B75 * k[4][i]
+                    + B76 * k[5][i]);
+        }
+        let ynew = self.ynew;
+        self.eval(tnew, &ynew, 6);
+        let k = &self.k;
+        let mut norm = [0.0f64; L];
+        for i in 0..D {
+            let fe = k[0][i] * E1
+                + k[2][i] * E3
+                + k[3][i] * E4
+                + k[4][i] * E5
+                + k[5][i] * E6
+                + k[6][i] * E7;
+            for l in 0..L {
+                let wt = y[i].0[l]
+                    .abs()
+                    .max(self.ynew[i].0[l].abs())
+                    .max(self.threshold[i]);
+                norm[l] = norm[l].max((fe.0[l] / wt).abs());
+            }
+        }
+        for l in 0..L {
+            let lane = &mut self.lanes[l];
+            if lane.running {
+                lane.stats.function_evaluations += 6;
+                lane.tnew = tnew.0[l];
+                lane.h = hp.0[l];
+            }
+            norm[l] *= lane.try_absh;
+        }
+        norm
+    }
+
+    /// Lane k's state at `t` inside its last step (`ntrp45`, the scalar stepper's arithmetic).
+    fn interpolate(&self, k: usize, t: f64) -> [f64; D] {
+        let l = &self.lanes[k];
+        if l.h_acc == 0.0 {
+            return lane_of(&self.ynew, k);
+        }
+        let s = (t - l.t_old) / l.h_acc;
+        let s2 = s * s;
+        let b = |r: &[f64; 3]| s2 * (r[0] + s * (r[1] + r[2] * s));
+        let bs1 = s + b(&BI[0]);
+        let [bs3, bs4, bs5, bs6, bs7] = [b(&BI[1]), b(&BI[2]), b(&BI[3]), b(&BI[4]), b(&BI[5])];
+        let kk = &self.k;
+        core::array::from_fn(|i| {
+            self.y_old[i].0[k]
+                + l.h_acc
+                    * (kk[0][i].0[k] * bs1
+                        + kk[2][i].0[k] * bs3
+                        + kk[3][i].0[k] * bs4
+                        + kk[4][i].0[k] * bs5
+                        + kk[5][i].0[k] * bs6
+                        + kk[6][i].0[k] * bs7)
+        })
+    }
+
+    /// MATLAB's decision on lane k's attempt with error `err`: retry smaller, fail at `hmin`, or
+    /// accept (then `Some(done)`).
+    fn decide(&mut self, k: usize, err: f64) -> Option<bool> {
+        let (rtol, tdir) = (self.rtol, self.tdir);
+        if err > rtol {
+            self.lanes[k].stats.failed_steps += 1;
+            let l = &self.lanes[k];
+            if l.try_absh <= l.hmin {
+                let (t, h) = (l.t_old, l.try_absh);
+                self.fail(k, IntegrationError::StepSizeUnderflow { t, h });
+                return None;
+            }
+            let l = &mut self.lanes[k];
+            l.try_absh = if l.nofailed {
+                l.nofailed = false;
+                l.hmin
+                    .max(l.try_absh * 0.1f64.max(0.8 * (rtol / err).powf(POW)))
+            } else {
+                l.hmin.max(0.5 * l.try_absh)
+            };
+            l.h = tdir * l.try_absh;
+            l.done = false;
+            return None;
+        }
+        let l = &mut self.lanes[k];
+        l.stats.accepted_steps += 1;
+        l.h_acc = l.h;
+        let mut absh = l.try_absh;
+        if l.nofailed {
+            let temp = 1.25 * (err / rtol).powf(POW);
+            absh = if temp > 0.2 { absh / temp } else { 5.0 * absh };
+        }
+        l.absh = absh;
+        Some(l.done)
+    }
+
+    /// Lane k's state map after an accepted step (not the last), as the scalar stepper's
+    /// `map_state`: one evaluation at the mapped state, a restart without the old stages.
+    fn map_lane(&mut self, k: usize) {
+        let tnew = self.lanes[k].tnew;
+        let mut v = lane_of(&self.ynew, k);
+        if !self.sys.map_lane(tnew, k, &mut v) {
+            return;
+        }
+        if v.iter().any(|x| !x.is_finite()) {
+            self.fail(k, IntegrationError::NonFinite { t: tnew });
+            return;
+        }
+        set_lane_of(&mut self.ynew, k, &v);
+        let t = Lanes(core::array::from_fn(|j| self.lanes[j].tnew));
+        let mut f = [Lanes::<L>::ZERO; D];
+        let e = self.sys.rhs(t, &self.ynew, &mut f);
+        if let Some(source) = e.into_iter().nth(k).flatten() {
+            self.fail(k, IntegrationError::Rhs { t: tnew, source });
+            return;
+        }
+        let fk = lane_of(&f, k);
+        if fk.iter().any(|x| !x.is_finite()) {
+            self.fail(k, IntegrationError::NonFinite { t: tnew });
+            return;
+        }
+        set_lane_of(&mut self.k[6], k, &fk);
+        let l = &mut self.lanes[k];
+        l.stats.function_evaluations += 1;
+        l.stats.state_maps += 1;
+        l.h_acc = 0.0;
+    }
+}
+
+/// Integrates lane k of `sys` from `(t0, y0[k])` to `tf` (the lanes with `active[k]`) with the
+/// options (output times required for output), each lane with its own steps (see the module
+/// docs); every output point goes to `sink`. Returns each lane's outcome, the scalar `ode45`'s
+/// (an inactive lane's: `InvalidInput`).
+pub fn ode45_each<const D: usize, const L: usize, S, K>(
+    sys: &S,
+    t0: f64,
+    tf: f64,
+    y0: &[[f64; D]; L],
+    active: [bool; L],
+    opts: &Options<D>,
+    sink: &mut K,
+) -> [LaneOutcome; L]
+where
+    S: LaneSystem<D, L> + ?Sized,
+    K: EachSink<D> + ?Sized,
+{
+    let mut run = start(sys, t0, tf, y0, active, opts);
+    let times: &[f64] = opts.output_times.as_deref().unwrap_or(&[]);
+    for k in 0..L {
+        if run.lanes[k].running {
+            if times.first() == Some(&t0) {
+                sink.output(k, 0, t0, &y0[k]);
+                run.lanes[k].stats.output_points += 1;
+                run.lanes[k].next = 1;
+            }
+            run.begin(k, false);
+        }
+    }
+    while run.lanes.iter().any(|l| l.running) {
+        for k in 0..L {
+            let l = &run.lanes[k];
+            if l.running && l.stats.attempted_steps() >= run.max_steps {
+                let (t, steps) = (l.t_old, l.stats.attempted_steps());
+                run.fail(k, IntegrationError::MaxStepsExceeded { t, steps });
+            }
+        }
+        let was: [bool; L] = core::array::from_fn(|k| run.lanes[k].running);
+        let err = run.attempt();
+        for k in 0..L {
+            if !(was[k] && run.lanes[k].running) {
+                continue;
+            }
+            let Some(done) = run.decide(k, err[k]) else {
+                continue;
+            };
+            let t_end = run.lanes[k].tnew;
+            while let Some(&t) = times.get(run.lanes[k].next) {
+                if run.tdir * (t_end - t) < 0.0 {
+                    break;
+                }
+                let y = if t == t_end {
+                    lane_of(&run.ynew, k)
+                } else {
+                    run.interpolate(k, t)
+                };
+                sink.output(k, run.lanes[k].next, t, &y);
+                run.lanes[k].stats.output_points += 1;
+                run.lanes[k].next += 1;
+            }
+            if done {
+                run.lanes[k].running = false;
+            } else {
+                run.map_lane(k);
+            }
+            // The next step (a finished lane idles at its final state).
+            if run.lanes[k].running || run.lanes[k].error.is_none() {
+                run.begin(k, true);
+            }
+        }
+    }
+    core::array::from_fn(|k| match run.lanes[k].error.take() {
+        Some(e) => Err(e),
+        None => Ok(run.lanes[k].stats),
+    })
+}
+
+/// Validates every lane, evaluates f(t0, y0) and picks each lane's MATLAB initial step.
+fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
+    sys: &'s S,
+    t0: f64,
+    tf: f64,
+    y0: &[[f64; D]; L],
+    active: [bool; L],
+    opts: &Options<D>,
+) -> Each<'s, D, L, S> {
+    let span = (tf - t0).abs();
+    let rtol = opts.rtol.max(100.0 * f64::EPSILON);
+    let threshold: [f64; D] = core::array::from_fn(|i| opts.atol.get(i) / rtol);
+    let default_hmax = (0.1 * span).max(16.0 * f64::EPSILON * t0.abs().max(tf.abs()));
+    let hmax = span.min(opts.max_step.unwrap_or(default_hmax));
+    let htspan = opts
+        .output_times
+        .as_deref()
+        .and_then(|ts| ts.iter().find(|&&t| t != t0))
+        .map_or(span, |&t| (t - t0).abs());
+    let lanes: [Lane; L] = core::array::from_fn(|k| {
+        let (running, error) = match (active[k], opts.validate(t0, tf, &y0[k])) {
+            (false, _) => (
+                false,
+                Some(IntegrationError::InvalidInput("lane not integrated".into())),
+            ),
+            (true, Err(e)) => (false, Some(e)),
+            (true, Ok(())) => (true, None),
+        };
+        Lane {
+            t_old: t0,
+            tnew: t0,
+            h_acc: 0.0,
+            absh: 0.0,
+            h: 0.0,
+            try_absh: 0.0,
+            done: false,
+            hmin: 0.0,
+            nofailed: true,
+            running,
+            next: 0,
+            stats: Stats::default(),
+            error,
+        }
+    });
+    let first = (0..L).find(|&k| lanes[k].running).unwrap_or(0);
+    let y: [Lanes<L>; D] = core::array::from_fn(|i| {
+        Lanes(core::array::from_fn(|k| {
+            if lanes[k].running {
+                y0[k][i]
+            } else {
+                y0[first][i]
+            }
+        }))
+    });
+    let mut run = Each {
+        sys,
+        tf,
+        tdir: (tf - t0).signum(),
+        rtol,
+        threshold,
+        hmax,
+        max_steps: opts.max_steps,
+        y_old: y,
+        ynew: y,
+        k: [[Lanes::<L>::ZERO; D]; 7],
+        lanes,
+    };
+    run.eval(Lanes::splat(t0), &y, 6);
+    run.k[0] = run.k[6];
+    let hmin = 16.0 * matlab_eps(t0);
+    for k in 0..L {
+        let l = &mut run.lanes[k];
+        l.stats.function_evaluations = 1;
+        l.absh = match opts.initial_step {
+            Some(htry) => hmax.min(hmin.max(htry)),
+            None => {
+                let mut absh = hmax.min(htspan);
+                let mut norm = 0.0f64;
+                for i in 0..D {
+                    norm = norm.max((run.k[0][i].0[k] / y[i].0[k].abs().max(threshold[i])).abs());
+                }
+                let rh = norm / (0.8 * rtol.powf(POW));
+                if absh * rh > 1.0 {
+                    absh = 1.0 / rh;
+                }
+                absh.max(hmin)
+            }
+        };
+    }
+    run
+}
