@@ -100,6 +100,10 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long, value_name = "T")]
         threads: Option<usize>,
+        /// Samples integrated together on SIMD lanes: 1, 4 or 8 (default 4; the spacecraft with
+        /// ode45, other models run one at a time). Results do not depend on it.
+        #[arg(long, value_name = "L")]
+        lanes: Option<usize>,
         /// Output directory (samples are appended as they finish).
         #[arg(long, value_name = "DIR", default_value = "campaign")]
         out: PathBuf,
@@ -351,6 +355,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             scenario,
             samples,
             threads,
+            lanes,
             out,
             resume,
             shard,
@@ -360,6 +365,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
                 scenario,
                 samples,
                 threads,
+                lanes,
                 out,
                 resume,
                 shard,

@@ -5,8 +5,9 @@
 //!
 //! Pipeline: parse and validate ([`load`]) → open the output directory ([`store::Store`]: new, or
 //! `--resume`d) → the shard's missing samples in batches over a rayon pool ([`sample::run_batch`],
-//! each sample's inputs from its own generator, so the results do not depend on threads, order or
-//! shards) → each finished batch appended to `samples.csv`/`series.csv` → when all are done
+//! each sample's inputs from its own generator, L samples at a time on lanes for the spacecraft
+//! ([`lockstep`], each lane with its own steps), so the results do not depend on threads, order,
+//! shards or lanes) → each finished batch appended to `samples.csv`/`series.csv` → when all are done
 //! ([`finalize`]): both files sorted by index, `envelope.csv` ([`envelope`]), `summary.json` and
 //! the figures ([`figures`]). `cayley merge` joins the directories of a campaign's shards and
 //! finalizes the union, which is then identical to a single run's output.
@@ -25,6 +26,7 @@
 pub mod dispersions;
 pub mod envelope;
 pub mod figures;
+pub mod lockstep;
 pub mod sample;
 pub mod store;
 
@@ -44,9 +46,9 @@ use envelope::{envelope, envelope_csv, stats, LEVEL_NAMES};
 use sample::{Job, ModelInfo};
 use store::{read_lines, samples_header, series_header, write_sorted, Meta, Shard, Store};
 
-/// Samples integrated together by one call of [`sample::run_batch`] (1 until a lockstep lane
-/// integrator exists).
-pub const LANES: usize = 1;
+/// Samples integrated together on lanes by default (`--lanes`), for models with a lane kernel
+/// ([`lockstep::supported`]); the others run one sample at a time.
+pub const DEFAULT_LANES: usize = 4;
 
 /// What `cayley campaign` was asked to do.
 #[derive(Debug, Clone, PartialEq)]
@@ -57,6 +59,8 @@ pub struct CampaignArgs {
     pub samples: Option<usize>,
     /// `--threads` (default: all cores).
     pub threads: Option<usize>,
+    /// `--lanes` (1, 4 or 8; default [`DEFAULT_LANES`]).
+    pub lanes: Option<usize>,
     /// `--out`.
     pub out: PathBuf,
     /// `--resume`.
@@ -173,12 +177,20 @@ pub fn load(args: &CampaignArgs) -> Result<(Job, Meta), CampaignError> {
         samples_header: header,
         max_draws: spec.max_draws,
     };
-    let job = Job {
+    let lanes = match args.lanes.unwrap_or(DEFAULT_LANES) {
+        l @ (1 | 4 | 8) => l,
+        l => return Err(bad_input(format!("--lanes: {l} is not 1, 4 or 8"))),
+    };
+    let mut job = Job {
         base: sc,
         spec,
         info,
         quantities,
+        lanes,
     };
+    if !lockstep::supported(&job) {
+        job.lanes = 1;
+    }
     Ok((job, meta))
 }
 
@@ -195,6 +207,8 @@ pub struct RunInfo {
     pub resumed: usize,
     /// The directories merged (for `cayley merge`).
     pub merged_from: Vec<String>,
+    /// Lanes (`None`: several runs).
+    pub lanes: Option<usize>,
 }
 
 /// The progress bar: on stderr when `show`, hidden otherwise.
@@ -230,13 +244,19 @@ fn compute(
     let pb = progress_bar(todo.len(), progress);
     let stop = AtomicBool::new(false);
     let done = AtomicUsize::new(0);
+    let kept = AtomicUsize::new(0);
     let write_error = Mutex::new(None);
     pool.install(|| {
-        todo.par_chunks(LANES).for_each(|chunk| {
+        todo.par_chunks(job.lanes).for_each(|chunk| {
             if stop.load(Ordering::SeqCst) {
                 return;
             }
-            let results = sample::run_batch(job, chunk);
+            let mut results = sample::run_batch(job, chunk);
+            if let Some(k) = stop_after {
+                // Exactly `stop_after` samples are kept (a batch of lanes may hold more).
+                let before = kept.fetch_add(results.len(), Ordering::SeqCst);
+                results.truncate(k.saturating_sub(before));
+            }
             if let Err(e) = store.append(&results) {
                 if let Ok(mut w) = write_error.lock() {
                     w.get_or_insert(e);
@@ -244,8 +264,8 @@ fn compute(
                 stop.store(true, Ordering::SeqCst);
                 return;
             }
-            let n = done.fetch_add(chunk.len(), Ordering::SeqCst) + chunk.len();
-            pb.inc(chunk.len() as u64);
+            let n = done.fetch_add(results.len(), Ordering::SeqCst) + results.len();
+            pb.inc(results.len() as u64);
             if stop_after.is_some_and(|k| n >= k) {
                 stop.store(true, Ordering::SeqCst);
             }
@@ -299,6 +319,7 @@ pub fn run(args: &CampaignArgs) -> Result<String, CampaignError> {
         threads: Some(threads),
         resumed: store.done.len(),
         merged_from: Vec::new(),
+        lanes: Some(job.lanes),
     };
     let summary = finalize(store.dir(), &store.meta, &info).map_err(failure)?;
     Ok(human_summary(&summary, store.dir()))
@@ -468,7 +489,7 @@ fn summary(
         "resumed_samples": run.resumed,
         "samples_per_second": rate,
         "threads": run.threads,
-        "lanes": LANES,
+        "lanes": run.lanes,
         "merged_from": run.merged_from,
         "files": files,
     })
@@ -481,7 +502,7 @@ fn human_summary(s: &Value, dir: &Path) -> String {
     let g = |k: &str| a[k].as_f64().map_or("-".to_string(), |x| format!("{x:.3}"));
     format!(
         "campaign: {} samples of {} (shard {}): {} ok, {} failed, {} rejected, {} redrawn\n  \
-         {} computed in {} s ({} samples/s, {} threads, {} lane)\n  largest {}: median {}, \
+         {} computed in {} s ({} samples/s, {} threads, {} lanes)\n  largest {}: median {}, \
          99.85 % {}, max {}\n  wrote {}\n",
         s["samples_in_shard"],
         s["model"].as_str().unwrap_or(""),
@@ -496,7 +517,9 @@ fn human_summary(s: &Value, dir: &Path) -> String {
         s["threads"]
             .as_u64()
             .map_or("-".to_string(), |t| t.to_string()),
-        LANES,
+        s["lanes"]
+            .as_u64()
+            .map_or("-".to_string(), |t| t.to_string()),
         s["angle"].as_str().unwrap_or("angle"),
         g("p50"),
         g("p99.85"),
@@ -589,6 +612,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<String, CampaignError> {
         threads: None,
         resumed: 0,
         merged_from: dirs.iter().map(|d| d.display().to_string()).collect(),
+        lanes: None,
     };
     let summary = finalize(out, &meta, &info).map_err(failure)?;
     Ok(human_summary(&summary, out))

@@ -1,14 +1,18 @@
 //! One campaign sample: draw its inputs, integrate it (the generated Cayley form, through the same
 //! driver as `cayley simulate`, at the campaign's output times), and reduce it to its metrics.
 //!
-//! [`run_batch`] takes a batch of sample indices: today it integrates them one after the other
-//! (lanes = 1); a lockstep integrator over L lanes can replace its body without touching the
-//! callers.
+//! [`run_batch`] takes a batch of sample indices: with [`Job::lanes`] > 1 and a model that has a
+//! lane kernel (the spacecraft with `ode45`) it integrates them L at a time on lanes
+//! ([`super::lockstep`]), otherwise one after the other. Either way each sample's result is the
+//! scalar integration's bit for bit (the lanes run `cayley_runtime::ensemble::ode45_each`, each
+//! lane with its own steps), so it depends on the job and the sample's index alone.
 
 use nalgebra::Vector3;
 
 use crate::kinematics::{crp_angle, mrp_angle};
-use crate::run::{simulate_into, CayleyImpl, Control, Formulation, Point, PointSink};
+use cayley_runtime::ode::Stats;
+
+use crate::run::{simulate_into, CayleyImpl, Control, Formulation, Point, PointSink, RunError};
 use crate::scenario::{ModelKind, Scenario};
 use crate::wheels::Attitude;
 
@@ -177,6 +181,9 @@ pub struct Job {
     pub info: ModelInfo,
     /// The followed quantities (from `spec.metrics`).
     pub quantities: Vec<Quantity>,
+    /// Samples integrated together on lanes (1, 4 or 8; `--lanes`); 1 for models without a lane
+    /// kernel.
+    pub lanes: usize,
 }
 
 impl Job {
@@ -187,7 +194,7 @@ impl Job {
 }
 
 /// Collects a sample's metrics from its output points.
-struct SampleSink<'a> {
+pub(super) struct SampleSink<'a> {
     job: &'a Job,
     /// `series[m][k]`.
     series: Vec<Vec<f64>>,
@@ -197,29 +204,73 @@ struct SampleSink<'a> {
     last: Vec<f64>,
 }
 
-impl PointSink for SampleSink<'_> {
-    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
-        let e0 = *self.e0.get_or_insert(p.energy);
-        let angle = self.job.info.angle_deg(p.traditional);
+impl<'a> SampleSink<'a> {
+    /// An empty sink.
+    pub(super) fn new(job: &'a Job) -> Self {
+        SampleSink {
+            job,
+            series: vec![Vec::with_capacity(job.times()); job.quantities.len()],
+            e0: None,
+            energy: 0.0,
+            max_angle: (0.0, 0.0),
+            last: Vec::new(),
+        }
+    }
+
+    /// One output point: time, traditional state, energy.
+    pub(super) fn add(&mut self, t: f64, traditional: &[f64], energy: f64) {
+        let e0 = *self.e0.get_or_insert(energy);
+        let angle = self.job.info.angle_deg(traditional);
         if self.last.is_empty() || angle > self.max_angle.0 {
-            self.max_angle = (angle, p.t);
+            self.max_angle = (angle, t);
         }
         for (m, q) in self.job.quantities.iter().enumerate() {
             self.series[m].push(match q {
                 Quantity::Angle => angle,
-                Quantity::EnergyChange => p.energy - e0,
-                Quantity::State(i) => p.traditional[*i],
+                Quantity::EnergyChange => energy - e0,
+                Quantity::State(i) => traditional[*i],
             });
         }
-        self.energy = p.energy;
+        self.energy = energy;
         self.last.clear();
-        self.last.extend_from_slice(p.traditional);
+        self.last.extend_from_slice(traditional);
+    }
+
+    /// The outcome of the integration that fed this sink, into `result`.
+    pub(super) fn finish(self, run: Result<Stats, RunError>, result: &mut SampleResult) {
+        let times = self.job.times();
+        result.outcome = match run {
+            Err(e) => Outcome::Failed(one_line(&e.to_string())),
+            Ok(stats) if stats.output_points != times => Outcome::Failed(format!(
+                "delivered {} of {} output points",
+                stats.output_points, times
+            )),
+            Ok(stats) => {
+                result.series = self.series.concat();
+                Outcome::Ok(Metrics {
+                    max_angle_deg: self.max_angle.0,
+                    max_angle_time: self.max_angle.1,
+                    final_state: self.last,
+                    energy_change: self.energy - self.e0.unwrap_or(self.energy),
+                    accepted_steps: stats.accepted_steps,
+                    failed_steps: stats.failed_steps,
+                    evaluations: stats.function_evaluations,
+                })
+            }
+        };
+    }
+}
+
+impl PointSink for SampleSink<'_> {
+    fn point(&mut self, p: &Point<'_>) -> std::io::Result<()> {
+        self.add(p.t, p.traditional, p.energy);
         Ok(())
     }
 }
 
-/// Runs one sample with drawn inputs.
-fn run_one(job: &Job, index: usize) -> SampleResult {
+/// Sample `index`'s drawn inputs and its result so far (`Rejected` when no draw was valid),
+/// with the drawn scenario when it is to be integrated.
+pub(super) fn draw(job: &Job, index: usize) -> (SampleResult, Option<Scenario>) {
     let drawn = draw_sample(&job.base, &job.spec, index);
     let mut result = SampleResult {
         index,
@@ -230,53 +281,40 @@ fn run_one(job: &Job, index: usize) -> SampleResult {
     };
     if let Some(reason) = drawn.rejected {
         result.outcome = Outcome::Rejected(reason);
-        return result;
+        return (result, None);
     }
-    let mut sink = SampleSink {
-        job,
-        series: vec![Vec::with_capacity(job.times()); job.quantities.len()],
-        e0: None,
-        energy: 0.0,
-        max_angle: (0.0, 0.0),
-        last: Vec::new(),
+    (result, Some(drawn.scenario))
+}
+
+/// Runs one sample with drawn inputs.
+fn run_one(job: &Job, index: usize) -> SampleResult {
+    let (mut result, scenario) = draw(job, index);
+    let Some(scenario) = scenario else {
+        return result;
     };
+    let mut sink = SampleSink::new(job);
     let run = simulate_into(
-        &drawn.scenario,
+        &scenario,
         Formulation::Cayley,
         CayleyImpl::Generated,
         &mut sink,
         Control::default(),
     );
-    result.outcome = match run {
-        Err(e) => Outcome::Failed(one_line(&e.to_string())),
-        Ok(stats) if stats.output_points != job.times() => Outcome::Failed(format!(
-            "delivered {} of {} output points",
-            stats.output_points,
-            job.times()
-        )),
-        Ok(stats) => {
-            result.series = sink.series.concat();
-            Outcome::Ok(Metrics {
-                max_angle_deg: sink.max_angle.0,
-                max_angle_time: sink.max_angle.1,
-                final_state: sink.last,
-                energy_change: sink.energy - sink.e0.unwrap_or(sink.energy),
-                accepted_steps: stats.accepted_steps,
-                failed_steps: stats.failed_steps,
-                evaluations: stats.function_evaluations,
-            })
-        }
-    };
+    sink.finish(run, &mut result);
     result
 }
 
 /// A message on one line.
-fn one_line(s: &str) -> String {
+pub(super) fn one_line(s: &str) -> String {
     s.split_whitespace().collect::<Vec<_>>().join(" ")
 }
 
 /// Runs a batch of samples and returns their results in the batch's order. Each sample's result
 /// depends on the job and its index alone.
 pub fn run_batch(job: &Job, indices: &[usize]) -> Vec<SampleResult> {
-    indices.iter().map(|&i| run_one(job, i)).collect()
+    match job.lanes {
+        4 if super::lockstep::supported(job) => super::lockstep::run_batch::<4>(job, indices),
+        8 if super::lockstep::supported(job) => super::lockstep::run_batch::<8>(job, indices),
+        _ => indices.iter().map(|&i| run_one(job, i)).collect(),
+    }
 }

@@ -897,7 +897,7 @@ fn campaign_files(dir: &Path) -> Vec<String> {
 }
 
 #[test]
-fn campaigns_are_identical_at_any_threads_shards_and_interruptions() {
+fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
     let dir = temp_dir("campaign");
     std::fs::write(dir.join("c.toml"), CAMPAIGN).unwrap();
     campaign_ok(&dir, &["--threads", "1", "--out", "one"]);
@@ -905,6 +905,17 @@ fn campaigns_are_identical_at_any_threads_shards_and_interruptions() {
     assert_eq!(reference[0].lines().count(), 7, "{}", reference[0]);
     campaign_ok(&dir, &["--threads", "2", "--out", "two"]);
     assert_eq!(campaign_files(&dir.join("two")), reference, "2 threads");
+    // On lanes (default 4) or one sample at a time: each lane runs its sample's own steps, so
+    // the bytes are the same.
+    for lanes in ["1", "8"] {
+        let d = format!("lanes{lanes}");
+        campaign_ok(&dir, &["--lanes", lanes, "--out", &d]);
+        assert_eq!(campaign_files(&dir.join(&d)), reference, "{lanes} lanes");
+        assert_eq!(
+            summary_of(&dir.join(&d))["lanes"].as_u64(),
+            lanes.parse().ok()
+        );
+    }
     // Three shards, merged.
     for k in 0..3 {
         let shard = format!("{k}/3");
@@ -961,7 +972,7 @@ fn campaigns_are_identical_at_any_threads_shards_and_interruptions() {
         ),
         (Some(4), Some(2))
     );
-    assert_eq!((s["ok"].as_u64(), s["lanes"].as_u64()), (Some(6), Some(1)));
+    assert_eq!((s["ok"].as_u64(), s["lanes"].as_u64()), (Some(6), Some(4)));
     // Resuming with another campaign is refused.
     let out = cayley(
         &[
