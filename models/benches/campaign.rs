@@ -1,0 +1,178 @@
+//! Criterion benchmarks of issue 13's lanes: the lane kernel of the spacecraft's `rhs` at L = 4
+//! and 8 against the scalar `rhs` (per state), one-orbit spacecraft samples at RelTol = AbsTol =
+//! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` (each
+//! lane its own steps, what campaigns run) and the common-step `ode45` — against the scalar
+//! `ode45` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
+//! 1 and 4 lanes. The samples are the first ones of `scenarios/spacecraft-dispersed.toml`.
+//!
+//! Run: `cargo bench -p cayley-models --bench campaign -- --warm-up-time 1 --measurement-time 3`
+//! (the reference machine has two shared cores). Throughputs are per state / per sample.
+
+use std::hint::black_box;
+use std::path::PathBuf;
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+
+use cayley_models::campaign::dispersions::draw_sample;
+use cayley_models::campaign::{self, CampaignArgs};
+use cayley_models::generated::spacecraft::Spacecraft as Generated;
+use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
+use cayley_models::run::initial_states;
+use cayley_models::spacecraft::Spacecraft;
+use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, Lanes};
+use cayley_runtime::ode::{solve_with, Ode45, Options, OutputMode};
+
+fn scenario() -> String {
+    format!(
+        "{}/scenarios/spacecraft-dispersed.toml",
+        env!("CARGO_MANIFEST_DIR")
+    )
+}
+
+fn args(samples: usize, threads: usize, lanes: usize, out: PathBuf) -> CampaignArgs {
+    CampaignArgs {
+        scenario: scenario(),
+        samples: Some(samples),
+        threads: Some(threads),
+        lanes: Some(lanes),
+        out,
+        resume: false,
+        shard: None,
+        stop_after: None,
+        progress: false,
+    }
+}
+
+/// The first `n` samples of the shipped campaign: generated model, Cayley initial state, and the
+/// campaign's integration options and duration.
+fn samples(n: usize) -> (Vec<(Generated, [f64; 12])>, Options<12>, f64) {
+    let (job, _) = campaign::load(&args(n, 1, 1, PathBuf::from("unused"))).expect("campaign");
+    let out = (0..n)
+        .map(|i| {
+            let d = draw_sample(&job.base, &job.spec, i);
+            let m = Spacecraft::new(&d.scenario.spacecraft).expect("valid sample");
+            let (_, z0) = initial_states(&m).expect("initial state");
+            (m.generated(), z0)
+        })
+        .collect();
+    let it = &job.base.integrator;
+    let mut o = Options::with_tolerances(it.rtol, it.atol);
+    o.output_times = job.base.output.times.clone();
+    (out, o, job.base.duration)
+}
+
+fn lane_kernel(c: &mut Criterion) {
+    let (s, _, _) = samples(8);
+    let mut g = c.benchmark_group("spacecraft_rhs_lanes");
+    let (m0, z0) = s[0];
+    let mut dz = [0.0; 12];
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("scalar", |b| {
+        b.iter(|| black_box(m0.rhs(0.0, black_box(&z0), black_box(&mut dz))))
+    });
+    fn lanes<const L: usize>(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        s: &[(Generated, [f64; 12])],
+    ) {
+        let models: [Generated; L] = core::array::from_fn(|k| s[k].0);
+        let sys = SpacecraftLanes::<L>::from_models(&models);
+        let mut y = [Lanes::<L>::ZERO; 12];
+        for (k, (_, z)) in s.iter().take(L).enumerate() {
+            set_lane_of(&mut y, k, z);
+        }
+        let mut d = [Lanes::<L>::ZERO; 12];
+        g.throughput(Throughput::Elements(L as u64));
+        g.bench_function(format!("lanes{L}"), |b| {
+            b.iter(|| black_box(sys.rhs_lanes(Lanes::ZERO, black_box(&y), black_box(&mut d))))
+        });
+    }
+    lanes::<4>(&mut g, &s);
+    lanes::<8>(&mut g, &s);
+    g.finish();
+}
+
+/// Keeps the last output state (what a campaign's sink at least reads).
+struct Last<const L: usize>([[f64; 12]; L]);
+
+impl<const L: usize> EachSink<12> for Last<L> {
+    fn output(&mut self, lane: usize, _i: usize, _t: f64, y: &[f64; 12]) {
+        self.0[lane] = *y;
+    }
+}
+
+impl<const L: usize> LaneSink<12, L> for Last<L> {
+    fn output(&mut self, _i: usize, _t: f64, y: &[Lanes<L>; 12], _a: &[bool; L]) {
+        self.0 = core::array::from_fn(|k| ensemble::lane_of(y, k));
+    }
+}
+
+fn one_orbit(c: &mut Criterion) {
+    let (s, opts, tf) = samples(8);
+    let mut g = c.benchmark_group("spacecraft_one_orbit_samples");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("scalar_ode45", |b| {
+        b.iter(|| {
+            let (m, z0) = &s[0];
+            let mut st = Ode45::new(m, 0.0, tf, *z0, &opts).expect("set-up");
+            let mut last = [0.0; 12];
+            let mut sink = |_t: f64, y: &[f64; 12]| last = *y;
+            let times = opts.output_times.as_deref().unwrap_or(&[]);
+            solve_with(&mut st, OutputMode::Times(times), &mut [], &mut sink).expect("orbit");
+            black_box(last)
+        })
+    });
+    fn each<const L: usize>(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        s: &[(Generated, [f64; 12])],
+        opts: &Options<12>,
+        tf: f64,
+    ) {
+        let models: [Generated; L] = core::array::from_fn(|k| s[k].0);
+        let sys = SpacecraftLanes::<L>::from_models(&models);
+        let z0: [[f64; 12]; L] = core::array::from_fn(|k| s[k].1);
+        g.throughput(Throughput::Elements(L as u64));
+        g.bench_function(format!("each_lanes{L}"), |b| {
+            b.iter(|| {
+                let mut sink = Last([[0.0; 12]; L]);
+                let r = ensemble::ode45_each(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
+                black_box((r, sink.0))
+            })
+        });
+        g.bench_function(format!("common_step_lanes{L}"), |b| {
+            b.iter(|| {
+                let mut sink = Last([[0.0; 12]; L]);
+                let r = ensemble::ode45(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
+                black_box((r, sink.0))
+            })
+        });
+    }
+    each::<4>(&mut g, &s, &opts, tf);
+    each::<8>(&mut g, &s, &opts, tf);
+    g.finish();
+}
+
+fn campaigns(c: &mut Criterion) {
+    const N: usize = 32;
+    let tmp = std::env::temp_dir().join(format!("cayley-bench-campaign-{}", std::process::id()));
+    let mut g = c.benchmark_group("campaign_32_samples");
+    g.sample_size(10);
+    g.throughput(Throughput::Elements(N as u64));
+    let mut run = 0usize;
+    for (threads, lanes) in [(1, 1), (1, 4), (2, 1), (2, 4)] {
+        g.bench_function(format!("threads{threads}_lanes{lanes}"), |b| {
+            b.iter(|| {
+                run += 1;
+                let out = tmp.join(format!("c{run}"));
+                let r = campaign::run(&args(N, threads, lanes, out.clone())).expect("campaign");
+                let _ = std::fs::remove_dir_all(&out);
+                black_box(r)
+            })
+        });
+    }
+    g.finish();
+    let _ = std::fs::remove_dir_all(&tmp);
+}
+
+criterion_group!(benches, lane_kernel, one_orbit, campaigns);
+criterion_main!(benches);
