@@ -13,6 +13,8 @@
 //!   right-hand side evaluated for all lanes at once: every lane is the scalar `ode45` run of
 //!   its problem bit for bit, whatever its companions — what campaigns use, so that a sample's
 //!   result depends on nothing but the sample.
+//! - [`rk4`]: the fixed-step RK4 in lockstep (the step sequence is common anyway, so each lane is
+//!   its scalar run bit for bit).
 //!
 //! Each lane's trajectory is a valid `ode45` solution of its own problem to the same
 //! tolerances, on a step sequence at least as fine as its own; with L copies of one problem it
@@ -21,10 +23,12 @@
 mod each;
 mod lanes;
 mod ode45;
+mod rk4;
 
 pub use each::{ode45_each, EachSink};
 pub use lanes::{check_pivots, lane_fma, LaneValue, Lanes};
 pub use ode45::{ode45, LaneOutcome};
+pub use rk4::rk4;
 
 use crate::system::RhsError;
 

@@ -229,3 +229,40 @@ fn each_lane_with_its_own_steps_is_the_scalar_run_bit_for_bit() {
         }
     }
 }
+
+/// The lockstep RK4: each lane (one failing part-way) is the scalar `rk4` run bit for bit.
+#[test]
+fn rk4_lanes_are_the_scalar_runs_bit_for_bit() {
+    use cayley_runtime::ode::Rk4;
+    let es = [0.1, 0.7, 0.5, 0.3];
+    let mut ks = [Kepler { limit: 10.0 }; 4];
+    ks[1].limit = 1.5;
+    let sys = KeplerLanes(ks);
+    let y0 = es.map(start);
+    let tf = std::f64::consts::TAU;
+    let times = opts(1e-3).output_times.unwrap();
+    let h = 0.01;
+    let mut sink = PerLane::<4>(core::array::from_fn(|_| Vec::new()));
+    let out = ensemble::rk4(&sys, 0.0, tf, &y0, [true; 4], h, &times, &mut sink);
+    for l in 0..4 {
+        let mut st = Rk4::new(&ks[l], 0.0, tf, y0[l], h).unwrap();
+        let mut pts: Vec<(f64, [f64; 4])> = Vec::new();
+        let mut s = |t: f64, y: &[f64; 4]| pts.push((t, *y));
+        let r = cayley_runtime::ode::solve_with(
+            &mut st,
+            cayley_runtime::ode::OutputMode::Times(&times),
+            &mut [],
+            &mut s,
+        );
+        match (&out[l], r) {
+            (Ok(stats), Ok(sum)) => {
+                assert_eq!(*stats, sum.stats, "lane {l}");
+                let got: Vec<(f64, [f64; 4])> = sink.0[l].iter().map(|p| (p.1, p.2)).collect();
+                assert_eq!(got, pts, "lane {l}");
+            }
+            (Err(a), Err(b)) => assert_eq!((*a).clone(), b, "lane {l}"),
+            (a, b) => panic!("lane {l}: {a:?} vs {:?}", b.map(|s| s.stats)),
+        }
+    }
+    assert!(out[1].is_err() && out[0].is_ok());
+}
