@@ -101,7 +101,7 @@ enum Command {
         #[arg(long, value_name = "T")]
         threads: Option<usize>,
         /// Samples integrated together on SIMD lanes: 1, 4 or 8 (default 4; the spacecraft with
-        /// ode45, other models run one at a time). Results do not depend on it.
+        /// ode45 or rk4, other models run one at a time). Results do not depend on it.
         #[arg(long, value_name = "L")]
         lanes: Option<usize>,
         /// Output directory (samples are appended as they finish).

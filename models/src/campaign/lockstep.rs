@@ -1,5 +1,5 @@
 //! Campaign samples on lanes: L spacecraft samples integrated together by
-//! `cayley_runtime::ensemble::ode45_each` over the generated lane kernel
+//! `cayley_runtime::ensemble::ode45_each` (or `ensemble::rk4`) over the generated lane kernel
 //! ([`SpacecraftLanes`]), each lane with its own MATLAB steps, so every sample's output points,
 //! statistics and failure are those of its scalar run ([`super::sample::run_batch`] with
 //! lanes = 1) bit for bit.
@@ -12,7 +12,7 @@
 
 use std::cell::Cell;
 
-use cayley_runtime::ensemble::{ode45_each, EachSink, LaneSystem, Lanes};
+use cayley_runtime::ensemble::{self, EachSink, LaneSystem, Lanes};
 use cayley_runtime::ode::{Options, Tolerance};
 use cayley_runtime::RhsError;
 
@@ -25,9 +25,10 @@ use crate::spacecraft::Spacecraft;
 use super::sample::{draw, Job, SampleResult, SampleSink};
 
 /// Whether a job's samples can run on lanes: the spacecraft (the model with a lane kernel)
-/// integrated by `ode45`.
+/// integrated by `ode45` or RK4.
 pub fn supported(job: &Job) -> bool {
-    job.base.model == ModelKind::Spacecraft && job.base.integrator.method == Method::Ode45
+    job.base.model == ModelKind::Spacecraft
+        && matches!(job.base.integrator.method, Method::Ode45 | Method::Rk4)
 }
 
 /// The lane system: the lane kernel, each lane's generated model (for its state map) and the
@@ -151,7 +152,12 @@ fn run_group<const L: usize>(job: &Job, chunk: &[usize], out: &mut Vec<SampleRes
         sys: &sys,
         tf,
     };
-    let outcomes = ode45_each(&sys, 0.0, tf, &z0, active, &opts, &mut sinks);
+    let outcomes = if it.method == Method::Rk4 {
+        let times = opts.output_times.as_deref().unwrap_or(&[]);
+        ensemble::rk4(&sys, 0.0, tf, &z0, active, it.step, times, &mut sinks)
+    } else {
+        ensemble::ode45_each(&sys, 0.0, tf, &z0, active, &opts, &mut sinks)
+    };
     for (k, (outcome, result)) in outcomes.into_iter().zip(&mut results).enumerate() {
         let Some(sink) = sinks.sinks[k].take() else {
             continue;

@@ -2,7 +2,7 @@
 //! driver as `cayley simulate`, at the campaign's output times), and reduce it to its metrics.
 //!
 //! [`run_batch`] takes a batch of sample indices: with [`Job::lanes`] > 1 and a model that has a
-//! lane kernel (the spacecraft with `ode45`) it integrates them L at a time on lanes
+//! lane kernel (the spacecraft with `ode45` or RK4) it integrates them L at a time on lanes
 //! ([`super::lockstep`]), otherwise one after the other. Either way each sample's result is the
 //! scalar integration's bit for bit (the lanes run `cayley_runtime::ensemble::ode45_each`, each
 //! lane with its own steps), so it depends on the job and the sample's index alone.

@@ -916,6 +916,21 @@ fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
             lanes.parse().ok()
         );
     }
+    // RK4 on lanes (the lockstep ensemble::rk4) is the one-at-a-time RK4 campaign too.
+    let rk4 = format!("{CAMPAIGN}[integrator]\nmethod = \"rk4\"\nstep = 5.0\n");
+    std::fs::write(dir.join("r.toml"), rk4).unwrap();
+    let rk4_run = |lanes: &str| {
+        let d = format!("rk4_{lanes}");
+        let out = cayley(&["campaign", "r.toml", "--lanes", lanes, "--out", &d], &dir);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        campaign_files(&dir.join(&d))
+    };
+    let rk4_one = rk4_run("1");
+    assert_ne!(rk4_one, reference);
+    assert_eq!(rk4_run("4"), rk4_one, "rk4 on 4 lanes");
+    let out = cayley(&["campaign", "c.toml", "--lanes", "3", "--out", "bad"], &dir);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--lanes: 3 is not 1, 4 or 8"));
     // Three shards, merged.
     for k in 0..3 {
         let shard = format!("{k}/3");
