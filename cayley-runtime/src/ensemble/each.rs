@@ -68,17 +68,19 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// Evaluates every lane at its own time `t[k]` into stage `stage`; running lanes with a
     /// non-finite state, an error or a non-finite derivative fail (the scalar `eval_rhs`).
     fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
+        let fin = Lanes::finite(y);
         for k in 0..L {
-            if self.lanes[k].running && y.iter().any(|v| !v.0[k].is_finite()) {
+            if self.lanes[k].running && !fin[k] {
                 self.fail(k, IntegrationError::NonFinite { t: t.0[k] });
             }
         }
         let errs = self.sys.rhs(t, y, &mut self.k[stage]);
+        let fin = Lanes::finite(&self.k[stage]);
         for (k, e) in errs.into_iter().enumerate() {
             let t = t.0[k];
             if let Some(source) = e {
                 self.fail(k, IntegrationError::Rhs { t, source });
-            } else if self.k[stage].iter().any(|v| !v.0[k].is_finite()) {
+            } else if !fin[k] {
                 self.fail(k, IntegrationError::NonFinite { t });
             }
         }
@@ -171,7 +173,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         let ynew = self.ynew;
         self.eval(tnew, &ynew, 6);
         let k = &self.k;
-        let mut norm = [0.0f64; L];
+        let mut nl = Lanes::<L>::ZERO;
         for i in 0..D {
             let fe = k[0][i] * E1
                 + k[2][i] * E3
@@ -179,14 +181,13 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
                 + k[4][i] * E5
                 + k[5][i] * E6
                 + k[6][i] * E7;
-            for l in 0..L {
-                let wt = y[i].0[l]
-                    .abs()
-                    .max(self.ynew[i].0[l].abs())
-                    .max(self.threshold[i]);
-                norm[l] = norm[l].max((fe.0[l] / wt).abs());
-            }
+            let wt = y[i]
+                .abs()
+                .max(self.ynew[i].abs())
+                .max(Lanes::splat(self.threshold[i]));
+            nl = nl.max((fe / wt).abs());
         }
+        let mut norm = nl.0;
         for l in 0..L {
             let lane = &mut self.lanes[l];
             if lane.running {

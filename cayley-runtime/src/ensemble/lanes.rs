@@ -52,6 +52,29 @@ impl<const L: usize> Lanes<L> {
         o
     }
 
+    /// |x| of every lane.
+    #[inline(always)]
+    pub fn abs(self) -> Self {
+        self.map(f64::abs)
+    }
+
+    /// `f64::max` of every pair of lanes.
+    #[inline(always)]
+    pub fn max(self, other: Self) -> Self {
+        self.zip(other, f64::max)
+    }
+
+    /// Whether every lane of every value of `v` is finite, lane by lane (x − x is 0 for a
+    /// finite x and NaN otherwise).
+    #[inline]
+    pub fn finite<const D: usize>(v: &[Self; D]) -> [bool; L] {
+        let mut acc = Self::ZERO;
+        for x in v {
+            acc = acc + (*x - *x);
+        }
+        acc.0.map(|a| a == 0.0)
+    }
+
     /// Lane `k` (0 when `k ≥ L`).
     #[inline]
     pub fn lane(&self, k: usize) -> f64 {

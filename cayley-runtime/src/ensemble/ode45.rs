@@ -68,16 +68,18 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
     /// Evaluates the lanes at `(t, y)` into stage `stage`; lanes with a non-finite state, an
     /// error or a non-finite derivative fail.
     fn eval(&mut self, t: f64, y: &[Lanes<L>; D], stage: usize) {
+        let fin = Lanes::finite(y);
         for k in 0..L {
-            if self.active[k] && y.iter().any(|v| !v.0[k].is_finite()) {
+            if self.active[k] && !fin[k] {
                 self.fail(k, IntegrationError::NonFinite { t });
             }
         }
         let errs = self.sys.rhs(Lanes::splat(t), y, &mut self.k[stage]);
+        let fin = Lanes::finite(&self.k[stage]);
         for (k, e) in errs.into_iter().enumerate() {
             if let Some(source) = e {
                 self.fail(k, IntegrationError::Rhs { t, source });
-            } else if self.k[stage].iter().any(|v| !v.0[k].is_finite()) {
+            } else if !fin[k] {
                 self.fail(k, IntegrationError::NonFinite { t });
             }
         }
@@ -134,7 +136,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
         self.eval(tnew, &ynew, 6);
         self.count_evals(6);
         let k = &self.k;
-        let mut norm = [0.0f64; L];
+        let mut nl = Lanes::<L>::ZERO;
         for i in 0..D {
             let fe = k[0][i] * E1
                 + k[2][i] * E3
@@ -142,14 +144,13 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 + k[4][i] * E5
                 + k[5][i] * E6
                 + k[6][i] * E7;
-            for l in 0..L {
-                let wt = y[i].0[l]
-                    .abs()
-                    .max(self.ynew[i].0[l].abs())
-                    .max(self.threshold[i]);
-                norm[l] = norm[l].max((fe.0[l] / wt).abs());
-            }
+            let wt = y[i]
+                .abs()
+                .max(self.ynew[i].abs())
+                .max(Lanes::splat(self.threshold[i]));
+            nl = nl.max((fe / wt).abs());
         }
+        let norm = nl.0;
         for l in 0..L {
             err[l] = if self.active[l] { absh * norm[l] } else { 0.0 };
         }

@@ -922,13 +922,20 @@ fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
     let rk4_run = |lanes: &str| {
         let d = format!("rk4_{lanes}");
         let out = cayley(&["campaign", "r.toml", "--lanes", lanes, "--out", &d], &dir);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         campaign_files(&dir.join(&d))
     };
     let rk4_one = rk4_run("1");
     assert_ne!(rk4_one, reference);
     assert_eq!(rk4_run("4"), rk4_one, "rk4 on 4 lanes");
-    let out = cayley(&["campaign", "c.toml", "--lanes", "3", "--out", "bad"], &dir);
+    let out = cayley(
+        &["campaign", "c.toml", "--lanes", "3", "--out", "bad"],
+        &dir,
+    );
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--lanes: 3 is not 1, 4 or 8"));
     // Three shards, merged.
