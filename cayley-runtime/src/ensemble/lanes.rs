@@ -67,6 +67,7 @@ impl<const L: usize> Lanes<L> {
     /// Whether every lane of every value of `v` is finite, lane by lane (x − x is 0 for a
     /// finite x and NaN otherwise).
     #[inline]
+    #[allow(clippy::eq_op)] // x − x is the point
     pub fn finite<const D: usize>(v: &[Self; D]) -> [bool; L] {
         let mut acc = Self::ZERO;
         for x in v {
@@ -264,6 +265,11 @@ mod tests {
             e[2],
             Some(RhsError::NotPositiveDefinite { pivot: 1, .. })
         ));
+        let v = [
+            Lanes([1.0, f64::INFINITY, 3.0]),
+            Lanes([-1e308, 2.0, f64::NAN]),
+        ];
+        assert_eq!(Lanes::finite(&v), [true, false, false]);
         let mut m = [[Lanes::<3>::ZERO; 2]; 2];
         m.set_lane(1, &[[1.0, 2.0], [3.0, 4.0]]);
         m.set_lane(7, &[[9.0; 2]; 2]);
