@@ -396,6 +396,15 @@ impl Builder {
         self
     }
 
+    /// Generate the Table 2 route of every model job: `rhs_table2`, `momentum`,
+    /// `generalized_force` and `gyroscopic` ([`RustOptions::table2`]; default `true`). Without
+    /// them a large model's code is about a sixth the size; `rhs`, `lagrange_rhs`, the
+    /// kinematics, energies, maps and Jacobians are unchanged.
+    pub fn table2(mut self, on: bool) -> Self {
+        self.rust.table2 = on;
+        self
+    }
+
     /// Whether model jobs also generate the lane kernel of `rhs` (`FooLanes<L>`, see
     /// [`RustOptions::lanes`]; default `false`).
     pub fn lanes(mut self, on: bool) -> Self {

@@ -378,6 +378,9 @@ order with structural zeros pruned), then ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q�
 const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ \
 (unrolled LDLᵀ of J in a minimum-degree order), state (q, q̇)";
 
+/// The kernels of the Table 2 route, left out when [`RustOptions::table2`] is off.
+const TABLE2_KERNELS: [&str; 4] = ["momentum", "generalized_force", "gyroscopic", "rhs_table2"];
+
 /// The kernels of the kinematics, energies and Table 2 quantities.
 fn info_kernels<'a>(model: &SymbolicModel, e: &'a Equations) -> Vec<Kernel<'a>> {
     let qdot: Vec<Id> = e.qdot_of_w.data().to_vec();
@@ -741,6 +744,9 @@ pub(crate) fn emit(
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
     kernels.extend(jacobian_kernels(&eqs, jac.as_ref().zip(jac_docs.as_ref())));
+    if !opts.table2 {
+        kernels.retain(|k| !TABLE2_KERNELS.contains(&k.name));
+    }
 
     let emitter = Emitter {
         model,

@@ -50,6 +50,11 @@ pub struct RustOptions {
     /// matrix, read by [`crate::dynamics`]; on by default, and only with
     /// [`RustOptions::jacobians`], whose kernels they call).
     pub stm: bool,
+    /// Generate the Table 2 route of a model: `rhs_table2` and the quantities it assembles,
+    /// `momentum`, `generalized_force` and `gyroscopic` (read by [`crate::dynamics`]; on by
+    /// default). They are most of a large model's code (83 % of a 21-link chain's) and only
+    /// cross-check the fast `rhs`, so a caller that does not read them may turn them off.
+    pub table2: bool,
     /// Also generate the lane kernel of a model's fast `rhs` (read by [`crate::dynamics`]: a
     /// model `Foo` gets `FooLanes<const L: usize>`, L samples evaluated at once in
     /// structure-of-arrays form, implementing `cayley_runtime::ensemble::LaneSystem`). It adds
@@ -69,6 +74,7 @@ impl Default for RustOptions {
             allow_lints: true,
             jacobians: true,
             stm: true,
+            table2: true,
             lanes: false,
             lanes_only: false,
         }
