@@ -9,7 +9,6 @@ use crate::kinematics;
 use crate::linalg::Matrix;
 use crate::model::SymbolicModel;
 
-use super::derivative::{directional, gradient};
 use super::factor::factor_sums;
 use super::ldlt::{elimination_order, ldlt_solve, ldlt_solve_in_order, Ldlt};
 
@@ -307,7 +306,7 @@ impl Equations {
         let (energy, dt_dq, pi) = if let Some(t) = model.energy {
             let mut vars = q.clone();
             vars.extend_from_slice(&qd);
-            let grad = gradient(&mut g, t, &vars);
+            let grad = g.reverse_gradient(t, &vars);
             (
                 t,
                 Matrix::column(grad[..m].to_vec()),
@@ -320,10 +319,10 @@ impl Equations {
             let lin = qdv.dot(&mut g, &model.k);
             let half_quad = g.scale(0.5, quad);
             let energy = g.sum(&[half_quad, lin, model.t0]);
-            let dt_dq = Matrix::column(gradient(&mut g, energy, &q));
+            let dt_dq = Matrix::column(g.reverse_gradient(energy, &q));
             (energy, dt_dq, pi)
         };
-        let pi_rate = directional(&mut g, &pi, &q, &qdv);
+        let pi_rate = Matrix::column(g.directional(pi.data(), &q, qdv.data()));
         // Common factors out of each term of h before they are combined (see the module docs).
         let dt_dq = Matrix::column(factor_sums(&mut g, dt_dq.data()));
         let pi_rate = Matrix::column(factor_sums(&mut g, pi_rate.data()));

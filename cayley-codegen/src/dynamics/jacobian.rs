@@ -30,7 +30,6 @@ use crate::kinematics;
 use crate::linalg::Matrix;
 use crate::model::{Shape, SymbolicModel};
 
-use super::derivative::gradient;
 use super::equations::{a_inverse, Equations, OMEGA};
 use super::ldlt::ldlt_solve_in_order;
 
@@ -130,7 +129,7 @@ fn forward_rows(g: &mut Graph, outputs: &[Id], vars: &[Id]) -> Vec<Id> {
 fn reverse_rows(g: &mut Graph, outputs: &[Id], vars: &[Id]) -> Vec<Id> {
     let mut reverse = Vec::with_capacity(outputs.len() * vars.len());
     for &o in outputs {
-        reverse.extend(gradient(g, o, vars));
+        reverse.extend(g.reverse_gradient(o, vars));
     }
     reverse
 }

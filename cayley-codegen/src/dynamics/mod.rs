@@ -213,7 +213,6 @@
 //! and the proc-macro's tokens ([`Generated::tokens`]) are the finished text lexed once.
 
 mod code;
-mod derivative;
 mod equations;
 mod factor;
 mod jacobian;

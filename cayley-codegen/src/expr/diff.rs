@@ -1,19 +1,15 @@
-//! Symbolic differentiation on the DAG, memoized across calls.
+//! Forward-mode differentiation on the DAG, memoized across calls.
 //!
 //! `diff(e, x)` visits only the nodes of `e` whose derivative with respect to `x` is not yet in the
 //! memo table, in ascending order (children first), and builds each derivative from the children's
-//! derivatives with the usual rules. Every node gets one derivative node, so the derivative of a DAG
-//! with `n` nodes has `O(n)` nodes per variable (no expression swell).
+//! derivatives with the rules of `rules.rs` (the table reverse mode reads too). Every node gets
+//! one derivative node, so the derivative of a DAG with `n` nodes has `O(n)` nodes per variable
+//! (no expression swell). [`Graph::directional`] is the tangent of several expressions along a
+//! direction, by the same rules.
 
-use super::{Func, Graph, Id, Node};
+use std::collections::HashMap;
 
-/// Products of more factors than this are differentiated as P·Σᵢ eᵢ·∂bᵢ/bᵢ. The DAG's products
-/// are flat, so the division-free rule Σᵢ eᵢ·bᵢ^(eᵢ−1)·∂bᵢ·Π_{j≠i} bⱼ^eⱼ makes n products of
-/// n − 1 factors (quadratic: a product of 2000 factors in a model's forces took minutes in the
-/// Jacobians and their CSE); the quotient form is linear but not defined where a factor
-/// vanishes, so it is kept to products far longer than models write (tested by
-/// `model_long_expressions`).
-pub(crate) const LONG_PRODUCT: usize = 64;
+use super::{Graph, Id, SymbolKind};
 
 impl Graph {
     /// `∂e/∂x` where `x` is a symbol node (for any other `x` the result treats `x` as the only
@@ -50,125 +46,63 @@ impl Graph {
         self.diff_memo[&(id, x)]
     }
 
+    /// `∂id/∂x` from the memoized derivatives of its operands: Σᵢ (∂id/∂cᵢ)·∂cᵢ/∂x by the
+    /// node's [rule](Graph::rule), operands with a zero derivative skipped.
     fn diff_node(&mut self, id: Id, x: Id) -> Id {
         if id == x {
             return self.one();
         }
-        let node = self.node(id).clone();
-        match node {
-            Node::Const(_) | Node::Sym(_) => self.zero(),
-            Node::Add { terms, .. } => {
-                let t: Vec<(Id, f64)> = terms.iter().map(|&(t, k)| (self.d(t, x), k.0)).collect();
-                self.linear_combination(0.0, &t)
-            }
-            Node::Mul { factors } if factors.len() > LONG_PRODUCT => {
-                // P·Σᵢ eᵢ·∂bᵢ/bᵢ: linear in the number of factors (see `LONG_PRODUCT`).
-                let mut terms = Vec::new();
-                for &(b, e) in &factors {
-                    let db = self.d(b, x);
-                    if !self.is_zero(db) {
-                        let p = self.product_pow(&[(db, 1), (b, -1)]);
-                        terms.push((p, f64::from(e)));
-                    }
-                }
-                let s = self.linear_combination(0.0, &terms);
-                self.mul(id, s)
-            }
-            Node::Mul { factors } => {
-                // Σᵢ eᵢ·bᵢ^(eᵢ−1)·∂bᵢ·Π_{j≠i} bⱼ^eⱼ (no division by bᵢ, valid at bᵢ = 0).
-                let mut terms = Vec::new();
-                for (i, &(b, e)) in factors.iter().enumerate() {
-                    let db = self.d(b, x);
-                    if self.is_zero(db) {
-                        continue;
-                    }
-                    let mut f: Vec<(Id, i32)> = factors
-                        .iter()
-                        .enumerate()
-                        .filter(|&(j, _)| j != i)
-                        .map(|(_, &p)| p)
-                        .collect();
-                    f.push((b, e - 1));
-                    f.push((db, 1));
-                    let p = self.product_pow(&f);
-                    terms.push((p, f64::from(e)));
-                }
-                self.linear_combination(0.0, &terms)
-            }
-            Node::Unary(f, a) => {
-                let da = self.d(a, x);
-                if self.is_zero(da) {
-                    return self.zero();
-                }
-                let outer = match f {
-                    // 1 / (2√a)
-                    Func::Sqrt => {
-                        let r = self.recip(id);
-                        self.scale(0.5, r)
-                    }
-                    Func::Sin => self.cos(a),
-                    Func::Cos => {
-                        let s = self.sin(a);
-                        self.neg(s)
-                    }
-                    // 1 + tan²
-                    Func::Tan => {
-                        let t2 = self.powi(id, 2);
-                        let one = self.one();
-                        self.add(one, t2)
-                    }
-                    // ±1/√(1 − a²)
-                    Func::Asin | Func::Acos => {
-                        let a2 = self.powi(a, 2);
-                        let one = self.one();
-                        let w = self.sub(one, a2);
-                        let s = self.sqrt(w);
-                        let r = self.recip(s);
-                        if f == Func::Asin {
-                            r
-                        } else {
-                            self.neg(r)
-                        }
-                    }
-                    // 1/(1 + a²)
-                    Func::Atan => {
-                        let a2 = self.powi(a, 2);
-                        let one = self.one();
-                        let w = self.add(one, a2);
-                        self.recip(w)
-                    }
-                    Func::Exp => id,
-                    Func::Ln => self.recip(a),
-                    Func::Sinh => self.unary(Func::Cosh, a),
-                    Func::Cosh => self.unary(Func::Sinh, a),
-                    // 1 − tanh²
-                    Func::Tanh => {
-                        let t2 = self.powi(id, 2);
-                        let one = self.one();
-                        self.sub(one, t2)
-                    }
-                };
-                self.mul(outer, da)
-            }
-            Node::Atan2(y, xx) => {
-                // (x·dy − y·dx) / (x² + y²)
-                let dy = self.d(y, x);
-                let dx = self.d(xx, x);
-                let a = self.mul(xx, dy);
-                let b = self.mul(y, dx);
-                let num = self.sub(a, b);
-                let x2 = self.powi(xx, 2);
-                let y2 = self.powi(y, 2);
-                let den = self.add(x2, y2);
-                self.div(num, den)
-            }
+        let rule = self.rule(id, |g, c| !g.is_zero(g.d(c, x)));
+        if rule.partials.is_empty() {
+            return self.zero();
         }
+        let mut terms = Vec::with_capacity(rule.partials.len());
+        for p in rule.partials {
+            let dc = self.d(p.operand, x);
+            let t = if p.factors.is_empty() {
+                dc
+            } else {
+                let mut f = p.factors;
+                f.push((dc, 1));
+                self.product_pow(&f)
+            };
+            terms.push((t, p.coef));
+        }
+        if rule.unary {
+            // One argument, coefficient 1: the term is the derivative.
+            return terms[0].0;
+        }
+        let s = self.linear_combination(0.0, &terms);
+        match rule.common {
+            Some(c) => self.mul(c, s),
+            None => s,
+        }
+    }
+
+    /// Σ_s (∂vᵢ/∂x_s)·d_s for every expression `vᵢ` of `v` (the tangent of `v` along the direction
+    /// `d` of the symbols `x`), by one forward sweep: the variables are shifted,
+    /// x_s → x_s + ε·d_s, differentiated once in ε and ε set to 0.
+    pub fn directional(&mut self, v: &[Id], x: &[Id], d: &[Id]) -> Vec<Id> {
+        let eps = self.sym(SymbolKind::Aux, "cayley_directional_eps", 0);
+        let zero = self.zero();
+        let shift: HashMap<Id, Id> = x
+            .iter()
+            .zip(d)
+            .map(|(&xs, &ds)| {
+                let t = self.mul(eps, ds);
+                (xs, self.add(xs, t))
+            })
+            .collect();
+        let shifted = self.substitute_many(v, &shift);
+        let tangents: Vec<Id> = shifted.iter().map(|&e| self.diff(e, eps)).collect();
+        let at_zero: HashMap<Id, Id> = [(eps, zero)].into_iter().collect();
+        self.substitute_many(&tangents, &at_zero)
     }
 }
 
 #[cfg(test)]
 mod tests {
-    use crate::expr::{Graph, SymbolKind};
+    use crate::expr::{Graph, Id, Symbol, SymbolKind};
 
     #[test]
     fn d_x_squared() {
@@ -192,7 +126,7 @@ mod tests {
     /// division-free rule) against the closed form P·Σ 1/(k + x) of Π (1 + x/k).
     #[test]
     fn d_long_and_short_products() {
-        for n in [10, super::LONG_PRODUCT + 36] {
+        for n in [10, crate::expr::rules::LONG_PRODUCT + 36] {
             let mut g = Graph::new();
             let x = g.sym(SymbolKind::Coord, "q", 0);
             let fs: Vec<_> = (1..=n)
@@ -223,5 +157,46 @@ mod tests {
         let e = g.sin(y);
         let d = g.diff(e, x);
         assert!(g.is_zero(d));
+    }
+
+    fn env(s: &Symbol) -> f64 {
+        [0.3, -1.2, 0.7, 2.1][s.index as usize % 4]
+            + if s.kind == SymbolKind::Velocity {
+                0.5
+            } else {
+                0.0
+            }
+    }
+
+    #[test]
+    fn directional_equals_sum_of_partials() {
+        let mut g = Graph::new();
+        let x: Vec<Id> = (0..3).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+        let d: Vec<Id> = (0..3)
+            .map(|i| g.sym(SymbolKind::Velocity, "qd", i))
+            .collect();
+        let c0 = g.cos(x[1]);
+        let e0 = g.product(&[x[0], x[2], c0]);
+        let r = g.powi(x[0], -2);
+        let e1 = g.mul(r, x[1]);
+        let v = [e0, e1];
+        let dir = g.directional(&v, &x, &d);
+        for i in 0..2 {
+            let mut terms = Vec::new();
+            for s in 0..3 {
+                let ds = g.diff(v[i], x[s]);
+                terms.push(g.mul(ds, d[s]));
+            }
+            let want = g.sum(&terms);
+            let (u, w) = (g.eval(dir[i], &env), g.eval(want, &env));
+            assert!(
+                (u - w).abs() <= 1e-13 * w.abs().max(1.0),
+                "entry {i}: {u} vs {w}"
+            );
+            assert!(g
+                .symbols(&[dir[i]])
+                .iter()
+                .all(|s| s.kind != SymbolKind::Aux));
+        }
     }
 }

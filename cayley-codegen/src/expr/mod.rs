@@ -47,7 +47,10 @@
 //! # Operations
 //!
 //! - [`Graph::diff`]: symbolic derivative, memoized across calls (the derivative of a DAG with `n`
-//!   nodes adds `O(n)` nodes per variable — no expression swell).
+//!   nodes adds `O(n)` nodes per variable — no expression swell); [`Graph::directional`]: the
+//!   tangent of several expressions along a direction; [`Graph::reverse_gradient`]: the gradient
+//!   of one expression with respect to many variables in one reverse sweep. Both modes read one
+//!   table of derivative rules (`rules.rs`).
 //! - [`Graph::substitute`]: replace nodes by other nodes (memoized per call, keeps sharing).
 //! - [`Graph::eval`] / [`Graph::eval_many`]: an interpreter, for tests.
 //! - [`Graph::display`] prints an s-expression, [`Graph::parse_sexpr`] reads one back:
@@ -70,10 +73,11 @@
 
 mod diff;
 mod eval;
+mod reverse;
+mod rules;
 mod sexpr;
 mod trig;
 
-pub(crate) use diff::LONG_PRODUCT;
 pub use sexpr::ParseError;
 
 use rustc_hash::FxHashMap;
