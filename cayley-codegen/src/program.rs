@@ -217,32 +217,37 @@ impl Lowering<'_> {
     /// multiplication per distinct |k| instead of one per term). The inner `±a ± b` sums are
     /// instructions of their own, shared between all sums that contain them.
     fn factor_coefficients(&mut self, terms: Vec<(Operand, f64)>) -> Vec<(Operand, f64)> {
+        // The groups in the order of their first term, found by |k| (one look-up per term).
+        let mut index: FxHashMap<u64, usize> = FxHashMap::default();
         let mut groups: Vec<(f64, Vec<(Operand, f64)>)> = Vec::new();
         for &(o, k) in &terms {
             let m = k.abs();
             if m == 1.0 {
                 continue;
             }
-            match groups.iter_mut().find(|g| g.0.to_bits() == m.to_bits()) {
-                Some(g) => g.1.push((o, k.signum())),
-                None => groups.push((m, vec![(o, k.signum())])),
-            }
+            let gi = *index.entry(m.to_bits()).or_insert_with(|| {
+                groups.push((m, Vec::new()));
+                groups.len() - 1
+            });
+            groups[gi].1.push((o, k.signum()));
         }
         if groups.iter().all(|g| g.1.len() < 2) {
             return terms;
         }
         let mut out = Vec::with_capacity(terms.len());
-        let mut done: Vec<u64> = Vec::new();
+        let mut done = vec![false; groups.len()];
         for &(o, k) in &terms {
             let m = k.abs();
-            let group = groups
-                .iter()
-                .find(|g| g.0.to_bits() == m.to_bits() && g.1.len() > 1);
+            let group = index
+                .get(&m.to_bits())
+                .copied()
+                .filter(|&gi| m != 1.0 && groups[gi].1.len() > 1);
             match group {
                 None => out.push((o, k)),
-                Some(_) if done.contains(&m.to_bits()) => {}
-                Some((m, members)) => {
-                    done.push(m.to_bits());
+                Some(gi) if done[gi] => {}
+                Some(gi) => {
+                    done[gi] = true;
+                    let (m, members) = &groups[gi];
                     // Normalize so that the inner sum starts with a positive term.
                     let s0 = members[0].1;
                     let inner: Vec<(Operand, f64)> =

@@ -34,20 +34,29 @@ struct Bag {
     pure: bool,
 }
 
+/// The distinct pairs of `items` that the pass can share: two different operands whose
+/// coefficients have the same magnitude, with whether their signs agree; sorted.
+///
+/// The items are grouped by coefficient magnitude (one sort), so only pairs inside a group are
+/// formed: O(k log k + p log p) for k items and p pairs instead of visiting all k² pairs (a sum
+/// of thousands of terms with different coefficients has none).
 fn pairs_of(items: &[(Operand, f64)]) -> Vec<PairKey> {
+    // (|k| bits, operand, k > 0), sorted and without repeats: a group per magnitude, each sorted
+    // by operand, so that `x ≤ y` below.
+    let mut e: Vec<(u64, OperandKey, bool)> = items
+        .iter()
+        .map(|&(o, k)| (k.abs().to_bits(), key(o), k > 0.0))
+        .collect();
+    e.sort_unstable();
+    e.dedup();
     let mut v = Vec::new();
-    for i in 0..items.len() {
-        for j in i + 1..items.len() {
-            let ((a, ka), (b, kb)) = (items[i], items[j]);
-            if ka.abs().to_bits() != kb.abs().to_bits() {
-                continue;
+    for group in e.chunk_by(|a, b| a.0 == b.0) {
+        for (i, &(_, x, sx)) in group.iter().enumerate() {
+            for &(_, y, sy) in &group[i + 1..] {
+                if x != y {
+                    v.push((x, y, sx == sy));
+                }
             }
-            let (x, y) = (key(a), key(b));
-            if x == y {
-                continue;
-            }
-            let same = (ka > 0.0) == (kb > 0.0);
-            v.push(if x < y { (x, y, same) } else { (y, x, same) });
         }
     }
     v.sort_unstable();
@@ -589,5 +598,99 @@ pub(super) fn run(mut instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>,
         factored
     } else {
         plain
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{key, pairs_of, Operand, PairKey};
+    use crate::expr::{Graph, Symbol, SymbolKind};
+    use crate::program::Program;
+    use rand::{Rng, SeedableRng};
+
+    /// Every pair of positions, as the pass defines them (the quadratic definition).
+    fn all_pairs(items: &[(Operand, f64)]) -> Vec<PairKey> {
+        let mut v = Vec::new();
+        for i in 0..items.len() {
+            for j in i + 1..items.len() {
+                let ((a, ka), (b, kb)) = (items[i], items[j]);
+                let (x, y) = (key(a), key(b));
+                if ka.abs().to_bits() == kb.abs().to_bits() && x != y {
+                    let same = (ka > 0.0) == (kb > 0.0);
+                    v.push(if x < y { (x, y, same) } else { (y, x, same) });
+                }
+            }
+        }
+        v.sort_unstable();
+        v.dedup();
+        v
+    }
+
+    /// Random bags with repeated operands, repeated magnitudes and both signs.
+    #[test]
+    fn pairs_of_equals_the_quadratic_definition() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let operands = [
+            Operand::Temp(0),
+            Operand::Temp(7),
+            Operand::Input(0),
+            Operand::Input(3),
+            Operand::Const(2.0),
+            Operand::Const(-0.5),
+        ];
+        let coefs = [1.0, -1.0, 2.0, -2.0, 0.5, 3.0];
+        let mut nonempty = 0;
+        for _ in 0..500 {
+            let n = rng.gen_range(0..12);
+            let items: Vec<(Operand, f64)> = (0..n)
+                .map(|_| {
+                    let o = operands[rng.gen_range(0..operands.len())];
+                    (o, coefs[rng.gen_range(0..coefs.len())])
+                })
+                .collect();
+            let want = all_pairs(&items);
+            nonempty += usize::from(!want.is_empty());
+            assert_eq!(pairs_of(&items), want, "{items:?}");
+        }
+        assert!(nonempty > 300, "only {nonempty} bags with pairs");
+    }
+
+    /// One sum of 6000 terms with distinct coefficients but for six (18 million pairs of
+    /// positions, hardly any of them shareable) and a product of 200 factors next to it (all
+    /// 19 900 pairs shareable): the program computes them (against the DAG interpreter).
+    #[test]
+    fn nodes_of_thousands_of_operands() {
+        let mut g = Graph::new();
+        let xs: Vec<_> = (0..6000)
+            .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+            .collect();
+        let terms: Vec<_> = xs
+            .iter()
+            .enumerate()
+            .map(|(i, &x)| {
+                (
+                    x,
+                    if i % 1000 == 0 {
+                        2.0
+                    } else {
+                        1.0 + i as f64 / 7.0
+                    },
+                )
+            })
+            .collect();
+        let sum = g.linear_combination(0.25, &terms);
+        let prod = g.product(&xs[..200]);
+        let p = Program::build(&g, &[sum, prod]);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        let v: Vec<f64> = (0..xs.len()).map(|_| rng.gen_range(0.9..1.1)).collect();
+        let env = |s: &Symbol| v[s.index as usize];
+        let got = p.eval(&env);
+        for (o, (&e, got)) in [sum, prod].iter().zip(&got).enumerate() {
+            let want = g.eval(e, &env);
+            assert!(
+                (got - want).abs() <= 1e-12 * want.abs(),
+                "output {o}: {got} vs {want}"
+            );
+        }
     }
 }
