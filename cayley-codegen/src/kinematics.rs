@@ -419,6 +419,166 @@ type Parts = (
     String,
 );
 
+/// The parts of the items that take generating vectors, matrices or q alone (Eqs. 1, 4, 5,
+/// 10, Table 1).
+fn static_parts(g: &mut Graph, n: usize, q: &Matrix, item: Item) -> Option<Parts> {
+    let m = dof(n);
+    let vec_m = ParamType::Array(m);
+    let mat_n = ParamType::Matrix(n, n);
+    Some(match item {
+        Item::Skew => {
+            let u = Matrix::symbols(g, SymbolKind::Aux, "u", m);
+            let s = skew(g, n, &u);
+            (
+                s.data().to_vec(),
+                vec![Param::input("u", vec_m.clone())],
+                vector_inputs("u", SymbolKind::Aux, m),
+                mat_n.clone(),
+                "Eq. (1): U_ik = chi^j_ik u_j",
+                matrix_targets(n, n),
+                format!("Eq. (1): the {n}x{n} skew-symmetric matrix of a generating vector."),
+            )
+        }
+        Item::Vec => {
+            let u = Matrix::symbol_matrix(g, SymbolKind::Aux, "u", n, n);
+            let v = vec(g, n, &u);
+            (
+                v.data().to_vec(),
+                vec![Param::input("u", mat_n.clone())],
+                matrix_inputs("u", SymbolKind::Aux, n),
+                vec_m.clone(),
+                "Table 1: u_j = 1/2 chi^j_ik U_ik",
+                vector_targets(m),
+                "Table 1: the generating vector of (the skew part of) a matrix.".to_string(),
+            )
+        }
+        Item::Cayley => {
+            let c = cayley(g, n, q);
+            (
+                c.data().to_vec(),
+                vec![Param::input("q", vec_m.clone())],
+                vector_inputs("q", SymbolKind::Coord, m),
+                mat_n.clone(),
+                "Eq. (4): C = (I - Q)(I + Q)^-1",
+                matrix_targets(n, n),
+                "Eq. (4): the Cayley transform C(q), a rotation matrix.".to_string(),
+            )
+        }
+        Item::CayleyInverse => {
+            let c = Matrix::symbol_matrix(g, SymbolKind::Aux, "c", n, n);
+            let v = cayley_inverse(g, n, &c);
+            (
+                v.data().to_vec(),
+                vec![Param::input("c", mat_n.clone())],
+                matrix_inputs("c", SymbolKind::Aux, n),
+                vec_m.clone(),
+                "Eq. (5): Q = (I + C)^-1 (I - C), q = vec(Q)",
+                vector_targets(m),
+                "Eq. (5): the extended Rodrigues parameters of a rotation matrix (singular for principal rotations of ±π).".to_string(),
+            )
+        }
+        Item::AMatrix => {
+            let a = a_matrix(g, n, q);
+            (
+                a.data().to_vec(),
+                vec![Param::input("q", vec_m.clone())],
+                vector_inputs("q", SymbolKind::Coord, m),
+                ParamType::Matrix(m, m),
+                "Eq. (10): A_im = 1/2 (delta_im - chi^i_vp chi^m_vl Q_lp - 1/2 chi^i_vp chi^m_kl Q_vk Q_lp)",
+                matrix_targets(m, m),
+                "Eq. (10): the matrix A(q) of qdot = A(q) omega.".to_string(),
+            )
+        }
+        Item::DaDq => {
+            let a = a_matrix(g, n, q);
+            let d = da_dq(g, &a, q);
+            let outs: Vec<Id> = d.iter().flat_map(|x| x.data().to_vec()).collect();
+            let targets = (0..m * m * m)
+                .map(|e| Access::Index3 {
+                    base: FunctionSpec::RETURN.to_string(),
+                    a: e / (m * m),
+                    b: (e / m) % m,
+                    c: e % m,
+                })
+                .collect();
+            (
+                outs,
+                vec![Param::input("q", vec_m.clone())],
+                vector_inputs("q", SymbolKind::Coord, m),
+                ParamType::Tensor3(m, m, m),
+                "d Eq. (10) / dq_r: out[r][i][m] = dA_im/dq_r",
+                targets,
+                "The derivatives dA/dq_r of Eq. (10): `out[r][i][m]` = dA_im/dq_r.".to_string(),
+            )
+        }
+        _ => return None,
+    })
+}
+
+/// The parts of the items that take velocities (Eqs. 7–9, the gyroscopic term of Table 2).
+fn velocity_parts(g: &mut Graph, n: usize, q: &Matrix, item: Item) -> Option<Parts> {
+    let m = dof(n);
+    let vec_m = ParamType::Array(m);
+    Some(match item {
+        Item::QdotFromOmega => {
+            let w = Matrix::symbols(g, SymbolKind::QuasiVelocity, "omega", m);
+            let v = qdot_from_omega(g, n, q, &w);
+            let mut inputs = vector_inputs("q", SymbolKind::Coord, m);
+            inputs.extend(vector_inputs("omega", SymbolKind::QuasiVelocity, m));
+            (
+                v.data().to_vec(),
+                vec![
+                    Param::input("q", vec_m.clone()),
+                    Param::input("omega", vec_m.clone()),
+                ],
+                inputs,
+                vec_m.clone(),
+                "Eqs. (8)-(9): qdot = A(q) omega = vec(1/2 (I + Q) Omega (I - Q))",
+                vector_targets(m),
+                "Eqs. (8)-(9): the kinematics qdot = A(q) omega.".to_string(),
+            )
+        }
+        Item::OmegaFromQdot => {
+            let qd = Matrix::symbols(g, SymbolKind::Velocity, "qdot", m);
+            let v = omega_from_qdot(g, n, q, &qd);
+            let mut inputs = vector_inputs("q", SymbolKind::Coord, m);
+            inputs.extend(vector_inputs("qdot", SymbolKind::Velocity, m));
+            (
+                v.data().to_vec(),
+                vec![
+                    Param::input("q", vec_m.clone()),
+                    Param::input("qdot", vec_m.clone()),
+                ],
+                inputs,
+                vec_m.clone(),
+                "Eq. (7): Omega = 2 (I + Q)^-1 Qdot (I - Q)^-1, omega = vec(Omega)",
+                vector_targets(m),
+                "Eq. (7): the quasi velocities omega(q, qdot), the inverse of A(q).".to_string(),
+            )
+        }
+        Item::Gyroscopic => {
+            let w = Matrix::symbols(g, SymbolKind::QuasiVelocity, "omega", m);
+            let p = Matrix::symbols(g, SymbolKind::Aux, "p", m);
+            let v = gyroscopic(g, n, &w, &p);
+            let mut inputs = vector_inputs("omega", SymbolKind::QuasiVelocity, m);
+            inputs.extend(vector_inputs("p", SymbolKind::Aux, m));
+            (
+                v.data().to_vec(),
+                vec![
+                    Param::input("omega", vec_m.clone()),
+                    Param::input("p", vec_m.clone()),
+                ],
+                inputs,
+                vec_m.clone(),
+                "Table 2: 1/2 chi^r_ij (chi^k_ic Omega_cj - chi^k_cj Omega_ic) p_r = -vec([P, Omega])",
+                vector_targets(m),
+                "Table 2: the gyroscopic term of the momentum equation as a function of (omega, p).".to_string(),
+            )
+        }
+        _ => return None,
+    })
+}
+
 /// Builds the symbolic functions for dimension `n` (the [`Item::Hamel`] constant has no program and
 /// is skipped here; see [`hamel`]).
 pub fn functions(n: usize, items: &[Item]) -> Result<Vec<GeneratedFunction>, KinematicsError> {
@@ -430,151 +590,11 @@ pub fn functions(n: usize, items: &[Item]) -> Result<Vec<GeneratedFunction>, Kin
     for &item in items {
         let mut g = Graph::new();
         let q = Matrix::symbols(&mut g, SymbolKind::Coord, "q", m);
-        let vec_m = ParamType::Array(m);
-        let mat_n = ParamType::Matrix(n, n);
-        let (outputs, params, inputs, ret, tag, targets, doc): Parts = match item {
-            Item::Hamel => continue,
-            Item::Skew => {
-                let u = Matrix::symbols(&mut g, SymbolKind::Aux, "u", m);
-                let s = skew(&mut g, n, &u);
-                (
-                    s.data().to_vec(),
-                    vec![Param::input("u", vec_m.clone())],
-                    vector_inputs("u", SymbolKind::Aux, m),
-                    mat_n.clone(),
-                    "Eq. (1): U_ik = chi^j_ik u_j",
-                    matrix_targets(n, n),
-                    format!("Eq. (1): the {n}x{n} skew-symmetric matrix of a generating vector."),
-                )
-            }
-            Item::Vec => {
-                let u = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "u", n, n);
-                let v = vec(&mut g, n, &u);
-                (
-                    v.data().to_vec(),
-                    vec![Param::input("u", mat_n.clone())],
-                    matrix_inputs("u", SymbolKind::Aux, n),
-                    vec_m.clone(),
-                    "Table 1: u_j = 1/2 chi^j_ik U_ik",
-                    vector_targets(m),
-                    "Table 1: the generating vector of (the skew part of) a matrix.".to_string(),
-                )
-            }
-            Item::Cayley => {
-                let c = cayley(&mut g, n, &q);
-                (
-                    c.data().to_vec(),
-                    vec![Param::input("q", vec_m.clone())],
-                    vector_inputs("q", SymbolKind::Coord, m),
-                    mat_n.clone(),
-                    "Eq. (4): C = (I - Q)(I + Q)^-1",
-                    matrix_targets(n, n),
-                    "Eq. (4): the Cayley transform C(q), a rotation matrix.".to_string(),
-                )
-            }
-            Item::CayleyInverse => {
-                let c = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "c", n, n);
-                let v = cayley_inverse(&mut g, n, &c);
-                (
-                    v.data().to_vec(),
-                    vec![Param::input("c", mat_n.clone())],
-                    matrix_inputs("c", SymbolKind::Aux, n),
-                    vec_m.clone(),
-                    "Eq. (5): Q = (I + C)^-1 (I - C), q = vec(Q)",
-                    vector_targets(m),
-                    "Eq. (5): the extended Rodrigues parameters of a rotation matrix (singular for principal rotations of ±π).".to_string(),
-                )
-            }
-            Item::AMatrix => {
-                let a = a_matrix(&mut g, n, &q);
-                (
-                    a.data().to_vec(),
-                    vec![Param::input("q", vec_m.clone())],
-                    vector_inputs("q", SymbolKind::Coord, m),
-                    ParamType::Matrix(m, m),
-                    "Eq. (10): A_im = 1/2 (delta_im - chi^i_vp chi^m_vl Q_lp - 1/2 chi^i_vp chi^m_kl Q_vk Q_lp)",
-                    matrix_targets(m, m),
-                    "Eq. (10): the matrix A(q) of qdot = A(q) omega.".to_string(),
-                )
-            }
-            Item::DaDq => {
-                let a = a_matrix(&mut g, n, &q);
-                let d = da_dq(&mut g, &a, &q);
-                let outs: Vec<Id> = d.iter().flat_map(|x| x.data().to_vec()).collect();
-                let targets = (0..m * m * m)
-                    .map(|e| Access::Index3 {
-                        base: FunctionSpec::RETURN.to_string(),
-                        a: e / (m * m),
-                        b: (e / m) % m,
-                        c: e % m,
-                    })
-                    .collect();
-                (
-                    outs,
-                    vec![Param::input("q", vec_m.clone())],
-                    vector_inputs("q", SymbolKind::Coord, m),
-                    ParamType::Tensor3(m, m, m),
-                    "d Eq. (10) / dq_r: out[r][i][m] = dA_im/dq_r",
-                    targets,
-                    "The derivatives dA/dq_r of Eq. (10): `out[r][i][m]` = dA_im/dq_r.".to_string(),
-                )
-            }
-            Item::QdotFromOmega => {
-                let w = Matrix::symbols(&mut g, SymbolKind::QuasiVelocity, "omega", m);
-                let v = qdot_from_omega(&mut g, n, &q, &w);
-                let mut inputs = vector_inputs("q", SymbolKind::Coord, m);
-                inputs.extend(vector_inputs("omega", SymbolKind::QuasiVelocity, m));
-                (
-                    v.data().to_vec(),
-                    vec![
-                        Param::input("q", vec_m.clone()),
-                        Param::input("omega", vec_m.clone()),
-                    ],
-                    inputs,
-                    vec_m.clone(),
-                    "Eqs. (8)-(9): qdot = A(q) omega = vec(1/2 (I + Q) Omega (I - Q))",
-                    vector_targets(m),
-                    "Eqs. (8)-(9): the kinematics qdot = A(q) omega.".to_string(),
-                )
-            }
-            Item::OmegaFromQdot => {
-                let qd = Matrix::symbols(&mut g, SymbolKind::Velocity, "qdot", m);
-                let v = omega_from_qdot(&mut g, n, &q, &qd);
-                let mut inputs = vector_inputs("q", SymbolKind::Coord, m);
-                inputs.extend(vector_inputs("qdot", SymbolKind::Velocity, m));
-                (
-                    v.data().to_vec(),
-                    vec![
-                        Param::input("q", vec_m.clone()),
-                        Param::input("qdot", vec_m.clone()),
-                    ],
-                    inputs,
-                    vec_m.clone(),
-                    "Eq. (7): Omega = 2 (I + Q)^-1 Qdot (I - Q)^-1, omega = vec(Omega)",
-                    vector_targets(m),
-                    "Eq. (7): the quasi velocities omega(q, qdot), the inverse of A(q)."
-                        .to_string(),
-                )
-            }
-            Item::Gyroscopic => {
-                let w = Matrix::symbols(&mut g, SymbolKind::QuasiVelocity, "omega", m);
-                let p = Matrix::symbols(&mut g, SymbolKind::Aux, "p", m);
-                let v = gyroscopic(&mut g, n, &w, &p);
-                let mut inputs = vector_inputs("omega", SymbolKind::QuasiVelocity, m);
-                inputs.extend(vector_inputs("p", SymbolKind::Aux, m));
-                (
-                    v.data().to_vec(),
-                    vec![
-                        Param::input("omega", vec_m.clone()),
-                        Param::input("p", vec_m.clone()),
-                    ],
-                    inputs,
-                    vec_m.clone(),
-                    "Table 2: 1/2 chi^r_ij (chi^k_ic Omega_cj - chi^k_cj Omega_ic) p_r = -vec([P, Omega])",
-                    vector_targets(m),
-                    "Table 2: the gyroscopic term of the momentum equation as a function of (omega, p).".to_string(),
-                )
-            }
+        let Some((outputs, params, inputs, ret, tag, targets, doc)) =
+            static_parts(&mut g, n, &q, item).or_else(|| velocity_parts(&mut g, n, &q, item))
+        else {
+            // `Item::Hamel`: a constant, no program.
+            continue;
         };
         let program = Program::build(&g, &outputs);
         let spec = FunctionSpec {

@@ -266,6 +266,215 @@ fn solve_matrix(g: &mut Graph, model: &SymbolicModel, pi: &Matrix) -> Matrix {
     j
 }
 
+/// The kinematic quantities of the derivation: Q = skew(q), Ω = skew(ω), A(q) (Eq. 10), q̇ in
+/// (q, ω) two ways and ω in (q, q̇).
+struct Kinematics {
+    qv: Matrix,
+    qdv: Matrix,
+    wv: Matrix,
+    qm: Matrix,
+    om: Matrix,
+    a: Matrix,
+    at: Matrix,
+    /// Eq. (9) through A (the Table 2 route's q̇).
+    qdot_a: Matrix,
+    /// Eq. (8) in matrix form (the fast route's q̇).
+    qdot_of_w: Matrix,
+    /// Eq. (7).
+    w_of_qdot: Matrix,
+}
+
+impl Kinematics {
+    fn new(g: &mut Graph, n: usize, q: &[Id], qd: &[Id], w: &[Id]) -> Kinematics {
+        let qv = Matrix::column(q.to_vec());
+        let qdv = Matrix::column(qd.to_vec());
+        let wv = Matrix::column(w.to_vec());
+        // Q = skew(q), A(q) by Eq. (10).
+        let qm = kinematics::skew(g, n, &qv);
+        let eye = Matrix::identity(g, n);
+        let ipq = eye.add(g, &qm);
+        let imq = eye.sub(g, &qm);
+        let a = kinematics::a_matrix(g, n, &qv);
+        let at = a.transpose();
+        // Eq. (9) through A (Table 2 route).
+        let qdot_a = a.mul_vec(g, &wv);
+        // Eq. (8) in matrix form, q̇ = vec(½ (I+Q) Ω (I−Q)), cheaper than A·ω (fast route).
+        let om = kinematics::skew(g, n, &wv);
+        let left = ipq.matmul(g, &om);
+        let qdot_of_w = vec_of_skew(g, n, |g, i, k| {
+            let x = product_entry(g, &left, &imq, i, k);
+            g.scale(0.5, x)
+        });
+        let w_of_qdot = a_inverse(g, n, &qv, &qm, &qdv);
+        Kinematics {
+            qv,
+            qdv,
+            wv,
+            qm,
+            om,
+            a,
+            at,
+            qdot_a,
+            qdot_of_w,
+            w_of_qdot,
+        }
+    }
+}
+
+/// The Lagrange side, in (q, q̇): T, h of J q̈ = h, the matrix of the solves, its elimination
+/// order and the solve.
+struct LagrangeSide {
+    energy: Id,
+    h_lag: Matrix,
+    j_solve: Matrix,
+    order: Vec<usize>,
+    lagrange: Ldlt,
+}
+
+/// The Lagrange equations J q̈ = f + ∂T/∂q − J̇q̇ − K̇ (module docs). With T as the model wrote
+/// it, ∂T/∂q and π = ∂T/∂q̇ come from one reverse sweep over T; otherwise T and π are assembled
+/// from J, K and T0.
+fn lagrange_side(g: &mut Graph, model: &SymbolicModel, qdv: &Matrix) -> LagrangeSide {
+    let (q, qd) = (&model.q, &model.qdot);
+    let m = q.len();
+    let (energy, dt_dq, pi) = if let Some(t) = model.energy {
+        let mut vars = q.clone();
+        vars.extend_from_slice(qd);
+        let grad = g.reverse_gradient(t, &vars);
+        (
+            t,
+            Matrix::column(grad[..m].to_vec()),
+            Matrix::column(grad[m..].to_vec()),
+        )
+    } else {
+        let jqd = model.j.mul_vec(g, qdv);
+        let pi = jqd.add(g, &model.k);
+        let quad = qdv.dot(g, &jqd);
+        let lin = qdv.dot(g, &model.k);
+        let half_quad = g.scale(0.5, quad);
+        let energy = g.sum(&[half_quad, lin, model.t0]);
+        let dt_dq = Matrix::column(g.reverse_gradient(energy, q));
+        (energy, dt_dq, pi)
+    };
+    let pi_rate = Matrix::column(g.directional(pi.data(), q, qdv.data()));
+    // Common factors out of each term of h before they are combined (see the module docs).
+    let dt_dq = Matrix::column(factor_sums(g, dt_dq.data()));
+    let pi_rate = Matrix::column(factor_sums(g, pi_rate.data()));
+    let h_lag = model.f.add(g, &dt_dq).sub(g, &pi_rate);
+    // Common factors out of h as well (see the module docs).
+    let h_lag = Matrix::column(factor_sums(g, h_lag.data()));
+    let j_solve = solve_matrix(g, model, &pi);
+    // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
+    let order = elimination_order(g, &j_solve);
+    let lagrange = ldlt_solve_in_order(g, &j_solve, &h_lag, &order);
+    LagrangeSide {
+        energy,
+        h_lag,
+        j_solve,
+        order,
+        lagrange,
+    }
+}
+
+/// The fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ) (module docs). Returns
+/// h(q, Aω), the solve for q̈, ω̇ and vec(ΩQΩ).
+fn fast_route(
+    g: &mut Graph,
+    n: usize,
+    qd: &[Id],
+    kin: &Kinematics,
+    lag: &LagrangeSide,
+) -> (Matrix, Ldlt, Matrix, Matrix) {
+    // q̇ → Aω.
+    let sigma: HashMap<Id, Id> = qd
+        .iter()
+        .copied()
+        .zip(kin.qdot_of_w.data().iter().copied())
+        .collect();
+    let h_fast = Matrix::column(g.substitute_many(lag.h_lag.data(), &sigma));
+    let fast = ldlt_solve_in_order(g, &lag.j_solve, &h_fast, &lag.order);
+    let wdot_acc = a_inverse(g, n, &kin.qv, &kin.qm, &fast.solution);
+    let oq = kin.om.matmul(g, &kin.qm);
+    let oqo = vec_of_skew(g, n, |g, i, k| product_entry(g, &oq, &kin.om, i, k));
+    let fast_wdot = wdot_acc.add(g, &oqo);
+    (h_fast, fast, fast_wdot, oqo)
+}
+
+/// Eq. (23): ∂T1/∂q_r at fixed ω, one partial derivative of A, J, K and T0 per coordinate
+/// (`pi_c` = JAω + K).
+fn dt1_dq(g: &mut Graph, model: &SymbolicModel, kin: &Kinematics, pi_c: &Matrix) -> Matrix {
+    let mut dt1 = Vec::with_capacity(model.q.len());
+    for &qr in &model.q {
+        let da = kin.a.diff(g, qr);
+        let dj = model.j.diff(g, qr);
+        let dk = model.k.diff(g, qr);
+        let daw = da.mul_vec(g, &kin.wv);
+        let t_a = daw.dot(g, pi_c); // (∂A/∂q_r ω)ᵀ (JAω + K)
+        let djq = dj.mul_vec(g, &kin.qdot_a);
+        let t_j = kin.qdot_a.dot(g, &djq);
+        let t_j = g.scale(0.5, t_j); // ½ ωᵀAᵀ ∂J/∂q_r Aω
+        let t_k = kin.qdot_a.dot(g, &dk); // ωᵀAᵀ ∂K/∂q_r
+        let t_0 = g.diff(model.t0, qr);
+        dt1.push(g.sum(&[t_a, t_j, t_k, t_0]));
+    }
+    Matrix::column(dt1)
+}
+
+/// Table 2, in (q, ω): T1, p, g, the gyroscopic term and the solve of (AᵀJA) ω̇ = g − gyro −
+/// (ṗ − AᵀJAω̇).
+struct Table2 {
+    energy_cayley: Id,
+    momentum: Matrix,
+    force: Matrix,
+    gyroscopic: Matrix,
+    table2: Ldlt,
+}
+
+/// The faithful Table 2 assembly (Eqs. 12, 22–31).
+fn table2_route(g: &mut Graph, model: &SymbolicModel, kin: &Kinematics, energy: Id) -> Table2 {
+    let (q, n, at, wv) = (&model.q, model.n, &kin.at, &kin.wv);
+    let sigma_a: HashMap<Id, Id> = model
+        .qdot
+        .iter()
+        .copied()
+        .zip(kin.qdot_a.data().iter().copied())
+        .collect();
+    let energy_cayley = g.substitute(energy, &sigma_a);
+    let ja = model.j.matmul(g, &kin.a);
+    let jaw = ja.mul_vec(g, wv);
+    // JAω + K, and p by Eq. (24).
+    let pi_c = jaw.add(g, &model.k);
+    let momentum = at.mul_vec(g, &pi_c);
+    let dt1 = dt1_dq(g, model, kin, &pi_c);
+    let f_c = Matrix::column(g.substitute_many(model.f.data(), &sigma_a));
+    let fd = f_c.add(g, &dt1);
+    // Eq. (12).
+    let force = at.mul_vec(g, &fd);
+    // Gyroscopic term of Table 2, ½ χ^r_ij (χ^k_ic Ω_cj − χ^k_cj Ω_ic) p_r.
+    let gyroscopic = kinematics::gyroscopic(g, n, wv, &momentum);
+    // Eqs. (25), (26), (28), (31): ṗ = AᵀJA ω̇ + Ȧᵀ(JAω + K) + Aᵀ(J̇Aω + JȦω + K̇).
+    let adot = time_derivative(g, &kin.a, q, &kin.qdot_a); // Eq. (26)
+    let jdot = time_derivative(g, &model.j, q, &kin.qdot_a); // Eq. (28)
+    let kdot = time_derivative(g, &model.k, q, &kin.qdot_a); // Eq. (31)
+    let adot_w = adot.mul_vec(g, wv);
+    let b1 = adot.transpose().mul_vec(g, &pi_c);
+    let jd_qd = jdot.mul_vec(g, &kin.qdot_a);
+    let j_adw = model.j.mul_vec(g, &adot_w);
+    let inner = jd_qd.add(g, &j_adw).add(g, &kdot);
+    let b2 = at.mul_vec(g, &inner);
+    let pdot_rest = b1.add(g, &b2);
+    let h2 = at.matmul(g, &ja); // AᵀJA
+    let rhs2 = force.sub(g, &gyroscopic).sub(g, &pdot_rest);
+    let table2 = ldlt_solve(g, &h2, &rhs2);
+    Table2 {
+        energy_cayley,
+        momentum,
+        force,
+        gyroscopic,
+        table2,
+    }
+}
+
 impl Equations {
     /// Derives all equations of `model` (already validated by the caller).
     pub(crate) fn derive(model: &SymbolicModel) -> Equations {
@@ -273,152 +482,33 @@ impl Equations {
         // The model's J, K, T0 and f with common factors pulled out of their sums.
         let model = &factored(&mut g, model);
         let m = model.q.len();
-        let n = model.n;
-        let q = model.q.clone();
-        let qd = model.qdot.clone();
         let w: Vec<Id> = (0..m)
             .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
             .collect();
-        let qv = Matrix::column(q.clone());
-        let qdv = Matrix::column(qd.clone());
-        let wv = Matrix::column(w.clone());
-
-        // Kinematics: Q = skew(q), A(q) by Eq. (10).
-        let qm = kinematics::skew(&mut g, n, &qv);
-        let eye = Matrix::identity(&mut g, n);
-        let ipq = eye.add(&mut g, &qm);
-        let imq = eye.sub(&mut g, &qm);
-        let a = kinematics::a_matrix(&mut g, n, &qv);
-        let at = a.transpose();
-        // Eq. (9) through A (Table 2 route).
-        let qdot_a = a.mul_vec(&mut g, &wv);
-        // Eq. (8) in matrix form, q̇ = vec(½ (I+Q) Ω (I−Q)), cheaper than A·ω (fast route).
-        let om = kinematics::skew(&mut g, n, &wv);
-        let left = ipq.matmul(&mut g, &om);
-        let qdot_of_w = vec_of_skew(&mut g, n, |g, i, k| {
-            let x = product_entry(g, &left, &imq, i, k);
-            g.scale(0.5, x)
-        });
-        let w_of_qdot = a_inverse(&mut g, n, &qv, &qm, &qdv);
-
-        // Lagrange side, in (q, q̇). With T as the model wrote it, ∂T/∂q and π = ∂T/∂q̇ come from
-        // one reverse sweep over T; otherwise T and π are assembled from J, K and T0.
-        let (energy, dt_dq, pi) = if let Some(t) = model.energy {
-            let mut vars = q.clone();
-            vars.extend_from_slice(&qd);
-            let grad = g.reverse_gradient(t, &vars);
-            (
-                t,
-                Matrix::column(grad[..m].to_vec()),
-                Matrix::column(grad[m..].to_vec()),
-            )
-        } else {
-            let jqd = model.j.mul_vec(&mut g, &qdv);
-            let pi = jqd.add(&mut g, &model.k);
-            let quad = qdv.dot(&mut g, &jqd);
-            let lin = qdv.dot(&mut g, &model.k);
-            let half_quad = g.scale(0.5, quad);
-            let energy = g.sum(&[half_quad, lin, model.t0]);
-            let dt_dq = Matrix::column(g.reverse_gradient(energy, &q));
-            (energy, dt_dq, pi)
-        };
-        let pi_rate = Matrix::column(g.directional(pi.data(), &q, qdv.data()));
-        // Common factors out of each term of h before they are combined (see the module docs).
-        let dt_dq = Matrix::column(factor_sums(&mut g, dt_dq.data()));
-        let pi_rate = Matrix::column(factor_sums(&mut g, pi_rate.data()));
-        let h_lag = model.f.add(&mut g, &dt_dq).sub(&mut g, &pi_rate);
-        // Common factors out of h as well (see the module docs).
-        let h_lag = Matrix::column(factor_sums(&mut g, h_lag.data()));
-        let j_solve = solve_matrix(&mut g, model, &pi);
-        // J's own sparsity decides the elimination order (minimum degree); pivots in that order.
-        let order = elimination_order(&g, &j_solve);
-        let lagrange = ldlt_solve_in_order(&mut g, &j_solve, &h_lag, &order);
-
-        // q̇ → Aω.
-        let sigma: HashMap<Id, Id> = qd
-            .iter()
-            .copied()
-            .zip(qdot_of_w.data().iter().copied())
-            .collect();
-
-        // Fast route: J q̈ = h(q, Aω), ω̇ = A⁻¹(q̈ − Ȧω) = A⁻¹q̈ + vec(ΩQΩ) (module docs).
-        let h_fast = Matrix::column(g.substitute_many(h_lag.data(), &sigma));
-        let fast = ldlt_solve_in_order(&mut g, &j_solve, &h_fast, &order);
-        let wdot_acc = a_inverse(&mut g, n, &qv, &qm, &fast.solution);
-        let oq = om.matmul(&mut g, &qm);
-        let oqo = vec_of_skew(&mut g, n, |g, i, k| product_entry(g, &oq, &om, i, k));
-        let fast_wdot = wdot_acc.add(&mut g, &oqo);
-        let fast_qdd = fast.solution.clone();
-
-        // Table 2, in (q, ω).
-        let sigma_a: HashMap<Id, Id> = qd
-            .iter()
-            .copied()
-            .zip(qdot_a.data().iter().copied())
-            .collect();
-        let energy_cayley = g.substitute(energy, &sigma_a);
-        let ja = model.j.matmul(&mut g, &a);
-        let jaw = ja.mul_vec(&mut g, &wv);
-        // JAω + K, and p by Eq. (24).
-        let pi_c = jaw.add(&mut g, &model.k);
-        let momentum = at.mul_vec(&mut g, &pi_c);
-        // Eq. (23): ∂T1/∂q_r at fixed ω.
-        let mut dt1 = Vec::with_capacity(m);
-        for &qr in &q {
-            let da = a.diff(&mut g, qr);
-            let dj = model.j.diff(&mut g, qr);
-            let dk = model.k.diff(&mut g, qr);
-            let daw = da.mul_vec(&mut g, &wv);
-            let t_a = daw.dot(&mut g, &pi_c); // (∂A/∂q_r ω)ᵀ (JAω + K)
-            let djq = dj.mul_vec(&mut g, &qdot_a);
-            let t_j = qdot_a.dot(&mut g, &djq);
-            let t_j = g.scale(0.5, t_j); // ½ ωᵀAᵀ ∂J/∂q_r Aω
-            let t_k = qdot_a.dot(&mut g, &dk); // ωᵀAᵀ ∂K/∂q_r
-            let t_0 = g.diff(model.t0, qr);
-            dt1.push(g.sum(&[t_a, t_j, t_k, t_0]));
-        }
-        let dt1 = Matrix::column(dt1);
-        let f_c = Matrix::column(g.substitute_many(model.f.data(), &sigma_a));
-        let fd = f_c.add(&mut g, &dt1);
-        // Eq. (12).
-        let force = at.mul_vec(&mut g, &fd);
-        // Gyroscopic term of Table 2, ½ χ^r_ij (χ^k_ic Ω_cj − χ^k_cj Ω_ic) p_r.
-        let gyroscopic = kinematics::gyroscopic(&mut g, n, &wv, &momentum);
-        // Eqs. (25), (26), (28), (31): ṗ = AᵀJA ω̇ + Ȧᵀ(JAω + K) + Aᵀ(J̇Aω + JȦω + K̇).
-        let adot = time_derivative(&mut g, &a, &q, &qdot_a); // Eq. (26)
-        let jdot = time_derivative(&mut g, &model.j, &q, &qdot_a); // Eq. (28)
-        let kdot = time_derivative(&mut g, &model.k, &q, &qdot_a); // Eq. (31)
-        let adot_w = adot.mul_vec(&mut g, &wv);
-        let b1 = adot.transpose().mul_vec(&mut g, &pi_c);
-        let jd_qd = jdot.mul_vec(&mut g, &qdot_a);
-        let j_adw = model.j.mul_vec(&mut g, &adot_w);
-        let inner = jd_qd.add(&mut g, &j_adw).add(&mut g, &kdot);
-        let b2 = at.mul_vec(&mut g, &inner);
-        let pdot_rest = b1.add(&mut g, &b2);
-        let h2 = at.matmul(&mut g, &ja); // AᵀJA
-        let rhs2 = force.sub(&mut g, &gyroscopic).sub(&mut g, &pdot_rest);
-        let table2 = ldlt_solve(&mut g, &h2, &rhs2);
-
+        let kin = Kinematics::new(&mut g, model.n, &model.q, &model.qdot, &w);
+        let lag = lagrange_side(&mut g, model, &kin.qdv);
+        let (h_fast, fast, fast_wdot, oqo) = fast_route(&mut g, model.n, &model.qdot, &kin, &lag);
+        let t2 = table2_route(&mut g, model, &kin, lag.energy);
         Equations {
             g,
-            qd,
-            qdot_of_w,
-            qdot_table2: qdot_a,
-            w_of_qdot,
-            energy,
-            energy_cayley,
-            momentum,
-            force,
-            gyroscopic,
-            lagrange,
-            table2,
+            qd: model.qdot.clone(),
+            qdot_of_w: kin.qdot_of_w,
+            qdot_table2: kin.qdot_a,
+            w_of_qdot: kin.w_of_qdot,
+            energy: lag.energy,
+            energy_cayley: t2.energy_cayley,
+            momentum: t2.momentum,
+            force: t2.force,
+            gyroscopic: t2.gyroscopic,
+            lagrange: lag.lagrange,
+            table2: t2.table2,
             fast_pivots: fast.pivots,
             fast_wdot,
-            j_solve,
-            order,
-            h_lag,
+            j_solve: lag.j_solve,
+            order: lag.order,
+            h_lag: lag.h_lag,
             h_fast,
-            fast_qdd,
+            fast_qdd: fast.solution,
             fast_oqo: oqo,
         }
     }

@@ -156,7 +156,9 @@ impl PairTable {
     }
 }
 
-fn greedy(instrs: &mut Vec<Instr>, kind: Kind) {
+/// The bags of the instructions `kind` rewrites (products of at least two factors, sums of at
+/// least two terms).
+fn bags_of(instrs: &[Instr], kind: Kind) -> Vec<Bag> {
     let mut bags: Vec<Bag> = Vec::new();
     for (i, ins) in instrs.iter().enumerate() {
         match (kind, ins) {
@@ -173,126 +175,185 @@ fn greedy(instrs: &mut Vec<Instr>, kind: Kind) {
             _ => {}
         }
     }
-    let mut table = PairTable::default();
-    for (b, bag) in bags.iter().enumerate() {
-        for p in pairs_of(&bag.items) {
-            table.insert(p, b);
+    bags
+}
+
+/// The position of the first item with operand key `k` (other than `skip`).
+fn find(items: &[(Operand, f64)], k: OperandKey, skip: Option<usize>) -> Option<usize> {
+    items
+        .iter()
+        .enumerate()
+        .position(|(i, &(o, _))| Some(i) != skip && key(o) == k)
+}
+
+/// The greedy pass over the bags of one kind: the pair table, the heap of pairs by member
+/// count, and the bookkeeping of the bags rewritten so far.
+struct Greedy {
+    kind: Kind,
+    bags: Vec<Bag>,
+    table: PairTable,
+    /// Bags whose operands are all different are updated incrementally (only the pairs of the
+    /// removed and added items change); the others recompute their pairs.
+    distinct: Vec<bool>,
+    heap: BinaryHeap<(usize, Reverse<PairKey>, usize)>,
+    dirty: Vec<bool>,
+    gone: Vec<PairKey>,
+    added: Vec<PairKey>,
+}
+
+impl Greedy {
+    fn new(bags: Vec<Bag>, kind: Kind) -> Self {
+        let mut table = PairTable::default();
+        for (b, bag) in bags.iter().enumerate() {
+            for p in pairs_of(&bag.items) {
+                table.insert(p, b);
+            }
+        }
+        let distinct = bags.iter().map(|b| distinct_operands(&b.items)).collect();
+        let heap = table
+            .ids
+            .iter()
+            .map(|(&p, &id)| (table.members[id as usize].len(), Reverse(p), id as usize))
+            .filter(|e| e.0 >= 2)
+            .collect();
+        let dirty = vec![false; bags.len()];
+        Greedy {
+            kind,
+            bags,
+            table,
+            distinct,
+            heap,
+            dirty,
+            gone: Vec::new(),
+            added: Vec::new(),
         }
     }
-    // Bags whose operands are all different are updated incrementally (only the pairs of the
-    // removed and added items change); the others recompute their pairs.
-    let mut distinct: Vec<bool> = bags.iter().map(|b| distinct_operands(&b.items)).collect();
-    let mut heap: BinaryHeap<(usize, Reverse<PairKey>, usize)> = table
-        .ids
-        .iter()
-        .map(|(&p, &id)| (table.members[id as usize].len(), Reverse(p), id as usize))
-        .filter(|e| e.0 >= 2)
-        .collect();
-    let mut dirty = vec![false; bags.len()];
-    let (mut gone, mut added) = (Vec::new(), Vec::new());
-    while let Some((c, Reverse(pk), pid)) = heap.pop() {
-        let now = table.members[pid].len();
-        if now != c {
-            if now >= 2 {
-                heap.push((now, Reverse(pk), pid));
-            }
-            continue;
-        }
-        let users: Vec<usize> = table.members[pid]
-            .as_slice()
-            .iter()
-            .map(|&b| b as usize)
-            .collect();
-        let find = |items: &[(Operand, f64)], k: OperandKey, skip: Option<usize>| {
-            items
-                .iter()
-                .enumerate()
-                .position(|(i, &(o, _))| Some(i) != skip && key(o) == k)
-        };
-        // An instruction that is exactly the pair (unit coefficient) is the shared value.
-        let exact = users.iter().copied().find(|&b| {
-            let bag = &bags[b];
-            let first = bag.items.iter().position(|&(o, _)| key(o) == pk.0);
-            bag.pure && bag.items.len() == 2 && first.is_some_and(|i| bag.items[i].1 == 1.0)
-        });
-        let t = match exact {
-            Some(b) => Operand::Temp(bags[b].instr as u32),
-            None => {
-                let b0 = &bags[users[0]];
-                let ia = find(&b0.items, pk.0, None).expect("pair member");
-                let ib = find(&b0.items, pk.1, Some(ia)).expect("pair member");
-                let (a, _) = b0.items[ia];
-                let (bo, _) = b0.items[ib];
-                let ins = match kind {
-                    Kind::Product => Instr::Product {
-                        num: vec![a, bo],
-                        den: vec![],
-                    },
-                    Kind::Sum => Instr::Sum {
-                        constant: 0.0,
-                        terms: vec![(a, 1.0), (bo, if pk.2 { 1.0 } else { -1.0 })],
-                    },
-                };
-                instrs.push(ins);
-                Operand::Temp((instrs.len() - 1) as u32)
-            }
-        };
-        let tk = key(t);
-        for b in users {
-            if Some(b) == exact {
+
+    /// Shares pairs, most frequent first, until no pair is in two bags.
+    fn run(&mut self, instrs: &mut Vec<Instr>) {
+        while let Some((c, Reverse(pk), pid)) = self.heap.pop() {
+            let now = self.table.members[pid].len();
+            if now != c {
+                if now >= 2 {
+                    self.heap.push((now, Reverse(pk), pid));
+                }
                 continue;
             }
-            dirty[b] = true;
-            let items = &mut bags[b].items;
-            let incremental = distinct[b] && find(items, tk, None).is_none();
-            gone.clear();
-            added.clear();
-            let ia = find(items, pk.0, None).expect("pair member");
-            if incremental {
-                // All operands differ and `t` is new: the pairs of the two removed items go,
-                // the pairs of `t` come.
-                let ib = find(items, pk.1, None).expect("pair member");
-                pairs_with(items, ia, &mut gone);
-                pairs_with(items, ib, &mut gone);
-                let ka = items[ia].1;
-                items.remove(ia);
-                let ib = find(items, pk.1, None).expect("pair member");
-                items.remove(ib);
-                items.push((t, ka));
-                pairs_with(items, items.len() - 1, &mut added);
-            } else {
-                let old = pairs_of(items);
-                let ka = items[ia].1;
-                items.remove(ia);
-                let ib = find(items, pk.1, None).expect("pair member");
-                items.remove(ib);
-                items.push((t, ka));
-                distinct[b] = false;
-                let new = pairs_of(items);
-                gone.extend(old.iter().filter(|p| new.binary_search(p).is_err()));
-                added.extend(new.iter().filter(|p| old.binary_search(p).is_err()));
-            }
-            for p in &gone {
-                table.remove(p, b);
-            }
-            for &p in &added {
-                let (id, n) = table.insert(p, b);
-                if n >= 2 {
-                    heap.push((n, Reverse(p), id));
+            let users: Vec<usize> = self.table.members[pid]
+                .as_slice()
+                .iter()
+                .map(|&b| b as usize)
+                .collect();
+            let (t, exact) = self.shared_value(instrs, &users, pk);
+            for b in users {
+                if Some(b) != exact {
+                    self.replace_pair(b, pk, t);
                 }
             }
         }
     }
-    for (b, bag) in bags.into_iter().enumerate() {
-        if !dirty[b] {
-            continue;
+
+    /// The value of pair `pk` shared by the bags `users`: an instruction among them that is
+    /// exactly the pair (unit coefficient), else a new instruction; and the bag that is the pair.
+    fn shared_value(
+        &self,
+        instrs: &mut Vec<Instr>,
+        users: &[usize],
+        pk: PairKey,
+    ) -> (Operand, Option<usize>) {
+        let exact = users.iter().copied().find(|&b| {
+            let bag = &self.bags[b];
+            let first = bag.items.iter().position(|&(o, _)| key(o) == pk.0);
+            bag.pure && bag.items.len() == 2 && first.is_some_and(|i| bag.items[i].1 == 1.0)
+        });
+        if let Some(b) = exact {
+            return (Operand::Temp(self.bags[b].instr as u32), exact);
         }
-        match &mut instrs[bag.instr] {
-            Instr::Product { num, .. } => *num = bag.items.into_iter().map(|i| i.0).collect(),
-            Instr::Sum { terms, .. } => *terms = bag.items,
-            _ => {}
+        let b0 = &self.bags[users[0]];
+        let ia = find(&b0.items, pk.0, None).expect("pair member");
+        let ib = find(&b0.items, pk.1, Some(ia)).expect("pair member");
+        let (a, _) = b0.items[ia];
+        let (bo, _) = b0.items[ib];
+        let ins = match self.kind {
+            Kind::Product => Instr::Product {
+                num: vec![a, bo],
+                den: vec![],
+            },
+            Kind::Sum => Instr::Sum {
+                constant: 0.0,
+                terms: vec![(a, 1.0), (bo, if pk.2 { 1.0 } else { -1.0 })],
+            },
+        };
+        instrs.push(ins);
+        (Operand::Temp((instrs.len() - 1) as u32), None)
+    }
+
+    /// Replaces the two items of pair `pk` in bag `b` by `t` (with the first item's
+    /// coefficient), and updates the pair table and the heap.
+    fn replace_pair(&mut self, b: usize, pk: PairKey, t: Operand) {
+        let tk = key(t);
+        self.dirty[b] = true;
+        let items = &mut self.bags[b].items;
+        let incremental = self.distinct[b] && find(items, tk, None).is_none();
+        let (gone, added) = (&mut self.gone, &mut self.added);
+        gone.clear();
+        added.clear();
+        let ia = find(items, pk.0, None).expect("pair member");
+        if incremental {
+            // All operands differ and `t` is new: the pairs of the two removed items go,
+            // the pairs of `t` come.
+            let ib = find(items, pk.1, None).expect("pair member");
+            pairs_with(items, ia, gone);
+            pairs_with(items, ib, gone);
+            let ka = items[ia].1;
+            items.remove(ia);
+            let ib = find(items, pk.1, None).expect("pair member");
+            items.remove(ib);
+            items.push((t, ka));
+            pairs_with(items, items.len() - 1, added);
+        } else {
+            let old = pairs_of(items);
+            let ka = items[ia].1;
+            items.remove(ia);
+            let ib = find(items, pk.1, None).expect("pair member");
+            items.remove(ib);
+            items.push((t, ka));
+            self.distinct[b] = false;
+            let new = pairs_of(items);
+            gone.extend(old.iter().filter(|p| new.binary_search(p).is_err()));
+            added.extend(new.iter().filter(|p| old.binary_search(p).is_err()));
+        }
+        for p in gone.iter() {
+            self.table.remove(p, b);
+        }
+        for &p in added.iter() {
+            let (id, n) = self.table.insert(p, b);
+            if n >= 2 {
+                self.heap.push((n, Reverse(p), id));
+            }
         }
     }
+
+    /// Writes the rewritten bags back into their instructions.
+    fn write_back(self, instrs: &mut [Instr]) {
+        for (b, bag) in self.bags.into_iter().enumerate() {
+            if !self.dirty[b] {
+                continue;
+            }
+            match &mut instrs[bag.instr] {
+                Instr::Product { num, .. } => *num = bag.items.into_iter().map(|i| i.0).collect(),
+                Instr::Sum { terms, .. } => *terms = bag.items,
+                _ => {}
+            }
+        }
+    }
+}
+
+/// Shares the pairs of the instructions of `kind`, most frequent first (see the module docs).
+fn greedy(instrs: &mut Vec<Instr>, kind: Kind) {
+    let mut pass = Greedy::new(bags_of(instrs, kind), kind);
+    pass.run(instrs);
+    pass.write_back(instrs);
 }
 
 /// Multivariate Horner: in a sum, the products used nowhere else that share a factor `x` are

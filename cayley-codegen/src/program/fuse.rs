@@ -32,182 +32,238 @@ use rustc_hash::FxHashMap;
 impl Program {
     /// The same computation with multiply-adds (see the [module docs](self)).
     pub fn fuse_multiply_adds(&self) -> Program {
+        let reads = Reads::of(self);
+        let scaled_choice = scaled_choices(&self.instrs, &reads);
         let n = self.instrs.len();
-        // Reads of each temporary as a ±1 term of a sum, as a k·t term (the coefficients), and
-        // any other reads (outputs included).
-        let mut unit_reads = vec![0usize; n];
-        let mut scaled_reads: Vec<Vec<f64>> = vec![Vec::new(); n];
-        let mut other_reads = vec![0usize; n];
-        for ins in &self.instrs {
+        let mut f = Fuser {
+            instrs: &self.instrs,
+            reads,
+            scaled_choice,
+            inlined: vec![None; n],
+            scaled_factor: FxHashMap::default(),
+            out: Out {
+                instrs: Vec::with_capacity(n),
+                ready: Vec::with_capacity(n),
+            },
+            map: vec![Operand::Const(f64::NAN); n],
+            factors: vec![None; n],
+        };
+        for i in 0..n {
+            f.instr(i);
+        }
+        let outputs = self.outputs.iter().map(|&o| f.m(o)).collect();
+        // Chains of different sums may start with the same scaled term (`8·x + a`, `8·x − b`).
+        let (instrs, outputs) = super::cse::value_numbering(f.out.instrs, outputs);
+        Program {
+            inputs: self.inputs.clone(),
+            instrs,
+            outputs,
+        }
+    }
+}
+
+/// How each temporary is read: as a ±1 term of a sum, as a k·t term (the coefficients), and
+/// any other way (outputs included).
+struct Reads {
+    unit: Vec<usize>,
+    scaled: Vec<Vec<f64>>,
+    other: Vec<usize>,
+}
+
+impl Reads {
+    fn of(p: &Program) -> Reads {
+        let n = p.instrs.len();
+        let mut r = Reads {
+            unit: vec![0; n],
+            scaled: vec![Vec::new(); n],
+            other: vec![0; n],
+        };
+        for ins in &p.instrs {
             match ins {
                 Instr::Sum { terms, .. } => {
                     for &(o, k) in terms {
                         if let Operand::Temp(t) = o {
                             if k.abs() == 1.0 {
-                                unit_reads[t as usize] += 1;
+                                r.unit[t as usize] += 1;
                             } else {
-                                scaled_reads[t as usize].push(k);
+                                r.scaled[t as usize].push(k);
                             }
                         }
                     }
                 }
                 _ => ins.for_each_operand(|o| {
                     if let Operand::Temp(t) = o {
-                        other_reads[t as usize] += 1;
+                        r.other[t as usize] += 1;
                     }
                 }),
             }
         }
-        for &o in &self.outputs {
+        for &o in &p.outputs {
             if let Operand::Temp(t) = o {
-                other_reads[t as usize] += 1;
+                r.other[t as usize] += 1;
             }
         }
-        // A product `x·y` read as `k·(x·y)` (one |k|) dissolves into `fma(±(|k|·x), y, acc)` when
-        // the scaled factor `|k|·x` serves at least two such products (`(2/d)·aᵢ` for several
-        // aᵢ): one multiplication for the shared factor instead of one per product.
-        let scaled_pair = |i: usize| match &self.instrs[i] {
-            Instr::Product { num, den }
-                if num.len() == 2 && den.is_empty() && other_reads[i] == 0 =>
-            {
-                let r = &scaled_reads[i];
-                let k = r.first()?.abs();
-                r.iter()
-                    .all(|c| c.abs() == k)
-                    .then_some((k.to_bits(), num[0], num[1]))
-            }
-            _ => None,
-        };
-        let mut uses: FxHashMap<(u64, OperandKey), usize> = FxHashMap::default();
-        for i in 0..n {
-            if let Some((k, a, b)) = scaled_pair(i) {
-                *uses.entry((k, key(a))).or_default() += 1;
-                if b != a {
-                    *uses.entry((k, key(b))).or_default() += 1;
-                }
-            }
-        }
-        // (|k|, scaled factor, other factor) of the products that dissolve that way.
-        let scaled_choice: Vec<Option<(f64, Operand, Operand)>> = (0..n)
-            .map(|i| {
-                let (k, a, b) = scaled_pair(i)?;
-                let (ua, ub) = (uses[&(k, key(a))], uses[&(k, key(b))]);
-                let (x, y, u) = if ua >= ub { (a, b, ua) } else { (b, a, ub) };
-                (u >= 2).then_some((f64::from_bits(k), x, y))
-            })
-            .collect();
-        let dissolves = |i: usize| {
-            scaled_choice[i].is_some()
-                || matches!(&self.instrs[i], Instr::Product { num, den } if num.len() >= 2 && den.is_empty())
-                    && other_reads[i] == 0
-                    && scaled_reads[i].is_empty()
-                    && unit_reads[i] > 0
-        };
-        // A sum read once, as a ±1 term of another sum, is not computed on its own: its terms
-        // join the other chain (which saves the multiplication that starts a chain of products).
-        let inlines = |i: usize| {
-            matches!(self.instrs[i], Instr::Sum { .. })
-                && unit_reads[i] == 1
-                && scaled_reads[i].is_empty()
-                && other_reads[i] == 0
-        };
-        let mut inlined: Vec<Option<(f64, Vec<Item>)>> = vec![None; n];
-        // The shared scaled factors `|k|·x`, made at their first use.
-        let mut scaled_factor: FxHashMap<(u64, OperandKey), Operand> = FxHashMap::default();
+        r
+    }
+}
 
-        let mut out = Out {
-            instrs: Vec::with_capacity(n),
-            ready: Vec::with_capacity(n),
-        };
-        // Old temporary → new operand; a dissolved product → its two factors instead.
-        let mut map: Vec<Operand> = vec![Operand::Const(f64::NAN); n];
-        let mut factors: Vec<Option<(Operand, Operand)>> = vec![None; n];
-        for (i, ins) in self.instrs.iter().enumerate() {
-            let m = |o: Operand| match o {
-                Operand::Temp(t) => map[t as usize],
-                o => o,
-            };
-            match ins {
-                Instr::Product { .. } if scaled_choice[i].is_some() => {
-                    let (_, x, y) = scaled_choice[i].expect("scaled product");
-                    factors[i] = Some((m(x), m(y)));
-                }
-                Instr::Product { num, .. } if dissolves(i) => {
-                    let last = m(num[num.len() - 1]);
-                    let first = if num.len() == 2 {
-                        m(num[0])
-                    } else {
-                        let head = num[..num.len() - 1].iter().map(|&o| m(o)).collect();
-                        out.push(Instr::Product {
-                            num: head,
-                            den: Vec::new(),
-                        })
-                    };
-                    factors[i] = Some((first, last));
-                }
-                Instr::Sum { constant, terms } => {
-                    let mut constant = *constant;
-                    let mut items: Vec<Item> = Vec::with_capacity(terms.len());
-                    for &(o, k) in terms {
-                        items.push(match o {
-                            Operand::Temp(t) if k.abs() == 1.0 && inlined[t as usize].is_some() => {
-                                // A sum read only here: its terms join this chain.
-                                let (c, sub) = inlined[t as usize].take().expect("inlined sum");
-                                constant += k * c;
-                                items.extend(sub.into_iter().map(|it| match it {
-                                    Item::Unit(o, j) => Item::Unit(o, k * j),
-                                    Item::Fused(a, b, neg) => Item::Fused(a, b, neg != (k < 0.0)),
-                                }));
-                                continue;
-                            }
-                            Operand::Temp(t) if k.abs() == 1.0 && factors[t as usize].is_some() => {
-                                let (a, b) = factors[t as usize].expect("dissolved product");
-                                Item::Fused(a, b, k < 0.0)
-                            }
-                            Operand::Temp(t) if factors[t as usize].is_some() => {
-                                let (x, y) = factors[t as usize].expect("dissolved product");
-                                let s = *scaled_factor
-                                    .entry((k.abs().to_bits(), key(x)))
-                                    .or_insert_with(|| {
-                                        out.push(Instr::Sum {
-                                            constant: 0.0,
-                                            terms: vec![(x, k.abs())],
-                                        })
-                                    });
-                                Item::Fused(s, y, k < 0.0)
-                            }
-                            _ if k.abs() != 1.0 => Item::Fused(Operand::Const(k), m(o), false),
-                            _ => Item::Unit(m(o), k),
-                        });
-                    }
-                    if inlines(i) {
-                        inlined[i] = Some((constant, items));
-                    } else {
-                        map[i] = out.chain(constant, items);
-                    }
-                }
-                other => {
-                    let mut ins = other.clone();
-                    super::cse::map_operands(&mut ins, &m);
-                    map[i] = out.push(ins);
-                }
+/// `(|k|, scaled factor, other factor)` of the products `x·y` that dissolve into
+/// `fma(±(|k|·x), y, acc)`: read only as `k·(x·y)` (one |k|), where the scaled factor `|k|·x`
+/// serves at least two such products (`(2/d)·aᵢ` for several aᵢ): one multiplication for the
+/// shared factor instead of one per product.
+fn scaled_choices(instrs: &[Instr], reads: &Reads) -> Vec<Option<(f64, Operand, Operand)>> {
+    let scaled_pair = |i: usize| match &instrs[i] {
+        Instr::Product { num, den } if num.len() == 2 && den.is_empty() && reads.other[i] == 0 => {
+            let r = &reads.scaled[i];
+            let k = r.first()?.abs();
+            r.iter()
+                .all(|c| c.abs() == k)
+                .then_some((k.to_bits(), num[0], num[1]))
+        }
+        _ => None,
+    };
+    let n = instrs.len();
+    let mut uses: FxHashMap<(u64, OperandKey), usize> = FxHashMap::default();
+    for i in 0..n {
+        if let Some((k, a, b)) = scaled_pair(i) {
+            *uses.entry((k, key(a))).or_default() += 1;
+            if b != a {
+                *uses.entry((k, key(b))).or_default() += 1;
             }
         }
-        let outputs = self
-            .outputs
-            .iter()
-            .map(|&o| match o {
-                Operand::Temp(t) => map[t as usize],
-                o => o,
-            })
-            .collect();
-        // Chains of different sums may start with the same scaled term (`8·x + a`, `8·x − b`).
-        let (instrs, outputs) = super::cse::value_numbering(out.instrs, outputs);
-        Program {
-            inputs: self.inputs.clone(),
-            instrs,
-            outputs,
+    }
+    (0..n)
+        .map(|i| {
+            let (k, a, b) = scaled_pair(i)?;
+            let (ua, ub) = (uses[&(k, key(a))], uses[&(k, key(b))]);
+            let (x, y, u) = if ua >= ub { (a, b, ua) } else { (b, a, ub) };
+            (u >= 2).then_some((f64::from_bits(k), x, y))
+        })
+        .collect()
+}
+
+/// The rewrite in progress: the old program, the decisions about its temporaries, and the new
+/// program.
+struct Fuser<'p> {
+    instrs: &'p [Instr],
+    reads: Reads,
+    scaled_choice: Vec<Option<(f64, Operand, Operand)>>,
+    /// The sums that join the chain of the sum reading them: their constant and items.
+    inlined: Vec<Option<(f64, Vec<Item>)>>,
+    /// The shared scaled factors `|k|·x`, made at their first use.
+    scaled_factor: FxHashMap<(u64, OperandKey), Operand>,
+    out: Out,
+    /// Old temporary → new operand.
+    map: Vec<Operand>,
+    /// A dissolved product → its two factors instead.
+    factors: Vec<Option<(Operand, Operand)>>,
+}
+
+impl Fuser<'_> {
+    /// The new operand of an old one.
+    fn m(&self, o: Operand) -> Operand {
+        match o {
+            Operand::Temp(t) => self.map[t as usize],
+            o => o,
         }
+    }
+
+    /// Whether product `i` is not computed on its own: a scaled pair (see [`scaled_choices`]),
+    /// or a product without denominator read only as ±1 terms of sums, which becomes
+    /// `fma(±(x₁·…·xₙ₋₁), xₙ, acc)` in each.
+    fn dissolves(&self, i: usize) -> bool {
+        self.scaled_choice[i].is_some()
+            || matches!(&self.instrs[i], Instr::Product { num, den } if num.len() >= 2 && den.is_empty())
+                && self.reads.other[i] == 0
+                && self.reads.scaled[i].is_empty()
+                && self.reads.unit[i] > 0
+    }
+
+    /// Whether sum `i` is read once, as a ±1 term of another sum: its terms join the other
+    /// chain instead (which saves the multiplication that starts a chain of products).
+    fn inlines(&self, i: usize) -> bool {
+        matches!(self.instrs[i], Instr::Sum { .. })
+            && self.reads.unit[i] == 1
+            && self.reads.scaled[i].is_empty()
+            && self.reads.other[i] == 0
+    }
+
+    /// Rewrites instruction `i`.
+    fn instr(&mut self, i: usize) {
+        let instrs = self.instrs;
+        match &instrs[i] {
+            Instr::Product { .. } if self.scaled_choice[i].is_some() => {
+                let (_, x, y) = self.scaled_choice[i].expect("scaled product");
+                self.factors[i] = Some((self.m(x), self.m(y)));
+            }
+            Instr::Product { num, .. } if self.dissolves(i) => {
+                let last = self.m(num[num.len() - 1]);
+                let first = if num.len() == 2 {
+                    self.m(num[0])
+                } else {
+                    let head = num[..num.len() - 1].iter().map(|&o| self.m(o)).collect();
+                    self.out.push(Instr::Product {
+                        num: head,
+                        den: Vec::new(),
+                    })
+                };
+                self.factors[i] = Some((first, last));
+            }
+            Instr::Sum { constant, terms } => {
+                let (constant, items) = self.sum_items(*constant, terms);
+                if self.inlines(i) {
+                    self.inlined[i] = Some((constant, items));
+                } else {
+                    self.map[i] = self.out.chain(constant, items);
+                }
+            }
+            other => {
+                let mut ins = other.clone();
+                super::cse::map_operands(&mut ins, &|o| self.m(o));
+                self.map[i] = self.out.push(ins);
+            }
+        }
+    }
+
+    /// The constant and the chain items of `constant + Σ terms`: inlined sums spliced in,
+    /// dissolved products as multiply-add items, coefficient terms as `fma(k, x, ·)`.
+    fn sum_items(&mut self, mut constant: f64, terms: &[(Operand, f64)]) -> (f64, Vec<Item>) {
+        let mut items: Vec<Item> = Vec::with_capacity(terms.len());
+        for &(o, k) in terms {
+            items.push(match o {
+                Operand::Temp(t) if k.abs() == 1.0 && self.inlined[t as usize].is_some() => {
+                    // A sum read only here: its terms join this chain.
+                    let (c, sub) = self.inlined[t as usize].take().expect("inlined sum");
+                    constant += k * c;
+                    items.extend(sub.into_iter().map(|it| match it {
+                        Item::Unit(o, j) => Item::Unit(o, k * j),
+                        Item::Fused(a, b, neg) => Item::Fused(a, b, neg != (k < 0.0)),
+                    }));
+                    continue;
+                }
+                Operand::Temp(t) if k.abs() == 1.0 && self.factors[t as usize].is_some() => {
+                    let (a, b) = self.factors[t as usize].expect("dissolved product");
+                    Item::Fused(a, b, k < 0.0)
+                }
+                Operand::Temp(t) if self.factors[t as usize].is_some() => {
+                    let (x, y) = self.factors[t as usize].expect("dissolved product");
+                    let out = &mut self.out;
+                    let s = *self
+                        .scaled_factor
+                        .entry((k.abs().to_bits(), key(x)))
+                        .or_insert_with(|| {
+                            out.push(Instr::Sum {
+                                constant: 0.0,
+                                terms: vec![(x, k.abs())],
+                            })
+                        });
+                    Item::Fused(s, y, k < 0.0)
+                }
+                _ if k.abs() != 1.0 => Item::Fused(Operand::Const(k), self.m(o), false),
+                _ => Item::Unit(self.m(o), k),
+            });
+        }
+        (constant, items)
     }
 }
 
