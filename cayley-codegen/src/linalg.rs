@@ -3,13 +3,20 @@
 //! Every operation takes the [`Graph`] explicitly. Sizes are checked: a mismatch is a programming
 //! error of the generator (not user input) and panics with a message naming the operation.
 //!
-//! Solves and inverses use Gauss–Jordan elimination **without pivoting** (the pivot order cannot
-//! depend on run-time values in straight-line code). That is exact and numerically sound for the
-//! matrices the Cayley kinematics need: `I + Q` with `Q` skew-symmetric, and `I + C` with `C` a
-//! Cayley rotation, both have a positive definite symmetric part, so every leading principal minor is
+//! Solves use Gauss–Jordan elimination **without pivoting** (the pivot order cannot depend on
+//! run-time values in straight-line code). That is exact and numerically sound for the matrices
+//! the Cayley kinematics need: `I + Q` with `Q` skew-symmetric, and `I + C` with `C` a Cayley
+//! rotation, both have a positive definite symmetric part, so every leading principal minor is
 //! positive and no pivot vanishes. For symmetric positive definite matrices use
 //! [`Matrix::cholesky_solve`]. Callers with other matrices must know that their leading principal
 //! minors do not vanish.
+//!
+//! The determinant, the adjugate and the leading principal minors of matrices up to 3 × 3 are
+//! closed forms ([`Matrix::det`], [`Matrix::adjugate`], [`Matrix::leading_minors`],
+//! [`Matrix::adjugate_inverse`] = adj/det), which need no pivots at all. They serve the model
+//! language's `det` and `inv` and the last block of the generated LDLᵀ solve (`dynamics::ldlt`),
+//! one implementation for both; [`Matrix::inverse`] (Gauss–Jordan, any size) serves the
+//! kinematics.
 
 use crate::expr::{Graph, Id, SymbolKind};
 
@@ -351,6 +358,116 @@ impl Matrix {
         self.solve(g, &i)
     }
 
+    /// The inverse of a square matrix up to 3 × 3 in closed form, adj(self)/det(self): exact for
+    /// every regular matrix (no pivots), one division. (Where Gauss–Jordan needs no pivoting it
+    /// is the more accurate of the two: the closed form of `(I + C)⁻¹` loses a digit more at
+    /// |q| ~ 10³, so the kinematics keep [`Matrix::inverse`].)
+    ///
+    /// The entries of the lower triangle are created before those of the upper one, so the
+    /// inverse of a symmetric matrix is built from its lower triangle (the upper entries are the
+    /// same DAG nodes).
+    pub fn adjugate_inverse(&self, g: &mut Graph) -> Self {
+        assert!(
+            self.rows == self.cols && (1..=3).contains(&self.rows),
+            "Matrix::adjugate_inverse: square matrix up to 3x3"
+        );
+        let e = |i: usize, j: usize| self.get(i, j);
+        match self.rows {
+            1 => Matrix::from_vec(1, 1, vec![g.recip(e(0, 0))]),
+            2 => {
+                let d = self.det(g);
+                let r = g.recip(d);
+                let i00 = g.mul(e(1, 1), r);
+                let i11 = g.mul(e(0, 0), r);
+                let x = g.mul(e(1, 0), r);
+                let i10 = g.neg(x);
+                let y = g.mul(e(0, 1), r);
+                let i01 = g.neg(y);
+                Matrix::from_vec(2, 2, vec![i00, i01, i10, i11])
+            }
+            _ => {
+                // Cofactors column by column (the first column is the determinant's).
+                let z = g.zero();
+                let mut c = [[z; 3]; 3];
+                for j in 0..3 {
+                    for (i, row) in c.iter_mut().enumerate() {
+                        row[j] = self.cofactor3(g, i, j);
+                    }
+                }
+                let d = self.det(g);
+                let r = g.recip(d);
+                let mut inv = Matrix::zeros(g, 3, 3);
+                // inv(i, j) = adj(i, j)/det = C(j, i)/det; lower triangle first.
+                let lower = (0..3).flat_map(|i| (0..=i).map(move |j| (i, j)));
+                let upper = (0..3).flat_map(|i| (i + 1..3).map(move |j| (i, j)));
+                for (i, j) in lower.chain(upper) {
+                    let v = g.mul(c[j][i], r);
+                    inv.set(i, j, v);
+                }
+                inv
+            }
+        }
+    }
+
+    /// The cofactor C(i, j) = (−1)^(i+j) M(i, j) of a 3 × 3 matrix, from the cyclic form
+    /// m(i₁, j₁)·m(i₂, j₂) − m(i₁, j₂)·m(i₂, j₁) with i₁ = i + 1, i₂ = i + 2 (mod 3), likewise j
+    /// (the sign is built in).
+    fn cofactor3(&self, g: &mut Graph, i: usize, j: usize) -> Id {
+        let (i1, i2, j1, j2) = ((i + 1) % 3, (i + 2) % 3, (j + 1) % 3, (j + 2) % 3);
+        let p = g.mul(self.get(i1, j1), self.get(i2, j2));
+        let q = g.mul(self.get(i1, j2), self.get(i2, j1));
+        g.sub(p, q)
+    }
+
+    /// The determinant of a square matrix up to 3 × 3, in closed form (3 × 3: expansion along the
+    /// first column, with the adjugate's cofactors). Larger sizes are a programming error.
+    pub fn det(&self, g: &mut Graph) -> Id {
+        assert!(
+            self.rows == self.cols && (1..=3).contains(&self.rows),
+            "Matrix::det: square matrix up to 3x3"
+        );
+        let e = |i: usize, j: usize| self.get(i, j);
+        match self.rows {
+            1 => e(0, 0),
+            2 => {
+                let p = g.mul(e(0, 0), e(1, 1));
+                let q = g.mul(e(0, 1), e(1, 0));
+                g.sub(p, q)
+            }
+            _ => {
+                let c: Vec<Id> = (0..3).map(|i| self.cofactor3(g, i, 0)).collect();
+                let t: Vec<Id> = (0..3).map(|i| g.mul(e(i, 0), c[i])).collect();
+                g.sum(&t)
+            }
+        }
+    }
+
+    /// The adjugate (transposed cofactor matrix) of a square matrix up to 3 × 3:
+    /// `self · adj(self) = det(self) · I`.
+    pub fn adjugate(&self, g: &mut Graph) -> Self {
+        assert!(
+            self.rows == self.cols && (1..=3).contains(&self.rows),
+            "Matrix::adjugate: square matrix up to 3x3"
+        );
+        let e = |i: usize, j: usize| self.get(i, j);
+        match self.rows {
+            1 => Matrix::from_vec(1, 1, vec![g.one()]),
+            2 => {
+                let (b, c) = (g.neg(e(0, 1)), g.neg(e(1, 0)));
+                Matrix::from_vec(2, 2, vec![e(1, 1), b, c, e(0, 0)])
+            }
+            _ => Matrix::from_fn(3, 3, |i, j| self.cofactor3(g, j, i)),
+        }
+    }
+
+    /// The leading principal minors Δ₁, …, Δₙ of a square matrix up to 3 × 3 (Δₙ = det): the
+    /// pivots of an LDLᵀ factorization are their ratios dₖ = Δₖ₊₁/Δₖ.
+    pub fn leading_minors(&self, g: &mut Graph) -> Vec<Id> {
+        (1..=self.rows)
+            .map(|k| self.submatrix(0, 0, k, k).det(g))
+            .collect()
+    }
+
     /// Solves `self · X = b` for a symmetric positive definite `self` by Cholesky factorization
     /// `LLᵀ` (only the lower triangle of `self` is read).
     pub fn cholesky_solve(&self, g: &mut Graph, b: &Matrix) -> Self {
@@ -431,6 +548,178 @@ impl Matrix {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::expr::Symbol;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// Random values for the symbols `a[0..n²]` and `b[0..n²]` (entries in [−1, 1], `shift`
+    /// added on the diagonal).
+    fn values(rng: &mut ChaCha8Rng, n: usize, shift: f64) -> (Vec<f64>, Vec<f64>) {
+        let mut v = || -> Vec<f64> {
+            (0..n * n)
+                .map(|k| rng.gen_range(-1.0..1.0) + if k % (n + 1) == 0 { shift } else { 0.0 })
+                .collect()
+        };
+        (v(), v())
+    }
+
+    /// The entries of `m` evaluated with `a`, `b` as the values of the symbols `a`, `b`.
+    fn eval(g: &Graph, m: &Matrix, a: &[f64], b: &[f64]) -> Vec<f64> {
+        let env = |s: &Symbol| match s.name.as_str() {
+            "a" => a[s.index as usize],
+            _ => b[s.index as usize],
+        };
+        m.data().iter().map(|&x| g.eval(x, &env)).collect()
+    }
+
+    /// The Leibniz formula Σ_σ sgn(σ) Π_i x(i, σ(i)) of a row-major n × n matrix (n ≤ 3),
+    /// independent of the cofactors under test.
+    fn leibniz(x: &[f64], n: usize) -> f64 {
+        let perms: &[(&[usize], f64)] = match n {
+            1 => &[(&[0], 1.0)],
+            2 => &[(&[0, 1], 1.0), (&[1, 0], -1.0)],
+            _ => &[
+                (&[0, 1, 2], 1.0),
+                (&[1, 2, 0], 1.0),
+                (&[2, 0, 1], 1.0),
+                (&[0, 2, 1], -1.0),
+                (&[2, 1, 0], -1.0),
+                (&[1, 0, 2], -1.0),
+            ],
+        };
+        perms
+            .iter()
+            .map(|(p, s)| s * (0..n).map(|i| x[i * n + p[i]]).product::<f64>())
+            .sum()
+    }
+
+    /// The numeric product of two row-major n × n matrices.
+    fn product(x: &[f64], y: &[f64], n: usize) -> Vec<f64> {
+        let mut out = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                out[i * n + j] = (0..n).map(|k| x[i * n + k] * y[k * n + j]).sum();
+            }
+        }
+        out
+    }
+
+    fn assert_close(x: f64, want: f64, tol: f64, what: &str) {
+        assert!(
+            (x - want).abs() <= tol * (1.0 + want.abs()),
+            "{what}: {x} vs {want}"
+        );
+    }
+
+    #[test]
+    fn inverse_times_matrix_is_identity_at_random_points_closed_form_and_gauss_jordan() {
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for n in 1..=5 {
+            let mut g = Graph::new();
+            let a = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "a", n, n);
+            let inv = if n <= 3 {
+                a.adjugate_inverse(&mut g)
+            } else {
+                a.inverse(&mut g)
+            };
+            for _ in 0..20 {
+                // Closed form: any regular matrix; Gauss–Jordan (n > 3): diagonally dominant.
+                let (av, _) = values(&mut rng, n, if n > 3 { 4.0 } else { 0.0 });
+                let iv = eval(&g, &inv, &av, &[]);
+                let p = product(&av, &iv, n);
+                let cond = iv.iter().map(|x| x.abs()).fold(1.0, f64::max);
+                for i in 0..n {
+                    for j in 0..n {
+                        let want = if i == j { 1.0 } else { 0.0 };
+                        assert_close(p[i * n + j], want, 1e-13 * cond, "M·M⁻¹");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn det_is_the_leibniz_formula_and_multiplicative() {
+        let mut rng = ChaCha8Rng::seed_from_u64(12);
+        for n in 1..=3 {
+            let mut g = Graph::new();
+            let a = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "a", n, n);
+            let b = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "b", n, n);
+            let da = a.det(&mut g);
+            let db = b.det(&mut g);
+            let dab = a.matmul(&mut g, &b).det(&mut g);
+            let d = Matrix::from_vec(1, 3, vec![da, db, dab]);
+            for _ in 0..50 {
+                let (av, bv) = values(&mut rng, n, 0.0);
+                let v = eval(&g, &d, &av, &bv);
+                assert_close(v[0], leibniz(&av, n), 1e-14, "det A");
+                assert_close(v[1], leibniz(&bv, n), 1e-14, "det B");
+                assert_close(v[2], v[0] * v[1], 1e-13, "det AB");
+            }
+        }
+    }
+
+    #[test]
+    fn adjugate_times_matrix_is_det_times_identity() {
+        let mut rng = ChaCha8Rng::seed_from_u64(13);
+        for n in 1..=3 {
+            let mut g = Graph::new();
+            let a = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "a", n, n);
+            let adj = a.adjugate(&mut g);
+            for _ in 0..50 {
+                let (av, _) = values(&mut rng, n, 0.0);
+                let p = product(&av, &eval(&g, &adj, &av, &[]), n);
+                let q = product(&eval(&g, &adj, &av, &[]), &av, n);
+                let d = leibniz(&av, n);
+                for i in 0..n {
+                    for j in 0..n {
+                        let want = if i == j { d } else { 0.0 };
+                        assert_close(p[i * n + j], want, 1e-14, "M·adj M");
+                        assert_close(q[i * n + j], want, 1e-14, "adj M·M");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn symmetric_inverse_is_built_from_the_lower_triangle_and_minors_are_leading_dets() {
+        let mut rng = ChaCha8Rng::seed_from_u64(14);
+        for n in 1..=3 {
+            let mut g = Graph::new();
+            let a = Matrix::symbol_matrix(&mut g, SymbolKind::Aux, "a", n, n);
+            let s = Matrix::from_fn(n, n, |i, j| a.get(i.max(j), i.min(j)));
+            let inv = s.adjugate_inverse(&mut g);
+            let minors = s.leading_minors(&mut g);
+            assert_eq!(minors.len(), n);
+            for i in 0..n {
+                for j in 0..i {
+                    assert_eq!(inv.get(i, j), inv.get(j, i), "the same node at ({i}, {j})");
+                }
+            }
+            let m = Matrix::column(minors);
+            for _ in 0..20 {
+                let (av, _) = values(&mut rng, n, 0.0);
+                let sv: Vec<f64> = (0..n * n)
+                    .map(|k| av[(k / n).max(k % n) * n + (k / n).min(k % n)])
+                    .collect();
+                let v = eval(&g, &m, &av, &[]);
+                for k in 1..=n {
+                    let sub: Vec<f64> = (0..k * k).map(|x| sv[(x / k) * n + x % k]).collect();
+                    assert_close(v[k - 1], leibniz(&sub, k), 1e-14, "leading minor");
+                }
+                let iv = eval(&g, &inv, &av, &[]);
+                let p = product(&sv, &iv, n);
+                let cond = iv.iter().map(|x| x.abs()).fold(1.0, f64::max);
+                for i in 0..n {
+                    for j in 0..n {
+                        let want = if i == j { 1.0 } else { 0.0 };
+                        assert_close(p[i * n + j], want, 1e-13 * cond, "S·S⁻¹");
+                    }
+                }
+            }
+        }
+    }
 
     #[test]
     fn inverse_of_2x2_times_matrix_is_identity() {

@@ -13,12 +13,13 @@
 //! **The last block by its adjugate.** When the last (up to three) unknowns of the order form a
 //! structurally dense block of the Schur complement S that is coupled to unknowns eliminated
 //! before it (the wheels' B'ᵀ(J' − j_a I)B'), that block is not factored further: its inverse is
-//! adj(S)/det(S) in closed form. It depends on the matrix only, so it is computed alongside the
-//! right-hand side b, and b then enters through one matrix–vector product instead of the
-//! sequential forward and back substitutions through S (each step waits for the previous one's
-//! multiply–add; the adjugate has one division instead of three in a chain). This shortens the
-//! critical path of the generated RHS, which an integrator's dependent stages wait on, for about
-//! 15 more flops. Its pivots are the ratios of leading principal minors, dₖ = Δₖ₊₁/Δₖ
+//! adj(S)/det(S) in closed form ([`Matrix::adjugate_inverse`], S symmetric from its lower
+//! triangle, and [`Matrix::leading_minors`] for the pivots). It depends on the matrix only, so it
+//! is computed alongside the right-hand side b, and b then enters through one matrix–vector
+//! product instead of the sequential forward and back substitutions through S (each step waits
+//! for the previous one's multiply–add; the adjugate has one division instead of three in a
+//! chain). This shortens the critical path of the generated RHS, which an integrator's
+//! dependent stages wait on, for about 15 more flops. Its pivots are the ratios of leading principal minors, dₖ = Δₖ₊₁/Δₖ
 //! (Δ₁ = S₀₀, Δ₂ = S₀₀S₁₁ − S₁₀², Δ₃ = det S), the same numbers LDLᵀ would give.
 //!
 //! The pivots `dₖ` are returned as expressions, in elimination order. The generated code checks them, in order, after the
@@ -168,7 +169,8 @@ pub(crate) fn ldlt_solve_in_order(
     }
     let mut x = vec![zero; n];
     if let Some(s) = last_block {
-        let (inv, minors) = adjugate_inverse(g, &s);
+        let block = Matrix::from_fn(n - k, n - k, |i, j| s[i.max(j)][i.min(j)]);
+        let (inv, minors) = (block.adjugate_inverse(g), block.leading_minors(g));
         // dₚ = Δₚ₊₁/Δₚ (d₀ = Δ₁): the pivots LDLᵀ would give, for the checks only.
         for p in 0..minors.len() {
             pivots.push(if p == 0 {
@@ -180,7 +182,7 @@ pub(crate) fn ldlt_solve_in_order(
         for r in 0..n - k {
             let mut terms = Vec::with_capacity(n - k);
             for c in 0..n - k {
-                let e = inv[r.max(c)][r.min(c)];
+                let e = inv.get(r.max(c), r.min(c));
                 terms.push((g.mul(e, z[k + c]), 1.0));
             }
             x[k + r] = g.linear_combination(0.0, &terms);
@@ -204,53 +206,6 @@ pub(crate) fn ldlt_solve_in_order(
     Ldlt {
         pivots,
         solution: Matrix::column(solution),
-    }
-}
-
-/// The inverse of the symmetric 1×1, 2×2 or 3×3 matrix `s` (lower triangle, `s[i][j]` for
-/// `j ≤ i`) as adj(s)/det(s) (lower triangle, same layout), and its leading principal minors
-/// Δ₁, …, Δₙ (Δₙ = det s).
-fn adjugate_inverse(g: &mut Graph, s: &[Vec<Id>]) -> (Vec<Vec<Id>>, Vec<Id>) {
-    let e = |i: usize, j: usize| s[i.max(j)][i.min(j)];
-    // a·b − c·d
-    let cross = |g: &mut Graph, a: Id, b: Id, c: Id, d: Id| {
-        let p = g.mul(a, b);
-        let q = g.mul(c, d);
-        g.sub(p, q)
-    };
-    match s.len() {
-        1 => {
-            let inv = g.recip(e(0, 0));
-            (vec![vec![inv]], vec![e(0, 0)])
-        }
-        2 => {
-            let det = cross(g, e(0, 0), e(1, 1), e(1, 0), e(1, 0));
-            let r = g.recip(det);
-            let i00 = g.mul(e(1, 1), r);
-            let i11 = g.mul(e(0, 0), r);
-            let m = g.mul(e(1, 0), r);
-            let i10 = g.neg(m);
-            (vec![vec![i00], vec![i10, i11]], vec![e(0, 0), det])
-        }
-        _ => {
-            // Cofactors of the symmetric 3×3 matrix (lower triangle).
-            let c00 = cross(g, e(1, 1), e(2, 2), e(2, 1), e(2, 1));
-            let c10 = cross(g, e(2, 0), e(2, 1), e(1, 0), e(2, 2));
-            let c20 = cross(g, e(1, 0), e(2, 1), e(2, 0), e(1, 1));
-            let c11 = cross(g, e(0, 0), e(2, 2), e(2, 0), e(2, 0));
-            let c21 = cross(g, e(1, 0), e(2, 0), e(0, 0), e(2, 1));
-            let c22 = cross(g, e(0, 0), e(1, 1), e(1, 0), e(1, 0));
-            let t0 = g.mul(e(0, 0), c00);
-            let t1 = g.mul(e(1, 0), c10);
-            let t2 = g.mul(e(2, 0), c20);
-            let det = g.sum(&[t0, t1, t2]);
-            let r = g.recip(det);
-            let inv: Vec<Vec<Id>> = [vec![c00], vec![c10, c11], vec![c20, c21, c22]]
-                .into_iter()
-                .map(|row| row.into_iter().map(|c| g.mul(c, r)).collect())
-                .collect();
-            (inv, vec![e(0, 0), c22, det])
-        }
     }
 }
 

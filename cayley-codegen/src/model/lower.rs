@@ -1291,9 +1291,9 @@ impl Lowerer<'_> {
                         let d: Vec<Id> = (0..r).map(|i| vals[0].m.get(i, i)).collect();
                         Matrix::from_vec(1, 1, vec![g.sum(&d)])
                     }
-                    "det" => Matrix::from_vec(1, 1, vec![det(g, &vals[0].m)]),
+                    "det" => Matrix::from_vec(1, 1, vec![vals[0].m.det(g)]),
                     _ => {
-                        let d = det(g, &vals[0].m);
+                        let d = vals[0].m.det(g);
                         if g.is_zero(d) {
                             self.err(
                                 locs[0],
@@ -1301,7 +1301,7 @@ impl Lowerer<'_> {
                             );
                             return None;
                         }
-                        inverse(g, &vals[0].m, d)
+                        vals[0].m.adjugate_inverse(g)
                     }
                 }
             }
@@ -1571,63 +1571,6 @@ fn hint(f: &str) -> &'static str {
         "mat3" | "mat" | "matrix" => " (build matrices with `block([[a, b], [c, d]])`)",
         "identity" | "eye4" => " (identities are `eye3()` and `eye(n)`)",
         _ => "",
-    }
-}
-
-/// Determinant of a square matrix up to 3 × 3 (cofactor expansion).
-fn det(g: &mut Graph, m: &Matrix) -> Id {
-    let a = |i, j| m.get(i, j);
-    match m.rows() {
-        1 => a(0, 0),
-        2 => {
-            let x = g.mul(a(0, 0), a(1, 1));
-            let y = g.mul(a(0, 1), a(1, 0));
-            g.sub(x, y)
-        }
-        _ => {
-            let mut terms = Vec::new();
-            for (j, s) in [(0, 1.0), (1, -1.0), (2, 1.0)] {
-                let c = cofactor_minor(g, m, 0, j);
-                let p = g.mul(a(0, j), c);
-                terms.push(g.scale(s, p));
-            }
-            g.sum(&terms)
-        }
-    }
-}
-
-/// The 2 × 2 minor of a 3 × 3 matrix without row `r` and column `c`.
-fn cofactor_minor(g: &mut Graph, m: &Matrix, r: usize, c: usize) -> Id {
-    let rs: Vec<usize> = (0..3).filter(|&i| i != r).collect();
-    let cs: Vec<usize> = (0..3).filter(|&j| j != c).collect();
-    let x = g.mul(m.get(rs[0], cs[0]), m.get(rs[1], cs[1]));
-    let y = g.mul(m.get(rs[0], cs[1]), m.get(rs[1], cs[0]));
-    g.sub(x, y)
-}
-
-/// Inverse by adjugate / determinant (exact closed form for sizes 1 to 3).
-fn inverse(g: &mut Graph, m: &Matrix, d: Id) -> Matrix {
-    let rd = g.recip(d);
-    match m.rows() {
-        1 => Matrix::from_vec(1, 1, vec![rd]),
-        2 => {
-            let (a, b, c, e) = (m.get(0, 0), m.get(0, 1), m.get(1, 0), m.get(1, 1));
-            let (nb, nc) = (g.neg(b), g.neg(c));
-            let adj = Matrix::from_vec(2, 2, vec![e, nb, nc, a]);
-            adj.scale(g, rd)
-        }
-        _ => {
-            let mut data = Vec::with_capacity(9);
-            for i in 0..3 {
-                for j in 0..3 {
-                    // adj(i, j) = (−1)^(i+j) · minor(j, i)
-                    let c = cofactor_minor(g, m, j, i);
-                    let c = if (i + j) % 2 == 1 { g.neg(c) } else { c };
-                    data.push(g.mul(c, rd));
-                }
-            }
-            Matrix::from_vec(3, 3, data)
-        }
     }
 }
 
