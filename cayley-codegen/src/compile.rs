@@ -21,7 +21,7 @@ use proc_macro2::TokenStream;
 
 use crate::dynamics::{generate_with, DynamicsError, Generated};
 use crate::emit::rust::RustOptions;
-use crate::model::{lower_model_str, lower_tokens, Loc, ModelError, ModelErrors};
+use crate::model::{lower_macro, lower_model_str, Loc, ModelError, ModelErrors};
 
 /// One generated file, in memory.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -94,12 +94,16 @@ pub fn compile_model_file(path: impl AsRef<Path>) -> Result<String, ModelErrors>
     generate_model_str(&read(path)?, path).map(|g| g.code)
 }
 
-/// Parse, validate, lower and generate the body of a `cayley_model!` invocation.
+/// Parse, validate, lower and generate the body of a `cayley_model!` invocation (with the part
+/// size of its `max_instrs_per_fn` item, if any).
 pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
-    let model = lower_tokens(body)?;
+    let (model, settings) = lower_macro(body)?;
+    let mut opts = RustOptions::default();
+    if let Some(k) = settings.max_instrs_per_fn {
+        opts.max_instrs_per_fn = k;
+    }
     let site = proc_macro2::Span::call_site();
-    generate_with(&model, &RustOptions::default())
-        .map_err(|e| generation_errors(e, Loc::Tokens(site, site)))
+    generate_with(&model, &opts).map_err(|e| generation_errors(e, Loc::Tokens(site, site)))
 }
 
 /// The expansion of `cayley_model! { body }`: the generated code, or one `compile_error!` per

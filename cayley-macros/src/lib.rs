@@ -24,6 +24,15 @@ use proc_macro::TokenStream;
 /// }
 /// ```
 ///
+/// The items are those of the model language (`cayley_codegen::model`), plus one setting of
+/// the generator that a build script would pass to the `Builder`:
+///
+/// - `max_instrs_per_fn: k;` (optional): the part size, the macro's
+///   `Builder::max_instrs_per_fn`. A generated function longer than `k` statements is emitted as
+///   parts of at most `k` statements (results identical bit for bit); `k` is an integer literal
+///   from 1 to `cayley_codegen::model::MAX_PART_SIZE` (10⁶), default 1500. Anything else is an
+///   error at the literal.
+///
 /// The generated code refers to `::cayley_runtime`, so the calling crate depends on
 /// `cayley-runtime`.
 #[proc_macro]

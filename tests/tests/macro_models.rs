@@ -1,5 +1,6 @@
 //! `cayley_model!` end to end: the paper's models written with the macro expand to working types
-//! whose kinetic energy and right-hand side match independent formulas.
+//! whose kinetic energy and right-hand side match independent formulas; the macro's part size
+//! changes nothing but the cut into functions.
 
 use cayley_macros::cayley_model;
 // The spacecraft is the `cayley_model!` of the models crate itself (the code the CLI runs).
@@ -38,6 +39,16 @@ cayley_model! {
     params: { k: f64, damping: f64 }
     mass_matrix: diag(1.0 + a.powi(2), 2.0, 3.0, 4.0, 5.0);
     forces: -k * vec(a, b, c, d, e) - damping * der(vec(a, b, c, d, e));
+}
+
+cayley_model! {
+    /// `Five` with parts of at most 25 statements (every longer generated function split).
+    struct FiveSplit;
+    coords: [a, b, c, d, e];
+    params: { k: f64, damping: f64 }
+    mass_matrix: diag(1.0 + a.powi(2), 2.0, 3.0, 4.0, 5.0);
+    forces: -k * vec(a, b, c, d, e) - damping * der(vec(a, b, c, d, e));
+    max_instrs_per_fn: 25;
 }
 
 fn sym3(rng: &mut ChaCha8Rng) -> [[f64; 3]; 3] {
@@ -163,4 +174,49 @@ fn padded_model_holds_the_fictitious_coordinate_at_zero() {
     let mut dc = [0.0; 12];
     model.rhs(0.0, &yc, &mut dc).unwrap();
     assert!(dc[5].abs() < 1e-15, "q̇₅ = {}", dc[5]);
+}
+
+/// The part size changes how the code is cut into functions, not what it computes: the split
+/// `FiveSplit` and `Five` give bit-identical right-hand sides, Jacobians, ω and T at random
+/// states.
+#[test]
+fn a_small_part_size_gives_bit_identical_results() {
+    let mut rng = ChaCha8Rng::seed_from_u64(25);
+    for _ in 0..20 {
+        let (k, damping) = (rng.gen_range(0.5..5.0), rng.gen_range(0.0..1.0));
+        let a = Five::new(FiveParams { k, damping }, FiveInputs::default());
+        let b = FiveSplit::new(FiveSplitParams { k, damping }, FiveSplitInputs::default());
+        let mut y: [f64; 12] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        y[5] = 0.0;
+        let (mut da, mut db) = ([0.0; 12], [1.0; 12]);
+        a.rhs(0.0, &y, &mut da).unwrap();
+        b.rhs(0.0, &y, &mut db).unwrap();
+        assert_eq!(da.map(f64::to_bits), db.map(f64::to_bits), "rhs");
+        a.lagrange_rhs(0.0, &y, &mut da).unwrap();
+        b.lagrange_rhs(0.0, &y, &mut db).unwrap();
+        assert_eq!(da.map(f64::to_bits), db.map(f64::to_bits), "lagrange_rhs");
+        let (mut ja, mut jb) = ([[0.0; 12]; 12], [[1.0; 12]; 12]);
+        a.rhs_jacobian(0.0, &y, &mut ja).unwrap();
+        b.rhs_jacobian(0.0, &y, &mut jb).unwrap();
+        assert_eq!(
+            ja.map(|r| r.map(f64::to_bits)),
+            jb.map(|r| r.map(f64::to_bits)),
+            "rhs_jacobian"
+        );
+        a.lagrange_jacobian(0.0, &y, &mut ja).unwrap();
+        b.lagrange_jacobian(0.0, &y, &mut jb).unwrap();
+        assert_eq!(
+            ja.map(|r| r.map(f64::to_bits)),
+            jb.map(|r| r.map(f64::to_bits)),
+            "lagrange_jacobian"
+        );
+        let q: [f64; 6] = y[..6].try_into().unwrap();
+        let qd: [f64; 6] = y[6..].try_into().unwrap();
+        assert_eq!(a.omega_from_qdot(&q, &qd), b.omega_from_qdot(&q, &qd), "ω");
+        assert_eq!(
+            a.kinetic_energy(&q, &qd).to_bits(),
+            b.kinetic_energy(&q, &qd).to_bits(),
+            "T"
+        );
+    }
 }

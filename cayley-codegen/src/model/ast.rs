@@ -143,6 +143,8 @@ pub struct ModelSource {
     /// `let` names and item keys whose expression failed to parse (already reported): uses of
     /// them are not reported again, and they are not "missing".
     pub failed: Vec<String>,
+    /// The macro's `max_instrs_per_fn: k;` (validated): the part size of the generated code.
+    pub part_size: Option<usize>,
 }
 
 impl ModelSource {
@@ -166,6 +168,7 @@ impl ModelSource {
             forces: None,
             loc,
             failed: Vec::new(),
+            part_size: None,
         }
     }
 }
@@ -225,23 +228,15 @@ pub fn loc_of(node: &dyn ToTokens, map: &SpanMap) -> Loc {
 /// Convert a `syn` expression into the model language, reporting every unsupported construct.
 pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) -> Option<Expr> {
     let loc = loc_of(e, map);
-    let mut bad = |what: &str| {
-        errors.push(ModelError::new(loc, what.to_string()));
-        None
-    };
     let kind = match e {
         syn::Expr::Lit(l) => return convert_lit(&l.lit, loc, errors),
-        syn::Expr::Path(p) => {
-            if p.qself.is_some() || p.path.leading_colon.is_some() || p.path.segments.len() != 1 {
-                return bad("paths are not allowed in model expressions; use a plain name");
-            }
-            let seg = &p.path.segments[0];
-            if !seg.arguments.is_none() {
-                return bad("generic arguments are not allowed in model expressions");
-            }
-            ExprKind::Name(ident_text(&seg.ident))
+        syn::Expr::Path(p) => match plain_name(p) {
+            Ok(id) => ExprKind::Name(ident_text(id)),
+            Err(why) => return reject(errors, loc, why),
+        },
+        syn::Expr::Paren(p) => {
+            return convert_expr(&p.expr, map, errors).map(|x| Expr { loc, ..x })
         }
-        syn::Expr::Paren(p) => return convert_expr(&p.expr, map, errors).map(|x| Expr { loc, ..x }),
         syn::Expr::Group(g) => return convert_expr(&g.expr, map, errors),
         syn::Expr::Unary(u) => match u.op {
             syn::UnOp::Neg(_) => match convert_expr(&u.expr, map, errors)? {
@@ -253,80 +248,41 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
                 }
                 x => ExprKind::Neg(1, Box::new(x)),
             },
-            syn::UnOp::Not(_) => return bad("unsupported operator `!`"),
-            _ => return bad("unsupported operator `*` (dereference)"),
+            syn::UnOp::Not(_) => return reject(errors, loc, "unsupported operator `!`"),
+            _ => return reject(errors, loc, "unsupported operator `*` (dereference)"),
         },
-        syn::Expr::Binary(b) => {
-            let op = match b.op {
-                syn::BinOp::Add(_) => BinOp::Add,
-                syn::BinOp::Sub(_) => BinOp::Sub,
-                syn::BinOp::Mul(_) => BinOp::Mul,
-                syn::BinOp::Div(_) => BinOp::Div,
-                syn::BinOp::BitXor(_) => {
-                    let oloc = loc_of(&b.op, map);
-                    errors.push(ModelError::new(
-                        oloc,
-                        "`^` is not a power (in Rust it is XOR and binds more loosely than `+`); \
-                         write `x.powi(k)` or `powi(x, k)`",
-                    ));
-                    return None;
-                }
-                ref other => {
-                    let oloc = loc_of(other, map);
-                    let text = other.to_token_stream().to_string();
-                    errors.push(ModelError::new(
-                        oloc,
-                        format!("unsupported operator `{text}`; model expressions use `+ - * /` only"),
-                    ));
-                    return None;
-                }
-            };
-            let l = convert_expr(&b.left, map, errors);
-            let r = convert_expr(&b.right, map, errors);
-            let (l, r) = (l?, r?);
-            // A left operand of the same precedence level, not parenthesized, continues its chain.
-            let level = |o: BinOp| matches!(o, BinOp::Add | BinOp::Sub);
-            match l.kind {
-                ExprKind::Chain(first, mut rest)
-                    if !matches!(&*b.left, syn::Expr::Paren(_) | syn::Expr::Group(_))
-                        && level(rest[0].0) == level(op) =>
-                {
-                    rest.push((op, r));
-                    ExprKind::Chain(first, rest)
-                }
-                kind => ExprKind::Chain(Box::new(Expr { kind, loc: l.loc }), vec![(op, r)]),
-            }
-        }
+        syn::Expr::Binary(b) => convert_binary(b, map, errors)?,
         syn::Expr::Call(c) => {
             let name = match &*c.func {
-                syn::Expr::Path(p)
-                    if p.qself.is_none()
-                        && p.path.leading_colon.is_none()
-                        && p.path.segments.len() == 1
-                        && p.path.segments[0].arguments.is_none() =>
-                {
-                    let id = &p.path.segments[0].ident;
-                    Name { text: ident_text(id), loc: map(id.span(), id.span()) }
-                }
-                syn::Expr::Path(_) => {
-                    errors.push(ModelError::new(
-                        loc_of(&c.func, map),
-                        "paths are not allowed in model expressions; call a function by its plain name",
-                    ));
-                    return None;
-                }
-                _ => return bad("only named functions can be called"),
+                syn::Expr::Path(p) => match plain_name(p) {
+                    Ok(id) => Name {
+                        text: ident_text(id),
+                        loc: map(id.span(), id.span()),
+                    },
+                    Err(_) => {
+                        let why = "paths are not allowed in model expressions; call a function \
+                                   by its plain name";
+                        return reject(errors, loc_of(&c.func, map), why);
+                    }
+                },
+                _ => return reject(errors, loc, "only named functions can be called"),
             };
-            let args = convert_args(c.args.iter(), map, errors)?;
-            ExprKind::Call(name, args)
+            ExprKind::Call(name, convert_args(c.args.iter(), map, errors)?)
         }
         syn::Expr::MethodCall(m) => {
             if m.turbofish.is_some() {
-                return bad("generic arguments are not allowed in model expressions");
+                return reject(
+                    errors,
+                    loc,
+                    "generic arguments are not allowed in model expressions",
+                );
             }
             let recv = convert_expr(&m.receiver, map, errors);
             let args = convert_args(m.args.iter(), map, errors);
-            let name = Name { text: ident_text(&m.method), loc: map(m.method.span(), m.method.span()) };
+            let name = Name {
+                text: ident_text(&m.method),
+                loc: map(m.method.span(), m.method.span()),
+            };
             let end = m.paren_token.span.join();
             postfix(recv?, &m.receiver, Link::Method(name, args?, map(end, end)))
         }
@@ -341,31 +297,106 @@ pub fn convert_expr(e: &syn::Expr, map: &SpanMap, errors: &mut Vec<ModelError>) 
             postfix(base?, &i.expr, Link::Index(idx?, map(end, end)))
         }
         syn::Expr::Array(a) => ExprKind::Array(convert_args(a.elems.iter(), map, errors)?),
-        syn::Expr::Macro(_) => return bad("macros are not allowed in model expressions"),
-        syn::Expr::Block(_) | syn::Expr::Unsafe(_) | syn::Expr::Const(_) | syn::Expr::Async(_) => {
-            return bad("blocks are not allowed in model expressions")
-        }
-        syn::Expr::Closure(_) => return bad("closures are not allowed in model expressions"),
-        syn::Expr::Field(_) => {
-            return bad("field access is not supported; index vectors as `v[0]` and matrices as `m[(0, 1)]`")
-        }
-        syn::Expr::Cast(_) => return bad("casts (`as`) are not supported in model expressions"),
-        syn::Expr::Reference(_) => return bad("references (`&`) are not supported in model expressions"),
-        syn::Expr::Tuple(_) => {
-            return bad("tuples are not supported (a pair `(i, j)` is only allowed as a matrix index `m[(i, j)]`)")
-        }
-        syn::Expr::If(_) | syn::Expr::Match(_) => {
-            return bad("conditionals are not supported: model expressions are smooth formulas")
-        }
-        syn::Expr::Assign(_) => return bad("assignments are not allowed in model expressions"),
-        syn::Expr::Range(_) => return bad("ranges are not supported in model expressions"),
-        syn::Expr::Repeat(_) => return bad("repeat arrays `[x; n]` are not supported"),
-        syn::Expr::Struct(_) => return bad("struct literals are not allowed in model expressions"),
-        syn::Expr::Try(_) => return bad("the `?` operator is not allowed in model expressions"),
-        _ => return bad("unsupported expression: model expressions are formulas of numbers, names, \
-                         `+ - * /` and the functions of the model language"),
+        other => return reject(errors, loc, unsupported(other)),
     };
     Some(Expr { kind, loc })
+}
+
+/// Reports `why` at `loc`; no expression.
+fn reject(errors: &mut Vec<ModelError>, loc: Loc, why: &str) -> Option<Expr> {
+    errors.push(ModelError::new(loc, why));
+    None
+}
+
+/// The identifier of a path that is a plain name, or why it is not one.
+fn plain_name(p: &syn::ExprPath) -> Result<&syn::Ident, &'static str> {
+    if p.qself.is_some() || p.path.leading_colon.is_some() || p.path.segments.len() != 1 {
+        return Err("paths are not allowed in model expressions; use a plain name");
+    }
+    let seg = &p.path.segments[0];
+    if !seg.arguments.is_none() {
+        return Err("generic arguments are not allowed in model expressions");
+    }
+    Ok(&seg.ident)
+}
+
+/// A binary expression: one of `+ - * /` (else an error at the operator), its left operand's
+/// chain continued when it has the same precedence level and is not parenthesized.
+fn convert_binary(
+    b: &syn::ExprBinary,
+    map: &SpanMap,
+    errors: &mut Vec<ModelError>,
+) -> Option<ExprKind> {
+    let op = match b.op {
+        syn::BinOp::Add(_) => BinOp::Add,
+        syn::BinOp::Sub(_) => BinOp::Sub,
+        syn::BinOp::Mul(_) => BinOp::Mul,
+        syn::BinOp::Div(_) => BinOp::Div,
+        syn::BinOp::BitXor(_) => {
+            let oloc = loc_of(&b.op, map);
+            errors.push(ModelError::new(
+                oloc,
+                "`^` is not a power (in Rust it is XOR and binds more loosely than `+`); \
+                 write `x.powi(k)` or `powi(x, k)`",
+            ));
+            return None;
+        }
+        ref other => {
+            let oloc = loc_of(other, map);
+            let text = other.to_token_stream().to_string();
+            errors.push(ModelError::new(
+                oloc,
+                format!("unsupported operator `{text}`; model expressions use `+ - * /` only"),
+            ));
+            return None;
+        }
+    };
+    let l = convert_expr(&b.left, map, errors);
+    let r = convert_expr(&b.right, map, errors);
+    let (l, r) = (l?, r?);
+    // A left operand of the same precedence level, not parenthesized, continues its chain.
+    let level = |o: BinOp| matches!(o, BinOp::Add | BinOp::Sub);
+    Some(match l.kind {
+        ExprKind::Chain(first, mut rest)
+            if !matches!(&*b.left, syn::Expr::Paren(_) | syn::Expr::Group(_))
+                && level(rest[0].0) == level(op) =>
+        {
+            rest.push((op, r));
+            ExprKind::Chain(first, rest)
+        }
+        kind => ExprKind::Chain(Box::new(Expr { kind, loc: l.loc }), vec![(op, r)]),
+    })
+}
+
+/// Why an expression outside the language is rejected.
+fn unsupported(e: &syn::Expr) -> &'static str {
+    match e {
+        syn::Expr::Macro(_) => "macros are not allowed in model expressions",
+        syn::Expr::Block(_) | syn::Expr::Unsafe(_) | syn::Expr::Const(_) | syn::Expr::Async(_) => {
+            "blocks are not allowed in model expressions"
+        }
+        syn::Expr::Closure(_) => "closures are not allowed in model expressions",
+        syn::Expr::Field(_) => {
+            "field access is not supported; index vectors as `v[0]` and matrices as `m[(0, 1)]`"
+        }
+        syn::Expr::Cast(_) => "casts (`as`) are not supported in model expressions",
+        syn::Expr::Reference(_) => "references (`&`) are not supported in model expressions",
+        syn::Expr::Tuple(_) => {
+            "tuples are not supported (a pair `(i, j)` is only allowed as a matrix index `m[(i, j)]`)"
+        }
+        syn::Expr::If(_) | syn::Expr::Match(_) => {
+            "conditionals are not supported: model expressions are smooth formulas"
+        }
+        syn::Expr::Assign(_) => "assignments are not allowed in model expressions",
+        syn::Expr::Range(_) => "ranges are not supported in model expressions",
+        syn::Expr::Repeat(_) => "repeat arrays `[x; n]` are not supported",
+        syn::Expr::Struct(_) => "struct literals are not allowed in model expressions",
+        syn::Expr::Try(_) => "the `?` operator is not allowed in model expressions",
+        _ => {
+            "unsupported expression: model expressions are formulas of numbers, names, \
+             `+ - * /` and the functions of the model language"
+        }
+    }
 }
 
 /// `base` followed by `link`: the base's postfix chain continued, unless it was parenthesized.

@@ -404,18 +404,7 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
     };
     model.docs = file.docs.clone();
     if let Some(v) = &file.visibility {
-        model.vis = match v.get_ref().as_str() {
-            "pub" => Visibility::Public,
-            "pub(crate)" => Visibility::Crate,
-            "private" => Visibility::Private,
-            other => {
-                errors.push(ModelError::new(
-                    file_loc(&v.span()),
-                    format!("unknown visibility `{other}`; expected \"pub\", \"pub(crate)\" or \"private\""),
-                ));
-                Visibility::Public
-            }
-        };
+        model.vis = visibility(v, &mut errors);
     }
     model.name = file
         .name
@@ -427,12 +416,48 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
         .map(|n| (i128::from(*n.get_ref()), file_loc(&n.span())));
     model.coords = file.coords.as_ref().map(|c| coords(src, c, &mut errors));
     parse_declarations(src, &file, &mut model, &mut errors);
+    parse_tables(src, &file, &mut model, &mut errors);
+    parse_dynamics(src, &file, &mut model, &mut errors);
+    if file.name.is_none() {
+        errors.push(ModelError::new(
+            Loc::File(0, 0),
+            "missing key `name` (the Rust type name)",
+        ));
+    }
+    (Some(model), errors)
+}
+
+/// The `visibility` key: `"pub"`, `"pub(crate)"` or `"private"`.
+fn visibility(v: &Spanned<String>, errors: &mut Vec<ModelError>) -> Visibility {
+    match v.get_ref().as_str() {
+        "pub" => Visibility::Public,
+        "pub(crate)" => Visibility::Crate,
+        "private" => Visibility::Private,
+        other => {
+            errors.push(ModelError::new(
+                file_loc(&v.span()),
+                format!(
+                    "unknown visibility `{other}`; expected \"pub\", \"pub(crate)\" or \"private\""
+                ),
+            ));
+            Visibility::Public
+        }
+    }
+}
+
+/// The `[params]`, `[inputs]` and `[let]` tables, in document order.
+fn parse_tables(
+    src: &str,
+    file: &FileModel,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+) {
     for (table, target) in [
         (&file.params, &mut model.params),
         (&file.inputs, &mut model.inputs),
     ] {
         for (k, v) in &table.0 {
-            let Some(name) = parse_name(src, k, "declaration", &mut errors) else {
+            let Some(name) = parse_name(src, k, "declaration", errors) else {
                 continue;
             };
             let shape = parse_shape(v.get_ref());
@@ -447,51 +472,50 @@ pub fn parse_file(src: &str) -> (Option<ModelSource>, Vec<ModelError>) {
         }
     }
     for (k, v) in &file.lets.0 {
-        let name = parse_name(src, k, "`let`", &mut errors);
-        let e = parse_expr(src, v, &mut errors);
+        let name = parse_name(src, k, "`let`", errors);
+        let e = parse_expr(src, v, errors);
         match (name, e) {
             (Some(name), Some(e)) => model.lets.push((name, e)),
             _ => model.failed.push(k.get_ref().clone()),
         }
     }
-    match &file.dynamics {
-        None => {
-            errors.push(ModelError::new(
-                Loc::File(0, 0),
-                "missing table `[dynamics]` (with `kinetic_energy` or `mass_matrix`, and `forces`)",
-            ));
-            model
-                .failed
-                .extend(["mass_matrix".to_string(), "forces".to_string()]);
-        }
-        Some(d) => {
-            model.loc = file_loc(&d.span());
-            let d = d.get_ref();
-            for (key, value, slot) in [
-                (
-                    "kinetic_energy",
-                    &d.kinetic_energy,
-                    &mut model.kinetic_energy,
-                ),
-                ("mass_matrix", &d.mass_matrix, &mut model.mass_matrix),
-                ("gyroscopic", &d.gyroscopic, &mut model.gyroscopic),
-                ("t0", &d.t0, &mut model.t0),
-                ("forces", &d.forces, &mut model.forces),
-            ] {
-                if let Some(s) = value {
-                    *slot = parse_expr(src, s, &mut errors);
-                    if slot.is_none() {
-                        model.failed.push(key.to_string());
-                    }
-                }
+}
+
+/// The `[dynamics]` table: T, or J, K and T0, and f.
+fn parse_dynamics(
+    src: &str,
+    file: &FileModel,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+) {
+    let Some(d) = &file.dynamics else {
+        errors.push(ModelError::new(
+            Loc::File(0, 0),
+            "missing table `[dynamics]` (with `kinetic_energy` or `mass_matrix`, and `forces`)",
+        ));
+        model
+            .failed
+            .extend(["mass_matrix".to_string(), "forces".to_string()]);
+        return;
+    };
+    model.loc = file_loc(&d.span());
+    let d = d.get_ref();
+    for (key, value, slot) in [
+        (
+            "kinetic_energy",
+            &d.kinetic_energy,
+            &mut model.kinetic_energy,
+        ),
+        ("mass_matrix", &d.mass_matrix, &mut model.mass_matrix),
+        ("gyroscopic", &d.gyroscopic, &mut model.gyroscopic),
+        ("t0", &d.t0, &mut model.t0),
+        ("forces", &d.forces, &mut model.forces),
+    ] {
+        if let Some(s) = value {
+            *slot = parse_expr(src, s, errors);
+            if slot.is_none() {
+                model.failed.push(key.to_string());
             }
         }
     }
-    if file.name.is_none() {
-        errors.push(ModelError::new(
-            Loc::File(0, 0),
-            "missing key `name` (the Rust type name)",
-        ));
-    }
-    (Some(model), errors)
 }

@@ -12,7 +12,8 @@ use crate::expr::{Graph, Id, Node, Symbol, SymbolKind};
 use crate::linalg::Matrix;
 
 use super::ast::{BinOp, Expr, ExprKind, Link, ModelSource, Name};
-use super::error::{Loc, ModelError};
+use super::builtins::{self, Arity, Builtin, Op};
+use super::error::{line_col, Loc, ModelError};
 use super::symbolic::{Decl, SymbolicModel};
 
 /// Largest N accepted (M = 45 coordinates).
@@ -26,6 +27,9 @@ const PRIMITIVES: &[&str] = &[
 
 /// Names that cannot be declared (`t` is time, `pi` is π).
 pub const RESERVED: &[&str] = &["t", "pi"];
+
+/// The message for a `block` argument that is not rows of blocks.
+const BLOCK_SHAPE: &str = "`block` takes rows of blocks: `block([[a, b], [c, d]])`";
 
 /// What a value depends on (first use of each kind, for error messages).
 #[derive(Clone, Copy, Debug, Default)]
@@ -106,9 +110,48 @@ struct Recv {
     loc: Loc,
 }
 
+/// The lowered value arguments of a call (the receiver first), for the checks of its function.
+struct Args<'a> {
+    /// The function's name.
+    f: &'static str,
+    /// The whole call.
+    eloc: Loc,
+    /// The arguments.
+    vals: &'a [Val],
+    /// Their locations.
+    locs: &'a [Loc],
+}
+
+/// The lowered outputs of a model (`None` where missing or wrong, already reported).
+struct Outputs {
+    /// T(q, q̇), when given as `kinetic_energy`.
+    energy: Option<Id>,
+    /// J(q), M × M.
+    j: Option<Matrix>,
+    /// K(q), M × 1.
+    k: Option<Matrix>,
+    /// T0(q), 1 × 1.
+    t0: Option<Matrix>,
+    /// f, M × 1.
+    f: Option<Matrix>,
+}
+
+/// What the model's type is besides its equations.
+struct Header {
+    name: String,
+    n: usize,
+    m: usize,
+    angles: Vec<usize>,
+    mrp_blocks: Vec<[usize; 3]>,
+}
+
 struct Lowerer<'s> {
     g: Graph,
     src: &'s ModelSource,
+    /// The model file's text, for the positions named in messages (`None` for the macro).
+    text: Option<&'s str>,
+    /// The `let` being lowered (index into `src.lets`), `None` outside the `let`s.
+    current_let: Option<usize>,
     errors: Vec<ModelError>,
     env: HashMap<String, (Binding, Loc)>,
     params: Vec<Decl>,
@@ -118,52 +161,20 @@ struct Lowerer<'s> {
     t: Id,
 }
 
-const SCALAR_FUNCS: &[&str] = &[
-    "sqrt", "sin", "cos", "tan", "asin", "acos", "atan", "sinh", "cosh", "tanh", "exp", "ln",
-];
-
-const ALL_FUNCS: &[&str] = &[
-    "vec3",
-    "vec",
-    "eye3",
-    "eye",
-    "zeros",
-    "diag",
-    "block",
-    "concat",
-    "dot",
-    "cross",
-    "skew",
-    "outer",
-    "transpose",
-    "norm",
-    "trace",
-    "det",
-    "inv",
-    "atan2",
-    "powi",
-    "der",
-    "sqrt",
-    "sin",
-    "cos",
-    "tan",
-    "asin",
-    "acos",
-    "atan",
-    "sinh",
-    "cosh",
-    "tanh",
-    "exp",
-    "ln",
-];
-
-/// Lower a model, collecting every error (after the front end's own errors `prior`).
-pub fn lower(src: &ModelSource, prior: Vec<ModelError>) -> Result<SymbolicModel, Vec<ModelError>> {
+/// Lower a model, collecting every error (after the front end's own errors `prior`); `text` is
+/// the model file's text (`None` for the macro), which positions in messages refer to.
+pub fn lower(
+    src: &ModelSource,
+    prior: Vec<ModelError>,
+    text: Option<&str>,
+) -> Result<SymbolicModel, Vec<ModelError>> {
     let mut g = Graph::new();
     let t = g.sym(SymbolKind::Time, "t", 0);
     let mut lw = Lowerer {
         g,
         src,
+        text,
+        current_let: None,
         errors: prior,
         env: HashMap::new(),
         params: Vec::new(),
@@ -266,8 +277,38 @@ impl Lowerer<'_> {
     }
 
     fn run(&mut self) -> Option<SymbolicModel> {
+        let name = self.model_name();
+        let m = self.coordinates();
+        let (angles, mrp_blocks) = super::decl::resolve(self.src, &mut self.errors);
+        let n = self.dimension(m);
+        let mp = n.map_or(m, tri);
+        self.q = (0..mp)
+            .map(|i| self.g.sym(SymbolKind::Coord, "q", i as u32))
+            .collect();
+        self.qdot = (0..mp)
+            .map(|i| self.g.sym(SymbolKind::Velocity, "qd", i as u32))
+            .collect();
+        self.declarations();
+        self.lets();
+        let mut out = self.outputs(m);
+        if !self.errors.is_empty() {
+            return None;
+        }
+        let (name, n, j, f) = (name?, n?, out.j.take()?, out.f.take()?);
+        let header = Header {
+            name,
+            n,
+            m,
+            angles,
+            mrp_blocks,
+        };
+        Some(self.assemble(header, j, f, out))
+    }
+
+    /// The type name (checked), `None` when missing.
+    fn model_name(&mut self) -> Option<String> {
         let src = self.src;
-        let name = match &src.name {
+        match &src.name {
             Some(n) => {
                 if n.text.starts_with("r#") || n.text == "_" {
                     self.err(n.loc, "the model type needs a plain identifier as its name");
@@ -288,89 +329,89 @@ impl Lowerer<'_> {
                 }
                 None
             }
-        };
-        // Coordinates.
-        let mut m = 0;
+        }
+    }
+
+    /// Declares the coordinates; returns M (0 when they are missing or empty).
+    fn coordinates(&mut self) -> usize {
+        let src = self.src;
         match &src.coords {
-            None if src.failed.iter().any(|f| f == "coords") => {}
-            None => self.err(
-                src.loc,
-                "missing `coords: [...]` (the generalized coordinates)",
-            ),
-            Some((names, loc)) if names.is_empty() => self.err(
-                *loc,
-                "`coords` is empty: a model needs at least one coordinate",
-            ),
+            None if src.failed.iter().any(|f| f == "coords") => 0,
+            None => {
+                self.err(
+                    src.loc,
+                    "missing `coords: [...]` (the generalized coordinates)",
+                );
+                0
+            }
+            Some((names, loc)) if names.is_empty() => {
+                self.err(
+                    *loc,
+                    "`coords` is empty: a model needs at least one coordinate",
+                );
+                0
+            }
             Some((names, _)) => {
-                m = names.len();
                 for (i, c) in names.iter().enumerate() {
                     self.declare(c, "coordinate", Binding::Coord(i));
                 }
+                names.len()
             }
         }
-        let (angles, mrp_blocks) = super::decl::resolve(src, &mut self.errors);
-        // N.
-        let n = match src.n {
-            Some((v, loc)) => {
-                if v < 2 {
-                    self.err(loc, format!("`n` must be at least 2, found {v}"));
-                    None
-                } else if v > MAX_N as i128 {
-                    self.err(loc, format!("`n` = {v} is too large (at most {MAX_N})"));
-                    None
-                } else if m > 0 && tri(v as usize) < m {
-                    let need = (2..=MAX_N).find(|&k| tri(k) >= m);
-                    let hint = need.map_or(String::new(), |k| {
-                        format!("; the smallest N for M = {m} is {k}")
-                    });
-                    self.err(
-                        loc,
-                        format!(
-                            "N = {v} is too small: N(N−1)/2 = {} < M = {m} coordinates{hint}",
-                            tri(v as usize)
-                        ),
-                    );
-                    None
-                } else {
-                    Some(v as usize)
-                }
+    }
+
+    /// N: the declared `n` (checked against M) or the smallest with N(N−1)/2 ≥ M.
+    fn dimension(&mut self, m: usize) -> Option<usize> {
+        let src = self.src;
+        let smallest = (2..=MAX_N).find(|&k| tri(k) >= m);
+        let Some((v, loc)) = src.n else {
+            if m == 0 {
+                return None;
             }
-            None if m > 0 => match (2..=MAX_N).find(|&k| tri(k) >= m) {
-                Some(k) => Some(k),
-                None => {
-                    let loc = src.coords.as_ref().map_or(src.loc, |c| c.1);
-                    self.err(
-                        loc,
-                        format!(
-                            "too many coordinates: {m} > {} (N at most {MAX_N})",
-                            tri(MAX_N)
-                        ),
-                    );
-                    None
-                }
-            },
-            None => None,
+            if smallest.is_none() {
+                let loc = src.coords.as_ref().map_or(src.loc, |c| c.1);
+                self.err(
+                    loc,
+                    format!(
+                        "too many coordinates: {m} > {} (N at most {MAX_N})",
+                        tri(MAX_N)
+                    ),
+                );
+            }
+            return smallest;
         };
-        let mp = n.map_or(m, tri);
-        self.q = (0..mp)
-            .map(|i| self.g.sym(SymbolKind::Coord, "q", i as u32))
-            .collect();
-        self.qdot = (0..mp)
-            .map(|i| self.g.sym(SymbolKind::Velocity, "qd", i as u32))
-            .collect();
-        // Parameters and inputs.
+        if v < 2 {
+            self.err(loc, format!("`n` must be at least 2, found {v}"));
+            None
+        } else if v > MAX_N as i128 {
+            self.err(loc, format!("`n` = {v} is too large (at most {MAX_N})"));
+            None
+        } else if m > 0 && tri(v as usize) < m {
+            let hint = smallest.map_or(String::new(), |k| {
+                format!("; the smallest N for M = {m} is {k}")
+            });
+            self.err(
+                loc,
+                format!(
+                    "N = {v} is too small: N(N−1)/2 = {} < M = {m} coordinates{hint}",
+                    tri(v as usize)
+                ),
+            );
+            None
+        } else {
+            Some(v as usize)
+        }
+    }
+
+    /// Declares the parameters and inputs, in order.
+    fn declarations(&mut self) {
+        let src = self.src;
         for (is_param, list) in [(true, &src.params), (false, &src.inputs)] {
             for d in list {
-                let what = if is_param { "parameter" } else { "input" };
-                let idx = if is_param {
-                    self.params.len()
+                let (what, b) = if is_param {
+                    ("parameter", Binding::Param(self.params.len(), d.symmetric))
                 } else {
-                    self.inputs.len()
-                };
-                let b = if is_param {
-                    Binding::Param(idx, d.symmetric)
-                } else {
-                    Binding::Input(idx, d.symmetric)
+                    ("input", Binding::Input(self.inputs.len(), d.symmetric))
                 };
                 let before = self.env.len();
                 self.declare(&d.name, what, b);
@@ -392,15 +433,20 @@ impl Lowerer<'_> {
                 }
             }
         }
-        // `let` bindings, in order. Names whose definition failed to parse are poisoned up front
-        // (marked by an unknown location) so that their uses are not reported again.
+    }
+
+    /// Lowers the `let` bindings, in order. Names whose definition failed to parse are poisoned
+    /// up front (marked by an unknown location) so that their uses are not reported again.
+    fn lets(&mut self) {
+        let src = self.src;
         for name in &src.failed {
             if !self.env.contains_key(name) {
                 self.env
                     .insert(name.clone(), (Binding::Poisoned, Loc::Unknown));
             }
         }
-        for (name, e) in &src.lets {
+        for (i, (name, e)) in src.lets.iter().enumerate() {
+            self.current_let = Some(i);
             let v = self.expr(e);
             if matches!(
                 self.env.get(&name.text),
@@ -411,48 +457,14 @@ impl Lowerer<'_> {
             let b = v.map_or(Binding::Poisoned, Binding::Let);
             self.declare(name, "`let`", b);
         }
-        // Outputs. The kinetic energy is given either as T(q, q̇) or as J, K and T0.
+        self.current_let = None;
+    }
+
+    /// The outputs: T, or J, K and T0 (J, K and T0 derived from T when it is given), and f.
+    fn outputs(&mut self, m: usize) -> Outputs {
+        let src = self.src;
         let missing = |k: &str| !src.failed.iter().any(|f| f == k);
-        let energy = src
-            .kinetic_energy
-            .as_ref()
-            .and_then(|e| self.output(e, "kinetic_energy", 1, 1, Output::Energy))
-            .map(|v| v.at(0));
-        if let Some(e) = &src.kinetic_energy {
-            for (key, given) in [
-                ("mass_matrix", src.mass_matrix.as_ref()),
-                ("gyroscopic", src.gyroscopic.as_ref()),
-                ("t0", src.t0.as_ref()),
-            ] {
-                if let Some(other) = given {
-                    self.err(
-                        other.loc,
-                        format!(
-                            "`{key}` given together with `kinetic_energy`: give either T(q, q̇) as \
-                             `kinetic_energy`, or J, K and T0 as `mass_matrix`, `gyroscopic`, `t0`"
-                        ),
-                    );
-                }
-            }
-            if let Some(t) = energy {
-                if let Err(l) = velocity_degree(&self.g, t) {
-                    let what = match l {
-                        NotQuadratic::Degree(d) => format!("it has terms of degree {d}"),
-                        NotQuadratic::Function => {
-                            "a velocity appears inside a function, a division or a negative power"
-                                .to_string()
-                        }
-                    };
-                    self.err(
-                        e.loc,
-                        format!(
-                            "`kinetic_energy` must be a polynomial of degree at most 2 in the \
-                             velocities (T = ½ q̇ᵀJ(q)q̇ + q̇ᵀK(q) + T0(q)), but {what}"
-                        ),
-                    );
-                }
-            }
-        }
+        let energy = self.energy();
         let j = match &src.mass_matrix {
             Some(e) => self.output(e, "mass_matrix", m, m, Output::Configuration),
             None if src.kinetic_energy.is_some() => None,
@@ -501,15 +513,68 @@ impl Lowerer<'_> {
         let j = j
             .filter(|j| j.rows() == j.cols())
             .and_then(|j| self.symmetric(j, jloc));
-        if !self.errors.is_empty() {
-            return None;
+        Outputs {
+            energy,
+            j,
+            k,
+            t0,
+            f,
         }
-        let (name, n, j, f) = (name?, n?, j?, f?);
+    }
+
+    /// The kinetic energy T(q, q̇), if given: a scalar, quadratic in the velocities, and not
+    /// given together with J, K or T0.
+    fn energy(&mut self) -> Option<Id> {
+        let src = self.src;
+        let e = src.kinetic_energy.as_ref()?;
+        let energy = self
+            .output(e, "kinetic_energy", 1, 1, Output::Energy)
+            .map(|v| v.at(0));
+        for (key, given) in [
+            ("mass_matrix", src.mass_matrix.as_ref()),
+            ("gyroscopic", src.gyroscopic.as_ref()),
+            ("t0", src.t0.as_ref()),
+        ] {
+            if let Some(other) = given {
+                self.err(
+                    other.loc,
+                    format!(
+                        "`{key}` given together with `kinetic_energy`: give either T(q, q̇) as \
+                         `kinetic_energy`, or J, K and T0 as `mass_matrix`, `gyroscopic`, `t0`"
+                    ),
+                );
+            }
+        }
+        if let Some(Err(l)) = energy.map(|t| velocity_degree(&self.g, t)) {
+            let what = match l {
+                NotQuadratic::Degree(d) => format!("it has terms of degree {d}"),
+                NotQuadratic::Function => {
+                    "a velocity appears inside a function, a division or a negative power"
+                        .to_string()
+                }
+            };
+            self.err(
+                e.loc,
+                format!(
+                    "`kinetic_energy` must be a polynomial of degree at most 2 in the \
+                     velocities (T = ½ q̇ᵀJ(q)q̇ + q̇ᵀK(q) + T0(q)), but {what}"
+                ),
+            );
+        }
+        energy
+    }
+
+    /// The lowered model: defaults for K and T0, the fictitious coordinates padded in, the docs
+    /// and notes.
+    fn assemble(&mut self, h: Header, j: Matrix, f: Matrix, out: Outputs) -> SymbolicModel {
+        let src = self.src;
+        let (m, n) = (h.m, h.n);
+        let mp = tri(n);
         let g = &mut self.g;
-        let k = k.unwrap_or_else(|| Matrix::zeros(g, m, 1));
-        let t0 = t0.map_or_else(|| g.zero(), |v| v.at(0));
+        let k = out.k.unwrap_or_else(|| Matrix::zeros(g, m, 1));
+        let t0 = out.t0.map_or_else(|| g.zero(), |v| v.at(0));
         // The fictitious coordinates have unit mass: ½ q̇ᵢ² each in T.
-        let energy = energy.map(|t| {
+        let energy = out.energy.map(|t| {
             let mut terms = vec![(t, 1.0)];
             for &qd in &self.qdot[m..mp] {
                 let sq = g.powi(qd, 2);
@@ -517,23 +582,7 @@ impl Lowerer<'_> {
             }
             g.linear_combination(0.0, &terms)
         });
-        // Padding with fictitious coordinates (see `symbolic` module docs).
-        let (j, k, f) = if mp > m {
-            let (z, o) = (g.zero(), g.one());
-            let jp = Matrix::from_fn(mp, mp, |r, c| {
-                if r < m && c < m {
-                    j.get(r, c)
-                } else if r == c {
-                    o
-                } else {
-                    z
-                }
-            });
-            let pad = |v: &Matrix| Matrix::from_fn(mp, 1, |r, _| if r < m { v.at(r) } else { z });
-            (jp, pad(&k), pad(&f))
-        } else {
-            (j, k, f)
-        };
+        let (j, k, f) = pad(g, m, mp, j, k, f);
         let mut docs = model_docs(src);
         let mut notes = Vec::new();
         if mp > m {
@@ -544,8 +593,8 @@ impl Lowerer<'_> {
             docs.push(note.clone());
             notes.push(note);
         }
-        Some(SymbolicModel {
-            name,
+        SymbolicModel {
+            name: h.name,
             vis: src.vis,
             docs,
             m,
@@ -567,9 +616,9 @@ impl Lowerer<'_> {
             energy,
             f,
             notes,
-            angles,
-            mrp_blocks,
-        })
+            angles: h.angles,
+            mrp_blocks: h.mrp_blocks,
+        }
     }
 
     /// Lower an output item, checking its shape and dependencies.
@@ -719,23 +768,16 @@ impl Lowerer<'_> {
     /// A postfix chain, left to right. As in the nested form `((base.f()).g())`, an unsupported
     /// method hides everything before it (only links after the last such one are checked).
     fn postfix(&mut self, base: &Expr, links: &[Link]) -> Option<Val> {
-        let target = |l: &Link| match l {
-            Link::Method(f, ..) => method_target(&f.text),
-            Link::Index(..) => Some(""),
+        let supported = |l: &Link| match l {
+            Link::Method(f, ..) => builtins::method(&f.text).is_some(),
+            Link::Index(..) => true,
         };
-        let bad = links.iter().rposition(|l| target(l).is_none());
+        let bad = links.iter().rposition(|l| !supported(l));
         let (mut cur, from) = match bad {
             Some(i) => {
                 if let Link::Method(f, ..) = &links[i] {
-                    let name = match f.text.as_str() {
-                        "t" => "transpose",
-                        "inverse" => "inv",
-                        other => other,
-                    };
-                    self.err(
-                        f.loc,
-                        format!("unsupported method `.{}()`{}", f.text, hint(name)),
-                    );
+                    let hint = builtins::hint(builtins::method_alias(&f.text));
+                    self.err(f.loc, format!("unsupported method `.{}()`{hint}", f.text));
                 }
                 (None, i + 1)
             }
@@ -758,7 +800,7 @@ impl Lowerer<'_> {
                         val: cur,
                         loc: prev,
                     };
-                    let name = method_target(&f.text).unwrap_or_default();
+                    let name = builtins::method(&f.text).map_or("", |b| b.name);
                     self.call(name, f.loc, args, Some(recv), loc)
                 }
             };
@@ -782,26 +824,7 @@ impl Lowerer<'_> {
             return Some(self.num(std::f64::consts::PI));
         }
         let Some((b, _)) = self.env.get(n).cloned() else {
-            let hint = if ALL_FUNCS.contains(&n) {
-                format!("; `{n}` is a function: call it as `{n}(...)`")
-            } else {
-                String::new()
-            };
-            // After a declaration list failed to parse, an unknown name is likely one of its.
-            let cascade = self
-                .src
-                .failed
-                .iter()
-                .any(|f| f == "params" || f == "inputs");
-            if !cascade {
-                let hint = if hint.is_empty() {
-                    closest(n, self.env.keys().map(String::as_str))
-                        .map_or(String::new(), |c| format!("; did you mean `{c}`?"))
-                } else {
-                    hint
-                };
-                self.err(loc, format!("unknown name `{n}`{hint}"));
-            }
+            self.unknown_name(n, loc);
             return None;
         };
         match b {
@@ -849,6 +872,50 @@ impl Lowerer<'_> {
                 ..v
             }),
             Binding::Poisoned => None,
+        }
+    }
+
+    /// Reports the unknown name `n` at `loc`, saying why when it is a `let` defined later (or the
+    /// one being defined) or a function, or suggesting a close name.
+    fn unknown_name(&mut self, n: &str, loc: Loc) {
+        // After a declaration list failed to parse, an unknown name is likely one of its.
+        let src = self.src;
+        if src.failed.iter().any(|f| f == "params" || f == "inputs") {
+            return;
+        }
+        let rule = "a `let` can only use the names defined before it";
+        let later = self.current_let.and_then(|cur| {
+            (cur..src.lets.len())
+                .find(|&i| src.lets[i].0.text == n)
+                .map(|i| (i == cur, src.lets[i].0.loc))
+        });
+        let why = match later {
+            Some((true, _)) => format!(": it is the `let` being defined; {rule}"),
+            Some((false, at)) => match self.position(at) {
+                Some(p) => format!(": it is a `let` defined later, at {p}; {rule}"),
+                None => format!(": it is a `let` defined later; {rule}"),
+            },
+            None if builtins::lookup(n).is_some() => {
+                format!("; `{n}` is a function: call it as `{n}(...)`")
+            }
+            None => closest(n, self.env.keys().map(String::as_str))
+                .map_or(String::new(), |c| format!("; did you mean `{c}`?")),
+        };
+        self.err(loc, format!("unknown name `{n}`{why}"));
+    }
+
+    /// `line:column` of a location (1-based, as compilers print them), when known.
+    fn position(&self, loc: Loc) -> Option<String> {
+        match loc {
+            Loc::Tokens(a, _) => {
+                let s = a.start();
+                (s.line > 0).then(|| format!("{}:{}", s.line, s.column + 1))
+            }
+            Loc::File(start, _) => self.text.map(|t| {
+                let lc = line_col(t, start);
+                format!("{}:{}", lc.line, lc.column)
+            }),
+            Loc::Unknown => None,
         }
     }
 
@@ -937,14 +1004,19 @@ impl Lowerer<'_> {
             }
         }
         let (r, c) = (v.m.rows(), v.m.cols());
+        // A scalar is a `Vec1` and a `Mat1` too: `x[0]` and `x[(0, 0)]` are `x`.
         let id = match ix.as_slice() {
-            [k] if c == 1 && r > 1 => {
+            [k] if c == 1 => {
                 if *k >= r {
+                    let what = if r == 1 {
+                        "a scalar or Vec1".to_string()
+                    } else {
+                        shape_of(&v)
+                    };
                     self.err(
                         idx[0].loc,
                         format!(
-                            "index {k} is out of range for {} (0-based, at most {})",
-                            shape_of(&v),
+                            "index {k} is out of range for {what} (0-based, at most {})",
                             r - 1
                         ),
                     );
@@ -953,18 +1025,16 @@ impl Lowerer<'_> {
                 v.m.at(*k)
             }
             [_] => {
-                let msg = if r == 1 && c == 1 {
-                    "cannot index a scalar".to_string()
-                } else {
+                self.err(
+                    eloc,
                     format!(
                         "index a matrix with a pair: `m[(i, j)]` ({} is not a vector)",
                         shape_of(&v)
-                    )
-                };
-                self.err(eloc, msg);
+                    ),
+                );
                 return None;
             }
-            [i, j] if !(r == 1 && c == 1) => {
+            [i, j] => {
                 if *i >= r || *j >= c {
                     self.err(
                         eloc,
@@ -978,12 +1048,10 @@ impl Lowerer<'_> {
                 v.m.get(*i, *j)
             }
             _ => {
-                let msg = if r == 1 && c == 1 {
-                    "cannot index a scalar"
-                } else {
-                    "use one index for a vector (`v[i]`) or a pair for a matrix (`m[(i, j)]`)"
-                };
-                self.err(eloc, msg);
+                self.err(
+                    eloc,
+                    "use one index for a vector (`v[i]`) or a pair for a matrix (`m[(i, j)]`)",
+                );
                 return None;
             }
         };
@@ -1031,25 +1099,28 @@ impl Lowerer<'_> {
         Some(v as usize)
     }
 
-    fn arity(&mut self, f: &str, floc: Loc, got: usize, want: &[usize], method: bool) -> bool {
-        if want.contains(&got) {
-            return true;
-        }
-        let w: Vec<String> = want.iter().map(|w| w.to_string()).collect();
-        let (got, w) = if method {
-            (
-                got - 1,
-                want.iter().map(|w| (w - 1).to_string()).collect::<Vec<_>>(),
-            )
-        } else {
-            (got, w)
+    /// Whether `got` arguments suit the built-in `b` (a method's receiver counted in `got`, but
+    /// not in the message); reports the mismatch at `floc`.
+    fn arity(&mut self, b: &Builtin, floc: Loc, got: usize, method: bool) -> bool {
+        let f = b.name;
+        let want = match b.arity {
+            Arity::Exactly(want) if want.contains(&got) => return true,
+            Arity::Exactly(want) => want,
+            Arity::AtLeastOne(_) if got > 0 => return true,
+            Arity::AtLeastOne(noun) => {
+                self.err(floc, format!("`{f}` needs at least one {noun}"));
+                return false;
+            }
         };
+        let skip = usize::from(method);
+        let w: Vec<String> = want.iter().map(|w| (w - skip).to_string()).collect();
         let plural = if w.len() == 1 && w[0] == "1" { "" } else { "s" };
         self.err(
             floc,
             format!(
-                "`{f}` takes {} argument{plural}, found {got}",
-                w.join(" or ")
+                "`{f}` takes {} argument{plural}, found {}",
+                w.join(" or "),
+                got - skip
             ),
         );
         false
@@ -1065,6 +1136,15 @@ impl Lowerer<'_> {
         recv: Option<Recv>,
         eloc: Loc,
     ) -> Option<Val> {
+        let Some(b) = builtins::lookup(f) else {
+            let h = match builtins::hint(f) {
+                "" => closest(f, builtins::names())
+                    .map_or(String::new(), |c| format!("; did you mean `{c}`?")),
+                h => h.to_string(),
+            };
+            self.err(floc, format!("unknown function `{f}`{h}"));
+            return None;
+        };
         let method = recv.is_some();
         let n = args.len() + usize::from(method);
         // The location of every argument, the receiver first.
@@ -1074,84 +1154,92 @@ impl Lowerer<'_> {
             .into_iter()
             .chain(args.iter().map(|a| a.loc))
             .collect();
-        // Functions whose arguments are not (all) values.
-        match f {
-            "eye3" => {
-                if !self.arity(f, floc, n, &[0], method) {
-                    return None;
-                }
-                let m = Matrix::identity(&mut self.g, 3);
-                return Some(Val::new(m, Deps::default()));
+        if !b.op.takes_values() {
+            if !self.arity(b, floc, n, method) {
+                return None;
             }
-            "eye" => {
-                if !self.arity(f, floc, n, &[1], method) {
-                    return None;
-                }
-                let k = self.dim_arg(&args[0], f)?;
-                let m = Matrix::identity(&mut self.g, k);
-                return Some(Val::new(m, Deps::default()));
-            }
-            "zeros" => {
-                if !self.arity(f, floc, n, &[1, 2], method) {
-                    return None;
-                }
-                let r = self.dim_arg(&args[0], f);
-                let c = if n == 2 {
-                    self.dim_arg(&args[1], f)
-                } else {
-                    Some(1)
-                };
-                let m = Matrix::zeros(&mut self.g, r?, c?);
-                return Some(Val::new(m, Deps::default()));
-            }
-            "powi" => {
-                if !self.arity(f, floc, n, &[2], method) {
-                    return None;
-                }
-                let x = match recv {
-                    Some(r) => r.val,
-                    None => self.expr(&args[0]),
-                };
-                let k = self.int_arg(&args[usize::from(!method)], "the exponent of `powi`");
-                let (x, k) = (x?, k?);
-                let Ok(k) = i32::try_from(k) else {
-                    self.err(locs[1], format!("the exponent {k} of `powi` overflows i32"));
-                    return None;
-                };
-                if !x.is_scalar() {
-                    self.err(
-                        locs[0],
-                        format!("`powi` needs a scalar, found {}", shape_of(&x)),
-                    );
-                    return None;
-                }
-                if k < 0 && self.g.is_zero(x.scalar()) {
-                    self.err(eloc, "division by zero");
-                    return None;
-                }
-                let id = self.g.powi(x.scalar(), k);
-                return Some(self.scalar(id, x.deps));
-            }
-            "block" => return self.block(floc, args, eloc, method),
-            "der" => {
-                if !self.arity(f, floc, n, &[1], method) {
-                    return None;
-                }
-                return self.der(&args[0], eloc);
-            }
-            _ => {}
+            return self.special(b.op, args, recv, &locs, eloc);
         }
-        if !ALL_FUNCS.contains(&f) {
-            let h = match hint(f) {
-                "" => closest(f, ALL_FUNCS.iter().copied())
-                    .map_or(String::new(), |c| format!("; did you mean `{c}`?")),
-                h => h.to_string(),
-            };
-            self.err(floc, format!("unknown function `{f}`{h}"));
+        let vals = self.values(recv, args)?;
+        if !self.arity(b, floc, n, method) {
             return None;
         }
-        // Value arguments.
-        let mut vals = Vec::with_capacity(n);
+        let deps = vals.iter().fold(Deps::default(), |d, v| d.merge(v.deps));
+        let a = Args {
+            f: b.name,
+            eloc,
+            vals: &vals,
+            locs: &locs,
+        };
+        let m = self.apply(b.op, &a)?;
+        Some(Val::new(m, deps))
+    }
+
+    /// A built-in whose arguments are not all values (sizes, an integer exponent, rows of
+    /// blocks, an expression to differentiate), its argument count checked.
+    fn special(
+        &mut self,
+        op: Op,
+        args: &[Expr],
+        recv: Option<Recv>,
+        locs: &[Loc],
+        eloc: Loc,
+    ) -> Option<Val> {
+        let m = match op {
+            Op::Eye3 => Matrix::identity(&mut self.g, 3),
+            Op::Eye => {
+                let k = self.dim_arg(&args[0], "eye")?;
+                Matrix::identity(&mut self.g, k)
+            }
+            Op::Zeros => {
+                let r = self.dim_arg(&args[0], "zeros");
+                let c = match args.get(1) {
+                    Some(a) => self.dim_arg(a, "zeros"),
+                    None => Some(1),
+                };
+                Matrix::zeros(&mut self.g, r?, c?)
+            }
+            Op::Powi => return self.powi(args, recv, locs, eloc),
+            Op::Block => return self.block(&args[0], eloc),
+            Op::Der => return self.der(&args[0], eloc),
+            // The value functions are lowered by `apply`.
+            _ => return None,
+        };
+        Some(Val::new(m, Deps::default()))
+    }
+
+    /// `powi(x, k)` / `x.powi(k)`: `k` an integer literal that fits an i32, `x` a scalar.
+    fn powi(&mut self, args: &[Expr], recv: Option<Recv>, locs: &[Loc], eloc: Loc) -> Option<Val> {
+        let method = recv.is_some();
+        let x = match recv {
+            Some(r) => r.val,
+            None => self.expr(&args[0]),
+        };
+        let k = self.int_arg(&args[usize::from(!method)], "the exponent of `powi`");
+        let (x, k) = (x?, k?);
+        let Ok(k) = i32::try_from(k) else {
+            self.err(locs[1], format!("the exponent {k} of `powi` overflows i32"));
+            return None;
+        };
+        if !x.is_scalar() {
+            self.err(
+                locs[0],
+                format!("`powi` needs a scalar, found {}", shape_of(&x)),
+            );
+            return None;
+        }
+        if k < 0 && self.g.is_zero(x.scalar()) {
+            self.err(eloc, "division by zero");
+            return None;
+        }
+        let id = self.g.powi(x.scalar(), k);
+        Some(self.scalar(id, x.deps))
+    }
+
+    /// The value arguments of a call, the receiver first; `None` when any failed (each one
+    /// reported).
+    fn values(&mut self, recv: Option<Recv>, args: &[Expr]) -> Option<Vec<Val>> {
+        let mut vals = Vec::with_capacity(args.len() + 1);
         let mut ok = true;
         if let Some(r) = recv {
             match r.val {
@@ -1165,172 +1253,146 @@ impl Lowerer<'_> {
                 None => ok = false,
             }
         }
-        if !ok {
+        ok.then_some(vals)
+    }
+
+    /// Whether every value argument satisfies `pred`; reports the first that does not.
+    fn need_all(&mut self, a: &Args, pred: impl Fn(&Val) -> bool, what: &str) -> bool {
+        match a.locs.iter().zip(a.vals).find(|&(_, v)| !pred(v)) {
+            Some((l, v)) => {
+                let msg = format!("`{}` needs {what}, found {}", a.f, shape_of(v));
+                self.err(*l, msg);
+                false
+            }
+            None => true,
+        }
+    }
+
+    /// A value function on its lowered arguments (their number checked).
+    fn apply(&mut self, op: Op, a: &Args) -> Option<Matrix> {
+        let v = a.vals;
+        let one = |id: Id| Matrix::from_vec(1, 1, vec![id]);
+        match op {
+            Op::Vec3 | Op::Vec | Op::Diag => {
+                if !self.need_all(a, Val::is_scalar, "scalar entries") {
+                    return None;
+                }
+                if op == Op::Diag {
+                    let (z, n) = (self.g.zero(), v.len());
+                    return Some(Matrix::from_fn(n, n, |r, c| {
+                        if r == c {
+                            v[r].scalar()
+                        } else {
+                            z
+                        }
+                    }));
+                }
+                Some(Matrix::column(v.iter().map(Val::scalar).collect()))
+            }
+            Op::Concat => {
+                if !self.need_all(a, Val::is_vector, "vectors or scalars") {
+                    return None;
+                }
+                let parts: Vec<&Matrix> = v.iter().map(|x| &x.m).collect();
+                Some(Matrix::concat(&parts))
+            }
+            Op::Dot | Op::Cross | Op::Outer => self.products(op, a),
+            Op::Skew => {
+                if !self.need_all(a, |x| x.is_vector() && x.m.rows() == 3, "a 3-vector") {
+                    return None;
+                }
+                Some(v[0].m.skew3(&mut self.g))
+            }
+            Op::Transpose => Some(v[0].m.transpose()),
+            Op::Norm => {
+                if !self.need_all(a, |x| x.is_vector() && !x.is_scalar(), "a vector") {
+                    return None;
+                }
+                Some(one(v[0].m.norm(&mut self.g)))
+            }
+            Op::Trace | Op::Det | Op::Inv => self.square(op, a),
+            Op::Atan2 => {
+                if !self.need_all(a, Val::is_scalar, "scalars") {
+                    return None;
+                }
+                Some(one(self.g.atan2(v[0].scalar(), v[1].scalar())))
+            }
+            Op::Scalar(func) => {
+                if !self.need_all(a, Val::is_scalar, "a scalar") {
+                    return None;
+                }
+                Some(one(self.g.unary(func, v[0].scalar())))
+            }
+            // The other built-ins are lowered by `special`.
+            _ => None,
+        }
+    }
+
+    /// `dot`, `cross`, `outer` of two vectors (3-vectors for `cross`, equal lengths for `dot`).
+    fn products(&mut self, op: Op, a: &Args) -> Option<Matrix> {
+        let cross = op == Op::Cross;
+        let what = if cross { "3-vectors" } else { "vectors" };
+        let pred = |v: &Val| v.is_vector() && !v.is_scalar() && (!cross || v.m.rows() == 3);
+        if !self.need_all(a, pred, what) {
             return None;
         }
-        let deps = vals.iter().fold(Deps::default(), |d, v| d.merge(v.deps));
-        // Check that every value argument satisfies `pred`, reporting the first that does not.
-        let need_all = |lw: &mut Self, pred: &dyn Fn(&Val) -> bool, what: &str| -> bool {
-            match locs.iter().zip(&vals).find(|(_, v)| !pred(v)) {
-                Some((l, v)) => {
-                    lw.err(*l, format!("`{f}` needs {what}, found {}", shape_of(v)));
-                    false
-                }
-                None => true,
+        let v = a.vals;
+        if op == Op::Dot && v[0].m.rows() != v[1].m.rows() {
+            self.err(
+                a.eloc,
+                format!(
+                    "`dot` needs vectors of the same length, found {} and {}",
+                    shape_of(&v[0]),
+                    shape_of(&v[1])
+                ),
+            );
+            return None;
+        }
+        let g = &mut self.g;
+        Some(match op {
+            Op::Dot => {
+                let d = v[0].m.dot(g, &v[1].m);
+                Matrix::from_vec(1, 1, vec![d])
             }
-        };
-        let m = match f {
-            "vec3" | "vec" => {
-                let want: &[usize] = if f == "vec3" { &[3] } else { &[] };
-                if f == "vec3" && !self.arity(f, floc, n, want, method) {
-                    return None;
-                }
-                if n == 0 {
-                    self.err(floc, "`vec` needs at least one entry");
-                    return None;
-                }
-                if !need_all(self, &Val::is_scalar, "scalar entries") {
-                    return None;
-                }
-                Matrix::column(vals.iter().map(|v| v.scalar()).collect())
+            Op::Cross => v[0].m.cross(g, &v[1].m),
+            _ => v[0].m.outer(g, &v[1].m),
+        })
+    }
+
+    /// `trace`, `det`, `inv` of a square matrix (`det` and `inv` up to 3 × 3, in closed form;
+    /// `inv` of a constant singular matrix is an error).
+    fn square(&mut self, op: Op, a: &Args) -> Option<Matrix> {
+        let m = &a.vals[0].m;
+        let (r, c) = (m.rows(), m.cols());
+        let max = if op == Op::Trace { 64 } else { 3 };
+        if r != c || r > max {
+            let what = if op == Op::Trace {
+                "a square matrix".to_string()
+            } else {
+                format!("a square matrix of size at most {max}×{max}")
+            };
+            self.need_all(a, |_| false, &what);
+            return None;
+        }
+        let g = &mut self.g;
+        match op {
+            Op::Trace => {
+                let d: Vec<Id> = (0..r).map(|i| m.get(i, i)).collect();
+                Some(Matrix::from_vec(1, 1, vec![g.sum(&d)]))
             }
-            "diag" => {
-                if n == 0 {
-                    self.err(floc, "`diag` needs at least one entry");
-                    return None;
-                }
-                if !need_all(self, &Val::is_scalar, "scalar entries") {
-                    return None;
-                }
-                let z = self.g.zero();
-                Matrix::from_fn(n, n, |r, c| if r == c { vals[r].scalar() } else { z })
-            }
-            "concat" => {
-                if n == 0 {
-                    self.err(floc, "`concat` needs at least one vector");
-                    return None;
-                }
-                if !need_all(self, &Val::is_vector, "vectors or scalars") {
-                    return None;
-                }
-                let parts: Vec<&Matrix> = vals.iter().map(|v| &v.m).collect();
-                Matrix::concat(&parts)
-            }
-            "dot" | "cross" | "outer" => {
-                if !self.arity(f, floc, n, &[2], method) {
-                    return None;
-                }
-                let what = if f == "cross" { "3-vectors" } else { "vectors" };
-                let cross = f == "cross";
-                let pred = |v: &Val| v.is_vector() && !v.is_scalar() && (!cross || v.m.rows() == 3);
-                if !need_all(self, &pred, what) {
-                    return None;
-                }
-                if f == "dot" && vals[0].m.rows() != vals[1].m.rows() {
+            Op::Det => Some(Matrix::from_vec(1, 1, vec![m.det(g)])),
+            _ => {
+                let d = m.det(g);
+                if g.is_zero(d) {
                     self.err(
-                        eloc,
-                        format!(
-                            "`dot` needs vectors of the same length, found {} and {}",
-                            shape_of(&vals[0]),
-                            shape_of(&vals[1])
-                        ),
+                        a.locs[0],
+                        "`inv` of a singular matrix (its determinant is zero)",
                     );
                     return None;
                 }
-                let g = &mut self.g;
-                match f {
-                    "dot" => {
-                        let d = vals[0].m.dot(g, &vals[1].m);
-                        Matrix::from_vec(1, 1, vec![d])
-                    }
-                    "cross" => vals[0].m.cross(g, &vals[1].m),
-                    _ => vals[0].m.outer(g, &vals[1].m),
-                }
+                Some(m.adjugate_inverse(g))
             }
-            "skew" => {
-                if !self.arity(f, floc, n, &[1], method)
-                    || !need_all(self, &|v| v.is_vector() && v.m.rows() == 3, "a 3-vector")
-                {
-                    return None;
-                }
-                vals[0].m.skew3(&mut self.g)
-            }
-            "transpose" => {
-                if !self.arity(f, floc, n, &[1], method) {
-                    return None;
-                }
-                vals[0].m.transpose()
-            }
-            "norm" => {
-                if !self.arity(f, floc, n, &[1], method)
-                    || !need_all(self, &|v| v.is_vector() && !v.is_scalar(), "a vector")
-                {
-                    return None;
-                }
-                let id = vals[0].m.norm(&mut self.g);
-                Matrix::from_vec(1, 1, vec![id])
-            }
-            "trace" | "det" | "inv" => {
-                if !self.arity(f, floc, n, &[1], method) {
-                    return None;
-                }
-                let (r, c) = (vals[0].m.rows(), vals[0].m.cols());
-                let max = if f == "trace" { 64 } else { 3 };
-                if r != c || r > max {
-                    let what = if f == "trace" {
-                        "a square matrix".to_string()
-                    } else {
-                        format!("a square matrix of size at most {max}×{max}")
-                    };
-                    need_all(self, &|_| false, &what);
-                    return None;
-                }
-                let g = &mut self.g;
-                match f {
-                    "trace" => {
-                        let d: Vec<Id> = (0..r).map(|i| vals[0].m.get(i, i)).collect();
-                        Matrix::from_vec(1, 1, vec![g.sum(&d)])
-                    }
-                    "det" => Matrix::from_vec(1, 1, vec![vals[0].m.det(g)]),
-                    _ => {
-                        let d = vals[0].m.det(g);
-                        if g.is_zero(d) {
-                            self.err(
-                                locs[0],
-                                "`inv` of a singular matrix (its determinant is zero)",
-                            );
-                            return None;
-                        }
-                        vals[0].m.adjugate_inverse(g)
-                    }
-                }
-            }
-            "atan2" => {
-                if !self.arity(f, floc, n, &[2], method) {
-                    return None;
-                }
-                if !need_all(self, &Val::is_scalar, "scalars") {
-                    return None;
-                }
-                let id = self.g.atan2(vals[0].scalar(), vals[1].scalar());
-                Matrix::from_vec(1, 1, vec![id])
-            }
-            _ if SCALAR_FUNCS.contains(&f) => {
-                if !self.arity(f, floc, n, &[1], method)
-                    || !need_all(self, &Val::is_scalar, "a scalar")
-                {
-                    return None;
-                }
-                let func = crate::expr::Func::from_name(f)?;
-                let id = self.g.unary(func, vals[0].scalar());
-                Matrix::from_vec(1, 1, vec![id])
-            }
-            _ => {
-                self.err(floc, format!("unknown function `{f}`"));
-                return None;
-            }
-        };
-        Some(Val::new(m, deps))
+        }
     }
 
     fn der(&mut self, a: &Expr, eloc: Loc) -> Option<Val> {
@@ -1386,24 +1448,47 @@ impl Lowerer<'_> {
         Some(Val::new(m, deps))
     }
 
-    fn block(&mut self, floc: Loc, all: &[Expr], eloc: Loc, method: bool) -> Option<Val> {
-        if !self.arity("block", floc, all.len(), &[1], method) {
-            return None;
-        }
-        let shape_msg = "`block` takes rows of blocks: `block([[a, b], [c, d]])`";
-        let ExprKind::Array(rows) = &all[0].kind else {
-            self.err(all[0].loc, shape_msg);
+    /// `block([[A, B], [C, D]])`: rows of blocks; in a grid (rows of equal length) a bare `0`
+    /// is a zero block of its row's height and its column's width.
+    fn block(&mut self, arg: &Expr, eloc: Loc) -> Option<Val> {
+        let ExprKind::Array(rows) = &arg.kind else {
+            self.err(arg.loc, BLOCK_SHAPE);
             return None;
         };
         if rows.is_empty() {
-            self.err(all[0].loc, "`block` needs at least one row");
+            self.err(arg.loc, "`block` needs at least one row");
             return None;
         }
+        let grid = self.block_grid(rows)?;
+        let deps = grid
+            .iter()
+            .flatten()
+            .fold(Deps::default(), |d, v| d.merge(v.deps));
+        let (heights, widths) = self.block_sizes(rows, &grid, eloc)?;
+        let built = self.block_fill(rows, &grid, &heights, &widths)?;
+        let width0: usize = built[0].iter().map(|b| b.cols()).sum();
+        for (ri, brow) in built.iter().enumerate() {
+            let w: usize = brow.iter().map(|b| b.cols()).sum();
+            if w != width0 {
+                self.err(
+                    rows[ri].loc,
+                    format!("this `block` row is {w} wide, but the first row is {width0} wide"),
+                );
+                return None;
+            }
+        }
+        let refs: Vec<Vec<&Matrix>> = built.iter().map(|r| r.iter().collect()).collect();
+        let refs2: Vec<&[&Matrix]> = refs.iter().map(|r| r.as_slice()).collect();
+        Some(Val::new(Matrix::block(&refs2), deps))
+    }
+
+    /// The blocks of `block`'s rows, lowered (`None` after an error).
+    fn block_grid(&mut self, rows: &[Expr]) -> Option<Vec<Vec<Val>>> {
         let mut grid: Vec<Vec<Val>> = Vec::new();
         let mut ok = true;
         for r in rows {
             let ExprKind::Array(items) = &r.kind else {
-                self.err(r.loc, shape_msg);
+                self.err(r.loc, BLOCK_SHAPE);
                 return None;
             };
             if items.is_empty() {
@@ -1419,14 +1504,17 @@ impl Lowerer<'_> {
             }
             grid.push(row);
         }
-        if !ok {
-            return None;
-        }
-        let deps = grid
-            .iter()
-            .flatten()
-            .fold(Deps::default(), |d, v| d.merge(v.deps));
-        // Row heights and (for grids) column widths from the blocks that are not bare zeros.
+        ok.then_some(grid)
+    }
+
+    /// The row heights and, for a grid (every row as long as the first), the column widths, from
+    /// the blocks that are not bare zeros (no widths: not a grid).
+    fn block_sizes(
+        &mut self,
+        rows: &[Expr],
+        grid: &[Vec<Val>],
+        eloc: Loc,
+    ) -> Option<(Vec<usize>, Vec<usize>)> {
         let is_grid = grid.iter().all(|r| r.len() == grid[0].len());
         // A row of bare zeros has an unknown height (0 here, reported below); outside a grid a
         // bare zero is an ordinary 1 × 1 block.
@@ -1450,18 +1538,27 @@ impl Lowerer<'_> {
         } else {
             Vec::new()
         };
-        for (ri, h) in heights.iter().enumerate() {
-            if *h == 0 {
-                self.err(rows[ri].loc, "cannot infer the height of this `block` row: all its blocks are `0`; use `zeros(r, c)`");
-                return None;
-            }
+        if let Some(ri) = heights.iter().position(|&h| h == 0) {
+            self.err(rows[ri].loc, "cannot infer the height of this `block` row: all its blocks are `0`; use `zeros(r, c)`");
+            return None;
         }
-        for (ci, w) in widths.iter().enumerate() {
-            if *w == 0 {
-                self.err(eloc, format!("cannot infer the width of `block` column {ci}: all its blocks are `0`; use `zeros(r, c)`"));
-                return None;
-            }
+        if let Some(ci) = widths.iter().position(|&w| w == 0) {
+            self.err(eloc, format!("cannot infer the width of `block` column {ci}: all its blocks are `0`; use `zeros(r, c)`"));
+            return None;
         }
+        Some((heights, widths))
+    }
+
+    /// The blocks at their sizes: the bare zeros of a grid as zero blocks, every other block
+    /// checked against its row's height and (in a grid) its column's width.
+    fn block_fill(
+        &mut self,
+        rows: &[Expr],
+        grid: &[Vec<Val>],
+        heights: &[usize],
+        widths: &[usize],
+    ) -> Option<Vec<Vec<Matrix>>> {
+        let is_grid = !widths.is_empty();
         let mut built: Vec<Vec<Matrix>> = Vec::new();
         for (ri, row) in grid.iter().enumerate() {
             let ExprKind::Array(items) = &rows[ri].kind else {
@@ -1492,38 +1589,8 @@ impl Lowerer<'_> {
             }
             built.push(brow);
         }
-        let width0: usize = built[0].iter().map(|b| b.cols()).sum();
-        for (ri, brow) in built.iter().enumerate() {
-            let w: usize = brow.iter().map(|b| b.cols()).sum();
-            if w != width0 {
-                self.err(
-                    rows[ri].loc,
-                    format!("this `block` row is {w} wide, but the first row is {width0} wide"),
-                );
-                return None;
-            }
-        }
-        let refs: Vec<Vec<&Matrix>> = built.iter().map(|r| r.iter().collect()).collect();
-        let refs2: Vec<&[&Matrix]> = refs.iter().map(|r| r.as_slice()).collect();
-        Some(Val::new(Matrix::block(&refs2), deps))
+        Some(built)
     }
-}
-
-/// The function a method `x.name(…)` calls, `None` for an unsupported method.
-fn method_target(name: &str) -> Option<&'static str> {
-    const NOT_METHODS: &[&str] = &[
-        "vec3", "vec", "eye3", "eye", "zeros", "diag", "block", "concat", "der",
-    ];
-    let name = match name {
-        "t" => "transpose",
-        "inverse" => "inv",
-        other => other,
-    };
-    ALL_FUNCS
-        .iter()
-        .find(|&&k| k == name)
-        .copied()
-        .filter(|k| !NOT_METHODS.contains(k))
 }
 
 /// The candidate closest to `name` by edit distance, if it is close (names of 3+ characters,
@@ -1558,20 +1625,6 @@ fn levenshtein(a: &str, b: &str) -> usize {
         }
     }
     row[b.len()]
-}
-
-/// A hint for an unsupported function or method name.
-fn hint(f: &str) -> &'static str {
-    match f {
-        "abs" | "min" | "max" | "signum" | "floor" | "ceil" | "round" => {
-            " (model expressions must be smooth)"
-        }
-        "powf" | "pow" => " (use `powi(x, k)` with an integer literal, or `exp`/`ln`/`sqrt`)",
-        "d" | "dt" | "diff" | "rate" | "vel" => " (the velocity of a coordinate is `der(q)`)",
-        "mat3" | "mat" | "matrix" => " (build matrices with `block([[a, b], [c, d]])`)",
-        "identity" | "eye4" => " (identities are `eye3()` and `eye(n)`)",
-        _ => "",
-    }
 }
 
 /// Which output item is lowered: what it may depend on.
@@ -1659,6 +1712,33 @@ fn split_energy(g: &mut Graph, t: Id, qdot: &[Id]) -> (Matrix, Matrix, Id) {
     let k = Matrix::column(g.substitute_many(&grad, &at_rest));
     let t0 = g.substitute(t, &at_rest);
     (j, k, t0)
+}
+
+/// J, K and f padded to the `mp` coordinates of N (see the `symbolic` module docs): the
+/// fictitious coordinates have unit mass, no coupling and no forces.
+fn pad(
+    g: &mut Graph,
+    m: usize,
+    mp: usize,
+    j: Matrix,
+    k: Matrix,
+    f: Matrix,
+) -> (Matrix, Matrix, Matrix) {
+    if mp == m {
+        return (j, k, f);
+    }
+    let (z, o) = (g.zero(), g.one());
+    let jp = Matrix::from_fn(mp, mp, |r, c| {
+        if r < m && c < m {
+            j.get(r, c)
+        } else if r == c {
+            o
+        } else {
+            z
+        }
+    });
+    let pad = |v: &Matrix| Matrix::from_fn(mp, 1, |r, _| if r < m { v.at(r) } else { z });
+    (jp, pad(&k), pad(&f))
 }
 
 /// The note telling the user that a model of M = `m` coordinates is padded to N(N−1)/2 = `mp`.

@@ -39,6 +39,7 @@
 //!     let thd = vec3(der(th1), der(th2), der(th3));
 //!     kinetic_energy: 0.5 * dot(w, jp * w) + ja * dot(w, thd) + 0.5 * ja * dot(thd, thd);
 //!     forces: concat(b.t() * m_ext, u);        // f, length M
+//!     max_instrs_per_fn: 400;                  // optional: the part size (see below)
 //! }
 //! ```
 //!
@@ -51,7 +52,15 @@
 //! ```
 //!
 //! Items end with `;` (the `{ … }` of `params` / `inputs` needs none) and may come in any order,
-//! except that a `let` can only use names declared before it; the outputs may use every `let`.
+//! except that a `let` can only use names declared before it (a use before the definition is an
+//! error that names where the `let` is defined); the outputs may use every `let`.
+//!
+//! `max_instrs_per_fn: k;` (macro only; optional) is the part size of the generated code, what
+//! [`crate::builder::Builder::max_instrs_per_fn`] sets for model files: a function longer than `k`
+//! statements is emitted as parts of at most `k` statements each (fused right-hand sides
+//! included), with the same results bit for bit. `k` is an integer literal from 1 to
+//! [`MAX_PART_SIZE`]; the default is 1500. The values that cross parts go through spill slots
+//! (a load and a store each).
 //!
 //! ## File form (TOML)
 //!
@@ -105,7 +114,8 @@
 //! - `a + b`, `a - b` (same shape), `-a`, `a * b` (scalar times anything, or a matrix product with
 //!   matching inner dimensions), `a / s` (by a scalar). `^` is rejected (it is XOR in Rust and
 //!   binds more loosely than `+`): write `x.powi(2)`.
-//! - Indexing, 0-based with integer literals: `v[0]`, `m[(1, 2)]`.
+//! - Indexing, 0-based with integer literals: `v[0]`, `m[(1, 2)]` (a scalar is a `Vec1` and a
+//!   `Mat1` as well, so `x[0]` and `x[(0, 0)]` are `x`).
 //! - Velocities: `der(x)` is the total time derivative of `x`: for a coordinate its velocity q̇,
 //!   for an expression of coordinates and `t` the chain rule Σ ∂x/∂qᵢ q̇ᵢ + ∂x/∂t (so
 //!   `der(vec3(s1, s2, s3))` is ṡ). `der` may be used in a `let` (e.g. `let w = b * der(q);`);
@@ -191,6 +201,7 @@
 //! `cargo:warning`). [`SymbolicModel`]'s docs give the exact layout.
 
 mod ast;
+mod builtins;
 mod decl;
 mod error;
 mod file;
@@ -203,29 +214,47 @@ pub use decl::{check as check_declarations, Declared};
 pub use error::{line_col, LineCol, Loc, ModelError, ModelErrors};
 pub use parse::{MAX_NESTING, SYN_FALLBACK_TOKENS};
 pub use symbolic::{Decl, Shape, SymbolicModel, Visibility};
+pub use tokens::MAX_PART_SIZE;
 
 use std::path::Path;
 
 use proc_macro2::TokenStream;
 
+/// Settings of a `cayley_model!` invocation for the later stages (not part of the model).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct MacroSettings {
+    /// The item `max_instrs_per_fn: k;`: the part size of the generated code (the macro's
+    /// [`crate::builder::Builder::max_instrs_per_fn`]); `None` for the default.
+    pub max_instrs_per_fn: Option<usize>,
+}
+
 /// Parse, validate and lower the body of a `cayley_model! { … }` invocation.
 pub fn lower_tokens(body: TokenStream) -> Result<SymbolicModel, ModelErrors> {
+    lower_macro(body).map(|(model, _)| model)
+}
+
+/// [`lower_tokens`], with the invocation's [`MacroSettings`].
+pub fn lower_macro(body: TokenStream) -> Result<(SymbolicModel, MacroSettings), ModelErrors> {
     let (src, errors) = tokens::parse_tokens(body);
-    lower::lower(&src, errors).map_err(|mut e| {
+    let settings = MacroSettings {
+        max_instrs_per_fn: src.part_size,
+    };
+    let model = lower::lower(&src, errors, None).map_err(|mut e| {
         // Source order where the compiler tells positions (a no-op where it does not).
         e.sort_by_key(|e| match e.loc {
             Loc::Tokens(a, _) => (a.start().line, a.start().column),
             _ => (usize::MAX, 0),
         });
         ModelErrors::new(e)
-    })
+    })?;
+    Ok((model, settings))
 }
 
 /// Parse, validate and lower the text of a TOML model file; `path` is only used in messages.
 pub fn lower_model_str(text: &str, path: impl AsRef<Path>) -> Result<SymbolicModel, ModelErrors> {
     let (src, errors) = file::parse_file(text);
     let result = match src {
-        Some(src) => lower::lower(&src, errors),
+        Some(src) => lower::lower(&src, errors, Some(text)),
         None => Err(errors),
     };
     result.map_err(|e| ModelErrors::new(e).with_file(path.as_ref(), text))

@@ -20,7 +20,8 @@ use super::parse::{
 };
 use super::symbolic::Visibility;
 
-/// Item keys of the language (also the TOML keys of `[dynamics]` and the top level).
+/// Item keys of the macro (all but `max_instrs_per_fn` are also TOML keys, of `[dynamics]` and
+/// the top level).
 pub const ITEM_KEYS: &[&str] = &[
     "n",
     "coords",
@@ -33,6 +34,7 @@ pub const ITEM_KEYS: &[&str] = &[
     "gyroscopic",
     "t0",
     "forces",
+    "max_instrs_per_fn",
 ];
 
 /// Parse a macro body into a [`ModelSource`], collecting every syntax error.
@@ -396,26 +398,8 @@ fn parse_keyed(
                 model.n = Some((v, span_loc(&lit)));
             }
         }
-        "coords" => {
-            model.failed.push(k.clone());
-            let content;
-            let bracket = syn::bracketed!(content in input);
-            let names = Punctuated::<Ident, Token![,]>::parse_terminated(&content)?;
-            let names: Vec<Name> = names
-                .iter()
-                .map(|i| Name {
-                    text: i.to_string(),
-                    loc: span_loc(i),
-                })
-                .collect();
-            let span = bracket.span.join();
-            model.failed.retain(|f| f != "coords");
-            if model.coords.is_some() {
-                dup(errors)
-            } else {
-                model.coords = Some((names, loc.to(Loc::Tokens(span, span))));
-            }
-        }
+        "max_instrs_per_fn" => parse_part_size(input, model, errors, dup)?,
+        "coords" => parse_coords(input, model, errors, loc, dup)?,
         "params" | "inputs" => parse_decls(input, &k, model, errors, dup)?,
         "angles" | "mrp" => {
             let content;
@@ -434,23 +418,7 @@ fn parse_keyed(
             }
         }
         "kinetic_energy" | "mass_matrix" | "gyroscopic" | "t0" | "forces" => {
-            model.failed.push(k.clone());
-            let value: syn::Expr = input.parse()?;
-            next = next_item(input, errors)?;
-            let map = |a, b| Loc::Tokens(a, b);
-            let slot = match k.as_str() {
-                "kinetic_energy" => &mut model.kinetic_energy,
-                "mass_matrix" => &mut model.mass_matrix,
-                "gyroscopic" => &mut model.gyroscopic,
-                "t0" => &mut model.t0,
-                _ => &mut model.forces,
-            };
-            if slot.is_some() {
-                dup(errors);
-            } else if let Some(e) = convert_expr(&value, &map, errors) {
-                *slot = Some(e);
-                model.failed.retain(|f| f != &k);
-            }
+            next = parse_output(input, &k, model, errors, dup)?;
         }
         _ => {
             errors.push(ModelError::new(loc, unknown_item(&k)));
@@ -461,6 +429,100 @@ fn parse_keyed(
         return Err(input.error("expected `;`"));
     }
     Ok(next)
+}
+
+/// The `[…]` list of a `coords` item (at `loc`).
+fn parse_coords(
+    input: ParseStream,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+    loc: Loc,
+    dup: impl Fn(&mut Vec<ModelError>),
+) -> syn::Result<()> {
+    model.failed.push("coords".to_string());
+    let content;
+    let bracket = syn::bracketed!(content in input);
+    let names = Punctuated::<Ident, Token![,]>::parse_terminated(&content)?;
+    let names: Vec<Name> = names
+        .iter()
+        .map(|i| Name {
+            text: i.to_string(),
+            loc: span_loc(i),
+        })
+        .collect();
+    let span = bracket.span.join();
+    model.failed.retain(|f| f != "coords");
+    if model.coords.is_some() {
+        dup(errors)
+    } else {
+        model.coords = Some((names, loc.to(Loc::Tokens(span, span))));
+    }
+    Ok(())
+}
+
+/// The expression of an output item `k` (`kinetic_energy`, `mass_matrix`, …) read by `syn`;
+/// returns the tokens of a following item whose `;` was forgotten.
+fn parse_output(
+    input: ParseStream,
+    k: &str,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+    dup: impl Fn(&mut Vec<ModelError>),
+) -> syn::Result<Option<TokenStream>> {
+    model.failed.push(k.to_string());
+    let value: syn::Expr = input.parse()?;
+    let next = next_item(input, errors)?;
+    let map = |a, b| Loc::Tokens(a, b);
+    let slot = match k {
+        "kinetic_energy" => &mut model.kinetic_energy,
+        "mass_matrix" => &mut model.mass_matrix,
+        "gyroscopic" => &mut model.gyroscopic,
+        "t0" => &mut model.t0,
+        _ => &mut model.forces,
+    };
+    if slot.is_some() {
+        dup(errors);
+    } else if let Some(e) = convert_expr(&value, &map, errors) {
+        *slot = Some(e);
+        model.failed.retain(|f| f != k);
+    }
+    Ok(next)
+}
+
+/// The most statements per generated function a `max_instrs_per_fn` item accepts (far more
+/// than the longest function of the largest model, N = 10; the default is 1500).
+pub const MAX_PART_SIZE: usize = 1_000_000;
+
+/// The integer literal of a `max_instrs_per_fn` item: the part size, 1 to [`MAX_PART_SIZE`]
+/// statements (the macro's [`crate::builder::Builder::max_instrs_per_fn`]).
+fn parse_part_size(
+    input: ParseStream,
+    model: &mut ModelSource,
+    errors: &mut Vec<ModelError>,
+    dup: impl Fn(&mut Vec<ModelError>),
+) -> syn::Result<()> {
+    let lit: syn::LitInt = input.parse()?;
+    let at = span_loc(&lit);
+    let digits = lit.base10_digits();
+    let v = match digits.parse::<u64>() {
+        Ok(v) if (1..=MAX_PART_SIZE as u64).contains(&v) => Ok(v as usize),
+        // (A negative literal is one token where the tokens come from a string.)
+        Ok(0) => Err("must be at least 1".to_string()),
+        Err(_) if digits.starts_with('-') => Err("must be at least 1".to_string()),
+        _ => Err(format!("is too large (at most {MAX_PART_SIZE})")),
+    };
+    match v {
+        _ if model.part_size.is_some() => dup(errors),
+        Ok(v) => model.part_size = Some(v),
+        Err(why) => errors.push(ModelError::new(
+            at,
+            format!(
+                "`max_instrs_per_fn` {why}: it is the most statements of one generated \
+                 function before the function is split into parts (default 1500)"
+            ),
+        )),
+    }
+    Ok(())
 }
 
 /// The `{ name: Shape, … }` list of a `params` or `inputs` item (`k`).

@@ -195,6 +195,51 @@ fn let_bindings_are_ordered_and_checked() {
     );
 }
 
+/// A `let` used before its definition: the message names the line and column of the
+/// definition; a `let` that uses itself says so. The same through the macro front end (whose
+/// positions are those of its token text).
+#[test]
+fn a_let_used_before_its_definition_names_where_it_is_defined() {
+    let text = with_dynamics(
+        "[let]\nb = \"a * 2.0\"\na = \"x + 1.0\"\nc = \"c + 1.0\"\n",
+        "'eye(2) * b'",
+        "'vec(a, c)'",
+    );
+    let at = pos(&text, "a = \"x", 0);
+    expect(
+        &text,
+        &[
+            (
+                &format!(
+                    "unknown name `a`: it is a `let` defined later, at {}:{}; a `let` can only \
+                     use the names defined before it",
+                    at.line, at.column
+                ),
+                "a * 2.0",
+                0,
+            ),
+            (
+                "unknown name `c`: it is the `let` being defined; a `let` can only use the names \
+                 defined before it",
+                "c + 1.0",
+                0,
+            ),
+        ],
+    );
+    let body = "pub struct S; coords: [x, y];\nlet b = a * 2.0;\n  let a = x + 1.0;\n\
+                mass_matrix: eye(2) * b; forces: vec(a, 0.0);";
+    let e = match cayley_codegen::model::lower_tokens(body.parse().unwrap()) {
+        Ok(_) => panic!("accepted"),
+        Err(e) => e,
+    };
+    let msgs: Vec<&str> = e.errors.iter().map(|e| e.message.as_str()).collect();
+    assert_eq!(
+        msgs,
+        ["unknown name `a`: it is a `let` defined later, at 3:7; a `let` can only use the names \
+          defined before it"]
+    );
+}
+
 #[test]
 fn dependencies_of_the_energy_are_checked() {
     let text = format!(

@@ -3,8 +3,11 @@
 
 use std::str::FromStr;
 
-use cayley_codegen::compile::{compile_model_file, generate_model_str, generate_tokens};
-use cayley_codegen::model::{lower_model_str, lower_tokens, SymbolicModel};
+use cayley_codegen::compile::{
+    compile_model_file, generate_model_str, generate_model_str_with, generate_tokens,
+};
+use cayley_codegen::emit::rust::RustOptions;
+use cayley_codegen::model::{lower_macro, lower_model_str, lower_tokens, SymbolicModel};
 use proc_macro2::TokenStream;
 
 fn texts(name: &str) -> (String, String) {
@@ -131,4 +134,76 @@ fn compile_model_file_returns_formatted_generated_code() {
     assert!(syn::parse_file(&code).is_ok(), "the output parses as Rust");
     // User text reaches the output only as doc strings and validated identifiers.
     assert!(code.contains("Satellite with three momentum wheels"));
+}
+
+/// The macro's `max_instrs_per_fn: k;` is the `Builder`'s part size: the macro with it generates
+/// byte for byte what the file generates with `RustOptions::max_instrs_per_fn = k`, split into
+/// parts that the default does not have.
+#[test]
+fn macro_part_size_is_the_builders() {
+    let (toml, body) = texts("wheels");
+    let split_body = format!("{body}\nmax_instrs_per_fn: 60;\n");
+    let tokens = TokenStream::from_str(&split_body).unwrap();
+    let (_, settings) = lower_macro(tokens.clone()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(settings.max_instrs_per_fn, Some(60));
+    let macro_split = generate_tokens(tokens).unwrap_or_else(|e| panic!("{e}"));
+    let opts = RustOptions {
+        max_instrs_per_fn: 60,
+        ..RustOptions::default()
+    };
+    let file_split =
+        generate_model_str_with(&toml, "x.toml", &opts).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(
+        macro_split.code, file_split.code,
+        "macro and Builder split alike"
+    );
+    let default = generate_model_str(&toml, "x.toml").unwrap_or_else(|e| panic!("{e}"));
+    let parts = |code: &str| code.matches("_part1(").count();
+    assert!(
+        parts(&macro_split.code) > parts(&default.code),
+        "the part size took effect"
+    );
+}
+
+/// A part size of 0, a huge one or a second one is an error at the item (the others still
+/// reported).
+#[test]
+fn macro_part_size_is_validated() {
+    let (_, body) = texts("wheels");
+    for (item, want) in [
+        (
+            "max_instrs_per_fn: 0;",
+            "`max_instrs_per_fn` must be at least 1",
+        ),
+        (
+            "max_instrs_per_fn: 1000001;",
+            "`max_instrs_per_fn` is too large (at most 1000000)",
+        ),
+        (
+            "max_instrs_per_fn: 99999999999999999999999;",
+            "`max_instrs_per_fn` is too large",
+        ),
+        (
+            "max_instrs_per_fn: 10; max_instrs_per_fn: 20;",
+            "duplicate item `max_instrs_per_fn`",
+        ),
+        // From a string, `-3` is one (negative) literal token; in a macro call, `-` and `3`.
+        (
+            "max_instrs_per_fn: -3;",
+            "`max_instrs_per_fn` must be at least 1",
+        ),
+    ] {
+        let text = format!("{body}\n{item}\nlet zz = 1.0 + yy;\n");
+        let e = match lower_tokens(TokenStream::from_str(&text).unwrap()) {
+            Ok(_) => panic!("`{item}` accepted"),
+            Err(e) => e,
+        };
+        let msgs: Vec<&str> = e.errors.iter().map(|e| e.message.as_str()).collect();
+        assert_eq!(msgs.len(), 2, "{item}: {msgs:?}");
+        assert!(msgs.iter().any(|m| m.starts_with(want)), "{item}: {msgs:?}");
+        assert!(
+            msgs.iter().any(|m| m.starts_with("unknown name `yy`")),
+            "{item}: {msgs:?}"
+        );
+    }
 }

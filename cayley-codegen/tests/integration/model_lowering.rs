@@ -417,6 +417,46 @@ fn small_matrix_functions_match_nalgebra() {
     assert_eq!((m.m, m.n), (1, 2));
 }
 
+/// A `Vec1` (and a `Mat1`, and a scalar: all 1 × 1) is indexed with 0: `m[0]`, `k[(0, 0)]` and
+/// `s[0]` are the values themselves; index 1 is out of range, reported at the index.
+#[test]
+fn vec1_and_mat1_parameters_are_indexed_with_zero() {
+    let body = "pub struct S; coords: [x]; params: { m: Vec1, k: Mat1, s: f64 }
+        mass_matrix: m[0];
+        forces: -k[(0, 0)] * x + s[0];";
+    let m = lower_tokens(TokenStream::from_str(body).unwrap()).unwrap_or_else(|e| panic!("{e}"));
+    let mut env = Env {
+        q: vec![0.7, 0.0, 0.0],
+        qd: vec![0.0; 3],
+        ..Env::default()
+    };
+    env.set(SymbolKind::Param, "m", vec![2.5]);
+    env.set(SymbolKind::Param, "k", vec![4.0]);
+    env.set(SymbolKind::Param, "s", vec![0.25]);
+    assert_eq!(m.graph.eval(m.j.get(0, 0), &|s| env.get(s)), 2.5);
+    assert_eq!(m.graph.eval(m.f.at(0), &|s| env.get(s)), -4.0 * 0.7 + 0.25);
+    for (expr, want) in [
+        (
+            "m[1]",
+            "index 1 is out of range for a scalar or Vec1 (0-based, at most 0)",
+        ),
+        (
+            "k[(0, 1)]",
+            "index (0, 1) is out of range for a scalar (0-based)",
+        ),
+    ] {
+        let body = format!(
+            "pub struct S; coords: [x]; params: {{ m: Vec1, k: Mat1 }} mass_matrix: 1.0; forces: {expr};"
+        );
+        let e = match lower_tokens(TokenStream::from_str(&body).unwrap()) {
+            Ok(_) => panic!("`{expr}` accepted"),
+            Err(e) => e,
+        };
+        let msgs: Vec<&str> = e.errors.iter().map(|e| e.message.as_str()).collect();
+        assert_eq!(msgs, [want], "{expr}");
+    }
+}
+
 /// An explicit `n` larger than needed pads accordingly; the real block is unchanged.
 #[test]
 fn explicit_n_pads_three_coordinates_to_six() {

@@ -33,12 +33,6 @@ const LONG_FUNCTIONS: &[(&str, &str, usize)] = &[
     ("dynamics/code.rs", "emit", 264),
     ("dynamics/equations.rs", "derive", 154),
     ("kinematics.rs", "functions", 175),
-    ("model/ast.rs", "convert_expr", 144),
-    ("model/file.rs", "parse_file", 124),
-    ("model/lower.rs", "run", 330),
-    ("model/lower.rs", "call", 275),
-    ("model/lower.rs", "block", 121),
-    ("model/tokens.rs", "parse_keyed", 126),
     ("program/cse.rs", "greedy", 138),
     ("program/fuse.rs", "fuse_multiply_adds", 178),
 ];
