@@ -95,12 +95,15 @@ pub fn compile_model_file(path: impl AsRef<Path>) -> Result<String, ModelErrors>
 }
 
 /// Parse, validate, lower and generate the body of a `cayley_model!` invocation (with the part
-/// size of its `max_instrs_per_fn` item, if any).
+/// size of its `max_instrs_per_fn` item and the `table2` switch, if any).
 pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
     let (model, settings) = lower_macro(body)?;
     let mut opts = RustOptions::default();
     if let Some(k) = settings.max_instrs_per_fn {
         opts.max_instrs_per_fn = k;
+    }
+    if let Some(on) = settings.table2 {
+        opts.table2 = on;
     }
     let site = proc_macro2::Span::call_site();
     generate_with(&model, &opts).map_err(|e| generation_errors(e, Loc::Tokens(site, site)))

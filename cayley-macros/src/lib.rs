@@ -24,7 +24,7 @@ use proc_macro::TokenStream;
 /// }
 /// ```
 ///
-/// The items are those of the model language (`cayley_codegen::model`), plus one setting of
+/// The items are those of the model language (`cayley_codegen::model`), plus two settings of
 /// the generator that a build script would pass to the `Builder`:
 ///
 /// - `max_instrs_per_fn: k;` (optional): the part size, the macro's
@@ -32,6 +32,9 @@ use proc_macro::TokenStream;
 ///   parts of at most `k` statements (results identical bit for bit); `k` is an integer literal
 ///   from 1 to `cayley_codegen::model::MAX_PART_SIZE` (10⁶), default 1500. Anything else is an
 ///   error at the literal.
+/// - `table2: false;` (optional, default `true`): the macro's `Builder::table2(false)`, leave
+///   out the Table 2 route (`rhs_table2`, `momentum`, `generalized_force`, `gyroscopic`), most
+///   of a large model's code. The value is a `bool` literal.
 ///
 /// The generated code refers to `::cayley_runtime`, so the calling crate depends on
 /// `cayley-runtime`.

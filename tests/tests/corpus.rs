@@ -1174,3 +1174,7 @@ mod chain10_macro {
         macro_equals_file!(chain10, Chain10, Chain10Params, 10);
     }
 }
+
+// The 21-link chain through `cayley_model!` (with `table2: false;`, as its file), written by
+// build.rs (empty when `CAYLEY_CORPUS_MAX_LINKS` < 21).
+include!(concat!(env!("OUT_DIR"), "/corpus/chain_macro.rs"));

@@ -145,6 +145,8 @@ pub struct ModelSource {
     pub failed: Vec<String>,
     /// The macro's `max_instrs_per_fn: k;` (validated): the part size of the generated code.
     pub part_size: Option<usize>,
+    /// The macro's `table2: bool;`: whether the Table 2 route is generated.
+    pub table2: Option<bool>,
 }
 
 impl ModelSource {
@@ -169,6 +171,7 @@ impl ModelSource {
             loc,
             failed: Vec::new(),
             part_size: None,
+            table2: None,
         }
     }
 }

@@ -40,6 +40,7 @@
 //!     kinetic_energy: 0.5 * dot(w, jp * w) + ja * dot(w, thd) + 0.5 * ja * dot(thd, thd);
 //!     forces: concat(b.t() * m_ext, u);        // f, length M
 //!     max_instrs_per_fn: 400;                  // optional: the part size (see below)
+//!     table2: false;                           // optional: no Table 2 route (see below)
 //! }
 //! ```
 //!
@@ -61,6 +62,11 @@
 //! included), with the same results bit for bit. `k` is an integer literal from 1 to
 //! [`MAX_PART_SIZE`]; the default is 1500. The values that cross parts go through spill slots
 //! (a load and a store each).
+//!
+//! `table2: false;` (macro only; optional, default `true`) leaves out the Table 2 route —
+//! `rhs_table2` and the quantities it assembles, `momentum`, `generalized_force` and
+//! `gyroscopic` — what [`crate::builder::Builder::table2`] does for model files: most of a large
+//! model's code, when only the fast `rhs` (and the rest) is wanted.
 //!
 //! ## File form (TOML)
 //!
@@ -226,6 +232,9 @@ pub struct MacroSettings {
     /// The item `max_instrs_per_fn: k;`: the part size of the generated code (the macro's
     /// [`crate::builder::Builder::max_instrs_per_fn`]); `None` for the default.
     pub max_instrs_per_fn: Option<usize>,
+    /// The item `table2: false;`: leave out the Table 2 route (the macro's
+    /// [`crate::builder::Builder::table2`]); `None` for the default (generated).
+    pub table2: Option<bool>,
 }
 
 /// Parse, validate and lower the body of a `cayley_model! { … }` invocation.
@@ -238,6 +247,7 @@ pub fn lower_macro(body: TokenStream) -> Result<(SymbolicModel, MacroSettings), 
     let (src, errors) = tokens::parse_tokens(body);
     let settings = MacroSettings {
         max_instrs_per_fn: src.part_size,
+        table2: src.table2,
     };
     let model = lower::lower(&src, errors, None).map_err(|mut e| {
         // Source order where the compiler tells positions (a no-op where it does not).

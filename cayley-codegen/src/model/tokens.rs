@@ -20,8 +20,8 @@ use super::parse::{
 };
 use super::symbolic::Visibility;
 
-/// Item keys of the macro (all but `max_instrs_per_fn` are also TOML keys, of `[dynamics]` and
-/// the top level).
+/// Item keys of the macro (all but `max_instrs_per_fn` and `table2` are also TOML keys, of
+/// `[dynamics]` and the top level).
 pub const ITEM_KEYS: &[&str] = &[
     "n",
     "coords",
@@ -35,6 +35,7 @@ pub const ITEM_KEYS: &[&str] = &[
     "t0",
     "forces",
     "max_instrs_per_fn",
+    "table2",
 ];
 
 /// Parse a macro body into a [`ModelSource`], collecting every syntax error.
@@ -399,6 +400,14 @@ fn parse_keyed(
             }
         }
         "max_instrs_per_fn" => parse_part_size(input, model, errors, dup)?,
+        "table2" => {
+            let lit: syn::LitBool = input.parse()?;
+            if model.table2.is_some() {
+                dup(errors)
+            } else {
+                model.table2 = Some(lit.value);
+            }
+        }
         "coords" => parse_coords(input, model, errors, loc, dup)?,
         "params" | "inputs" => parse_decls(input, &k, model, errors, dup)?,
         "angles" | "mrp" => {

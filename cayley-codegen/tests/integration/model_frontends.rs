@@ -165,6 +165,29 @@ fn macro_part_size_is_the_builders() {
     );
 }
 
+/// The macro's `table2: false;` is the Builder's `table2(false)`; a second one is an error.
+#[test]
+fn macro_table2_switch_is_the_builders() {
+    let (toml, body) = texts("wheels");
+    let tokens = TokenStream::from_str(&format!("{body}\ntable2: false;\n")).unwrap();
+    let (_, settings) = lower_macro(tokens.clone()).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(settings.table2, Some(false));
+    let lean = generate_tokens(tokens).unwrap_or_else(|e| panic!("{e}"));
+    let opts = RustOptions {
+        table2: false,
+        ..RustOptions::default()
+    };
+    let file = generate_model_str_with(&toml, "x.toml", &opts).unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(lean.code, file.code, "macro and Builder leave out the same");
+    assert!(!lean.code.contains("fn rhs_table2("));
+    let full = TokenStream::from_str(&format!("{body}\ntable2: true;\n")).unwrap();
+    let full = generate_tokens(full).unwrap_or_else(|e| panic!("{e}"));
+    assert!(full.code.contains("pub fn rhs_table2("));
+    let twice = TokenStream::from_str(&format!("{body}\ntable2: false;\ntable2: true;\n")).unwrap();
+    let e = lower_macro(twice).err().expect("a duplicate is an error").to_string();
+    assert!(e.contains("duplicate item `table2`"), "{e}");
+}
+
 /// A part size of 0, a huge one or a second one is an error at the item (the others still
 /// reported).
 #[test]
