@@ -185,10 +185,19 @@ struct Emitter<'m> {
     opts: &'m RustOptions,
 }
 
+/// The parameters of a kernel and how its program's inputs are read through them.
+#[derive(Default)]
+struct KernelParams {
+    params: Vec<Param>,
+    inputs: Vec<(Symbol, Access)>,
+    /// Whether the kernel takes `t`.
+    uses_t: bool,
+    /// The call arguments after the state arrays and `t`, e.g. `&self.params.jp`.
+    extra_args: Vec<TokenStream>,
+}
+
 impl Emitter<'_> {
     fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
-        let g = &self.eqs.g;
-        let m = self.m;
         let (mut roots, mut blocks, ret) = output_blocks(&k.outputs);
         if let Some(p) = k.pivots {
             roots.extend_from_slice(p);
@@ -202,123 +211,14 @@ impl Emitter<'_> {
                     .collect(),
             });
         }
-        let program = Program::build(g, &roots);
-        let used = program.inputs();
-        let uses =
-            |kind: SymbolKind, name: &str| used.iter().any(|s| s.kind == kind && s.name == name);
-
+        let program = Program::build(&self.eqs.g, &roots);
         // Parameters of the kernel, in a fixed order: state, t, parameters, inputs, pivots.
-        let mut params = Vec::new();
-        let mut inputs: Vec<(Symbol, Access)> = Vec::new();
-        let second_name = if k.second == SymbolKind::Velocity {
-            "qd"
-        } else {
-            OMEGA
-        };
-        let model_second = |i: usize| -> Symbol {
-            if k.second == SymbolKind::Velocity {
-                g.as_symbol(self.model.qdot[i])
-                    .cloned()
-                    .expect("velocity symbol")
-            } else {
-                Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32)
-            }
-        };
-        match k.state {
-            StateArgs::Split => {
-                // An array the program never reads is named `_…` (no unused-variable warning).
-                let q_used = used.iter().any(|s| s.kind == SymbolKind::Coord);
-                let s_used = used.iter().any(|s| s.kind == k.second);
-                let q_name = if q_used {
-                    "q".to_string()
-                } else {
-                    "_q".to_string()
-                };
-                let s_name = if s_used {
-                    second_name.to_string()
-                } else {
-                    format!("_{second_name}")
-                };
-                params.push(Param::input(&q_name, ParamType::Array(m)));
-                params.push(Param::input(&s_name, ParamType::Array(m)));
-                for i in 0..m {
-                    let qs = g
-                        .as_symbol(self.model.q[i])
-                        .cloned()
-                        .expect("coordinate symbol");
-                    inputs.push((
-                        qs,
-                        Access::Index {
-                            base: q_name.clone(),
-                            index: i,
-                        },
-                    ));
-                    inputs.push((
-                        model_second(i),
-                        Access::Index {
-                            base: s_name.clone(),
-                            index: i,
-                        },
-                    ));
-                }
-            }
-            StateArgs::Stacked => {
-                params.push(Param::input("y", ParamType::Array(2 * m)));
-                for i in 0..m {
-                    let qs = g
-                        .as_symbol(self.model.q[i])
-                        .cloned()
-                        .expect("coordinate symbol");
-                    inputs.push((
-                        qs,
-                        Access::Index {
-                            base: "y".into(),
-                            index: i,
-                        },
-                    ));
-                    inputs.push((
-                        model_second(i),
-                        Access::Index {
-                            base: "y".into(),
-                            index: m + i,
-                        },
-                    ));
-                }
-            }
-        }
-        let time = g.as_symbol(self.model.t).cloned().expect("time symbol");
-        let uses_t = used.contains(&time);
-        if uses_t {
-            params.push(Param::input("t", ParamType::Scalar));
-            inputs.push((time, Access::Scalar("t".into())));
-        }
-        let mut extra_args = Vec::new();
-        for (kind, decls, prefix, field) in [
-            (SymbolKind::Param, &self.model.params, "par_", "params"),
-            (SymbolKind::Input, &self.model.inputs, "inp_", "inputs"),
-        ] {
-            for Decl { name, shape } in decls.iter() {
-                if !uses(kind, name) {
-                    continue;
-                }
-                let arg = format!("{prefix}{name}");
-                params.push(Param::input(&arg, decl_type(*shape)));
-                for e in 0..shape.len() {
-                    inputs.push((
-                        Symbol::new(kind, name, e as u32),
-                        decl_access(&arg, *shape, e),
-                    ));
-                }
-                let f = format_ident!("{}", field);
-                let n = format_ident!("{}", name);
-                extra_args.push(match shape {
-                    Shape::Scalar => quote!(self.#f.#n),
-                    _ => quote!(&self.#f.#n),
-                });
-            }
-        }
+        let mut kp = KernelParams::default();
+        self.state_params(k, program.inputs(), &mut kp);
+        self.time_and_decl_params(program.inputs(), &mut kp);
         if k.pivots.is_some() {
-            params.push(Param::output("pivots", ParamType::Array(m)));
+            kp.params
+                .push(Param::output("pivots", ParamType::Array(self.m)));
         }
         let spec = FunctionSpec {
             name: k.name.to_string(),
@@ -327,10 +227,10 @@ impl Emitter<'_> {
                 String::new(),
                 format!("Route: {}.", k.route),
             ],
-            params,
+            params: kp.params,
             ret: Some(ret),
             blocks,
-            inputs,
+            inputs: kp.inputs,
         };
         // The right-hand sides are the hot functions: they get multiply-add fusion. One `allow`
         // on the kernel module covers every function.
@@ -350,12 +250,115 @@ impl Emitter<'_> {
         })?;
         Ok(EmittedKernel {
             text,
-            kernel: (program.clone(), spec),
             ops: program.op_counts(),
+            kernel: (program, spec),
             fused: fused.map(|f| f.op_counts()),
-            uses_t,
-            extra_args,
+            uses_t: kp.uses_t,
+            extra_args: kp.extra_args,
         })
+    }
+
+    /// The symbol of the second state array's element `i` (q̇_i or ω_i).
+    fn second_symbol(&self, k: &Kernel<'_>, i: usize) -> Symbol {
+        if k.second == SymbolKind::Velocity {
+            self.eqs
+                .g
+                .as_symbol(self.model.qdot[i])
+                .cloned()
+                .expect("velocity symbol")
+        } else {
+            Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32)
+        }
+    }
+
+    /// The state parameters of a kernel (`q` and `w` / `qd`, or `y`) and their element reads.
+    fn state_params(&self, k: &Kernel<'_>, used: &[Symbol], kp: &mut KernelParams) {
+        let m = self.m;
+        let coord = |i: usize| -> Symbol {
+            self.eqs
+                .g
+                .as_symbol(self.model.q[i])
+                .cloned()
+                .expect("coordinate symbol")
+        };
+        let at = |base: &str, index: usize| Access::Index {
+            base: base.to_string(),
+            index,
+        };
+        match k.state {
+            StateArgs::Split => {
+                let second_name = if k.second == SymbolKind::Velocity {
+                    "qd"
+                } else {
+                    OMEGA
+                };
+                // An array the program never reads is named `_…` (no unused-variable warning).
+                let name = |kind: SymbolKind, base: &str| {
+                    if used.iter().any(|s| s.kind == kind) {
+                        base.to_string()
+                    } else {
+                        format!("_{base}")
+                    }
+                };
+                let q_name = name(SymbolKind::Coord, "q");
+                let s_name = name(k.second, second_name);
+                kp.params.push(Param::input(&q_name, ParamType::Array(m)));
+                kp.params.push(Param::input(&s_name, ParamType::Array(m)));
+                for i in 0..m {
+                    kp.inputs.push((coord(i), at(&q_name, i)));
+                    kp.inputs.push((self.second_symbol(k, i), at(&s_name, i)));
+                }
+            }
+            StateArgs::Stacked => {
+                kp.params.push(Param::input("y", ParamType::Array(2 * m)));
+                for i in 0..m {
+                    kp.inputs.push((coord(i), at("y", i)));
+                    kp.inputs.push((self.second_symbol(k, i), at("y", m + i)));
+                }
+            }
+        }
+    }
+
+    /// `t` (when the program reads it), then the parameters and inputs the program reads, as
+    /// kernel parameters `par_…` / `inp_…` with the wrapper's call arguments.
+    fn time_and_decl_params(&self, used: &[Symbol], kp: &mut KernelParams) {
+        let time = self
+            .eqs
+            .g
+            .as_symbol(self.model.t)
+            .cloned()
+            .expect("time symbol");
+        kp.uses_t = used.contains(&time);
+        if kp.uses_t {
+            kp.params.push(Param::input("t", ParamType::Scalar));
+            kp.inputs.push((time, Access::Scalar("t".into())));
+        }
+        let uses =
+            |kind: SymbolKind, name: &str| used.iter().any(|s| s.kind == kind && s.name == name);
+        for (kind, decls, prefix, field) in [
+            (SymbolKind::Param, &self.model.params, "par_", "params"),
+            (SymbolKind::Input, &self.model.inputs, "inp_", "inputs"),
+        ] {
+            for Decl { name, shape } in decls.iter() {
+                if !uses(kind, name) {
+                    continue;
+                }
+                let arg = format!("{prefix}{name}");
+                kp.params.push(Param::input(&arg, decl_type(*shape)));
+                for e in 0..shape.len() {
+                    kp.inputs.push((
+                        Symbol::new(kind, name, e as u32),
+                        decl_access(&arg, *shape, e),
+                    ));
+                }
+                let f = format_ident!("{}", field);
+                let n = format_ident!("{}", name);
+                kp.extra_args.push(match shape {
+                    Shape::Scalar => quote!(self.#f.#n),
+                    _ => quote!(&self.#f.#n),
+                });
+            }
+        }
     }
 }
 
@@ -714,6 +717,59 @@ fn jacobian_method(
     }
 }
 
+/// The Rust names of a model's generated items.
+struct Names {
+    /// The model type (`Foo`).
+    ty: proc_macro2::Ident,
+    /// `FooParams`.
+    params_ty: proc_macro2::Ident,
+    /// `FooInputs`.
+    inputs_ty: proc_macro2::Ident,
+    /// The kernel module (`foo_kernels`).
+    kmod: proc_macro2::Ident,
+}
+
+/// `s` as an identifier of model `model`'s generated code.
+fn ident(model: &str, s: &str) -> Result<proc_macro2::Ident, DynamicsError> {
+    syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
+        model: model.to_string(),
+        name: s.to_string(),
+    })
+}
+
+impl Names {
+    /// The names of `model`'s items; every parameter and input name checked as an identifier.
+    fn new(model: &SymbolicModel) -> Result<Self, DynamicsError> {
+        let name = &model.name;
+        let id = |s: &str| ident(name, s);
+        let names = Names {
+            ty: id(name)?,
+            params_ty: id(&format!("{name}Params"))?,
+            inputs_ty: id(&format!("{name}Inputs"))?,
+            kmod: id(&format!("{}_kernels", to_snake(name)))?,
+        };
+        for d in model.params.iter().chain(&model.inputs) {
+            id(&d.name)?;
+        }
+        Ok(names)
+    }
+}
+
+/// What the kernels contribute to the file.
+#[derive(Default)]
+struct FileParts {
+    /// The kernels' text (inside the kernel module).
+    kernel_items: Vec<String>,
+    /// The public methods of the model type.
+    methods: Vec<TokenStream>,
+    /// The associated constants of the model type.
+    consts: Vec<TokenStream>,
+    /// The kernels for the C emitter.
+    c_kernels: Vec<(Program, FunctionSpec)>,
+    /// One report per generated function.
+    reports: Vec<FunctionReport>,
+}
+
 /// Builds the whole generated file.
 pub(crate) fn emit(
     model: &SymbolicModel,
@@ -722,21 +778,7 @@ pub(crate) fn emit(
     opts: &RustOptions,
 ) -> Result<super::Generated, DynamicsError> {
     let m = model.q.len();
-    let name = &model.name;
-    let ident = |s: &str| -> Result<proc_macro2::Ident, DynamicsError> {
-        syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
-            model: name.clone(),
-            name: s.to_string(),
-        })
-    };
-    let ty = ident(name)?;
-    let params_ty = ident(&format!("{name}Params"))?;
-    let inputs_ty = ident(&format!("{name}Inputs"))?;
-    let kmod = ident(&format!("{}_kernels", to_snake(name)))?;
-    for d in model.params.iter().chain(&model.inputs) {
-        ident(&d.name)?;
-    }
-
+    let names = Names::new(model)?;
     let jac_docs = jac.as_ref().map(JacobianDocs::new);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
@@ -748,125 +790,189 @@ pub(crate) fn emit(
         m,
         opts,
     };
-    let mut kernel_items = Vec::new();
-    let mut methods = Vec::new();
-    let mut c_kernels = Vec::new();
-    let mut consts: Vec<TokenStream> = param_columns_const(jac.as_ref()).into_iter().collect();
-    let mut reports = Vec::new();
-    let ml = Literal::usize_unsuffixed(m);
-    let dl = Literal::usize_unsuffixed(2 * m);
+    let mut parts = FileParts::default();
+    parts.consts.extend(param_columns_const(jac.as_ref()));
     for k in &kernels {
         let ek = emitter.kernel(k)?;
-        kernel_items.push(ek.text);
-        c_kernels.push(ek.kernel);
-        reports.push(FunctionReport {
+        parts.methods.push(method(k, &ek, &names.kmod, m));
+        parts.consts.extend(flops_consts(k, &ek));
+        parts.reports.push(FunctionReport {
             name: k.name,
             route: k.route,
             ops: ek.ops,
             fused: ek.fused,
         });
-        let fname = format_ident!("{}", k.name);
-        let extra = &ek.extra_args;
-        let t_arg = if ek.uses_t { quote!(t,) } else { quote!() };
-        let t_param = if ek.uses_t {
-            quote!(t: f64)
-        } else {
-            quote!(_t: f64)
-        };
-        let doc = format!(" {}", k.doc);
-        let route_doc = format!(" Route: {}.", k.route);
-        let second = if k.second == SymbolKind::Velocity {
-            quote!(qdot)
-        } else {
-            quote!(omega)
-        };
-        let takes_t = matches!(k.name, "generalized_force");
-        let method = match (&k.outputs, k.pivots.is_some()) {
-            (Outputs::Matrix { .. }, _) => {
-                jacobian_method(k, (ek.ops, ek.fused, ek.uses_t), extra, &kmod, m)
+        parts.kernel_items.push(ek.text);
+        parts.c_kernels.push(ek.kernel);
+    }
+    let stm_items =
+        super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&names.ty, &names.kmod))?
+            .into_parts(&mut parts.kernel_items, &mut parts.reports);
+    let items = type_items(model, &names, &parts, stm_items)?;
+    parts.kernel_items.insert(0, check_pivots_text(m));
+    let header = format!("model `{}` (N = {}, M = {m})", model.name, model.n);
+    let code = file_text(model, &names, &header, &parts, items)?;
+    Ok(super::Generated {
+        name: model.name.clone(),
+        code,
+        functions: parts.reports,
+        kernels: parts.c_kernels,
+        header,
+    })
+}
+
+/// The public method of a kernel on the model type.
+fn method(k: &Kernel<'_>, ek: &EmittedKernel, kmod: &proc_macro2::Ident, m: usize) -> TokenStream {
+    if matches!(k.outputs, Outputs::Matrix { .. }) {
+        return jacobian_method(k, (ek.ops, ek.fused, ek.uses_t), &ek.extra_args, kmod, m);
+    }
+    if k.pivots.is_some() {
+        return rhs_method(k, ek, kmod, m);
+    }
+    let fname = format_ident!("{}", k.name);
+    let extra = &ek.extra_args;
+    let ml = Literal::usize_unsuffixed(m);
+    let (t_arg, t_param) = if ek.uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let second = if k.second == SymbolKind::Velocity {
+        quote!(qdot)
+    } else {
+        quote!(omega)
+    };
+    let takes_t = matches!(k.name, "generalized_force");
+    match &k.outputs {
+        Outputs::Scalar(..) => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> f64 {
+                #kmod::#fname(q, #second, #(#extra),*)
             }
-            (_, true) => {
-                let state_doc = if k.second == SymbolKind::Velocity {
-                    " State y = [q; q̇]."
-                } else {
-                    " State y = [q; ω]."
-                };
-                let arith_doc = match ek.fused {
-                    Some(f) => format!(
-                        " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused \
-                         multiply-adds (`cayley_runtime::fma`; `FmaPolicy::Never` runs the unfused \
-                         operations).",
-                        ek.ops.flops(),
-                        f.instructions()
-                    ),
-                    None => format!(" Arithmetic: {} flops.", ek.ops.flops()),
-                };
-                quote! {
-                    #[doc = #doc]
-                    #[doc = ""]
-                    #[doc = #route_doc]
-                    #[doc = ""]
-                    #[doc = #arith_doc]
-                    #[doc = ""]
-                    #[doc = #state_doc]
-                    #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
-                    pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
-                        let mut pivots = [0.0; #ml];
-                        let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
-                        #kmod::check_pivots(&pivots)?;
-                        *dydt = out;
-                        Ok(())
-                    }
-                }
+        },
+        _ if takes_t => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, #t_param, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                #kmod::#fname(q, #second, #t_arg #(#extra),*)
             }
-            (Outputs::Scalar(..), false) => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> f64 {
-                    #kmod::#fname(q, #second, #(#extra),*)
-                }
-            },
-            (Outputs::Array(..), false) if takes_t => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, #t_param, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
-                    #kmod::#fname(q, #second, #t_arg #(#extra),*)
-                }
-            },
-            (Outputs::Array(..), false) => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
-                    #kmod::#fname(q, #second, #(#extra),*)
-                }
-            },
-        };
-        methods.push(method);
-        let flops_name = format_ident!("{}_FLOPS", k.name.to_uppercase());
-        let flops = Literal::usize_unsuffixed(ek.ops.flops());
-        let flops_doc = format!(
-            " Floating-point operations of [`Self::{}`] ({}).",
-            k.name, ek.ops
-        );
-        consts.push(quote!(#[doc = #flops_doc] pub const #flops_name: usize = #flops;));
-        if let Some(f) = ek.fused {
-            let name = format_ident!("{}_FMA_INSTRUCTIONS", k.name.to_uppercase());
-            let n = Literal::usize_unsuffixed(f.instructions());
-            let doc = format!(
-                " Floating-point instructions of [`Self::{}`] with fused multiply-adds ({} fma).",
-                k.name, f.fma
-            );
-            consts.push(quote!(#[doc = #doc] pub const #name: usize = #n;));
+        },
+        _ => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                #kmod::#fname(q, #second, #(#extra),*)
+            }
+        },
+    }
+}
+
+/// The public wrapper of a right-hand side kernel: pivots checked, `dydt` written only when they
+/// pass.
+fn rhs_method(
+    k: &Kernel<'_>,
+    ek: &EmittedKernel,
+    kmod: &proc_macro2::Ident,
+    m: usize,
+) -> TokenStream {
+    let fname = format_ident!("{}", k.name);
+    let extra = &ek.extra_args;
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    let (t_arg, t_param) = if ek.uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let state_doc = if k.second == SymbolKind::Velocity {
+        " State y = [q; q̇]."
+    } else {
+        " State y = [q; ω]."
+    };
+    let arith_doc = match ek.fused {
+        Some(f) => format!(
+            " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused \
+             multiply-adds (`cayley_runtime::fma`; `FmaPolicy::Never` runs the unfused \
+             operations).",
+            ek.ops.flops(),
+            f.instructions()
+        ),
+        None => format!(" Arithmetic: {} flops.", ek.ops.flops()),
+    };
+    quote! {
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = #route_doc]
+        #[doc = ""]
+        #[doc = #arith_doc]
+        #[doc = ""]
+        #[doc = #state_doc]
+        #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
+        pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+            let mut pivots = [0.0; #ml];
+            let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
+            #kmod::check_pivots(&pivots)?;
+            *dydt = out;
+            Ok(())
         }
     }
+}
 
-    let stm_items = super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&ty, &kmod))?
-        .into_parts(&mut kernel_items, &mut reports);
-    let pfields = fields(&model.params, "Parameter", &ident)?;
-    let ifields = fields(&model.inputs, "Input", &ident)?;
+/// `NAME_FLOPS` (and `NAME_FMA_INSTRUCTIONS` for a fused kernel) of a kernel.
+fn flops_consts(k: &Kernel<'_>, ek: &EmittedKernel) -> Vec<TokenStream> {
+    let flops_name = format_ident!("{}_FLOPS", k.name.to_uppercase());
+    let flops = Literal::usize_unsuffixed(ek.ops.flops());
+    let flops_doc = format!(
+        " Floating-point operations of [`Self::{}`] ({}).",
+        k.name, ek.ops
+    );
+    let mut consts = vec![quote!(#[doc = #flops_doc] pub const #flops_name: usize = #flops;)];
+    if let Some(f) = ek.fused {
+        let name = format_ident!("{}_FMA_INSTRUCTIONS", k.name.to_uppercase());
+        let n = Literal::usize_unsuffixed(f.instructions());
+        let doc = format!(
+            " Floating-point instructions of [`Self::{}`] with fused multiply-adds ({} fma).",
+            k.name, f.fma
+        );
+        consts.push(quote!(#[doc = #doc] pub const #name: usize = #n;));
+    }
+    consts
+}
+
+/// The model type, its parameter and input structs, its `impl` and the `OdeSystem` impl, then
+/// the variational items.
+fn type_items(
+    model: &SymbolicModel,
+    names: &Names,
+    parts: &FileParts,
+    stm_items: TokenStream,
+) -> Result<TokenStream, DynamicsError> {
+    let Names {
+        ty,
+        params_ty,
+        inputs_ty,
+        ..
+    } = names;
+    let name = &model.name;
+    let m = model.q.len();
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    let (consts, methods) = (&parts.consts, &parts.methods);
+    let id = |s: &str| ident(name, s);
+    let pfields = fields(&model.params, "Parameter", &id)?;
+    let ifields = fields(&model.inputs, "Input", &id)?;
     let maps = super::maps::map_items(model, m);
     let (map_docs, map_consts, map_methods, map_forward) =
         (maps.docs, maps.consts, maps.methods, maps.forward);
@@ -892,7 +998,7 @@ pub(crate) fn emit(
         model.m,
         2 * m
     );
-    let items = quote! {
+    Ok(quote! {
         #(#docs)*
         #[doc = ""]
         #[doc = #mdoc]
@@ -941,10 +1047,22 @@ pub(crate) fn emit(
         }
 
         #stm_items
-    };
-    kernel_items.insert(0, check_pivots_text(m));
-    let header = format!("model `{name}` (N = {}, M = {m})", model.n);
-    let summary: Vec<String> = reports
+    })
+}
+
+/// The file's text: the header with every function's operation counts, the outer items
+/// (formatted by prettyplease) and the kernel module (the emitter's text, indented).
+fn file_text(
+    model: &SymbolicModel,
+    names: &Names,
+    header: &str,
+    parts: &FileParts,
+    items: TokenStream,
+) -> Result<String, DynamicsError> {
+    let name = &model.name;
+    let kmod = &names.kmod;
+    let summary: Vec<String> = parts
+        .reports
         .iter()
         .map(|r| format!("{}: {}", r.name, r.ops))
         .collect();
@@ -954,7 +1072,7 @@ pub(crate) fn emit(
         function: "items".to_string(),
         message: e.to_string(),
     })?;
-    let mut code = file_header(&header, &summary_refs);
+    let mut code = file_header(header, &summary_refs);
     code.push_str(&prettyplease::unparse(&file));
     code.push('\n');
     code.push_str(&format!(
@@ -963,20 +1081,14 @@ pub(crate) fn emit(
     ));
     push_allow(&mut code, 0);
     code.push_str(&format!("mod {kmod} {{\n"));
-    for (i, k) in kernel_items.iter().enumerate() {
+    for (i, k) in parts.kernel_items.iter().enumerate() {
         if i > 0 {
             code.push('\n');
         }
         code.push_str(&indent(k, 4));
     }
     code.push_str("}\n");
-    Ok(super::Generated {
-        name: name.clone(),
-        code,
-        functions: reports,
-        kernels: c_kernels,
-        header,
-    })
+    Ok(code)
 }
 
 /// The fields of the parameter or input struct.

@@ -29,8 +29,6 @@ const MAX_FN_LINES: usize = 120;
 
 /// Known functions over [`MAX_FN_LINES`]: `(file, fn name, ceiling)`.
 const LONG_FUNCTIONS: &[(&str, &str, usize)] = &[
-    ("dynamics/code.rs", "kernel", 171),
-    ("dynamics/code.rs", "emit", 264),
     ("dynamics/equations.rs", "derive", 154),
     ("kinematics.rs", "functions", 175),
     ("model/ast.rs", "convert_expr", 144),
