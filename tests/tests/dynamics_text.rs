@@ -129,3 +129,39 @@ fn op_counts_are_reported_and_the_fast_route_is_cheaper() {
     // The one-DOF model: every operation accounted for (A = (1+q²)/2 and the closed form).
     assert!(get("OneDof", "rhs") <= 25);
 }
+
+/// Generated code a physicist can audit: the kernels read the state through named views whose
+/// comment names the model's coordinates, and no statement reads the stacked state `y[…]` by
+/// index.
+#[test]
+fn kernels_name_the_state_and_the_routes_blocks() {
+    for (name, coords) in [
+        (
+            "spacecraft",
+            "q0 = s1, q1 = s2, q2 = s3, q3 = x1, q4 = x2, q5 = x3",
+        ),
+        (
+            "wheels",
+            "q0 = q1, q1 = q2, q2 = q3, q3 = th1, q4 = th2, q5 = th3",
+        ),
+    ] {
+        let code = FILES.iter().find(|f| f.0 == name).unwrap().1;
+        for needle in [
+            "// State y = [q; w]: y[i] = qi, y[6 + i] = wi".to_string(),
+            format!("// Coordinates: {coords}"),
+            "let [q0, q1, q2, q3, q4, q5, ".to_string(),
+            "] = *y;".to_string(),
+        ] {
+            assert!(code.contains(&needle), "{name}: no `{needle}`");
+        }
+        let indexed: Vec<&str> = code
+            .lines()
+            .filter(|l| l.trim_start().starts_with("let t") && l.contains("y["))
+            .collect();
+        assert!(indexed.is_empty(), "{name}: {indexed:?}");
+    }
+    // The padded model marks its fictitious slot.
+    let padded = FILES.iter().find(|f| f.0 == "padded2").unwrap().1;
+    assert!(padded.contains("// Fictitious (padding, held at zero): q2"));
+    assert!(padded.contains("// qd = dq/dt (qd2 fictitious, zero)"));
+}

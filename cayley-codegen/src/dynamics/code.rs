@@ -6,9 +6,9 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::emit::rust::{
-    emit_prepared, fma_program, header as file_header, indent, push_allow, RustOptions,
+    emit_annotated, fma_program, header as file_header, indent, push_allow, RustOptions,
 };
-use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
+use crate::emit::{Access, Annotations, FunctionSpec, OutputBlock, Param, ParamType, View};
 use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
 use crate::program::{OpCounts, Program};
@@ -241,7 +241,11 @@ impl Emitter<'_> {
             ..self.opts.clone()
         };
         let fused = fma_program(&program, &opts);
-        let text = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| {
+        let notes = Annotations {
+            views: self.state_views(k, &spec.params),
+            ..Annotations::default()
+        };
+        let text = emit_annotated(&program, fused.as_ref(), &spec, &notes, &opts).map_err(|e| {
             DynamicsError::Emit {
                 model: self.model.name.clone(),
                 function: k.name.to_string(),
@@ -256,6 +260,98 @@ impl Emitter<'_> {
             uses_t: kp.uses_t,
             extra_args: kp.extra_args,
         })
+    }
+
+    /// The named views of the state arrays a kernel reads (`q0, …`, `w0, …` / `qd0, …`), with
+    /// comment lines naming the model's coordinates and marking the fictitious slots.
+    fn state_views(&self, k: &Kernel<'_>, params: &[Param]) -> Vec<View> {
+        let m = self.m;
+        let second = if k.second == SymbolKind::Velocity {
+            "qd"
+        } else {
+            OMEGA
+        };
+        let names =
+            |prefix: &str| -> Vec<String> { (0..m).map(|i| format!("{prefix}{i}")).collect() };
+        let takes = |name: &str| params.iter().any(|p| p.name == name);
+        let mut views = Vec::new();
+        match k.state {
+            StateArgs::Split => {
+                if takes("q") {
+                    views.push(View {
+                        param: "q".into(),
+                        names: names("q"),
+                        comment: self.coordinate_lines(),
+                    });
+                }
+                if takes(second) {
+                    views.push(View {
+                        param: second.into(),
+                        names: names(second),
+                        comment: vec![self.second_line(k.second)],
+                    });
+                }
+            }
+            StateArgs::Stacked => {
+                let mut all = names("q");
+                all.extend(names(second));
+                let mut comment = vec![format!(
+                    "State y = [q; {second}]: y[i] = qi, y[{m} + i] = {second}i"
+                )];
+                comment.extend(self.coordinate_lines());
+                comment.push(self.second_line(k.second));
+                views.push(View {
+                    param: "y".into(),
+                    names: all,
+                    comment,
+                });
+            }
+        }
+        views
+    }
+
+    /// The fictitious coordinates' slots `prefix<i>` of a padded model (`None` when unpadded).
+    fn fictitious(&self, prefix: &str) -> Option<String> {
+        (self.model.m < self.m).then(|| {
+            (self.model.m..self.m)
+                .map(|i| format!("{prefix}{i}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+    }
+
+    /// `Coordinates: q0 = th1, q1 = th2, …` (wrapped), then the fictitious slots.
+    fn coordinate_lines(&self) -> Vec<String> {
+        let real = self.model.m;
+        let mut lines = Vec::new();
+        let mut line = String::from("Coordinates:");
+        for (i, name) in self.model.coords.iter().take(real).enumerate() {
+            let sep = if i + 1 < real { "," } else { "" };
+            let item = format!(" q{i} = {name}{sep}");
+            if line.len() + item.len() > 90 {
+                lines.push(std::mem::take(&mut line));
+                line.push_str("   ");
+            }
+            line.push_str(&item);
+        }
+        lines.push(line);
+        if let Some(f) = self.fictitious("q") {
+            lines.push(format!("Fictitious (padding, held at zero): {f}"));
+        }
+        lines
+    }
+
+    /// What the second state array holds.
+    fn second_line(&self, second: SymbolKind) -> String {
+        if second == SymbolKind::Velocity {
+            match self.fictitious("qd") {
+                Some(f) => format!("qd = dq/dt ({f} fictitious, zero)"),
+                None => "qd = dq/dt".to_string(),
+            }
+        } else {
+            "w = A(q)^-1 dq/dt: the quasi velocities (none fictitious: A^-1 mixes all slots)"
+                .to_string()
+        }
     }
 
     /// The symbol of the second state array's element `i` (q̇_i or ω_i).

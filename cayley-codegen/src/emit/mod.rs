@@ -156,6 +156,33 @@ impl FunctionSpec {
     pub const RETURN: &'static str = "out";
 }
 
+/// A named view of an array parameter: its elements bound to named locals at the top of every
+/// body that reads them (`let [q0, q1, _, w0, w1, _] = *y;`, unread elements `_`), so that the
+/// statements read `q0`, not `y[0]`. Only the Rust emitter uses views.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct View {
+    /// The array parameter.
+    pub param: String,
+    /// The local name of each element, in element order (identifiers outside the printer's own
+    /// namespace and different from every parameter name).
+    pub names: Vec<String>,
+    /// Comment lines printed above the binding (what the elements are); may be empty.
+    pub comment: Vec<String>,
+}
+
+/// What the Rust emitter adds to a function for a reader: named views of array parameters, and
+/// a one-line comment above the statements that compute a named quantity.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct Annotations {
+    /// The views of array parameters.
+    pub views: Vec<View>,
+    /// Per instruction of the program as given, the comment naming what it computes (`None` for
+    /// none; a shorter list leaves the rest without).
+    pub labels: Vec<Option<String>>,
+    /// The same for the fused program of the FMA form.
+    pub fused_labels: Vec<Option<String>>,
+}
+
 /// Errors of the emitters.
 #[derive(Debug, thiserror::Error)]
 pub enum EmitError {

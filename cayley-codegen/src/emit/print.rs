@@ -11,7 +11,9 @@
 //!
 //! Generated names live in their own namespace: temporaries are `t0, t1, …`, the spill array of a
 //! split function is `spill`, a returned array is `out` (see [`check_params`]); user names reach a
-//! function only with the prefixes its generator gives them (`par_…`, `inp_…`).
+//! function only with the prefixes its generator gives them (`par_…`, `inp_…`). The locals of
+//! named views ([`View`](super::View): the dynamics' `q0, …`, `w0, …`, `qd0, …`) are checked to
+//! be outside this namespace and distinct from every parameter.
 
 use super::{float_repr, Access, EmitError, FunctionSpec};
 use crate::expr::Func;

@@ -8,6 +8,12 @@
 //! indentation, statements broken before an operator past [`print::WIDTH`] columns): nothing goes
 //! through a formatter, and the proc-macro gets its tokens by lexing the finished text once.
 //!
+//! [`emit_annotated`] adds what a reader needs and the machine does not ([`Annotations`]): named
+//! views of array parameters (`let [q0, q1, _, w0, …] = *y;` at the top of each body that reads
+//! them, after their comment lines, so the statements read `q0` instead of `y[0]`; unread
+//! elements are `_`) and a `// label` comment above each instruction that computes a named
+//! quantity. The instructions, and so the operations, are the same as without them.
+//!
 //! A function longer than [`RustOptions::max_instrs_per_fn`] statements is emitted as the parts
 //! of [`Program::split`]: private `name_partK` functions that exchange values through a stack
 //! array `spill`, called in order by `name`.
@@ -22,7 +28,10 @@
 //!   FMA-enabled function, so no function grows past the part size), otherwise `name_unfused`.
 
 use super::print::{self, push_line, Printer, Rust, SPILL};
-use super::{input_accesses, output_targets, Access, EmitError, FunctionSpec, Param, ParamType};
+use super::{
+    input_accesses, output_targets, Access, Annotations, EmitError, FunctionSpec, Param, ParamType,
+    View,
+};
 use crate::program::split::{Part, Split};
 use crate::program::{Operand, Program};
 use std::fmt::Write as _;
@@ -111,17 +120,57 @@ pub fn emit_prepared(
     spec: &FunctionSpec,
     opts: &RustOptions,
 ) -> Result<String, EmitError> {
+    emit_annotated(program, fused, spec, &Annotations::default(), opts)
+}
+
+/// [`emit_prepared`] with [`Annotations`] for a reader: named views of array parameters and
+/// comments naming what statements compute (`notes.labels` for `program`, `notes.fused_labels`
+/// for `fused`). The operations are the same as without them.
+pub fn emit_annotated(
+    program: &Program,
+    fused: Option<&Program>,
+    spec: &FunctionSpec,
+    notes: &Annotations,
+    opts: &RustOptions,
+) -> Result<String, EmitError> {
     print::check_params(spec)?;
-    let plain = Function::new(program, spec, opts)?;
+    check_views(spec, &notes.views)?;
+    let plain = Function::new(program, spec, opts, &notes.views, &notes.labels)?;
     let mut out = String::new();
     match fused {
         None => plain.emit(&mut out, &spec.name, &spec.doc, opts.public)?,
         Some(fp) => {
-            let fused = Function::new(fp, spec, opts)?;
+            let fused = Function::new(fp, spec, opts, &notes.views, &notes.fused_labels)?;
             emit_fma(&mut out, &plain, &fused)?;
         }
     }
     Ok(out)
+}
+
+/// Rejects views of parameters that are not arrays of the spec, and view names that are not
+/// identifiers, fall into the printer's namespace, repeat or equal a parameter name.
+fn check_views(spec: &FunctionSpec, views: &[View]) -> Result<(), EmitError> {
+    let mut seen: std::collections::HashSet<&str> =
+        spec.params.iter().map(|p| p.name.as_str()).collect();
+    for v in views {
+        let array = spec
+            .params
+            .iter()
+            .any(|p| p.name == v.param && matches!(p.ty, ParamType::Array(_)) && !p.output);
+        if !array {
+            return Err(EmitError::InvalidIdent(v.param.clone()));
+        }
+        for n in &v.names {
+            print::identifier(n)?;
+            if print::is_generated_name(n) || !seen.insert(n.as_str()) {
+                return Err(EmitError::ReservedName {
+                    function: spec.name.clone(),
+                    name: n.clone(),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 /// The program [`emit_function`] emits in FMA form: with [`RustOptions::fma`], `program` with its
@@ -202,6 +251,13 @@ struct Function<'a> {
     spec: &'a FunctionSpec,
     opts: &'a RustOptions,
     accesses: Vec<Access>,
+    /// How the printer reads each program input: [`Function::accesses`] with the elements of a
+    /// viewed array read through their view names.
+    printed: Vec<Access>,
+    /// The views of array parameters.
+    views: &'a [View],
+    /// The comment of each instruction that has one.
+    labels: &'a [Option<String>],
     /// `(block, target)` of every program output.
     targets: Vec<(usize, &'a Access)>,
     split: Split,
@@ -223,8 +279,21 @@ impl<'a> Function<'a> {
         program: &'a Program,
         spec: &'a FunctionSpec,
         opts: &'a RustOptions,
+        views: &'a [View],
+        labels: &'a [Option<String>],
     ) -> Result<Self, EmitError> {
         let accesses = input_accesses(spec, program.inputs())?;
+        let printed = accesses
+            .iter()
+            .map(|a| match a {
+                Access::Index { base, index } => views
+                    .iter()
+                    .find(|v| &v.param == base)
+                    .and_then(|v| v.names.get(*index))
+                    .map_or_else(|| a.clone(), |n| Access::Scalar(n.clone())),
+                _ => a.clone(),
+            })
+            .collect();
         let targets = output_targets(spec, program.outputs().len())?;
         // A returned array starts zeroed: zero entries need no store.
         let zeroed = matches!(
@@ -245,6 +314,9 @@ impl<'a> Function<'a> {
             spec,
             opts,
             accesses,
+            printed,
+            views,
+            labels,
             targets,
             split,
             ret,
@@ -252,7 +324,7 @@ impl<'a> Function<'a> {
     }
 
     fn printer(&self) -> Result<Printer<'static, Rust>, EmitError> {
-        Printer::new(&Rust, &self.accesses)
+        Printer::new(&Rust, &self.printed)
     }
 
     fn scalar_ret(&self) -> bool {
@@ -417,6 +489,56 @@ impl<'a> Function<'a> {
         Ok(())
     }
 
+    /// The program inputs (indices) that one part reads, in its instructions or as outputs.
+    fn inputs_read(&self, part: &Part) -> std::collections::BTreeSet<usize> {
+        let mut read = std::collections::BTreeSet::new();
+        for i in part.instrs.clone() {
+            self.program.instrs()[i].for_each_operand(|o| {
+                if let Operand::Input(j) = o {
+                    read.insert(j as usize);
+                }
+            });
+        }
+        for &o in &part.outputs {
+            if let Operand::Input(j) = self.program.outputs()[o] {
+                read.insert(j as usize);
+            }
+        }
+        read
+    }
+
+    /// The bindings `let [q0, _, …] = *y;` of the views whose elements the part reads (`inputs`),
+    /// each after its comment lines.
+    fn push_views(
+        &self,
+        out: &mut String,
+        p: &Printer<'_, Rust>,
+        inputs: &std::collections::BTreeSet<usize>,
+    ) {
+        for v in self.views {
+            let read: std::collections::HashSet<usize> = inputs
+                .iter()
+                .filter_map(|&j| match &self.accesses[j] {
+                    Access::Index { base, index } if *base == v.param => Some(*index),
+                    _ => None,
+                })
+                .collect();
+            if read.is_empty() {
+                continue;
+            }
+            for c in &v.comment {
+                p.comment(out, 4, c);
+            }
+            let names: Vec<&str> = v
+                .names
+                .iter()
+                .enumerate()
+                .map(|(i, n)| if read.contains(&i) { n.as_str() } else { "_" })
+                .collect();
+            push_destructure(out, &names, &v.param);
+        }
+    }
+
     /// The statements of one part (or of the whole function) at indentation 4.
     fn push_body(
         &self,
@@ -427,20 +549,12 @@ impl<'a> Function<'a> {
     ) -> Result<(), EmitError> {
         let instrs = self.program.instrs();
         let outputs = self.program.outputs();
+        let inputs = self.inputs_read(part);
         // Parameters the body does not touch are consumed explicitly (no unused warnings).
-        let mut used: std::collections::HashSet<&str> = std::collections::HashSet::new();
-        for i in part.instrs.clone() {
-            instrs[i].for_each_operand(|o| {
-                if let Operand::Input(j) = o {
-                    used.insert(self.accesses[j as usize].base());
-                }
-            });
-        }
+        let mut used: std::collections::HashSet<&str> =
+            inputs.iter().map(|&j| self.accesses[j].base()).collect();
         for &o in &part.outputs {
             used.insert(self.targets[o].1.base());
-            if let Operand::Input(j) = outputs[o] {
-                used.insert(self.accesses[j as usize].base());
-            }
         }
         for prm in &self.spec.params {
             if !used.contains(prm.name.as_str()) {
@@ -467,10 +581,14 @@ impl<'a> Function<'a> {
                 }
             }
         }
+        self.push_views(out, p, &inputs);
         for &(t, s) in &part.loads {
             push_line(out, 4, &format!("let t{t} = {SPILL}[{s}];"));
         }
         for i in part.instrs.clone() {
+            if let Some(Some(label)) = self.labels.get(i) {
+                p.comment(out, 4, label);
+            }
             p.statement(out, 4, i, &instrs[i]);
         }
         for &(t, s) in &part.stores {
@@ -516,6 +634,28 @@ impl<'a> Function<'a> {
         }
         Ok(())
     }
+}
+
+/// `let [a, b, …] = *param;` at indentation 4, the names wrapped at [`print::WIDTH`] when the
+/// line would be longer.
+fn push_destructure(out: &mut String, names: &[&str], param: &str) {
+    let one = format!("let [{}] = *{param};", names.join(", "));
+    if one.len() + 4 <= print::WIDTH {
+        push_line(out, 4, &one);
+        return;
+    }
+    push_line(out, 4, "let [");
+    let mut line = String::new();
+    for n in names {
+        if !line.is_empty() && 8 + line.len() + n.len() + 2 > print::WIDTH {
+            push_line(out, 8, line.trim_end());
+            line.clear();
+        }
+        line.push_str(n);
+        line.push_str(", ");
+    }
+    push_line(out, 8, line.trim_end());
+    push_line(out, 4, &format!("] = *{param};"));
 }
 
 /// A store target in Rust.

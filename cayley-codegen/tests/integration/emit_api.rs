@@ -251,3 +251,52 @@ fn emitted_text_is_valid_rust_items() {
         assert_eq!(text.contains("sample_part0"), k < 1500, "{text}");
     }
 }
+
+/// Annotations for a reader: a named view of an array parameter (unread elements `_`, the
+/// statements reading the view's names) and a comment above a labelled instruction; the
+/// statements are otherwise those of `rust_text_of_a_small_function`. View names that are
+/// generated names or parameters are refused.
+#[test]
+fn views_and_labels_annotate_without_changing_statements() {
+    use cayley_codegen::emit::rust::emit_annotated;
+    use cayley_codegen::emit::{Annotations, View};
+    let (p, spec) = sample();
+    let view = |names: [&str; 2]| View {
+        param: "x".into(),
+        names: names.iter().map(|s| s.to_string()).collect(),
+        comment: vec!["x = [x0, x1]".into()],
+    };
+    let mut labels = vec![None; p.instrs().len()];
+    labels[2] = Some("y, before it is returned".to_string());
+    let notes = Annotations {
+        views: vec![view(["x0", "x1"])],
+        labels,
+        fused_labels: Vec::new(),
+    };
+    let text = emit_annotated(&p, None, &spec, &notes, &RustOptions::default()).unwrap();
+    let body = text.split_once("pub fn").unwrap().1;
+    let expected = r#" sample(p: &Params, x: &[f64; 2], t: f64, z: &mut f64) -> f64 {
+    // x = [x0, x1]
+    let [_, x1] = *x;
+    let t0 = x1 * x1;
+    let t1 = 1.0 + t;
+    // y, before it is returned
+    let t2 = p.m * t0 / t1;
+    let t3 = f64::sin(x1);
+    let t4 = -p.m + t3;
+    // Eq. (2): z
+    *z = t4;
+    // Eq. (1): y
+    t2
+}
+"#;
+    assert_eq!(body, expected, "{text}");
+    for bad in [["x0", "t0"], ["x0", "z"], ["x0", "x0"], ["x0", "out"]] {
+        let notes = Annotations {
+            views: vec![view(bad)],
+            ..Annotations::default()
+        };
+        let e = emit_annotated(&p, None, &spec, &notes, &RustOptions::default()).unwrap_err();
+        assert!(matches!(e, EmitError::ReservedName { .. }), "{bad:?}: {e}");
+    }
+}
