@@ -131,8 +131,8 @@ fn op_counts_are_reported_and_the_fast_route_is_cheaper() {
 }
 
 /// Generated code a physicist can audit: the kernels read the state through named views whose
-/// comment names the model's coordinates, and no statement reads the stacked state `y[…]` by
-/// index.
+/// comment names the model's coordinates, no statement reads the stacked state `y[…]` by index,
+/// and the route's blocks are named where they are computed.
 #[test]
 fn kernels_name_the_state_and_the_routes_blocks() {
     for (name, coords) in [
@@ -151,6 +151,11 @@ fn kernels_name_the_state_and_the_routes_blocks() {
             format!("// Coordinates: {coords}"),
             "let [q0, q1, q2, q3, q4, q5, ".to_string(),
             "] = *y;".to_string(),
+            "// J[0][0]: mass matrix".to_string(),
+            ": LDL^T pivot ".to_string(),
+            "// h[".to_string(),
+            "// qdd[".to_string(),
+            "// p[0]: Cayley momentum".to_string(),
         ] {
             assert!(code.contains(&needle), "{name}: no `{needle}`");
         }

@@ -15,6 +15,7 @@ use crate::program::{OpCounts, Program};
 
 use super::equations::{Equations, OMEGA};
 use super::jacobian::{DynamicRows, Jacobians, Mode};
+use super::labels::Labeler;
 use super::DynamicsError;
 
 /// One generated public function: its name, the route it takes, and its operation count.
@@ -183,6 +184,8 @@ struct Emitter<'m> {
     eqs: &'m Equations,
     m: usize,
     opts: &'m RustOptions,
+    /// The named quantities whose instructions get a comment.
+    labeler: &'m Labeler,
 }
 
 /// The parameters of a kernel and how its program's inputs are read through them.
@@ -243,7 +246,11 @@ impl Emitter<'_> {
         let fused = fma_program(&program, &opts);
         let notes = Annotations {
             views: self.state_views(k, &spec.params),
-            ..Annotations::default()
+            labels: self.labeler.labels(&program),
+            fused_labels: fused
+                .as_ref()
+                .map(|f| self.labeler.labels(f))
+                .unwrap_or_default(),
         };
         let text = emit_annotated(&program, fused.as_ref(), &spec, &notes, &opts).map_err(|e| {
             DynamicsError::Emit {
@@ -876,6 +883,7 @@ pub(crate) fn emit(
     let m = model.q.len();
     let names = Names::new(model)?;
     let jac_docs = jac.as_ref().map(JacobianDocs::new);
+    let labeler = Labeler::new(model, &eqs);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
     kernels.extend(jacobian_kernels(&eqs, jac.as_ref().zip(jac_docs.as_ref())));
@@ -885,6 +893,7 @@ pub(crate) fn emit(
         eqs: &eqs,
         m,
         opts,
+        labeler: &labeler,
     };
     let mut parts = FileParts::default();
     parts.consts.extend(param_columns_const(jac.as_ref()));

@@ -33,8 +33,13 @@
 //!
 //! The numerical kernels are private free functions in a module `foo_kernels`, one per public
 //! function, produced by [`crate::emit::rust`] from a [`crate::program::Program`] (CSE, DCE,
-//! power chains, shared reciprocals); long kernels are split into helpers by the emitter. The
-//! mass-matrix pivots are kernel outputs; the public wrapper checks them in order and returns
+//! power chains, shared reciprocals); long kernels are split into helpers by the emitter. Each
+//! kernel reads its state through named views (`let [q0, …, w0, …] = *y;` under comment lines
+//! that name the model's coordinate of each slot and mark the fictitious ones) and has a comment
+//! above each statement that computes a named quantity of its route (J, h, the LDLᵀ pivots, q̈,
+//! vec(ΩQΩ), p, …; found by value, `dynamics/labels.rs`): comments and locals only, the
+//! operations are unchanged. The mass-matrix pivots are kernel outputs; the public wrapper checks
+//! them in order and returns
 //! `Err(RhsError::NotPositiveDefinite { pivot, value })` for the first one that is not a positive
 //! finite number, before anything is written to `dydt` (so no NaN ever leaks out).
 //!
@@ -217,6 +222,7 @@ mod derivative;
 mod equations;
 mod factor;
 mod jacobian;
+mod labels;
 mod lanes;
 mod ldlt;
 mod maps;
