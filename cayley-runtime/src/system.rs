@@ -7,17 +7,33 @@ use thiserror::Error;
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum RhsError {
     /// The mass matrix (J, or AᵀJA in the Cayley form) is not positive definite at this state:
-    /// the pivot `pivot` (0-based) of its Cholesky/LDLᵀ factorization was `value` ≤ 0 or not finite.
-    #[error("mass matrix is not positive definite: pivot {pivot} is {value:e}")]
+    /// the pivot `pivot` (0-based, in elimination order) of its Cholesky/LDLᵀ factorization was
+    /// `value` ≤ 0 or not finite.
+    #[error(
+        "mass matrix is not positive definite{}: pivot {pivot} is {value:e}",
+        coordinate_text(.coordinate)
+    )]
     NotPositiveDefinite {
-        /// 0-based index of the failing pivot.
+        /// 0-based index of the failing pivot, in the factorization's elimination order.
         pivot: usize,
         /// The pivot's value.
         value: f64,
+        /// What the failing pivot belongs to, when the system knows it: for a generated model's
+        /// `rhs`, `lagrange_rhs` and Jacobians (which factor J) the model's name of the
+        /// coordinate whose pivot failed (e.g. `"th3"`; a fictitious coordinate of a padded
+        /// model is `"q<i> (fictitious)"`), for `rhs_table2` (which factors AᵀJA, the mass
+        /// matrix of the quasi velocities) the quasi velocity `"w<i>"`; `None` for the runtime's
+        /// reference systems and the lane kernels.
+        coordinate: Option<&'static str>,
     },
     /// The state lies outside the model's domain (for example a zero orbit radius).
     #[error("state outside the model's domain: {0}")]
     Domain(&'static str),
+}
+
+/// ` at coordinate `name`` of a [`RhsError::NotPositiveDefinite`] message (empty without a name).
+fn coordinate_text(coordinate: &Option<&'static str>) -> String {
+    coordinate.map_or_else(String::new, |c| format!(" at coordinate `{c}`"))
 }
 
 /// A first-order ODE system ẏ = F(t, y) with a state of `D` components.

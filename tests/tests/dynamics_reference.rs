@@ -539,7 +539,9 @@ fn random3_indefinite_mass_matrix_is_a_typed_error() {
         random3::Random3::lagrange_rhs,
     ] {
         match rhs(&gen, 0.0, &y, &mut dy) {
-            Err(RhsError::NotPositiveDefinite { pivot: 0, value }) => assert!(value <= 0.0),
+            Err(RhsError::NotPositiveDefinite {
+                pivot: 0, value, ..
+            }) => assert!(value <= 0.0),
             other => panic!("expected NotPositiveDefinite, got {other:?}"),
         }
         assert_eq!(dy, [5.0; 6]);
@@ -550,16 +552,26 @@ fn random3_indefinite_mass_matrix_is_a_typed_error() {
     gen.params.a[0][0] = 2.0;
     for rhs in [random3::Random3::rhs, random3::Random3::lagrange_rhs] {
         match rhs(&gen, 0.0, &y, &mut dy) {
-            Err(RhsError::NotPositiveDefinite { pivot: 1, value }) => {
-                assert!((value + 1.0).abs() < 1e-12, "pivot value {value}")
+            Err(RhsError::NotPositiveDefinite {
+                pivot: 1,
+                value,
+                coordinate,
+            }) => {
+                assert!((value + 1.0).abs() < 1e-12, "pivot value {value}");
+                // J is structurally dense: eliminated in the order 0..M, pivot 1 is `q2`'s.
+                assert_eq!(coordinate, Some("q2"));
             }
             other => panic!("expected NotPositiveDefinite at pivot 1, got {other:?}"),
         }
     }
-    assert!(matches!(
-        gen.rhs_table2(0.0, &y, &mut dy),
-        Err(RhsError::NotPositiveDefinite { .. })
-    ));
+    // Table 2's pivots are named by the quasi velocities.
+    match gen.rhs_table2(0.0, &y, &mut dy) {
+        Err(RhsError::NotPositiveDefinite {
+            coordinate: Some(c),
+            ..
+        }) => assert!(["w0", "w1", "w2"].contains(&c), "{c}"),
+        other => panic!("expected NotPositiveDefinite, got {other:?}"),
+    }
     assert_eq!(dy, [5.0; 6]);
     // And an SPD J (d > 0) evaluates.
     gen.params.d = 1.0;

@@ -40,6 +40,18 @@ cayley_model! {
     forces: -k * vec(a, b, c, d, e) - damping * der(vec(a, b, c, d, e));
 }
 
+cayley_model! {
+    /// A particle in the plane in polar coordinates (r, φ) and two coupled masses (a, b):
+    /// J = diag(m r², m) ⊕ [[2, 1], [1, 2]], singular at r = 0, where φ's pivot vanishes.
+    /// Padded to N = 4 with two fictitious coordinates.
+    struct Polar;
+    coords: [phi, r, a, b];
+    params: { m: f64 }
+    kinetic_energy: der(a) * der(a) + der(a) * der(b) + der(b) * der(b)
+        + 0.5 * m * (der(r) * der(r) + r * r * der(phi) * der(phi));
+    forces: zeros(4);
+}
+
 fn sym3(rng: &mut ChaCha8Rng) -> [[f64; 3]; 3] {
     let a = Matrix3::from_fn(|_, _| rng.gen_range(-1.0..1.0));
     let j = a * a.transpose() + Matrix3::identity() * 50.0;
@@ -163,4 +175,46 @@ fn padded_model_holds_the_fictitious_coordinate_at_zero() {
     let mut dc = [0.0; 12];
     model.rhs(0.0, &yc, &mut dc).unwrap();
     assert!(dc[5].abs() < 1e-15, "q̇₅ = {}", dc[5]);
+}
+
+/// A mass matrix singular at a chosen state (r = 0): the error names the coordinate whose pivot
+/// failed (`phi`), which J's minimum-degree elimination order does not put at pivot 0, its index
+/// (it eliminates r and the fictitious coordinates first, whose diagonals are simpler, and the
+/// coupled a, b last), so naming the pivot by its index would name another coordinate.
+#[test]
+fn a_singular_mass_matrix_names_its_coordinate() {
+    assert_eq!(
+        Polar::COORDINATES,
+        ["phi", "r", "a", "b", "q4 (fictitious)", "q5 (fictitious)"]
+    );
+    let model = Polar::new(PolarParams { m: 2.0 }, PolarInputs::default());
+    // q = (φ = 0.7, r = 0, a = 0.3, b = −0.2, 0, 0), ω arbitrary.
+    let mut y = [
+        0.7, 0.0, 0.3, -0.2, 0.0, 0.0, 0.1, -0.4, 0.2, 0.5, 0.3, -0.1,
+    ];
+    for rhs in [Polar::rhs, Polar::lagrange_rhs] {
+        let mut dy = [7.0; 12];
+        let err = rhs(&model, 0.0, &y, &mut dy).expect_err("J is singular at r = 0");
+        let msg = err.to_string();
+        match err {
+            cayley_runtime::RhsError::NotPositiveDefinite {
+                pivot,
+                value,
+                coordinate,
+            } => {
+                assert_eq!(coordinate, Some("phi"), "pivot {pivot}");
+                assert_ne!(pivot, 0, "phi is not eliminated at its own index");
+                assert!(value == 0.0, "pivot value {value}");
+                assert!(msg.contains("at coordinate `phi`"), "{msg}");
+            }
+            other => panic!("expected NotPositiveDefinite, got {other:?}"),
+        }
+        assert_eq!(dy, [7.0; 12], "dydt must be left untouched");
+    }
+    // Away from r = 0 every route evaluates.
+    y[1] = 0.5;
+    let mut dy = [7.0; 12];
+    assert!(model.rhs(0.0, &y, &mut dy).is_ok());
+    assert!(model.lagrange_rhs(0.0, &y, &mut dy).is_ok());
+    assert!(model.rhs_table2(0.0, &y, &mut dy).is_ok());
 }

@@ -66,8 +66,29 @@ struct Kernel<'a> {
     /// The symbol kind of the second state array (`Velocity` or `QuasiVelocity`).
     second: SymbolKind,
     outputs: Outputs<'a>,
-    /// Mass-matrix pivots (written to `pivots: &mut [f64; M]`).
-    pivots: Option<&'a [Id]>,
+    /// Mass-matrix pivots (written to `pivots: &mut [f64; M]`) and which factorization they
+    /// come from.
+    pivots: Option<(&'a [Id], Factor)>,
+}
+
+/// The factorization a kernel's pivots come from: it decides what a failing pivot is named by.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Factor {
+    /// J, in its elimination order (`rhs`, `lagrange_rhs`, the Jacobians): pivot k is the
+    /// coordinate `order[k]`'s.
+    J,
+    /// AᵀJA in the order 0..M (`rhs_table2`): pivot k is the quasi velocity ω_k's.
+    Table2,
+}
+
+impl Factor {
+    /// The kernel module's constant naming each pivot.
+    fn names_const(self) -> proc_macro2::Ident {
+        match self {
+            Factor::J => format_ident!("J_PIVOTS"),
+            Factor::Table2 => format_ident!("TABLE2_PIVOTS"),
+        }
+    }
 }
 
 /// The emitted kernel and what the wrapper needs to call it.
@@ -202,7 +223,7 @@ struct KernelParams {
 impl Emitter<'_> {
     fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
         let (mut roots, mut blocks, ret) = output_blocks(&k.outputs);
-        if let Some(p) = k.pivots {
+        if let Some((p, _)) = k.pivots {
             roots.extend_from_slice(p);
             blocks.push(OutputBlock {
                 equation: "LDL^T pivots of the mass matrix".to_string(),
@@ -579,7 +600,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.table2.solution.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.table2.pivots),
+            pivots: Some((&e.table2.pivots, Factor::Table2)),
         },
         Kernel {
             name: "rhs",
@@ -594,7 +615,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.fast_wdot.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.fast_pivots),
+            pivots: Some((&e.fast_pivots, Factor::J)),
         },
         Kernel {
             name: "lagrange_rhs",
@@ -609,7 +630,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.lagrange.solution.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.lagrange.pivots),
+            pivots: Some((&e.lagrange.pivots, Factor::J)),
         },
     ]
 }
@@ -706,7 +727,7 @@ fn jacobian_kernels<'a>(
                     ("Fast route: d(dw/dt)/dy", jac.rhs_dynamic.entries.clone()),
                 ],
             },
-            pivots: Some(&e.fast_pivots),
+            pivots: Some((&e.fast_pivots, Factor::J)),
         },
         Kernel {
             name: "lagrange_jacobian",
@@ -721,7 +742,7 @@ fn jacobian_kernels<'a>(
                     ("Lagrange: d(qdd)/dy", jac.lagrange_dynamic.entries.clone()),
                 ],
             },
-            pivots: Some(&e.lagrange.pivots),
+            pivots: Some((&e.lagrange.pivots, Factor::J)),
         },
     ];
     kernels.extend(param_jacobian_kernel(e, jac, docs));
@@ -752,7 +773,7 @@ fn param_jacobian_kernel<'a>(
                 ("Fast route: d(dw/dt)/dp", p.dynamic.entries.clone()),
             ],
         },
-        pivots: Some(&e.fast_pivots),
+        pivots: Some((&e.fast_pivots, Factor::J)),
     })
 }
 
@@ -777,6 +798,7 @@ fn jacobian_method(
     m: usize,
 ) -> TokenStream {
     let fname = format_ident!("{}", k.name);
+    let names = k.pivots.map_or(Factor::J, |(_, f)| f).names_const();
     let (t_arg, t_param) = if uses_t {
         (quote!(t,), quote!(t: f64))
     } else {
@@ -813,7 +835,7 @@ fn jacobian_method(
         pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #cl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
             let mut pivots = [0.0; #ml];
             let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
-            #kmod::check_pivots(&pivots)?;
+            #kmod::check_pivots(&pivots, &#kmod::#names)?;
             *jac = out;
             Ok(())
         }
@@ -896,6 +918,7 @@ pub(crate) fn emit(
         labeler: &labeler,
     };
     let mut parts = FileParts::default();
+    parts.consts.push(coordinates_const(model, m));
     parts.consts.extend(param_columns_const(jac.as_ref()));
     for k in &kernels {
         let ek = emitter.kernel(k)?;
@@ -914,7 +937,9 @@ pub(crate) fn emit(
         super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&names.ty, &names.kmod))?
             .into_parts(&mut parts.kernel_items, &mut parts.reports);
     let items = type_items(model, &names, &parts, stm_items)?;
-    parts.kernel_items.insert(0, check_pivots_text(m));
+    parts
+        .kernel_items
+        .insert(0, check_pivots_text(model, &eqs.order));
     let header = format!("model `{}` (N = {}, M = {m})", model.name, model.n);
     let code = file_text(model, &names, &header, &parts, items)?;
     Ok(super::Generated {
@@ -987,6 +1012,7 @@ fn rhs_method(
     m: usize,
 ) -> TokenStream {
     let fname = format_ident!("{}", k.name);
+    let names = k.pivots.map_or(Factor::J, |(_, f)| f).names_const();
     let extra = &ek.extra_args;
     let (ml, dl) = (
         Literal::usize_unsuffixed(m),
@@ -1026,7 +1052,7 @@ fn rhs_method(
         pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
             let mut pivots = [0.0; #ml];
             let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
-            #kmod::check_pivots(&pivots)?;
+            #kmod::check_pivots(&pivots, &#kmod::#names)?;
             *dydt = out;
             Ok(())
         }
@@ -1213,21 +1239,71 @@ fn fields(
         .collect()
 }
 
+/// The name of each of the M coordinates: the model's names, then `q<i> (fictitious)` for the
+/// padding.
+fn coordinate_names(model: &SymbolicModel, m: usize) -> Vec<String> {
+    (0..m)
+        .map(|i| match model.coords.get(i) {
+            Some(c) if i < model.m => c.clone(),
+            _ => format!("q{i} (fictitious)"),
+        })
+        .collect()
+}
+
+/// `Foo::COORDINATES`: the name of every coordinate, in state order.
+fn coordinates_const(model: &SymbolicModel, m: usize) -> TokenStream {
+    let names = coordinate_names(model, m);
+    let n = Literal::usize_unsuffixed(m);
+    quote! {
+        /// The name of every coordinate q_i in state order (y[i] and, for ω, y[M + i]): the
+        /// model's coordinates, then the fictitious ones of the padding (`"q<i> (fictitious)"`).
+        /// `RhsError::NotPositiveDefinite` names a failing pivot by these names.
+        pub const COORDINATES: [&'static str; #n] = [#(#names),*];
+    }
+}
+
 /// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error with
-/// its index in elimination order (unrolled).
-fn check_pivots_text(m: usize) -> String {
+/// its index in elimination order and the name of what it belongs to (unrolled); then the
+/// names of the pivots of J (`J_PIVOTS`, coordinate names in the elimination order `order`) and
+/// of AᵀJA (`TABLE2_PIVOTS`, the quasi velocities `w<i>`).
+fn check_pivots_text(model: &SymbolicModel, order: &[usize]) -> String {
+    let m = order.len();
+    let coords = coordinate_names(model, m);
     let mut s = String::from(
-        "/// The first LDLᵀ pivot that is not a positive finite number, as an error.\n",
+        "/// The first LDLᵀ pivot that is not a positive finite number, as an error naming it by\n\
+         /// `names` (`names[i]` is what pivot i belongs to).\n",
     );
     s.push_str(&format!(
-        "pub fn check_pivots(p: &[f64; {m}]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {{\n"
+        "pub fn check_pivots(\n    p: &[f64; {m}],\n    names: &[&'static str; {m}],\n) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {{\n"
     ));
     for i in 0..m {
         s.push_str(&format!(
-            "    if !(p[{i}] > 0.0 && p[{i}] < f64::INFINITY) {{\n        return Err(::cayley_runtime::RhsError::NotPositiveDefinite {{ pivot: {i}, value: p[{i}] }});\n    }}\n"
+            "    if !(p[{i}] > 0.0 && p[{i}] < f64::INFINITY) {{\n        \
+             return Err(::cayley_runtime::RhsError::NotPositiveDefinite {{\n            \
+             pivot: {i},\n            value: p[{i}],\n            coordinate: Some(names[{i}]),\n        \
+             }});\n    }}\n"
         ));
     }
-    s.push_str("    Ok(())\n}\n");
+    s.push_str("    Ok(())\n}\n\n");
+    let list = |names: Vec<String>| {
+        names
+            .iter()
+            .map(|n| format!("{n:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let j: Vec<String> = order.iter().map(|&i| coords[i].clone()).collect();
+    s.push_str(&format!(
+        "/// The coordinate of each pivot of J's LDLᵀ, in elimination order.\n\
+         pub const J_PIVOTS: [&str; {m}] = [{}];\n\n",
+        list(j)
+    ));
+    let w: Vec<String> = (0..m).map(|i| format!("{OMEGA}{i}")).collect();
+    s.push_str(&format!(
+        "/// The quasi velocity of each pivot of AᵀJA's LDLᵀ (`rhs_table2`), in elimination order.\n\
+         pub const TABLE2_PIVOTS: [&str; {m}] = [{}];\n",
+        list(w)
+    ));
     s
 }
 

@@ -22,7 +22,8 @@
 //!   `rhs_table2` (Table 2 assembled faithfully), `rhs` (the fast route) and `lagrange_rhs` (the
 //!   ordinary Lagrange equations, state (q, q̇)), and their Jacobians `rhs_jacobian`,
 //!   `lagrange_jacobian` and `rhs_param_jacobian` (below, "Jacobians").
-//! - Associated constants `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
+//! - Associated constants `COORDINATES` (the name of every coordinate, the padding's as
+//!   `"q<i> (fictitious)"`), `ANGLES`, `MRP_BLOCKS`, `CYCLIC` (0-based coordinate indices of the
 //!   `angles` and `mrp` declarations and of the cyclic coordinates, which the type's docs name)
 //!   and, when the model declares angles or MRP blocks, the state maps `map_state` (state
 //!   [q; ω]: angles wrapped into (−π, π], MRP blocks with |s| > 1 switched to the shadow set, ω
@@ -40,8 +41,9 @@
 //! vec(ΩQΩ), p, …; found by value, `dynamics/labels.rs`): comments and locals only, the
 //! operations are unchanged. The mass-matrix pivots are kernel outputs; the public wrapper checks
 //! them in order and returns
-//! `Err(RhsError::NotPositiveDefinite { pivot, value })` for the first one that is not a positive
-//! finite number, before anything is written to `dydt` (so no NaN ever leaks out).
+//! `Err(RhsError::NotPositiveDefinite { pivot, value, coordinate })` for the first one that is
+//! not a positive finite number, naming the coordinate it belongs to, before anything is written
+//! to `dydt` (so no NaN ever leaks out).
 //!
 //! # The mathematics (project conventions, CONVENTIONS.md)
 //!
@@ -209,8 +211,11 @@
 //! **LDLᵀ order and pivots.** The fast route and `lagrange_rhs` factor J in a minimum-degree order
 //! of its structural sparsity (`0..M` for a structurally dense J, the last three
 //! coordinates first for the spacecraft and the wheels); the `pivot` index of
-//! `RhsError::NotPositiveDefinite` counts the pivots in that elimination order. `rhs_table2`
-//! factors the dense AᵀJA in the order `0..M`.
+//! `RhsError::NotPositiveDefinite` counts the pivots in that elimination order, and its
+//! `coordinate` names the coordinate that pivot belongs to (the model's name, from the
+//! generated `Foo::COORDINATES`; the kernel module's `J_PIVOTS` lists them in elimination
+//! order). `rhs_table2` factors the dense AᵀJA in the order `0..M`; its pivots are named by the
+//! quasi velocities `w0, w1, …`.
 //!
 //! Generation time (optimized generator, the whole 10-function spacecraft file from
 //! `models/models/spacecraft.toml`): see BENCHMARKS.md ("Code generation"). Kernels are printed as

@@ -181,8 +181,11 @@ pub fn check_pivots<const M: usize, const L: usize>(
     core::array::from_fn(|k| {
         pivots.iter().enumerate().find_map(|(i, p)| {
             let v = p.0[k];
-            (!(v > 0.0 && v < f64::INFINITY))
-                .then_some(RhsError::NotPositiveDefinite { pivot: i, value: v })
+            (!(v > 0.0 && v < f64::INFINITY)).then_some(RhsError::NotPositiveDefinite {
+                pivot: i,
+                value: v,
+                coordinate: None,
+            })
         })
     })
 }
@@ -258,7 +261,8 @@ mod tests {
             e[1],
             Some(RhsError::NotPositiveDefinite {
                 pivot: 1,
-                value: -1.0
+                value: -1.0,
+                coordinate: None,
             })
         );
         assert!(matches!(

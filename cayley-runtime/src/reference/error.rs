@@ -67,9 +67,11 @@ impl From<ReferenceError> for RhsError {
     /// constructed, except through a misbehaving model) maps to [`RhsError::Domain`].
     fn from(e: ReferenceError) -> Self {
         match e {
-            ReferenceError::NotPositiveDefinite { pivot, value } => {
-                RhsError::NotPositiveDefinite { pivot, value }
-            }
+            ReferenceError::NotPositiveDefinite { pivot, value } => RhsError::NotPositiveDefinite {
+                pivot,
+                value,
+                coordinate: None,
+            },
             ReferenceError::Singular(_) => RhsError::Domain("singular matrix in the reference RHS"),
             ReferenceError::NonFinite(_) => {
                 RhsError::Domain("non-finite value in the reference RHS")

@@ -445,7 +445,9 @@ fn jacobian_pivot_check_leaves_jac_untouched() {
         random3::Random3::lagrange_jacobian,
     ] {
         match f(&gen, 0.0, &y, &mut jac) {
-            Err(RhsError::NotPositiveDefinite { pivot: 0, value }) => assert!(value <= 0.0),
+            Err(RhsError::NotPositiveDefinite {
+                pivot: 0, value, ..
+            }) => assert!(value <= 0.0),
             other => panic!("expected NotPositiveDefinite, got {other:?}"),
         }
         assert_eq!(jac, [[5.0; 6]; 6]);
