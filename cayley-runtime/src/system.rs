@@ -19,11 +19,12 @@ pub enum RhsError {
         /// The pivot's value.
         value: f64,
         /// What the failing pivot belongs to, when the system knows it: for a generated model's
-        /// `rhs`, `lagrange_rhs` and Jacobians (which factor J) the model's name of the
+        /// `rhs` (scalar and lane kernels), `lagrange_rhs` and Jacobians (which factor J) the
+        /// model's name of the
         /// coordinate whose pivot failed (e.g. `"th3"`; a fictitious coordinate of a padded
         /// model is `"q<i> (fictitious)"`), for `rhs_table2` (which factors AᵀJA, the mass
         /// matrix of the quasi velocities) the quasi velocity `"w<i>"`; `None` for the runtime's
-        /// reference systems and the lane kernels.
+        /// reference systems.
         coordinate: Option<&'static str>,
     },
     /// The state lies outside the model's domain (for example a zero orbit radius).

@@ -1241,7 +1241,7 @@ fn fields(
 
 /// The name of each of the M coordinates: the model's names, then `q<i> (fictitious)` for the
 /// padding.
-fn coordinate_names(model: &SymbolicModel, m: usize) -> Vec<String> {
+pub(super) fn coordinate_names(model: &SymbolicModel, m: usize) -> Vec<String> {
     (0..m)
         .map(|i| match model.coords.get(i) {
             Some(c) if i < model.m => c.clone(),

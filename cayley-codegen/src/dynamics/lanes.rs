@@ -342,7 +342,7 @@ impl Signature {
 }
 
 /// The lane structs, their methods and the `LaneSystem` impl.
-fn lane_items(model: &SymbolicModel, sig: &Signature, kmod: &str) -> String {
+fn lane_items(model: &SymbolicModel, sig: &Signature, kmod: &str, pivot_names: &str) -> String {
     let name = &model.name;
     let m = model.q.len();
     let d = 2 * m;
@@ -438,7 +438,7 @@ impl<const L: usize> {name}Lanes<L> {{
         let _ = t;
         let mut pivots = [{lanes}::<L>::ZERO; {m}];
         *dydt = {kmod}::rhs({args});
-        ::cayley_runtime::ensemble::check_pivots(&pivots)
+        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
     }}
 }}
 
@@ -478,7 +478,14 @@ pub(crate) fn emit(model: &SymbolicModel, eqs: &Equations) -> Result<String, Dyn
         return Err(err(EmitError::InvalidIdent("unbound lane input".into())));
     }
     let kmod = format!("{}_lane_kernels", super::code::to_snake(&model.name));
-    let mut s = lane_items(model, &sig, &kmod);
+    // The coordinate of each pivot of J in elimination order, as the scalar check names it.
+    let coords = super::code::coordinate_names(model, m);
+    let pivot_names: Vec<String> = eqs
+        .order
+        .iter()
+        .map(|&i| format!("{:?}", coords[i]))
+        .collect();
+    let mut s = lane_items(model, &sig, &kmod, &pivot_names.join(", "));
     s.push('\n');
     s.push_str(&kernel_module(&kmod, &sig, &program, fused.as_ref(), 2 * m).map_err(err)?);
     Ok(s)

@@ -174,17 +174,33 @@ pub fn lane_fma<F: Fma, const L: usize>(a: Lanes<L>, b: Lanes<L>, c: Lanes<L>) -
 
 /// The per-lane check of a lane kernel's LDLᵀ pivots (what the scalar `check_pivots` of a
 /// generated model does, lane by lane): lane k's error is the first pivot of that lane that is
-/// not a positive finite number.
+/// not a positive finite number (its `coordinate` is `None`; see [`check_pivots_named`]).
 pub fn check_pivots<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
+) -> [Option<RhsError>; L] {
+    check(pivots, |_| None)
+}
+
+/// [`check_pivots`] with the name of what each pivot belongs to (`names[i]` for pivot i, the
+/// generated model's coordinate names in elimination order), as the scalar check reports it.
+pub fn check_pivots_named<const M: usize, const L: usize>(
+    pivots: &[Lanes<L>; M],
+    names: &[&'static str; M],
+) -> [Option<RhsError>; L] {
+    check(pivots, |i| Some(names[i]))
+}
+
+fn check<const M: usize, const L: usize>(
+    pivots: &[Lanes<L>; M],
+    name: impl Fn(usize) -> Option<&'static str>,
 ) -> [Option<RhsError>; L] {
     core::array::from_fn(|k| {
         pivots.iter().enumerate().find_map(|(i, p)| {
             let v = p.0[k];
-            (!(v > 0.0 && v < f64::INFINITY)).then_some(RhsError::NotPositiveDefinite {
+            (!(v > 0.0 && v < f64::INFINITY)).then(|| RhsError::NotPositiveDefinite {
                 pivot: i,
                 value: v,
-                coordinate: None,
+                coordinate: name(i),
             })
         })
     })
@@ -255,6 +271,14 @@ mod tests {
     #[test]
     fn pivots_are_checked_per_lane() {
         let p = [Lanes([1.0, 2.0, 3.0]), Lanes([1.0, -1.0, f64::NAN])];
+        assert_eq!(
+            check_pivots_named(&p, &["a", "b"])[1],
+            Some(RhsError::NotPositiveDefinite {
+                pivot: 1,
+                value: -1.0,
+                coordinate: Some("b"),
+            })
+        );
         let e = check_pivots(&p);
         assert_eq!(e[0], None);
         assert_eq!(

@@ -1,7 +1,7 @@
 //! Ensembles in lockstep: L trajectories of one model (each with its own parameters and initial
 //! state) advanced together with one common step, every value a [`Lanes`] of L doubles.
 //!
-//! - [`Lanes`], [`lane_fma`], [`check_pivots`], [`LaneValue`]: what generated lane kernels are
+//! - [`Lanes`], [`lane_fma`], [`check_pivots`] / [`check_pivots_named`], [`LaneValue`]: what generated lane kernels are
 //!   written in (`cayley_codegen`'s `RustOptions::lanes`: a model `Foo` gets `FooLanes<L>`
 //!   implementing [`LaneSystem`]).
 //! - [`LaneSystem`]: the right-hand side of L systems at once, with an error per lane.
@@ -26,7 +26,7 @@ mod ode45;
 mod rk4;
 
 pub use each::{ode45_each, EachSink};
-pub use lanes::{check_pivots, lane_fma, LaneValue, Lanes};
+pub use lanes::{check_pivots, check_pivots_named, lane_fma, LaneValue, Lanes};
 pub use ode45::{ode45, LaneOutcome};
 pub use rk4::rk4;
 
