@@ -6,15 +6,16 @@ use proc_macro2::{Literal, TokenStream};
 use quote::{format_ident, quote};
 
 use crate::emit::rust::{
-    emit_prepared, fma_program, header as file_header, indent, push_allow, RustOptions,
+    emit_annotated, fma_program, header as file_header, indent, push_allow, RustOptions,
 };
-use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
+use crate::emit::{Access, Annotations, FunctionSpec, OutputBlock, Param, ParamType, View};
 use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
 use crate::program::{OpCounts, Program};
 
 use super::equations::{Equations, OMEGA};
 use super::jacobian::{DynamicRows, Jacobians, Mode};
+use super::labels::Labeler;
 use super::DynamicsError;
 
 /// One generated public function: its name, the route it takes, and its operation count.
@@ -65,8 +66,29 @@ struct Kernel<'a> {
     /// The symbol kind of the second state array (`Velocity` or `QuasiVelocity`).
     second: SymbolKind,
     outputs: Outputs<'a>,
-    /// Mass-matrix pivots (written to `pivots: &mut [f64; M]`).
-    pivots: Option<&'a [Id]>,
+    /// Mass-matrix pivots (written to `pivots: &mut [f64; M]`) and which factorization they
+    /// come from.
+    pivots: Option<(&'a [Id], Factor)>,
+}
+
+/// The factorization a kernel's pivots come from: it decides what a failing pivot is named by.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Factor {
+    /// J, in its elimination order (`rhs`, `lagrange_rhs`, the Jacobians): pivot k is the
+    /// coordinate `order[k]`'s.
+    J,
+    /// AᵀJA in the order 0..M (`rhs_table2`): pivot k is the quasi velocity ω_k's.
+    Table2,
+}
+
+impl Factor {
+    /// The kernel module's constant naming each pivot.
+    fn names_const(self) -> proc_macro2::Ident {
+        match self {
+            Factor::J => format_ident!("J_PIVOTS"),
+            Factor::Table2 => format_ident!("TABLE2_PIVOTS"),
+        }
+    }
 }
 
 /// The emitted kernel and what the wrapper needs to call it.
@@ -183,14 +205,25 @@ struct Emitter<'m> {
     eqs: &'m Equations,
     m: usize,
     opts: &'m RustOptions,
+    /// The named quantities whose instructions get a comment.
+    labeler: &'m Labeler,
+}
+
+/// The parameters of a kernel and how its program's inputs are read through them.
+#[derive(Default)]
+struct KernelParams {
+    params: Vec<Param>,
+    inputs: Vec<(Symbol, Access)>,
+    /// Whether the kernel takes `t`.
+    uses_t: bool,
+    /// The call arguments after the state arrays and `t`, e.g. `&self.params.jp`.
+    extra_args: Vec<TokenStream>,
 }
 
 impl Emitter<'_> {
     fn kernel(&self, k: &Kernel<'_>) -> Result<EmittedKernel, DynamicsError> {
-        let g = &self.eqs.g;
-        let m = self.m;
         let (mut roots, mut blocks, ret) = output_blocks(&k.outputs);
-        if let Some(p) = k.pivots {
+        if let Some((p, _)) = k.pivots {
             roots.extend_from_slice(p);
             blocks.push(OutputBlock {
                 equation: "LDL^T pivots of the mass matrix".to_string(),
@@ -202,123 +235,14 @@ impl Emitter<'_> {
                     .collect(),
             });
         }
-        let program = Program::build(g, &roots);
-        let used = program.inputs();
-        let uses =
-            |kind: SymbolKind, name: &str| used.iter().any(|s| s.kind == kind && s.name == name);
-
+        let program = Program::build(&self.eqs.g, &roots);
         // Parameters of the kernel, in a fixed order: state, t, parameters, inputs, pivots.
-        let mut params = Vec::new();
-        let mut inputs: Vec<(Symbol, Access)> = Vec::new();
-        let second_name = if k.second == SymbolKind::Velocity {
-            "qd"
-        } else {
-            OMEGA
-        };
-        let model_second = |i: usize| -> Symbol {
-            if k.second == SymbolKind::Velocity {
-                g.as_symbol(self.model.qdot[i])
-                    .cloned()
-                    .expect("velocity symbol")
-            } else {
-                Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32)
-            }
-        };
-        match k.state {
-            StateArgs::Split => {
-                // An array the program never reads is named `_…` (no unused-variable warning).
-                let q_used = used.iter().any(|s| s.kind == SymbolKind::Coord);
-                let s_used = used.iter().any(|s| s.kind == k.second);
-                let q_name = if q_used {
-                    "q".to_string()
-                } else {
-                    "_q".to_string()
-                };
-                let s_name = if s_used {
-                    second_name.to_string()
-                } else {
-                    format!("_{second_name}")
-                };
-                params.push(Param::input(&q_name, ParamType::Array(m)));
-                params.push(Param::input(&s_name, ParamType::Array(m)));
-                for i in 0..m {
-                    let qs = g
-                        .as_symbol(self.model.q[i])
-                        .cloned()
-                        .expect("coordinate symbol");
-                    inputs.push((
-                        qs,
-                        Access::Index {
-                            base: q_name.clone(),
-                            index: i,
-                        },
-                    ));
-                    inputs.push((
-                        model_second(i),
-                        Access::Index {
-                            base: s_name.clone(),
-                            index: i,
-                        },
-                    ));
-                }
-            }
-            StateArgs::Stacked => {
-                params.push(Param::input("y", ParamType::Array(2 * m)));
-                for i in 0..m {
-                    let qs = g
-                        .as_symbol(self.model.q[i])
-                        .cloned()
-                        .expect("coordinate symbol");
-                    inputs.push((
-                        qs,
-                        Access::Index {
-                            base: "y".into(),
-                            index: i,
-                        },
-                    ));
-                    inputs.push((
-                        model_second(i),
-                        Access::Index {
-                            base: "y".into(),
-                            index: m + i,
-                        },
-                    ));
-                }
-            }
-        }
-        let time = g.as_symbol(self.model.t).cloned().expect("time symbol");
-        let uses_t = used.contains(&time);
-        if uses_t {
-            params.push(Param::input("t", ParamType::Scalar));
-            inputs.push((time, Access::Scalar("t".into())));
-        }
-        let mut extra_args = Vec::new();
-        for (kind, decls, prefix, field) in [
-            (SymbolKind::Param, &self.model.params, "par_", "params"),
-            (SymbolKind::Input, &self.model.inputs, "inp_", "inputs"),
-        ] {
-            for Decl { name, shape } in decls.iter() {
-                if !uses(kind, name) {
-                    continue;
-                }
-                let arg = format!("{prefix}{name}");
-                params.push(Param::input(&arg, decl_type(*shape)));
-                for e in 0..shape.len() {
-                    inputs.push((
-                        Symbol::new(kind, name, e as u32),
-                        decl_access(&arg, *shape, e),
-                    ));
-                }
-                let f = format_ident!("{}", field);
-                let n = format_ident!("{}", name);
-                extra_args.push(match shape {
-                    Shape::Scalar => quote!(self.#f.#n),
-                    _ => quote!(&self.#f.#n),
-                });
-            }
-        }
+        let mut kp = KernelParams::default();
+        self.state_params(k, program.inputs(), &mut kp);
+        self.time_and_decl_params(program.inputs(), &mut kp);
         if k.pivots.is_some() {
-            params.push(Param::output("pivots", ParamType::Array(m)));
+            kp.params
+                .push(Param::output("pivots", ParamType::Array(self.m)));
         }
         let spec = FunctionSpec {
             name: k.name.to_string(),
@@ -327,10 +251,10 @@ impl Emitter<'_> {
                 String::new(),
                 format!("Route: {}.", k.route),
             ],
-            params,
+            params: kp.params,
             ret: Some(ret),
             blocks,
-            inputs,
+            inputs: kp.inputs,
         };
         // The right-hand sides are the hot functions: they get multiply-add fusion. One `allow`
         // on the kernel module covers every function.
@@ -341,7 +265,15 @@ impl Emitter<'_> {
             ..self.opts.clone()
         };
         let fused = fma_program(&program, &opts);
-        let text = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| {
+        let notes = Annotations {
+            views: self.state_views(k, &spec.params),
+            labels: self.labeler.labels(&program),
+            fused_labels: fused
+                .as_ref()
+                .map(|f| self.labeler.labels(f))
+                .unwrap_or_default(),
+        };
+        let text = emit_annotated(&program, fused.as_ref(), &spec, &notes, &opts).map_err(|e| {
             DynamicsError::Emit {
                 model: self.model.name.clone(),
                 function: k.name.to_string(),
@@ -350,12 +282,207 @@ impl Emitter<'_> {
         })?;
         Ok(EmittedKernel {
             text,
-            kernel: (program.clone(), spec),
             ops: program.op_counts(),
+            kernel: (program, spec),
             fused: fused.map(|f| f.op_counts()),
-            uses_t,
-            extra_args,
+            uses_t: kp.uses_t,
+            extra_args: kp.extra_args,
         })
+    }
+
+    /// The named views of the state arrays a kernel reads (`q0, …`, `w0, …` / `qd0, …`), with
+    /// comment lines naming the model's coordinates and marking the fictitious slots.
+    fn state_views(&self, k: &Kernel<'_>, params: &[Param]) -> Vec<View> {
+        let m = self.m;
+        let second = if k.second == SymbolKind::Velocity {
+            "qd"
+        } else {
+            OMEGA
+        };
+        let names =
+            |prefix: &str| -> Vec<String> { (0..m).map(|i| format!("{prefix}{i}")).collect() };
+        let takes = |name: &str| params.iter().any(|p| p.name == name);
+        let mut views = Vec::new();
+        match k.state {
+            StateArgs::Split => {
+                if takes("q") {
+                    views.push(View {
+                        param: "q".into(),
+                        names: names("q"),
+                        comment: self.coordinate_lines(),
+                    });
+                }
+                if takes(second) {
+                    views.push(View {
+                        param: second.into(),
+                        names: names(second),
+                        comment: vec![self.second_line(k.second)],
+                    });
+                }
+            }
+            StateArgs::Stacked => {
+                let mut all = names("q");
+                all.extend(names(second));
+                let mut comment = vec![format!(
+                    "State y = [q; {second}]: y[i] = qi, y[{m} + i] = {second}i"
+                )];
+                comment.extend(self.coordinate_lines());
+                comment.push(self.second_line(k.second));
+                views.push(View {
+                    param: "y".into(),
+                    names: all,
+                    comment,
+                });
+            }
+        }
+        views
+    }
+
+    /// The fictitious coordinates' slots `prefix<i>` of a padded model (`None` when unpadded).
+    fn fictitious(&self, prefix: &str) -> Option<String> {
+        (self.model.m < self.m).then(|| {
+            (self.model.m..self.m)
+                .map(|i| format!("{prefix}{i}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        })
+    }
+
+    /// `Coordinates: q0 = th1, q1 = th2, …` (wrapped), then the fictitious slots.
+    fn coordinate_lines(&self) -> Vec<String> {
+        let real = self.model.m;
+        let mut lines = Vec::new();
+        let mut line = String::from("Coordinates:");
+        for (i, name) in self.model.coords.iter().take(real).enumerate() {
+            let sep = if i + 1 < real { "," } else { "" };
+            let item = format!(" q{i} = {name}{sep}");
+            if line.len() + item.len() > 90 {
+                lines.push(std::mem::take(&mut line));
+                line.push_str("   ");
+            }
+            line.push_str(&item);
+        }
+        lines.push(line);
+        if let Some(f) = self.fictitious("q") {
+            lines.push(format!("Fictitious (padding, held at zero): {f}"));
+        }
+        lines
+    }
+
+    /// What the second state array holds.
+    fn second_line(&self, second: SymbolKind) -> String {
+        if second == SymbolKind::Velocity {
+            match self.fictitious("qd") {
+                Some(f) => format!("qd = dq/dt ({f} fictitious, zero)"),
+                None => "qd = dq/dt".to_string(),
+            }
+        } else {
+            "w = A(q)^-1 dq/dt: the quasi velocities (none fictitious: A^-1 mixes all slots)"
+                .to_string()
+        }
+    }
+
+    /// The symbol of the second state array's element `i` (q̇_i or ω_i).
+    fn second_symbol(&self, k: &Kernel<'_>, i: usize) -> Symbol {
+        if k.second == SymbolKind::Velocity {
+            self.eqs
+                .g
+                .as_symbol(self.model.qdot[i])
+                .cloned()
+                .expect("velocity symbol")
+        } else {
+            Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32)
+        }
+    }
+
+    /// The state parameters of a kernel (`q` and `w` / `qd`, or `y`) and their element reads.
+    fn state_params(&self, k: &Kernel<'_>, used: &[Symbol], kp: &mut KernelParams) {
+        let m = self.m;
+        let coord = |i: usize| -> Symbol {
+            self.eqs
+                .g
+                .as_symbol(self.model.q[i])
+                .cloned()
+                .expect("coordinate symbol")
+        };
+        let at = |base: &str, index: usize| Access::Index {
+            base: base.to_string(),
+            index,
+        };
+        match k.state {
+            StateArgs::Split => {
+                let second_name = if k.second == SymbolKind::Velocity {
+                    "qd"
+                } else {
+                    OMEGA
+                };
+                // An array the program never reads is named `_…` (no unused-variable warning).
+                let name = |kind: SymbolKind, base: &str| {
+                    if used.iter().any(|s| s.kind == kind) {
+                        base.to_string()
+                    } else {
+                        format!("_{base}")
+                    }
+                };
+                let q_name = name(SymbolKind::Coord, "q");
+                let s_name = name(k.second, second_name);
+                kp.params.push(Param::input(&q_name, ParamType::Array(m)));
+                kp.params.push(Param::input(&s_name, ParamType::Array(m)));
+                for i in 0..m {
+                    kp.inputs.push((coord(i), at(&q_name, i)));
+                    kp.inputs.push((self.second_symbol(k, i), at(&s_name, i)));
+                }
+            }
+            StateArgs::Stacked => {
+                kp.params.push(Param::input("y", ParamType::Array(2 * m)));
+                for i in 0..m {
+                    kp.inputs.push((coord(i), at("y", i)));
+                    kp.inputs.push((self.second_symbol(k, i), at("y", m + i)));
+                }
+            }
+        }
+    }
+
+    /// `t` (when the program reads it), then the parameters and inputs the program reads, as
+    /// kernel parameters `par_…` / `inp_…` with the wrapper's call arguments.
+    fn time_and_decl_params(&self, used: &[Symbol], kp: &mut KernelParams) {
+        let time = self
+            .eqs
+            .g
+            .as_symbol(self.model.t)
+            .cloned()
+            .expect("time symbol");
+        kp.uses_t = used.contains(&time);
+        if kp.uses_t {
+            kp.params.push(Param::input("t", ParamType::Scalar));
+            kp.inputs.push((time, Access::Scalar("t".into())));
+        }
+        let uses =
+            |kind: SymbolKind, name: &str| used.iter().any(|s| s.kind == kind && s.name == name);
+        for (kind, decls, prefix, field) in [
+            (SymbolKind::Param, &self.model.params, "par_", "params"),
+            (SymbolKind::Input, &self.model.inputs, "inp_", "inputs"),
+        ] {
+            for Decl { name, shape } in decls.iter() {
+                if !uses(kind, name) {
+                    continue;
+                }
+                let arg = format!("{prefix}{name}");
+                kp.params.push(Param::input(&arg, decl_type(*shape)));
+                for e in 0..shape.len() {
+                    kp.inputs.push((
+                        Symbol::new(kind, name, e as u32),
+                        decl_access(&arg, *shape, e),
+                    ));
+                }
+                let f = format_ident!("{}", field);
+                let n = format_ident!("{}", name);
+                kp.extra_args.push(match shape {
+                    Shape::Scalar => quote!(self.#f.#n),
+                    _ => quote!(&self.#f.#n),
+                });
+            }
+        }
     }
 }
 
@@ -476,7 +603,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.table2.solution.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.table2.pivots),
+            pivots: Some((&e.table2.pivots, Factor::Table2)),
         },
         Kernel {
             name: "rhs",
@@ -491,7 +618,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.fast_wdot.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.fast_pivots),
+            pivots: Some((&e.fast_pivots, Factor::J)),
         },
         Kernel {
             name: "lagrange_rhs",
@@ -506,7 +633,7 @@ fn rhs_kernels(e: &Equations) -> Vec<Kernel<'_>> {
                     e.lagrange.solution.data().to_vec(),
                 ),
             ]),
-            pivots: Some(&e.lagrange.pivots),
+            pivots: Some((&e.lagrange.pivots, Factor::J)),
         },
     ]
 }
@@ -603,7 +730,7 @@ fn jacobian_kernels<'a>(
                     ("Fast route: d(dw/dt)/dy", jac.rhs_dynamic.entries.clone()),
                 ],
             },
-            pivots: Some(&e.fast_pivots),
+            pivots: Some((&e.fast_pivots, Factor::J)),
         },
         Kernel {
             name: "lagrange_jacobian",
@@ -618,7 +745,7 @@ fn jacobian_kernels<'a>(
                     ("Lagrange: d(qdd)/dy", jac.lagrange_dynamic.entries.clone()),
                 ],
             },
-            pivots: Some(&e.lagrange.pivots),
+            pivots: Some((&e.lagrange.pivots, Factor::J)),
         },
     ];
     kernels.extend(param_jacobian_kernel(e, jac, docs));
@@ -649,7 +776,7 @@ fn param_jacobian_kernel<'a>(
                 ("Fast route: d(dw/dt)/dp", p.dynamic.entries.clone()),
             ],
         },
-        pivots: Some(&e.fast_pivots),
+        pivots: Some((&e.fast_pivots, Factor::J)),
     })
 }
 
@@ -674,6 +801,7 @@ fn jacobian_method(
     m: usize,
 ) -> TokenStream {
     let fname = format_ident!("{}", k.name);
+    let names = k.pivots.map_or(Factor::J, |(_, f)| f).names_const();
     let (t_arg, t_param) = if uses_t {
         (quote!(t,), quote!(t: f64))
     } else {
@@ -710,11 +838,64 @@ fn jacobian_method(
         pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #cl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
             let mut pivots = [0.0; #ml];
             let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
-            #kmod::check_pivots(&pivots)?;
+            #kmod::check_pivots(&pivots, &#kmod::#names)?;
             *jac = out;
             Ok(())
         }
     }
+}
+
+/// The Rust names of a model's generated items.
+struct Names {
+    /// The model type (`Foo`).
+    ty: proc_macro2::Ident,
+    /// `FooParams`.
+    params_ty: proc_macro2::Ident,
+    /// `FooInputs`.
+    inputs_ty: proc_macro2::Ident,
+    /// The kernel module (`foo_kernels`).
+    kmod: proc_macro2::Ident,
+}
+
+/// `s` as an identifier of model `model`'s generated code.
+fn ident(model: &str, s: &str) -> Result<proc_macro2::Ident, DynamicsError> {
+    syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
+        model: model.to_string(),
+        name: s.to_string(),
+    })
+}
+
+impl Names {
+    /// The names of `model`'s items; every parameter and input name checked as an identifier.
+    fn new(model: &SymbolicModel) -> Result<Self, DynamicsError> {
+        let name = &model.name;
+        let id = |s: &str| ident(name, s);
+        let names = Names {
+            ty: id(name)?,
+            params_ty: id(&format!("{name}Params"))?,
+            inputs_ty: id(&format!("{name}Inputs"))?,
+            kmod: id(&format!("{}_kernels", to_snake(name)))?,
+        };
+        for d in model.params.iter().chain(&model.inputs) {
+            id(&d.name)?;
+        }
+        Ok(names)
+    }
+}
+
+/// What the kernels contribute to the file.
+#[derive(Default)]
+struct FileParts {
+    /// The kernels' text (inside the kernel module).
+    kernel_items: Vec<String>,
+    /// The public methods of the model type.
+    methods: Vec<TokenStream>,
+    /// The associated constants of the model type.
+    consts: Vec<TokenStream>,
+    /// The kernels for the C emitter.
+    c_kernels: Vec<(Program, FunctionSpec)>,
+    /// One report per generated function.
+    reports: Vec<FunctionReport>,
 }
 
 /// Builds the whole generated file.
@@ -725,22 +906,9 @@ pub(crate) fn emit(
     opts: &RustOptions,
 ) -> Result<super::Generated, DynamicsError> {
     let m = model.q.len();
-    let name = &model.name;
-    let ident = |s: &str| -> Result<proc_macro2::Ident, DynamicsError> {
-        syn::parse_str::<proc_macro2::Ident>(s).map_err(|_| DynamicsError::InvalidName {
-            model: name.clone(),
-            name: s.to_string(),
-        })
-    };
-    let ty = ident(name)?;
-    let params_ty = ident(&format!("{name}Params"))?;
-    let inputs_ty = ident(&format!("{name}Inputs"))?;
-    let kmod = ident(&format!("{}_kernels", to_snake(name)))?;
-    for d in model.params.iter().chain(&model.inputs) {
-        ident(&d.name)?;
-    }
-
+    let names = Names::new(model)?;
     let jac_docs = jac.as_ref().map(JacobianDocs::new);
+    let labeler = Labeler::new(model, &eqs);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
     kernels.extend(jacobian_kernels(&eqs, jac.as_ref().zip(jac_docs.as_ref())));
@@ -753,126 +921,195 @@ pub(crate) fn emit(
         eqs: &eqs,
         m,
         opts,
+        labeler: &labeler,
     };
-    let mut kernel_items = Vec::new();
-    let mut methods = Vec::new();
-    let mut c_kernels = Vec::new();
-    let mut consts: Vec<TokenStream> = param_columns_const(jac.as_ref()).into_iter().collect();
-    let mut reports = Vec::new();
-    let ml = Literal::usize_unsuffixed(m);
-    let dl = Literal::usize_unsuffixed(2 * m);
+    let mut parts = FileParts::default();
+    parts.consts.push(coordinates_const(model, m));
+    parts.consts.extend(param_columns_const(jac.as_ref()));
     for k in &kernels {
         let ek = emitter.kernel(k)?;
-        kernel_items.push(ek.text);
-        c_kernels.push(ek.kernel);
-        reports.push(FunctionReport {
+        parts.methods.push(method(k, &ek, &names.kmod, m));
+        parts.consts.extend(flops_consts(k, &ek));
+        parts.reports.push(FunctionReport {
             name: k.name,
             route: k.route,
             ops: ek.ops,
             fused: ek.fused,
         });
-        let fname = format_ident!("{}", k.name);
-        let extra = &ek.extra_args;
-        let t_arg = if ek.uses_t { quote!(t,) } else { quote!() };
-        let t_param = if ek.uses_t {
-            quote!(t: f64)
-        } else {
-            quote!(_t: f64)
-        };
-        let doc = format!(" {}", k.doc);
-        let route_doc = format!(" Route: {}.", k.route);
-        let second = if k.second == SymbolKind::Velocity {
-            quote!(qdot)
-        } else {
-            quote!(omega)
-        };
-        let takes_t = matches!(k.name, "generalized_force");
-        let method = match (&k.outputs, k.pivots.is_some()) {
-            (Outputs::Matrix { .. }, _) => {
-                jacobian_method(k, (ek.ops, ek.fused, ek.uses_t), extra, &kmod, m)
+        parts.kernel_items.push(ek.text);
+        parts.c_kernels.push(ek.kernel);
+    }
+    let stm_items =
+        super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&names.ty, &names.kmod))?
+            .into_parts(&mut parts.kernel_items, &mut parts.reports);
+    let items = type_items(model, &names, &parts, stm_items)?;
+    parts
+        .kernel_items
+        .insert(0, check_pivots_text(model, &eqs.order));
+    let header = format!("model `{}` (N = {}, M = {m})", model.name, model.n);
+    let code = file_text(model, &names, &header, &parts, items)?;
+    Ok(super::Generated {
+        name: model.name.clone(),
+        code,
+        functions: parts.reports,
+        kernels: parts.c_kernels,
+        header,
+    })
+}
+
+/// The public method of a kernel on the model type.
+fn method(k: &Kernel<'_>, ek: &EmittedKernel, kmod: &proc_macro2::Ident, m: usize) -> TokenStream {
+    if matches!(k.outputs, Outputs::Matrix { .. }) {
+        return jacobian_method(k, (ek.ops, ek.fused, ek.uses_t), &ek.extra_args, kmod, m);
+    }
+    if k.pivots.is_some() {
+        return rhs_method(k, ek, kmod, m);
+    }
+    let fname = format_ident!("{}", k.name);
+    let extra = &ek.extra_args;
+    let ml = Literal::usize_unsuffixed(m);
+    let (t_arg, t_param) = if ek.uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let second = if k.second == SymbolKind::Velocity {
+        quote!(qdot)
+    } else {
+        quote!(omega)
+    };
+    let takes_t = matches!(k.name, "generalized_force");
+    match &k.outputs {
+        Outputs::Scalar(..) => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> f64 {
+                #kmod::#fname(q, #second, #(#extra),*)
             }
-            (_, true) => {
-                let state_doc = if k.second == SymbolKind::Velocity {
-                    " State y = [q; q̇]."
-                } else {
-                    " State y = [q; ω]."
-                };
-                let arith_doc = match ek.fused {
-                    Some(f) => format!(
-                        " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused \
-                         multiply-adds (`cayley_runtime::fma`; `FmaPolicy::Never` runs the unfused \
-                         operations).",
-                        ek.ops.flops(),
-                        f.instructions()
-                    ),
-                    None => format!(" Arithmetic: {} flops.", ek.ops.flops()),
-                };
-                quote! {
-                    #[doc = #doc]
-                    #[doc = ""]
-                    #[doc = #route_doc]
-                    #[doc = ""]
-                    #[doc = #arith_doc]
-                    #[doc = ""]
-                    #[doc = #state_doc]
-                    #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
-                    pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
-                        let mut pivots = [0.0; #ml];
-                        let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
-                        #kmod::check_pivots(&pivots)?;
-                        *dydt = out;
-                        Ok(())
-                    }
-                }
+        },
+        _ if takes_t => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, #t_param, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                #kmod::#fname(q, #second, #t_arg #(#extra),*)
             }
-            (Outputs::Scalar(..), false) => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> f64 {
-                    #kmod::#fname(q, #second, #(#extra),*)
-                }
-            },
-            (Outputs::Array(..), false) if takes_t => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, #t_param, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
-                    #kmod::#fname(q, #second, #t_arg #(#extra),*)
-                }
-            },
-            (Outputs::Array(..), false) => quote! {
-                #[doc = #doc]
-                #[doc = ""]
-                #[doc = #route_doc]
-                pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
-                    #kmod::#fname(q, #second, #(#extra),*)
-                }
-            },
-        };
-        methods.push(method);
-        let flops_name = format_ident!("{}_FLOPS", k.name.to_uppercase());
-        let flops = Literal::usize_unsuffixed(ek.ops.flops());
-        let flops_doc = format!(
-            " Floating-point operations of [`Self::{}`] ({}).",
-            k.name, ek.ops
-        );
-        consts.push(quote!(#[doc = #flops_doc] pub const #flops_name: usize = #flops;));
-        if let Some(f) = ek.fused {
-            let name = format_ident!("{}_FMA_INSTRUCTIONS", k.name.to_uppercase());
-            let n = Literal::usize_unsuffixed(f.instructions());
-            let doc = format!(
-                " Floating-point instructions of [`Self::{}`] with fused multiply-adds ({} fma).",
-                k.name, f.fma
-            );
-            consts.push(quote!(#[doc = #doc] pub const #name: usize = #n;));
+        },
+        _ => quote! {
+            #[doc = #doc]
+            #[doc = ""]
+            #[doc = #route_doc]
+            pub fn #fname(&self, q: &[f64; #ml], #second: &[f64; #ml]) -> [f64; #ml] {
+                #kmod::#fname(q, #second, #(#extra),*)
+            }
+        },
+    }
+}
+
+/// The public wrapper of a right-hand side kernel: pivots checked, `dydt` written only when they
+/// pass.
+fn rhs_method(
+    k: &Kernel<'_>,
+    ek: &EmittedKernel,
+    kmod: &proc_macro2::Ident,
+    m: usize,
+) -> TokenStream {
+    let fname = format_ident!("{}", k.name);
+    let names = k.pivots.map_or(Factor::J, |(_, f)| f).names_const();
+    let extra = &ek.extra_args;
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    let (t_arg, t_param) = if ek.uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let state_doc = if k.second == SymbolKind::Velocity {
+        " State y = [q; q̇]."
+    } else {
+        " State y = [q; ω]."
+    };
+    let arith_doc = match ek.fused {
+        Some(f) => format!(
+            " Arithmetic: {} flops; on a CPU with FMA {} instructions with fused \
+             multiply-adds (`cayley_runtime::fma`; `FmaPolicy::Never` runs the unfused \
+             operations).",
+            ek.ops.flops(),
+            f.instructions()
+        ),
+        None => format!(" Arithmetic: {} flops.", ek.ops.flops()),
+    };
+    quote! {
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = #route_doc]
+        #[doc = ""]
+        #[doc = #arith_doc]
+        #[doc = ""]
+        #[doc = #state_doc]
+        #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `dydt` untouched) when the mass matrix is not positive definite."]
+        pub fn #fname(&self, #t_param, y: &[f64; #dl], dydt: &mut [f64; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+            let mut pivots = [0.0; #ml];
+            let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
+            #kmod::check_pivots(&pivots, &#kmod::#names)?;
+            *dydt = out;
+            Ok(())
         }
     }
+}
 
-    let stm_items = super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&ty, &kmod))?
-        .into_parts(&mut kernel_items, &mut reports);
-    let pfields = fields(&model.params, "Parameter", &ident)?;
-    let ifields = fields(&model.inputs, "Input", &ident)?;
+/// `NAME_FLOPS` (and `NAME_FMA_INSTRUCTIONS` for a fused kernel) of a kernel.
+fn flops_consts(k: &Kernel<'_>, ek: &EmittedKernel) -> Vec<TokenStream> {
+    let flops_name = format_ident!("{}_FLOPS", k.name.to_uppercase());
+    let flops = Literal::usize_unsuffixed(ek.ops.flops());
+    let flops_doc = format!(
+        " Floating-point operations of [`Self::{}`] ({}).",
+        k.name, ek.ops
+    );
+    let mut consts = vec![quote!(#[doc = #flops_doc] pub const #flops_name: usize = #flops;)];
+    if let Some(f) = ek.fused {
+        let name = format_ident!("{}_FMA_INSTRUCTIONS", k.name.to_uppercase());
+        let n = Literal::usize_unsuffixed(f.instructions());
+        let doc = format!(
+            " Floating-point instructions of [`Self::{}`] with fused multiply-adds ({} fma).",
+            k.name, f.fma
+        );
+        consts.push(quote!(#[doc = #doc] pub const #name: usize = #n;));
+    }
+    consts
+}
+
+/// The model type, its parameter and input structs, its `impl` and the `OdeSystem` impl, then
+/// the variational items.
+fn type_items(
+    model: &SymbolicModel,
+    names: &Names,
+    parts: &FileParts,
+    stm_items: TokenStream,
+) -> Result<TokenStream, DynamicsError> {
+    let Names {
+        ty,
+        params_ty,
+        inputs_ty,
+        ..
+    } = names;
+    let name = &model.name;
+    let m = model.q.len();
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    let (consts, methods) = (&parts.consts, &parts.methods);
+    let id = |s: &str| ident(name, s);
+    let pfields = fields(&model.params, "Parameter", &id)?;
+    let ifields = fields(&model.inputs, "Input", &id)?;
     let maps = super::maps::map_items(model, m);
     let (map_docs, map_consts, map_methods, map_forward) =
         (maps.docs, maps.consts, maps.methods, maps.forward);
@@ -898,7 +1135,7 @@ pub(crate) fn emit(
         model.m,
         2 * m
     );
-    let items = quote! {
+    Ok(quote! {
         #(#docs)*
         #[doc = ""]
         #[doc = #mdoc]
@@ -947,10 +1184,22 @@ pub(crate) fn emit(
         }
 
         #stm_items
-    };
-    kernel_items.insert(0, check_pivots_text(m));
-    let header = format!("model `{name}` (N = {}, M = {m})", model.n);
-    let summary: Vec<String> = reports
+    })
+}
+
+/// The file's text: the header with every function's operation counts, the outer items
+/// (formatted by prettyplease) and the kernel module (the emitter's text, indented).
+fn file_text(
+    model: &SymbolicModel,
+    names: &Names,
+    header: &str,
+    parts: &FileParts,
+    items: TokenStream,
+) -> Result<String, DynamicsError> {
+    let name = &model.name;
+    let kmod = &names.kmod;
+    let summary: Vec<String> = parts
+        .reports
         .iter()
         .map(|r| format!("{}: {}", r.name, r.ops))
         .collect();
@@ -960,7 +1209,7 @@ pub(crate) fn emit(
         function: "items".to_string(),
         message: e.to_string(),
     })?;
-    let mut code = file_header(&header, &summary_refs);
+    let mut code = file_header(header, &summary_refs);
     code.push_str(&prettyplease::unparse(&file));
     code.push('\n');
     code.push_str(&format!(
@@ -969,20 +1218,14 @@ pub(crate) fn emit(
     ));
     push_allow(&mut code, 0);
     code.push_str(&format!("mod {kmod} {{\n"));
-    for (i, k) in kernel_items.iter().enumerate() {
+    for (i, k) in parts.kernel_items.iter().enumerate() {
         if i > 0 {
             code.push('\n');
         }
         code.push_str(&indent(k, 4));
     }
     code.push_str("}\n");
-    Ok(super::Generated {
-        name: name.clone(),
-        code,
-        functions: reports,
-        kernels: c_kernels,
-        header,
-    })
+    Ok(code)
 }
 
 /// The fields of the parameter or input struct.
@@ -1002,21 +1245,71 @@ fn fields(
         .collect()
 }
 
+/// The name of each of the M coordinates: the model's names, then `q<i> (fictitious)` for the
+/// padding.
+pub(super) fn coordinate_names(model: &SymbolicModel, m: usize) -> Vec<String> {
+    (0..m)
+        .map(|i| match model.coords.get(i) {
+            Some(c) if i < model.m => c.clone(),
+            _ => format!("q{i} (fictitious)"),
+        })
+        .collect()
+}
+
+/// `Foo::COORDINATES`: the name of every coordinate, in state order.
+fn coordinates_const(model: &SymbolicModel, m: usize) -> TokenStream {
+    let names = coordinate_names(model, m);
+    let n = Literal::usize_unsuffixed(m);
+    quote! {
+        /// The name of every coordinate q_i in state order (y[i] and, for ω, y[M + i]): the
+        /// model's coordinates, then the fictitious ones of the padding (`"q<i> (fictitious)"`).
+        /// `RhsError::NotPositiveDefinite` names a failing pivot by these names.
+        pub const COORDINATES: [&'static str; #n] = [#(#names),*];
+    }
+}
+
 /// `check_pivots`: the first LDLᵀ pivot that is not a positive finite number, as an error with
-/// its index in elimination order (unrolled).
-fn check_pivots_text(m: usize) -> String {
+/// its index in elimination order and the name of what it belongs to (unrolled); then the
+/// names of the pivots of J (`J_PIVOTS`, coordinate names in the elimination order `order`) and
+/// of AᵀJA (`TABLE2_PIVOTS`, the quasi velocities `w<i>`).
+fn check_pivots_text(model: &SymbolicModel, order: &[usize]) -> String {
+    let m = order.len();
+    let coords = coordinate_names(model, m);
     let mut s = String::from(
-        "/// The first LDLᵀ pivot that is not a positive finite number, as an error.\n",
+        "/// The first LDLᵀ pivot that is not a positive finite number, as an error naming it by\n\
+         /// `names` (`names[i]` is what pivot i belongs to).\n",
     );
     s.push_str(&format!(
-        "pub fn check_pivots(p: &[f64; {m}]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {{\n"
+        "pub fn check_pivots(\n    p: &[f64; {m}],\n    names: &[&'static str; {m}],\n) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {{\n"
     ));
     for i in 0..m {
         s.push_str(&format!(
-            "    if !(p[{i}] > 0.0 && p[{i}] < f64::INFINITY) {{\n        return Err(::cayley_runtime::RhsError::NotPositiveDefinite {{ pivot: {i}, value: p[{i}] }});\n    }}\n"
+            "    if !(p[{i}] > 0.0 && p[{i}] < f64::INFINITY) {{\n        \
+             return Err(::cayley_runtime::RhsError::NotPositiveDefinite {{\n            \
+             pivot: {i},\n            value: p[{i}],\n            coordinate: Some(names[{i}]),\n        \
+             }});\n    }}\n"
         ));
     }
-    s.push_str("    Ok(())\n}\n");
+    s.push_str("    Ok(())\n}\n\n");
+    let list = |names: Vec<String>| {
+        names
+            .iter()
+            .map(|n| format!("{n:?}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    };
+    let j: Vec<String> = order.iter().map(|&i| coords[i].clone()).collect();
+    s.push_str(&format!(
+        "/// The coordinate of each pivot of J's LDLᵀ, in elimination order.\n\
+         pub const J_PIVOTS: [&str; {m}] = [{}];\n\n",
+        list(j)
+    ));
+    let w: Vec<String> = (0..m).map(|i| format!("{OMEGA}{i}")).collect();
+    s.push_str(&format!(
+        "/// The quasi velocity of each pivot of AᵀJA's LDLᵀ (`rhs_table2`), in elimination order.\n\
+         pub const TABLE2_PIVOTS: [&str; {m}] = [{}];\n",
+        list(w)
+    ));
     s
 }
 

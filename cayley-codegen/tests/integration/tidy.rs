@@ -29,8 +29,6 @@ const MAX_FN_LINES: usize = 120;
 
 /// Known functions over [`MAX_FN_LINES`]: `(file, fn name, ceiling)`.
 const LONG_FUNCTIONS: &[(&str, &str, usize)] = &[
-    ("dynamics/code.rs", "kernel", 171),
-    ("dynamics/code.rs", "emit", 264),
 ];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
