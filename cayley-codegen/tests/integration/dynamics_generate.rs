@@ -133,12 +133,24 @@ fn the_table2_route_is_generated_by_default_and_can_be_left_out() {
     };
     let without = generate_with(&model(), &opts).unwrap();
     for f in ["rhs_table2", "momentum", "generalized_force", "gyroscopic"] {
-        assert!(with.code.contains(&format!("pub fn {f}(")), "{f} not generated");
-        assert!(!without.code.contains(&format!("fn {f}(")), "{f} generated anyway");
+        assert!(
+            with.code.contains(&format!("pub fn {f}(")),
+            "{f} not generated"
+        );
+        assert!(
+            !without.code.contains(&format!("fn {f}(")),
+            "{f} generated anyway"
+        );
         assert!(without.ops(f).is_none(), "{f} reported anyway");
     }
     // The rest is the same code: every other function has the same op count and the same text.
-    for f in ["rhs", "lagrange_rhs", "qdot_from_omega", "omega_from_qdot", "rhs_jacobian"] {
+    for f in [
+        "rhs",
+        "lagrange_rhs",
+        "qdot_from_omega",
+        "omega_from_qdot",
+        "rhs_jacobian",
+    ] {
         assert_eq!(with.ops(f), without.ops(f), "{f}");
         let body = |code: &str| {
             let at = code.find(&format!("    pub fn {f}(")).expect(f);

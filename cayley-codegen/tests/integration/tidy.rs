@@ -28,8 +28,7 @@ const STAGES: &[&str] = &[
 const MAX_FN_LINES: usize = 120;
 
 /// Known functions over [`MAX_FN_LINES`]: `(file, fn name, ceiling)`.
-const LONG_FUNCTIONS: &[(&str, &str, usize)] = &[
-];
+const LONG_FUNCTIONS: &[(&str, &str, usize)] = &[];
 
 fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     for e in std::fs::read_dir(dir).unwrap() {
