@@ -7,7 +7,7 @@
 //!   pipeline has no cycle and the only module that chains all stages is the driver.
 //! - **Function size**: no function is longer than [`MAX_FN_LINES`] lines, except data tables
 //!   and the functions named in [`LONG_FUNCTIONS`] (known debt, each with its current length as
-//!   a ceiling: the list may only shrink).
+//!   a ceiling: the list may only shrink; it is empty).
 
 use std::path::{Path, PathBuf};
 
