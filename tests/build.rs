@@ -110,6 +110,7 @@ impl Ctx {
             t0,
             energy: None,
             f,
+            lets: Vec::new(),
             notes: Vec::new(),
             angles: Vec::new(),
             mrp_blocks: Vec::new(),

@@ -595,6 +595,7 @@ forces = "vec(-s * a - der(a), u - s * b)"
             t0,
             energy: None,
             f,
+            lets: Vec::new(),
             notes: Vec::new(),
             angles: Vec::new(),
             mrp_blocks: Vec::new(),

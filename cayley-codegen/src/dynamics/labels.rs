@@ -1,4 +1,5 @@
-//! Comments naming the route's quantities where the generated code computes them: the mass
+//! Comments naming the route's quantities — and the model's `let` quantities, by their names —
+//! where the generated code computes them: the mass
 //! matrix J, the right side h = f + ∂T/∂q − (J̇q̇ + K̇) of J q̈ = h, the LDLᵀ pivots, q̈ = J⁻¹h,
 //! A⁻¹q̈, vec(ΩQΩ), q̇ = Aω, ω = A⁻¹q̇, the energies, p, g and the gyroscopic term. (∂T/∂q itself
 //! is not named: its terms are merged into the flat sums of h, which are.)
@@ -250,6 +251,19 @@ fn quantities(model: &SymbolicModel, eqs: &Equations) -> Vec<Quantity> {
             vec![(eqs.fast_wdot.at(i), 1.0), (eqs.fast_oqo.at(i), -1.0)],
         ));
     }
+    // The model's own `let` quantities, by their names (`let w[2]` is entry 2 of `w`).
+    for (name, mat) in &model.lets {
+        for r in 0..mat.rows() {
+            for c in 0..mat.cols() {
+                let label = match (mat.rows(), mat.cols()) {
+                    (1, 1) => format!("let {name}"),
+                    (_, 1) => format!("let {name}[{r}]"),
+                    _ => format!("let {name}[{r}][{c}]"),
+                };
+                out.push((label, one(mat.get(r, c))));
+            }
+        }
+    }
     out.push(("T: kinetic energy".into(), one(eqs.energy)));
     out.push((
         "T1: kinetic energy in (q, w)".into(),
@@ -315,6 +329,10 @@ mod tests {
                 }
             }
             let all: Vec<&str> = labels.iter().flatten().map(String::as_str).collect();
+            assert!(
+                all.iter().any(|l| l.starts_with("let ")),
+                "no `let` quantity of the model labelled in {all:?}"
+            );
             for block in [
                 "J[0][0]: mass matrix",
                 ": LDL^T pivot 3 of J (q1)",

@@ -152,6 +152,8 @@ struct Lowerer<'s> {
     text: Option<&'s str>,
     /// The `let` being lowered (index into `src.lets`), `None` outside the `let`s.
     current_let: Option<usize>,
+    /// The `let` values lowered so far, in definition order (for [`SymbolicModel::lets`]).
+    let_values: Vec<(String, Matrix)>,
     errors: Vec<ModelError>,
     env: HashMap<String, (Binding, Loc)>,
     params: Vec<Decl>,
@@ -175,6 +177,7 @@ pub fn lower(
         src,
         text,
         current_let: None,
+        let_values: Vec::new(),
         errors: prior,
         env: HashMap::new(),
         params: Vec::new(),
@@ -454,6 +457,9 @@ impl Lowerer<'_> {
             ) {
                 self.env.remove(&name.text);
             }
+            if let Some(v) = &v {
+                self.let_values.push((name.text.clone(), v.m.clone()));
+            }
             let b = v.map_or(Binding::Poisoned, Binding::Let);
             self.declare(name, "`let`", b);
         }
@@ -615,6 +621,7 @@ impl Lowerer<'_> {
             t0,
             energy,
             f,
+            lets: std::mem::take(&mut self.let_values),
             notes,
             angles: h.angles,
             mrp_blocks: h.mrp_blocks,

@@ -147,6 +147,9 @@ pub struct SymbolicModel {
     pub energy: Option<Id>,
     /// Generalized forces f(q, q̇, t, params, inputs), `M × 1`.
     pub f: Matrix,
+    /// The model's `let` quantities in definition order, each with its value on [`Self::graph`]
+    /// (a scalar is 1 × 1): what the generated code's comments name where it computes them.
+    pub lets: Vec<(String, Matrix)>,
     /// Notes for the user (e.g. the padding note); not errors.
     pub notes: Vec<String>,
     /// 0-based indices of the real coordinates declared `angles`: the model is 2π-periodic in

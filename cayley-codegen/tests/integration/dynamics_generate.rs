@@ -55,6 +55,7 @@ fn model() -> SymbolicModel {
         t0: z,
         energy: None,
         f,
+        lets: vec![],
         notes: vec![],
         angles: vec![],
         mrp_blocks: vec![],
