@@ -184,10 +184,10 @@ fn macro_table2_switch_is_the_builders() {
     let full = generate_tokens(full).unwrap_or_else(|e| panic!("{e}"));
     assert!(full.code.contains("pub fn rhs_table2("));
     let twice = TokenStream::from_str(&format!("{body}\ntable2: false;\ntable2: true;\n")).unwrap();
-    let e = lower_macro(twice)
-        .err()
-        .expect("a duplicate is an error")
-        .to_string();
+    let Err(e) = lower_macro(twice) else {
+        panic!("a duplicate `table2` is an error");
+    };
+    let e = e.to_string();
     assert!(e.contains("duplicate item `table2`"), "{e}");
 }
 
