@@ -524,7 +524,7 @@ const DEFAULT_MAX_LINKS: usize = 21;
 /// (velocities by `der`), f_i = −∂V/∂θ_i = −g l_i sin θ_i Σ_(k ≥ i) m_k. Every θ_k is declared
 /// an angle (`angles`, checked 2π-periodic by the generator; the type gets `map_state`).
 fn chain_toml(n: usize) -> String {
-    // `Vec1` is a scalar in the model language and cannot be indexed.
+    // `Vec1` is a scalar in the model language (indexing it with 0 works too).
     let at = |v: &str, i: usize| {
         if n == 1 {
             v.to_string()
@@ -545,19 +545,38 @@ fn chain_toml(n: usize) -> String {
          coords = [{names}]\nangles = [{names}]\n\n\
          [params]\nm = \"Vec{n}\"\nl = \"Vec{n}\"\ng = \"f64\"\n\n[let]\n"
     );
+    let (lets, t, f) = chain_expressions(n, &at);
+    for (name, e) in lets {
+        writeln!(s, "{name} = \"{e}\"").unwrap();
+    }
+    writeln!(
+        s,
+        "\n[dynamics]\nkinetic_energy = \"{t}\"\nforces = \"{f}\""
+    )
+    .unwrap();
+    s
+}
+
+/// The chain's expressions in the model language, for both front ends: the `let` items
+/// (positions pk and velocities vk), T and f, with `at(v, i)` the text of entry i of the
+/// parameter v.
+fn chain_expressions(
+    n: usize,
+    at: &dyn Fn(&str, usize) -> String,
+) -> (Vec<(String, String)>, String, String) {
+    let mut lets = Vec::new();
     for k in 1..=n {
         let prev = if k == 1 {
             String::new()
         } else {
             format!("p{} + ", k - 1)
         };
-        writeln!(
-            s,
-            "p{k} = \"{prev}{} * vec(sin(th{k}), -cos(th{k}))\"",
-            at("l", k - 1)
-        )
-        .unwrap();
-        writeln!(s, "v{k} = \"der(p{k})\"").unwrap();
+        let l = at("l", k - 1);
+        lets.push((
+            format!("p{k}"),
+            format!("{prev}{l} * vec(sin(th{k}), -cos(th{k}))"),
+        ));
+        lets.push((format!("v{k}"), format!("der(p{k})")));
     }
     let t: Vec<String> = (1..=n)
         .map(|k| format!("{} * dot(v{k}, v{k})", at("m", k - 1)))
@@ -572,14 +591,11 @@ fn chain_toml(n: usize) -> String {
             )
         })
         .collect();
-    writeln!(
-        s,
-        "\n[dynamics]\nkinetic_energy = \"0.5 * ({})\"\nforces = \"vec({})\"",
-        t.join(" + "),
-        f.join(", ")
+    (
+        lets,
+        format!("0.5 * ({})", t.join(" + ")),
+        format!("vec({})", f.join(", ")),
     )
-    .unwrap();
-    s
 }
 
 /// The longest chain that also goes through `cayley_model!` (the macro twin written by
@@ -603,36 +619,15 @@ fn chain_macro(n: usize) -> String {
          params: {{ m: Vec{n}, l: Vec{n}, g: f64 }}\n        \
          table2: false;\n"
     );
-    for k in 1..=n {
-        let prev = if k == 1 {
-            String::new()
-        } else {
-            format!("p{} + ", k - 1)
-        };
-        writeln!(
-            s,
-            "        let p{k} = {prev}l[{}] * vec(sin(th{k}), -cos(th{k}));",
-            k - 1
-        )
-        .unwrap();
-        writeln!(s, "        let v{k} = der(p{k});").unwrap();
+    let (lets, t, f) = chain_expressions(n, &|v: &str, i: usize| format!("{v}[{i}]"));
+    for (name, e) in lets {
+        writeln!(s, "        let {name} = {e};").unwrap();
     }
-    let t: Vec<String> = (1..=n)
-        .map(|k| format!("m[{}] * dot(v{k}, v{k})", k - 1))
-        .collect();
-    let f: Vec<String> = (1..=n)
-        .map(|i| {
-            let masses: Vec<String> = (i..=n).map(|k| format!("m[{}]", k - 1)).collect();
-            format!("-g * l[{}] * sin(th{i}) * ({})", i - 1, masses.join(" + "))
-        })
-        .collect();
     writeln!(
         s,
-        "        kinetic_energy: 0.5 * ({});\n        forces: vec({});\n    }}\n\n    \
+        "        kinetic_energy: {t};\n        forces: {f};\n    }}\n\n    \
          #[test]\n    fn chain{n}_macro_equals_file() {{\n        \
-         macro_equals_file!(chain{n}, Chain{n}, Chain{n}Params, {n});\n    }}\n}}",
-        t.join(" + "),
-        f.join(", ")
+         macro_equals_file!(chain{n}, Chain{n}, Chain{n}Params, {n});\n    }}\n}}"
     )
     .unwrap();
     s
