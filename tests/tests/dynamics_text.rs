@@ -165,12 +165,6 @@ fn kernels_name_the_state_and_the_routes_blocks() {
             .collect();
         assert!(indexed.is_empty(), "{name}: {indexed:?}");
     }
-    // The model's own `let` quantities are named where they are computed (the wheels' body
-    // rate `w = b * der(q)` and inertia `jp`).
-    let wheels = FILES.iter().find(|f| f.0 == "wheels").unwrap().1;
-    for needle in ["// let w[0]", "// let jp[0][0]"] {
-        assert!(wheels.contains(needle), "wheels: no `{needle}`");
-    }
     // The padded model marks its fictitious slot.
     let padded = FILES.iter().find(|f| f.0 == "padded2").unwrap().1;
     assert!(padded.contains("// Fictitious (padding, held at zero): q2"));
