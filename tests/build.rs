@@ -739,10 +739,14 @@ fn corpus() {
     if max_links >= 10 && !NEEDS_EMITTER_FIX.contains(&"chain10") {
         println!("cargo::rustc-cfg=corpus_chain10");
     }
-    let twin = if max_links >= MACRO_TWIN_LINKS {
-        chain_macro(MACRO_TWIN_LINKS)
-    } else {
-        String::new()
-    };
+    // The 21-link twin is opt-in: the macro front end takes about 7 minutes on it (the file
+    // front end about 5 s), far past the test budget. `CAYLEY_CORPUS_TWIN21=1` builds it.
+    println!("cargo:rerun-if-env-changed=CAYLEY_CORPUS_TWIN21");
+    let twin =
+        if max_links >= MACRO_TWIN_LINKS && std::env::var_os("CAYLEY_CORPUS_TWIN21").is_some() {
+            chain_macro(MACRO_TWIN_LINKS)
+        } else {
+            String::new()
+        };
     cayley_codegen::builder::write_if_changed(&dir.join("chain_macro.rs"), &twin).expect("twin");
 }

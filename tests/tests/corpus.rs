@@ -1176,5 +1176,5 @@ mod chain10_macro {
 }
 
 // The 21-link chain through `cayley_model!` (with `table2: false;`, as its file), written by
-// build.rs (empty when `CAYLEY_CORPUS_MAX_LINKS` < 21).
+// build.rs when `CAYLEY_CORPUS_TWIN21` is set (the macro takes minutes on it); empty otherwise.
 include!(concat!(env!("OUT_DIR"), "/corpus/chain_macro.rs"));
