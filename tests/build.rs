@@ -617,7 +617,7 @@ fn chain_macro(n: usize) -> String {
          the downward vertical).\n        pub struct Chain{n};\n        \
          coords: [{names}];\n        angles: [{names}];\n        \
          params: {{ m: Vec{n}, l: Vec{n}, g: f64 }}\n        \
-         table2: false;\n"
+         table2: false;\n        jacobians: false;\n"
     );
     let (lets, t, f) = chain_expressions(n, &|v: &str, i: usize| format!("{v}[{i}]"));
     for (name, e) in lets {
@@ -739,14 +739,12 @@ fn corpus() {
     if max_links >= 10 && !NEEDS_EMITTER_FIX.contains(&"chain10") {
         println!("cargo::rustc-cfg=corpus_chain10");
     }
-    // The 21-link twin is opt-in: the macro front end takes about 7 minutes on it (the file
-    // front end about 5 s), far past the test budget. `CAYLEY_CORPUS_TWIN21=1` builds it.
-    println!("cargo:rerun-if-env-changed=CAYLEY_CORPUS_TWIN21");
-    let twin =
-        if max_links >= MACRO_TWIN_LINKS && std::env::var_os("CAYLEY_CORPUS_TWIN21").is_some() {
-            chain_macro(MACRO_TWIN_LINKS)
-        } else {
-            String::new()
-        };
+    // The 21-link twin, like the file, without Table 2 and without the Jacobians: with them the
+    // macro took about 7 minutes on it (the Jacobian and STM of 42 states), without them seconds.
+    let twin = if max_links >= MACRO_TWIN_LINKS {
+        chain_macro(MACRO_TWIN_LINKS)
+    } else {
+        String::new()
+    };
     cayley_codegen::builder::write_if_changed(&dir.join("chain_macro.rs"), &twin).expect("twin");
 }

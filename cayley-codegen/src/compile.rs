@@ -95,7 +95,7 @@ pub fn compile_model_file(path: impl AsRef<Path>) -> Result<String, ModelErrors>
 }
 
 /// Parse, validate, lower and generate the body of a `cayley_model!` invocation (with the part
-/// size of its `max_instrs_per_fn` item and the `table2` switch, if any).
+/// size of its `max_instrs_per_fn` item and the `table2`, `jacobians` and `stm` switches, if any).
 pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
     let (model, settings) = lower_macro(body)?;
     let mut opts = RustOptions::default();
@@ -104,6 +104,12 @@ pub fn generate_tokens(body: TokenStream) -> Result<Generated, ModelErrors> {
     }
     if let Some(on) = settings.table2 {
         opts.table2 = on;
+    }
+    if let Some(on) = settings.jacobians {
+        opts.jacobians = on;
+    }
+    if let Some(on) = settings.stm {
+        opts.stm = on;
     }
     let site = proc_macro2::Span::call_site();
     generate_with(&model, &opts).map_err(|e| generation_errors(e, Loc::Tokens(site, site)))

@@ -24,7 +24,7 @@ use proc_macro::TokenStream;
 /// }
 /// ```
 ///
-/// The items are those of the model language (`cayley_codegen::model`), plus two settings of
+/// The items are those of the model language (`cayley_codegen::model`), plus four settings of
 /// the generator that a build script would pass to the `Builder`:
 ///
 /// - `max_instrs_per_fn: k;` (optional): the part size, the macro's
@@ -35,6 +35,12 @@ use proc_macro::TokenStream;
 /// - `table2: false;` (optional, default `true`): the macro's `Builder::table2(false)`, leave
 ///   out the Table 2 route (`rhs_table2`, `momentum`, `generalized_force`, `gyroscopic`), most
 ///   of a large model's code. The value is a `bool` literal.
+/// - `jacobians: false;` (optional, default `true`): `Builder::jacobians(false)`, no
+///   `rhs_jacobian`, `lagrange_jacobian`, `rhs_param_jacobian` and no STM systems. For a large
+///   model these are most of the expansion time (a 21-link chain: minutes with them, seconds
+///   without).
+/// - `stm: false;` (optional, default `true`): `Builder::stm(false)`, no `FooWithStm` and
+///   `FooLagrangeWithStm` (the Jacobians stay).
 ///
 /// The generated code refers to `::cayley_runtime`, so the calling crate depends on
 /// `cayley-runtime`.

@@ -7,7 +7,10 @@
 //!   Jacobian so that the physical motion is unchanged;
 //! - [`recentre`]: a cyclic coordinate (one the dynamics does not depend on, like a wheel angle or
 //!   the position along a free direction) moved into an offset kept in the state, so the
-//!   coordinate the right-hand side sees stays small while their sum keeps the physical value.
+//!   coordinate the right-hand side sees stays small while their sum keeps the physical value;
+//! - [`shift_turns`]: a cyclic *angle* (a wheel angle) kept within ±[`TURNS_LIMIT`] by whole turns,
+//!   without ever bringing it near zero (what the generated `map_state` does with an angle that
+//!   is also cyclic: see the function for why not [`wrap_angle`]).
 //!
 //! Each function leaves a value inside its preferred chart untouched and reports whether it moved
 //! it, so that mapping twice is the same as mapping once.
@@ -65,6 +68,30 @@ pub fn recentre(x: &mut f64, offset: &mut f64, limit: f64) -> bool {
     true
 }
 
+/// The bound |θ| ≤ `TURNS_LIMIT` (64π ≈ 201 rad, 32 turns) that [`shift_turns`] keeps a cyclic
+/// angle within in the generated `map_state`; a shift lands it at about half of it.
+pub const TURNS_LIMIT: f64 = 64.0 * PI;
+
+/// Keeps a cyclic angle bounded: when |`x`| > `limit`, moves it by a whole number of turns to
+/// about `limit`/2, with its sign kept; returns whether it moved. The physical angle (mod 2π) and
+/// every velocity are unchanged, and so is the dynamics, which does not depend on a cyclic
+/// coordinate. After a shift |x| lies within π of `limit`/2, so mapping twice is mapping once.
+/// A non-finite `x` or a `limit` not above 2π leaves `x` untouched.
+///
+/// Why not [`wrap_angle`] into (−π, π]: the Cayley form reads every coordinate as a Cayley
+/// parameter, and ω = A(q)⁻¹q̇ turns with a spinning angle of order one but hardly with a large
+/// one, so a wrapped wheel angle costs the Cayley form about 17× the steps of a free one on the
+/// 600 s wheel run (BENCHMARKS.md, "Long runs"); shifted by whole turns it stays large, and
+/// bounded.
+pub fn shift_turns(x: &mut f64, limit: f64) -> bool {
+    if !(x.is_finite() && limit > TAU && x.abs() > limit) {
+        return false;
+    }
+    let turns = ((x.abs() - 0.5 * limit) / TAU).round();
+    *x -= x.signum() * TAU * turns;
+    true
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -104,6 +131,43 @@ mod tests {
         assert!(!wrap_angle(&mut inside) && inside == 1.0);
         let mut nan = f64::NAN;
         assert!(!wrap_angle(&mut nan));
+    }
+
+    #[test]
+    fn shift_turns_keeps_the_angle_mod_2pi_large_and_bounded() {
+        for &x0 in &[202.0, 1e4, -1e4, 123_456.789, -250.0, 6.0e6] {
+            let mut x = x0;
+            assert!(shift_turns(&mut x, TURNS_LIMIT), "{x0}");
+            // Same sign, within π of limit/2, and a whole number of turns away.
+            assert_eq!(x.signum(), f64::signum(x0), "{x0}");
+            assert!(
+                (x.abs() - 0.5 * TURNS_LIMIT).abs() <= PI + 1e-9,
+                "{x0} -> {x}"
+            );
+            let turns = (x0 - x) / TAU;
+            assert!(
+                (turns - turns.round()).abs() < 1e-9 * turns.abs().max(1.0),
+                "{x0}"
+            );
+            // The physical angle: the same sine and cosine (to the rounding of x0's turns).
+            let tol = 4.0 * f64::EPSILON * x0.abs();
+            assert!((x.sin() - x0.sin()).abs() <= tol.max(1e-15), "{x0}");
+            assert!((x.cos() - x0.cos()).abs() <= tol.max(1e-15), "{x0}");
+            // Idempotent.
+            let once = x;
+            assert!(!shift_turns(&mut x, TURNS_LIMIT));
+            assert_eq!(x, once);
+        }
+        for &x0 in &[0.0, 3.0, -200.0, TURNS_LIMIT, f64::NAN, f64::INFINITY] {
+            let mut x = x0;
+            assert!(!shift_turns(&mut x, TURNS_LIMIT), "{x0}");
+            assert!(x.to_bits() == x0.to_bits(), "{x0}");
+        }
+        let mut x = 100.0;
+        assert!(
+            !shift_turns(&mut x, TAU),
+            "a limit of 2π or less is refused"
+        );
     }
 
     #[test]

@@ -44,6 +44,9 @@ pub fn max_angle_from_lvlh(traj: &Trajectory) -> (f64, f64) {
 enum Source {
     /// A component of the traditional state.
     Trad(usize),
+    /// A component of the traditional state, angles with their whole travel
+    /// ([`Point::unwrapped`]).
+    Whole(usize),
     /// A component of ω.
     W(usize),
     /// A component of q.
@@ -64,6 +67,7 @@ impl Source {
     fn value(self, p: &Point<'_>) -> f64 {
         match self {
             Source::Trad(i) => p.traditional[i],
+            Source::Whole(i) => p.unwrapped[i],
             Source::W(i) => p.w[i],
             Source::Q(i) => p.q[i],
             Source::Qd(i) => p.qd[i],
@@ -450,11 +454,11 @@ fn wheels_mrp_motion(duration: f64) -> FigureAcc {
                 ),
             ),
             (
-                // The MRP model never wraps its (cyclic) wheel angles.
+                // The wheel angles' whole travel (the map shifts them by whole turns).
                 Show::Always,
                 (
                     "wheel angle θ (rad)",
-                    &[("θ1", Trad(6)), ("θ2", Trad(7)), ("θ3", Trad(8))],
+                    &[("θ1", Whole(6)), ("θ2", Whole(7)), ("θ3", Whole(8))],
                 ),
             ),
             (
@@ -752,6 +756,7 @@ mod tests {
             w: &[],
             qd: &[],
             traditional: trad,
+            unwrapped: trad,
             energy: 0.0,
             conserved: &[],
         }

@@ -153,6 +153,10 @@ pub struct Point<'a> {
     pub qd: &'a [f64],
     /// The model's traditional state.
     pub traditional: &'a [f64],
+    /// The traditional state with the whole travel of the angles a state map wrapped or shifted
+    /// by whole turns (followed across the output points by an [`AngleUnwrapper`]; the same as
+    /// `traditional` for a model without such angles).
+    pub unwrapped: &'a [f64],
     /// The model's energy (J; see each model's `energy`).
     pub energy: f64,
     /// The quantities the model conserves, at this point.
@@ -481,7 +485,9 @@ pub fn wheels_generic(wh: &Wheels) -> Result<CayleyRhs<Wheels, 12>, RunError> {
 /// generated form's declarations (σ's shadow switch, the wheel angles wrapped).
 pub fn wheels_mrp_generic(wh: &WheelsMrp) -> Result<CayleyRhs<WheelsMrp, 12>, RunError> {
     use crate::generated::wheels_mrp::WheelsMrp as G;
-    Ok(CayleyRhs::new(wh.clone())?.with_charts(&G::ANGLES, &G::MRP_BLOCKS)?)
+    Ok(CayleyRhs::new(wh.clone())?
+        .with_charts(&G::ANGLES, &G::MRP_BLOCKS)?
+        .with_cyclic(&G::CYCLIC))
 }
 
 /// The generic Cayley-form right-hand side of the translation.
@@ -751,19 +757,18 @@ impl<P> Adapter<'_, P> {
         let dof = D / 2;
         let qd = qdot_from_omega(&z[..dof], &z[dof..])?;
         let pairs = self.m.angle_rates();
-        let conserved = if pairs.is_empty() {
-            self.m.conserved_of(&trad)
-        } else {
-            let mut whole = trad;
+        let mut whole = trad;
+        if !pairs.is_empty() {
             self.unwrapper.unwrap(pairs, t, &mut whole);
-            self.m.conserved_of(&whole)
-        };
+        }
+        let conserved = self.m.conserved_of(&whole);
         self.sink.point(&Point {
             t,
             q: &z[..dof],
             w: &z[dof..],
             qd: qd.as_slice(),
             traditional: &trad,
+            unwrapped: &whole,
             energy: self.m.energy_of(&trad),
             conserved: &conserved,
         })?;

@@ -11,17 +11,19 @@
 //!   generated form comes from `models/wheels_mrp.toml` ([`crate::generated::wheels_mrp`]).
 //! - State map: when |σ| > 1, σ is switched to its shadow set −σ/|σ|² (the same attitude; the
 //!   body rate is a physical quantity and does not change), so σ stays in the unit ball however
-//!   long the run. The wheel angles are cyclic (the dynamics do not depend on them) and are left
-//!   as integrated, in both formulations: wrapping them would cost the Cayley form, whose
-//!   ω = A(q)⁻¹q̇ turns with a wheel angle near zero and hardly at all with a large one, about
-//!   17× the steps on the 600 s run (BENCHMARKS.md, "Long runs").
+//!   long the run. The wheel angles are cyclic (the dynamics do not depend on them): past
+//!   |θ| = 64π ([`TURNS_LIMIT`]) each is moved back by whole turns to about 32π, in both
+//!   formulations, so they stay bounded however fast the wheels spin. They are not wrapped into
+//!   (−π, π]: that would cost the Cayley form, whose ω = A(q)⁻¹q̇ turns with a wheel angle near
+//!   zero and hardly at all with a large one, about 17× the steps on the 600 s run
+//!   (BENCHMARKS.md, "Long runs").
 //!
-//! The conserved quantity "energy minus wheel work" needs the wheel angles' whole travel; the
-//! driver would unwrap them across output points if a map wrapped them ([`crate::run::PaperModel::angle_rates`]).
+//! The conserved quantity "energy minus wheel work" needs the wheel angles' whole travel: the
+//! driver unwraps the shifted angles across output points ([`crate::run::PaperModel::angle_rates`]).
 
 use nalgebra::{Matrix3, Vector3, Vector6};
 
-use cayley_runtime::maps::mrp_shadow;
+use cayley_runtime::maps::{mrp_shadow, shift_turns, TURNS_LIMIT};
 use cayley_runtime::{OdeSystem, RhsError};
 
 use crate::error::{finite3, num, ParamError};
@@ -147,13 +149,17 @@ impl OdeSystem<12> for WheelsMrp {
         Ok(())
     }
 
-    /// σ → −σ/|σ|² when |σ| > 1 (ω_b and the cyclic wheel angles unchanged).
+    /// σ → −σ/|σ|² when |σ| > 1 (ω_b unchanged), and each wheel angle past ±64π moved back by
+    /// whole turns (θ̇ unchanged): the charts of the generated form's `map_state`.
     fn map_state(&self, _t: f64, y: &mut [f64; 12]) -> bool {
         let mut s = [y[0], y[1], y[2]];
         // The traditional state carries ω_b, not σ̇: the rate needs no image.
         let mut unused_rate = [0.0; 3];
-        let moved = mrp_shadow(&mut s, &mut unused_rate);
+        let mut moved = mrp_shadow(&mut s, &mut unused_rate);
         y[0..3].copy_from_slice(&s);
+        for th in &mut y[6..9] {
+            moved |= shift_turns(th, TURNS_LIMIT);
+        }
         moved
     }
 }
@@ -217,6 +223,17 @@ mod tests {
         let mut again = m;
         assert!(!wh.map_state(0.0, &mut again));
         assert_eq!(again, m);
+        // A wheel angle past ±64π goes back by whole turns, the others and the rates stay.
+        let mut spun = m;
+        spun[7] = -1.0e4;
+        assert!(wh.map_state(0.0, &mut spun));
+        let turns = (spun[7] + 1.0e4) / std::f64::consts::TAU;
+        assert!(
+            (turns - turns.round()).abs() < 1e-9 && turns > 1000.0,
+            "{turns}"
+        );
+        assert!(spun[7] < 0.0 && spun[7].abs() <= TURNS_LIMIT);
+        assert_eq!((&spun[..7], &spun[8..]), (&m[..7], &m[8..]));
     }
 
     #[test]

@@ -1145,6 +1145,7 @@ mod chain10_macro {
         coords: [th1, th2, th3, th4, th5, th6, th7, th8, th9, th10];
         angles: [th1, th2, th3, th4, th5, th6, th7, th8, th9, th10];
         params: { m: Vec10, l: Vec10, g: f64 }
+        jacobians: false;
         let p1 = l[0] * vec(sin(th1), -cos(th1));
         let v1 = der(p1);
         let p2 = p1 + l[1] * vec(sin(th2), -cos(th2));
@@ -1175,6 +1176,6 @@ mod chain10_macro {
     }
 }
 
-// The 21-link chain through `cayley_model!` (with `table2: false;`, as its file), written by
-// build.rs when `CAYLEY_CORPUS_TWIN21` is set (the macro takes minutes on it); empty otherwise.
+// The 21-link chain through `cayley_model!` (with `table2: false;` and `jacobians: false;`, as its
+// file), written by build.rs; empty when `CAYLEY_CORPUS_MAX_LINKS` is below 21.
 include!(concat!(env!("OUT_DIR"), "/corpus/chain_macro.rs"));

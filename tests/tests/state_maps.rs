@@ -231,6 +231,9 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
     assert_eq!(MrpWheel::MRP_BLOCKS, [[0, 1, 2]]);
     assert_eq!(MrpWheel::ANGLES, [3]);
     assert_eq!(MrpWheel::CYCLIC, [3], "the wheel angle is cyclic");
+    // A cyclic angle is kept within ±64π by whole turns (never wrapped near zero).
+    let limit = cayley_runtime::maps::TURNS_LIMIT;
+    let mut shifted = 0;
     let mut rng = ChaCha8Rng::seed_from_u64(16);
     let (mut worst_qd, mut worst_e, mut worst_acc) = (0.0f64, 0.0f64, 0.0f64);
     for case in 0..50 {
@@ -244,7 +247,7 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
         let th = if case % 3 == 0 {
             0.5
         } else {
-            rng.gen_range(-30.0..30.0)
+            rng.gen_range(-600.0..600.0)
         };
         let q = [
             r * dir[0] / len,
@@ -254,12 +257,16 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
             0.0,
             0.0,
         ];
-        let w: [f64; 6] = std::array::from_fn(|_| rng.gen_range(-1.0..1.0));
+        // A physical velocity of order one (the fictitious coordinates at rest): ω = A(q)⁻¹q̇
+        // is small where a wheel angle of hundreds of radians makes A(q) large.
+        let qd0: [f64; 6] =
+            std::array::from_fn(|i| if i < 4 { rng.gen_range(-1.0..1.0) } else { 0.0 });
+        let w = sys.omega_from_qdot(&q, &qd0);
         let mut y = [0.0; 12];
         y[..6].copy_from_slice(&q);
         y[6..].copy_from_slice(&w);
         let qd = sys.qdot_from_omega(&q, &w);
-        let inside = r <= 1.0 && th > -PI && th <= PI;
+        let inside = r <= 1.0 && th.abs() <= limit;
         let mut y2 = y;
         assert_eq!(
             OdeSystem::map_state(&sys, 0.0, &mut y2),
@@ -269,17 +276,29 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
         let q2: [f64; 6] = std::array::from_fn(|i| y2[i]);
         let w2: [f64; 6] = std::array::from_fn(|i| y2[6 + i]);
         let n2 = q2[0] * q2[0] + q2[1] * q2[1] + q2[2] * q2[2];
-        assert!(
-            n2 <= 1.0 + 1e-15 && q2[3] > -PI && q2[3] <= PI,
-            "case {case}"
-        );
+        assert!(n2 <= 1.0 + 1e-15 && q2[3].abs() <= limit, "case {case}");
+        if th.abs() > limit {
+            // Shifted by whole turns, with its sign, to about 32π.
+            let turns = (th - q2[3]) / (2.0 * PI);
+            assert!(
+                (turns - turns.round()).abs() < 1e-12,
+                "case {case}: {turns}"
+            );
+            assert!(
+                q2[3] * th > 0.0 && q2[3].abs() >= 0.5 * limit - PI,
+                "case {case}"
+            );
+            shifted += 1;
+        } else {
+            assert_eq!(q2[3], th, "case {case}: inside its chart");
+        }
         assert_eq!(q2[4..], q[4..], "the fictitious coordinates are left alone");
         // The expected image of (q, q̇, q̈) under the chart change, by the test's own formulas.
         let mut d = [0.0; 12];
         sys.lagrange_rhs(0.0, &concat(&q, &qd), &mut d).unwrap();
         let qdd: [f64; 6] = std::array::from_fn(|i| d[6 + i]);
         let (mut eq, mut eqd, mut eqdd) = (q, qd, qdd);
-        eq[3] = wrapped(q[3]);
+        eq[3] = q2[3];
         if r > 1.0 {
             let sh = shadow(
                 [q[0], q[1], q[2]],
@@ -323,7 +342,11 @@ fn mrp_blocks_switch_to_the_shadow_set_keeping_the_motion() {
             "case {case}: {qddc:?} vs {eqdd:?}"
         );
     }
-    println!("mrp wheel: q̇ {worst_qd:.1e}, T1 {worst_e:.1e}, q̈ {worst_acc:.1e}");
+    println!("mrp wheel: q̇ {worst_qd:.1e}, T1 {worst_e:.1e}, q̈ {worst_acc:.1e}, {shifted} shifted");
+    assert!(
+        shifted >= 10,
+        "only {shifted} cases shifted the wheel angle"
+    );
     assert!(worst_qd < 1e-12 && worst_e < 1e-12 && worst_acc < 1e-12);
 }
 

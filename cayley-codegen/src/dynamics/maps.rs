@@ -4,7 +4,9 @@
 //!
 //! `map_state` (Cayley state y = [q; ω]) returns `false` at once while every declared coordinate
 //! is inside its chart (θ ∈ (−π, π], |s|² ≤ 1); otherwise it forms q̇ = A(q)ω
-//! (`qdot_from_omega`), wraps the angles (q̇ unchanged), switches the MRP blocks with |s| > 1 to
+//! (`qdot_from_omega`), wraps the angles (q̇ unchanged; an angle that is also cyclic, like a wheel
+//! angle, is instead kept within ±64π by whole turns with `cayley_runtime::maps::shift_turns`,
+//! because the Cayley form needs many more steps while a spinning cyclic angle is small), switches the MRP blocks with |s| > 1 to
 //! their shadow sets (their q̇ entries mapped by `cayley_runtime::maps::mrp_shadow`) and recomputes
 //! ω = A(q′)⁻¹q̇′ (`omega_from_qdot`): the physical velocity is kept. The fictitious coordinates
 //! of a padded model are never moved (their ω entries are recomputed with the others).
@@ -46,6 +48,20 @@ pub(super) fn map_items(model: &SymbolicModel, m: usize) -> MapItems {
              into (−π, π].",
             list(&model.angles)
         ));
+        let shifted: Vec<usize> = model
+            .angles
+            .iter()
+            .copied()
+            .filter(|i| cyclic.contains(i))
+            .collect();
+        if !shifted.is_empty() {
+            docs.push(format!(
+                "Cyclic angles: {} — not wrapped but kept within ±64π by whole turns, never near \
+                 zero: the Cayley form reads them as Cayley parameters, and a small spinning one \
+                 costs it many more steps than a large one.",
+                list(&shifted)
+            ));
+        }
     }
     for b in &model.mrp_blocks {
         docs.push(format!(
@@ -80,7 +96,8 @@ pub(super) fn map_items(model: &SymbolicModel, m: usize) -> MapItems {
     let cyc = cyclic.iter().map(|&i| lit(i));
     let consts = quote! {
         /// 0-based indices of the coordinates declared `angles` (2π-periodic; `map_state` wraps
-        /// them into (−π, π]).
+        /// them into (−π, π], or a cyclic one within ±`cayley_runtime::maps::TURNS_LIMIT` by
+        /// whole turns).
         pub const ANGLES: [usize; #na] = [#(#angles),*];
         /// 0-based coordinate indices of each `mrp` block (modified Rodrigues parameters;
         /// `map_state` switches a block with |s| > 1 to its shadow set).
@@ -112,28 +129,42 @@ pub(super) fn map_items(model: &SymbolicModel, m: usize) -> MapItems {
     }
 }
 
+/// The angles' part of the maps: per angle, the test that it is outside its chart (on `y`) and
+/// the map of the Cayley state's copy `q` and of the Lagrange state `y`. An angle that is also
+/// cyclic is kept within ±`TURNS_LIMIT` by whole turns (`maps::shift_turns`), the others wrapped
+/// into (−π, π].
+fn angle_maps(model: &SymbolicModel) -> [Vec<TokenStream>; 3] {
+    let pi = quote!(::core::f64::consts::PI);
+    let maps = quote!(::cayley_runtime::maps);
+    let limit = quote!(#maps::TURNS_LIMIT);
+    let cyclic = model.cyclic();
+    let [mut outside, mut cayley, mut lagrange] = [Vec::new(), Vec::new(), Vec::new()];
+    for &i in &model.angles {
+        let shifted = cyclic.contains(&i);
+        let i = lit(i);
+        if shifted {
+            outside.push(quote!(y[#i].abs() > #limit));
+            cayley.push(quote!(changed |= #maps::shift_turns(&mut q[#i], #limit);));
+            lagrange.push(quote!(changed |= #maps::shift_turns(&mut y[#i], #limit);));
+        } else {
+            outside.push(quote!(y[#i] <= -#pi || y[#i] > #pi));
+            cayley.push(quote!(changed |= #maps::wrap_angle(&mut q[#i]);));
+            lagrange.push(quote!(changed |= #maps::wrap_angle(&mut y[#i]);));
+        }
+    }
+    [outside, cayley, lagrange]
+}
+
 /// `map_state` and `lagrange_map_state`.
 fn methods(model: &SymbolicModel, m: usize) -> TokenStream {
     let d = lit(2 * m);
-    let pi = quote!(::core::f64::consts::PI);
     let maps = quote!(::cayley_runtime::maps);
-    let mut outside = Vec::new();
-    for &i in &model.angles {
-        let i = lit(i);
-        outside.push(quote!(y[#i] <= -#pi || y[#i] > #pi));
-    }
+    // On `y`; the Cayley state's maps work on local copies q, qd (= A(q) ω), the Lagrange
+    // state's on y itself.
+    let [mut outside, mut cayley, mut lagrange] = angle_maps(model);
     for b in &model.mrp_blocks {
         let [a, b, c] = b.map(lit);
         outside.push(quote!(y[#a] * y[#a] + y[#b] * y[#b] + y[#c] * y[#c] > 1.0));
-    }
-    // The Cayley state: on local copies q, qd (= A(q) ω).
-    let mut cayley = Vec::new();
-    // The Lagrange state: on y itself.
-    let mut lagrange = Vec::new();
-    for &i in &model.angles {
-        let i = lit(i);
-        cayley.push(quote!(changed |= #maps::wrap_angle(&mut q[#i]);));
-        lagrange.push(quote!(changed |= #maps::wrap_angle(&mut y[#i]);));
     }
     for b in &model.mrp_blocks {
         let [a, b2, c] = b.map(lit);
@@ -184,7 +215,8 @@ fn methods(model: &SymbolicModel, m: usize) -> TokenStream {
     });
     quote! {
         /// Maps the Cayley state y = [q; ω] to an equivalent one inside the declared charts: the
-        /// `angles` wrapped into (−π, π], each `mrp` block with |s| > 1 switched to its shadow set
+        /// `angles` wrapped into (−π, π] (a cyclic one instead kept within
+        /// ±`cayley_runtime::maps::TURNS_LIMIT` by whole turns, never near zero), each `mrp` block with |s| > 1 switched to its shadow set
         /// s′ = −s/|s|², ω recomputed from the mapped q and the (mapped) physical velocity q̇, so
         /// the motion is unchanged. Returns whether y changed; `false` at once (no kinematics)
         /// while every declared coordinate is inside its chart. Fictitious coordinates are left

@@ -147,6 +147,10 @@ pub struct ModelSource {
     pub part_size: Option<usize>,
     /// The macro's `table2: bool;`: whether the Table 2 route is generated.
     pub table2: Option<bool>,
+    /// The macro's `jacobians: bool;`: whether the Jacobians are generated.
+    pub jacobians: Option<bool>,
+    /// The macro's `stm: bool;`: whether the variational (STM) systems are generated.
+    pub stm: Option<bool>,
 }
 
 impl ModelSource {
@@ -172,6 +176,8 @@ impl ModelSource {
             failed: Vec::new(),
             part_size: None,
             table2: None,
+            jacobians: None,
+            stm: None,
         }
     }
 }

@@ -41,6 +41,8 @@
 //!     forces: concat(b.t() * m_ext, u);        // f, length M
 //!     max_instrs_per_fn: 400;                  // optional: the part size (see below)
 //!     table2: false;                           // optional: no Table 2 route (see below)
+//!     jacobians: false;                        // optional: no Jacobians, no STM (see below)
+//!     stm: false;                              // optional: no STM systems (see below)
 //! }
 //! ```
 //!
@@ -67,6 +69,14 @@
 //! `rhs_table2` and the quantities it assembles, `momentum`, `generalized_force` and
 //! `gyroscopic` — what [`crate::builder::Builder::table2`] does for model files: most of a large
 //! model's code, when only the fast `rhs` (and the rest) is wanted.
+//!
+//! `jacobians: false;` and `stm: false;` (macro only; optional, default `true`) are
+//! [`crate::builder::Builder::jacobians`] and [`crate::builder::Builder::stm`]: without the
+//! Jacobians (`rhs_jacobian`, `lagrange_jacobian`, `rhs_param_jacobian`) there are no STM
+//! systems either (they call them); `stm: false;` keeps the Jacobians and leaves out
+//! `FooWithStm` and `FooLagrangeWithStm`. The Jacobians and the STM are the largest part of a
+//! big model's code and of its expansion time (D × D entries for D = 2M states: a 21-link
+//! chain's expansion takes minutes with them, seconds without).
 //!
 //! ## File form (TOML)
 //!
@@ -235,6 +245,12 @@ pub struct MacroSettings {
     /// The item `table2: false;`: leave out the Table 2 route (the macro's
     /// [`crate::builder::Builder::table2`]); `None` for the default (generated).
     pub table2: Option<bool>,
+    /// The item `jacobians: false;`: leave out the Jacobians and, with them, the STM systems (the
+    /// macro's [`crate::builder::Builder::jacobians`]); `None` for the default (generated).
+    pub jacobians: Option<bool>,
+    /// The item `stm: false;`: leave out the variational (STM) systems (the macro's
+    /// [`crate::builder::Builder::stm`]); `None` for the default (generated).
+    pub stm: Option<bool>,
 }
 
 /// Parse, validate and lower the body of a `cayley_model! { … }` invocation.
@@ -248,6 +264,8 @@ pub fn lower_macro(body: TokenStream) -> Result<(SymbolicModel, MacroSettings), 
     let settings = MacroSettings {
         max_instrs_per_fn: src.part_size,
         table2: src.table2,
+        jacobians: src.jacobians,
+        stm: src.stm,
     };
     let model = lower::lower(&src, errors, None).map_err(|mut e| {
         // Source order where the compiler tells positions (a no-op where it does not).

@@ -20,8 +20,8 @@ use super::parse::{
 };
 use super::symbolic::Visibility;
 
-/// Item keys of the macro (all but `max_instrs_per_fn` and `table2` are also TOML keys, of
-/// `[dynamics]` and the top level).
+/// Item keys of the macro (all but the generator settings `max_instrs_per_fn`, `table2`,
+/// `jacobians` and `stm` are also TOML keys, of `[dynamics]` and the top level).
 pub const ITEM_KEYS: &[&str] = &[
     "n",
     "coords",
@@ -36,6 +36,8 @@ pub const ITEM_KEYS: &[&str] = &[
     "forces",
     "max_instrs_per_fn",
     "table2",
+    "jacobians",
+    "stm",
 ];
 
 /// Parse a macro body into a [`ModelSource`], collecting every syntax error.
@@ -400,12 +402,17 @@ fn parse_keyed(
             }
         }
         "max_instrs_per_fn" => parse_part_size(input, model, errors, dup)?,
-        "table2" => {
+        "table2" | "jacobians" | "stm" => {
             let lit: syn::LitBool = input.parse()?;
-            if model.table2.is_some() {
+            let slot = match k.as_str() {
+                "table2" => &mut model.table2,
+                "jacobians" => &mut model.jacobians,
+                _ => &mut model.stm,
+            };
+            if slot.is_some() {
                 dup(errors)
             } else {
-                model.table2 = Some(lit.value);
+                *slot = Some(lit.value);
             }
         }
         "coords" => parse_coords(input, model, errors, loc, dup)?,

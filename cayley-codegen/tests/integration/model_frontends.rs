@@ -165,30 +165,66 @@ fn macro_part_size_is_the_builders() {
     );
 }
 
-/// The macro's `table2: false;` is the Builder's `table2(false)`; a second one is an error.
+/// The macro's switches `table2: false;`, `jacobians: false;` and `stm: false;` are the
+/// Builder's `table2(false)`, `jacobians(false)` and `stm(false)`; a second one is an error.
 #[test]
-fn macro_table2_switch_is_the_builders() {
+fn macro_switches_are_the_builders() {
     let (toml, body) = texts("wheels");
-    let tokens = TokenStream::from_str(&format!("{body}\ntable2: false;\n")).unwrap();
-    let (_, settings) = lower_macro(tokens.clone()).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(settings.table2, Some(false));
-    let lean = generate_tokens(tokens).unwrap_or_else(|e| panic!("{e}"));
-    let opts = RustOptions {
-        table2: false,
-        ..RustOptions::default()
-    };
-    let file = generate_model_str_with(&toml, "x.toml", &opts).unwrap_or_else(|e| panic!("{e}"));
-    assert_eq!(lean.code, file.code, "macro and Builder leave out the same");
-    assert!(!lean.code.contains("fn rhs_table2("));
-    let full = TokenStream::from_str(&format!("{body}\ntable2: true;\n")).unwrap();
+    type Switch = (&'static str, fn(&mut RustOptions), &'static [&'static str]);
+    let switches: [Switch; 3] = [
+        ("table2", |o| o.table2 = false, &["fn rhs_table2("]),
+        (
+            "jacobians",
+            |o| o.jacobians = false,
+            &["fn rhs_jacobian(", "fn lagrange_jacobian(", "WithStm"],
+        ),
+        ("stm", |o| o.stm = false, &["WithStm"]),
+    ];
+    let full = TokenStream::from_str(&body).unwrap();
     let full = generate_tokens(full).unwrap_or_else(|e| panic!("{e}"));
-    assert!(full.code.contains("pub fn rhs_table2("));
-    let twice = TokenStream::from_str(&format!("{body}\ntable2: false;\ntable2: true;\n")).unwrap();
-    let Err(e) = lower_macro(twice) else {
-        panic!("a duplicate `table2` is an error");
-    };
-    let e = e.to_string();
-    assert!(e.contains("duplicate item `table2`"), "{e}");
+    for (key, off, gone) in switches {
+        let tokens = TokenStream::from_str(&format!("{body}\n{key}: false;\n")).unwrap();
+        let (_, settings) = lower_macro(tokens.clone()).unwrap_or_else(|e| panic!("{e}"));
+        let read = match key {
+            "table2" => settings.table2,
+            "jacobians" => settings.jacobians,
+            _ => settings.stm,
+        };
+        assert_eq!(read, Some(false), "{key}");
+        let lean = generate_tokens(tokens).unwrap_or_else(|e| panic!("{e}"));
+        let mut opts = RustOptions::default();
+        off(&mut opts);
+        let file =
+            generate_model_str_with(&toml, "x.toml", &opts).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(
+            lean.code, file.code,
+            "{key}: macro and Builder leave out the same"
+        );
+        for text in gone {
+            assert!(
+                full.code.contains(text),
+                "{key}: `{text}` is there by default"
+            );
+            assert!(!lean.code.contains(text), "{key}: `{text}` is left out");
+        }
+        assert!(lean.code.contains("pub fn rhs("), "{key}: `rhs` stays");
+        let on = TokenStream::from_str(&format!("{body}\n{key}: true;\n")).unwrap();
+        let on = generate_tokens(on).unwrap_or_else(|e| panic!("{e}"));
+        assert_eq!(on.code, full.code, "{key}: true is the default");
+        let twice =
+            TokenStream::from_str(&format!("{body}\n{key}: false;\n{key}: true;\n")).unwrap();
+        let Err(e) = lower_macro(twice) else {
+            panic!("a duplicate `{key}` is an error");
+        };
+        let e = e.to_string();
+        assert!(e.contains(&format!("duplicate item `{key}`")), "{e}");
+        let not_bool = TokenStream::from_str(&format!("{body}\n{key}: 1;\n")).unwrap();
+        assert!(lower_macro(not_bool).is_err(), "{key}: 1 is an error");
+    }
+    // `stm: false;` keeps the Jacobians.
+    let stm_off = TokenStream::from_str(&format!("{body}\nstm: false;\n")).unwrap();
+    let stm_off = generate_tokens(stm_off).unwrap_or_else(|e| panic!("{e}"));
+    assert!(stm_off.code.contains("fn rhs_jacobian("));
 }
 
 /// A part size of 0, a huge one or a second one is an error at the item (the others still

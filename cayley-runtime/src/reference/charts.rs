@@ -1,6 +1,7 @@
 //! Chart changes of the Cayley state y = [q; ω] for the generic path: the same state maps the
-//! generated code's `angles` and `mrp` declarations give (angles wrapped into (−π, π], MRP blocks
-//! with |s| > 1 switched to their shadow set), computed with this module's own q̇ ↔ ω maps
+//! generated code's `angles` and `mrp` declarations give (angles wrapped into (−π, π], or, for a
+//! cyclic angle, kept within ±[`TURNS_LIMIT`] by whole turns; MRP blocks with |s| > 1 switched to
+//! their shadow set), computed with this module's own q̇ ↔ ω maps
 //! ([`qdot_from_omega`], [`omega_from_qdot`]) so that the reference stays independent of the
 //! generated code. [`CayleyRhs::with_charts`](super::CayleyRhs::with_charts) declares them.
 //!
@@ -13,7 +14,7 @@ use core::f64::consts::PI;
 use super::chi::check_len;
 use super::error::ReferenceError;
 use super::kinematics::{omega_from_qdot, qdot_from_omega};
-use crate::maps::{mrp_shadow, wrap_angle};
+use crate::maps::{mrp_shadow, shift_turns, wrap_angle, TURNS_LIMIT};
 
 /// The declared charts of a model's coordinates: 0-based indices of its 2π-periodic angles and
 /// of its blocks of modified Rodrigues parameters.
@@ -21,6 +22,8 @@ use crate::maps::{mrp_shadow, wrap_angle};
 pub struct Charts {
     angles: Vec<usize>,
     mrp_blocks: Vec<[usize; 3]>,
+    /// The angles shifted by whole turns ([`shift_turns`]) instead of wrapped.
+    turns: Vec<usize>,
 }
 
 impl Charts {
@@ -52,7 +55,22 @@ impl Charts {
         Ok(Self {
             angles: angles.to_vec(),
             mrp_blocks: mrp_blocks.to_vec(),
+            turns: Vec::new(),
         })
+    }
+
+    /// The same charts with the angles among `cyclic` (the model's cyclic coordinates, a
+    /// generated type's `CYCLIC`) kept within ±[`TURNS_LIMIT`] by whole turns instead of wrapped
+    /// into (−π, π], as the generated `map_state` does; indices that are not declared angles are
+    /// ignored.
+    pub fn with_cyclic(mut self, cyclic: &[usize]) -> Self {
+        self.turns = self
+            .angles
+            .iter()
+            .copied()
+            .filter(|i| cyclic.contains(i))
+            .collect();
+        self
     }
 
     /// Whether no coordinate is declared (the map then does nothing).
@@ -61,14 +79,21 @@ impl Charts {
     }
 
     /// Whether some declared coordinate of `q` is outside its preferred chart (an angle outside
-    /// (−π, π], an MRP block with |s| > 1; non-finite values are left to the integrator).
+    /// (−π, π], a cyclic one past ±[`TURNS_LIMIT`], an MRP block with |s| > 1; non-finite values are left to the integrator).
     pub fn outside(&self, q: &[f64]) -> bool {
-        let angle_out = |x: f64| x.is_finite() && !(x > -PI && x <= PI);
+        let angle_out = |i: usize| {
+            let x = q[i];
+            if self.turns.contains(&i) {
+                x.is_finite() && x.abs() > TURNS_LIMIT
+            } else {
+                x.is_finite() && !(x > -PI && x <= PI)
+            }
+        };
         let block_out = |b: &[usize; 3]| {
             let n: f64 = b.iter().map(|&i| q[i] * q[i]).sum();
             n > 1.0 && n.is_finite()
         };
-        self.angles.iter().any(|&i| angle_out(q[i])) || self.mrp_blocks.iter().any(block_out)
+        self.angles.iter().any(|&i| angle_out(i)) || self.mrp_blocks.iter().any(block_out)
     }
 
     /// Maps the Cayley state y = [q; ω] (length 2M) into the preferred charts, keeping the
@@ -84,7 +109,11 @@ impl Charts {
         let mut qd = qdot_from_omega(q, w)?;
         let mut q = q.to_vec();
         for &i in &self.angles {
-            wrap_angle(&mut q[i]);
+            if self.turns.contains(&i) {
+                shift_turns(&mut q[i], TURNS_LIMIT);
+            } else {
+                wrap_angle(&mut q[i]);
+            }
         }
         for b in &self.mrp_blocks {
             let mut s = [q[b[0]], q[b[1]], q[b[2]]];
@@ -108,6 +137,36 @@ impl Charts {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cyclic_angle_is_shifted_by_whole_turns_not_wrapped() {
+        let charts = Charts::new(6, &[3, 4, 5], &[])
+            .unwrap()
+            .with_cyclic(&[4, 0]);
+        let mut y = [
+            0.2, -0.1, 0.3, 7.0, 500.0, 0.5, 0.1, 0.03, -0.05, 0.2, 0.7, -0.1,
+        ];
+        let (q0, w0) = (y[..6].to_vec(), y[6..].to_vec());
+        let qd0 = qdot_from_omega(&q0, &w0).unwrap();
+        assert!(charts.map_cayley(&mut y).unwrap());
+        assert!(y[3] > -PI && y[3] <= PI, "wrapped");
+        assert!(
+            (y[4].abs() - 0.5 * TURNS_LIMIT).abs() <= PI && y[4] > 0.0,
+            "shifted"
+        );
+        assert_eq!(y[5], 0.5, "inside its chart");
+        let qd1 = qdot_from_omega(&y[..6], &y[6..]).unwrap();
+        for i in 0..6 {
+            assert!((qd1[i] - qd0[i]).abs() < 1e-12 * qd0.amax(), "q̇ kept: {i}");
+        }
+        for i in [3, 4] {
+            let turns = (q0[i] - y[i]) / core::f64::consts::TAU;
+            assert!((turns - turns.round()).abs() < 1e-12, "{i}: whole turns");
+        }
+        // 200 is inside the shifted chart (|θ| ≤ 64π), 4 is not inside the wrapped one.
+        assert!(!charts.outside(&[0.0, 0.0, 0.0, 1.0, -200.0, 0.0]));
+        assert!(charts.outside(&[0.0, 0.0, 0.0, 4.0, 0.0, 0.0]));
+    }
 
     #[test]
     fn a_shadow_switch_and_a_wrap_keep_the_motion() {

@@ -331,6 +331,15 @@ impl<Mdl: LagrangianModel, const D: usize> CayleyRhs<Mdl, D> {
         Ok(self)
     }
 
+    /// The same right-hand side with the declared angles among `cyclic` (a generated type's
+    /// `CYCLIC`) kept within ±[`crate::maps::TURNS_LIMIT`] by whole turns instead of wrapped, as
+    /// the generated `map_state` does ([`Charts::with_cyclic`]); call after
+    /// [`Self::with_charts`].
+    pub fn with_cyclic(mut self, cyclic: &[usize]) -> Self {
+        self.charts = self.charts.with_cyclic(cyclic);
+        self
+    }
+
     /// The wrapped model.
     pub fn model(&self) -> &Mdl {
         &self.model

@@ -14,6 +14,7 @@ use cayley_models::scenario::{Method, ModelKind, Scenario};
 use cayley_models::spacecraft::Spacecraft;
 use cayley_models::wheels::Attitude;
 use cayley_models::wheels_mrp::WheelsMrp;
+use cayley_runtime::maps::TURNS_LIMIT;
 use cayley_runtime::ode::{
     solve_with, Dop853, IntegrationError, Options, OutputMode, Stats, Stepper,
 };
@@ -101,8 +102,8 @@ fn generated_and_generic_mrp_cayley_forms_agree_with_the_traditional_mrp_wheels(
     }
 }
 
-/// The wheel-2 energy balance T(t) − T(0) = u₂(θ₂(t) − θ₂(0)): its residual, in J (the wheel
-/// angles are not wrapped, so θ₂ carries the wheel's whole travel).
+/// The wheel-2 energy balance T(t) − T(0) = u₂(θ₂(t) − θ₂(0)): its residual, in J (`dtheta` is
+/// the wheel's whole travel: unwrapped where a map shifted θ₂ by whole turns).
 fn energy_residual(de: f64, u2: f64, dtheta: f64) -> f64 {
     de - u2 * dtheta
 }
@@ -310,8 +311,9 @@ fn mrp_physical(y: &[f64; 12], vectors: &[usize]) -> Vec<f64> {
 fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
     // The shipped long scenario with 0.1 N m on wheel 2 instead of 5 N m, DOP853 at 1e-12,
     // compared every second: the body spins up to 0.6 rad/s (22 shadow switches of σ), the wheel
-    // to 6.6 rad/s relative to it (θ2 reaches about 2000 rad; the wheel angles are cyclic and not
-    // wrapped, see models/wheels_mrp.toml), which keeps the debug-build test to seconds.
+    // to 6.6 rad/s relative to it (θ2 travels about 2000 rad; the wheel angles are cyclic, kept
+    // within ±64π by whole turns, never wrapped near zero: see models/wheels_mrp.toml), which
+    // keeps the debug-build test to seconds.
     let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut sc = Scenario::load(&dir.join("wheels_long.toml")).unwrap();
     let (u2, tol) = (0.1, LONG_TOL);
@@ -374,16 +376,16 @@ fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
     assert!(dw < 1e-8, "rates differ by {dw:e} relative");
     assert!(wmax > 6.0, "the wheel spun up ({wmax} rad/s)");
 
-    // Both formulations switched σ (the traditional one σ alone, the Cayley one q with ω
-    // recomputed at every map), and only σ; nothing physical moved at a map.
+    // Both formulations switched σ and shifted θ2 by whole turns (the traditional one σ and θ
+    // alone, the Cayley one q with ω recomputed at every map); nothing physical moved at a map.
     for (name, w) in [("traditional", &trad), ("Cayley", &cay)] {
         let (maps, switches, _) = w.counts;
-        assert!(switches > 10 && maps == switches, "{name}: {:?}", w.counts);
+        assert!(switches > 10 && maps > switches, "{name}: {:?}", w.counts);
         let (s, th) = w.bounds;
         assert!(s <= 1.0, "{name}: |σ| {s} after a map");
         assert!(
-            th > 100.0,
-            "{name}: |θ| reached only {th}: the wheel angles were wrapped"
+            th > 90.0 && th <= TURNS_LIMIT,
+            "{name}: |θ| reached {th}: the wheel angles were wrapped or not bounded"
         );
         assert_eq!(maps, w.stats.state_maps, "{name}");
         assert!(
@@ -408,10 +410,14 @@ fn six_hundred_seconds_of_the_mrp_wheels_cayley_form_against_the_traditional() {
     for (name, y) in [("traditional", &trad.y), ("Cayley", &cay_trad)] {
         let (h0, e0) = (h(&y[0]), wh.energy(&y[0]));
         let (mut dh, mut de) = (0.0f64, 0.0f64);
-        for yk in y.iter() {
+        // θ2's whole travel, across the shifts by whole turns.
+        let mut unwrapper = AngleUnwrapper::default();
+        for (yk, t) in y.iter().zip(&times) {
             dh = dh.max((h(yk) - h0).abs() / h0);
             let e = wh.energy(yk);
-            let res = energy_residual(e - e0, u2, yk[7] - y[0][7]);
+            let mut whole = *yk;
+            unwrapper.unwrap(&[(7, 10)], *t, &mut whole);
+            let res = energy_residual(e - e0, u2, whole[7] - y[0][7]);
             de = de.max(res.abs() / e.abs().max(1.0));
         }
         println!("{name}: |h| drift {dh:.1e}, energy balance {de:.1e} (relative)");
