@@ -13,7 +13,7 @@
 //!   as C (`split/wheels.{h,c}`), which `tests/c_kernels.rs` compiles with the system C compiler
 //!   and checks against the Rust.
 //!
-//! `wheels.{h,c}` (and `wheels_mrp.{h,c}`) are the unsplit models as C, Jacobians included, also
+//! `wheels.{h,c}` (and `wheels_mrp.{h,c}`) are the models as C (the C emitter does not split), Jacobians included, also
 //! checked by `tests/c_kernels.rs`.
 //!
 //! The operation counts of the generated functions are associated constants of the generated
@@ -23,6 +23,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use cayley_codegen::builder::Builder;
+
+/// The part size of the paper's wheel models (and, through its `max_instrs_per_fn` item, of the
+/// spacecraft's `cayley_model!`): the largest the generator accepts
+/// (`cayley_codegen::model::MAX_PART_SIZE`), so that the Jacobians have as few parts as possible
+/// (the spacecraft's 2 instead of 4): each part boundary stores and reloads the values that cross
+/// it. Measured with `cayley bench` (interleaved, same run, 2026-12-17): spacecraft
+/// `rhs_jacobian` / `rhs` 8.25–8.41× against 8.64–9.02× at the default 1500, wheels 9.1× against
+/// 10.2×; unsplit (part size 8000, which crashes rustc in debug builds) it would be 7.0× / 8.3×.
+const PAPER_PART_SIZE: usize = 2000;
 
 /// The part size of the split variant: small enough that every kernel of the wheels has several
 /// parts (its fused `rhs` has 426 instructions).
@@ -36,6 +45,8 @@ fn run() -> Result<(), String> {
     Builder::new()
         .model(&model)
         .model(manifest.join("models/wheels_mrp.toml"))
+        // Fewer parts for the Jacobians (see PAPER_PART_SIZE).
+        .max_instrs_per_fn(PAPER_PART_SIZE)
         // `wheels.{h,c}` with the Jacobians, for `tests/c_kernels.rs`.
         .c_output(true)
         .generate()

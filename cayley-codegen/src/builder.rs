@@ -53,6 +53,13 @@ pub enum BuildError {
     /// One or more model files are invalid (every failing file, with line and column).
     #[error(transparent)]
     Models(#[from] BuildErrors),
+    /// [`Builder::max_instrs_per_fn`] is 0 or more than [`crate::model::MAX_PART_SIZE`].
+    #[error(
+        "max_instrs_per_fn({0}): the part size must be from 1 to {max} statements (rustc's \
+         debug-info writer crashes on longer generated functions)",
+        max = crate::model::MAX_PART_SIZE
+    )]
+    PartSize(usize),
     /// Writing a file failed.
     #[error("writing {path}: {source}")]
     Io {
@@ -375,7 +382,9 @@ impl Builder {
 
     /// Longest straight-line function body before splitting, for every job: kinematics and
     /// model files alike, fused right-hand sides included (see
-    /// [`RustOptions::max_instrs_per_fn`]; default 1500 statements).
+    /// [`RustOptions::max_instrs_per_fn`]; default 1500 statements, from 1 to
+    /// [`crate::model::MAX_PART_SIZE`], otherwise [`Builder::generate`] fails with
+    /// [`BuildError::PartSize`]).
     pub fn max_instrs_per_fn(mut self, n: usize) -> Self {
         self.rust.max_instrs_per_fn = n;
         self
@@ -449,6 +458,10 @@ impl Builder {
 
     /// Renders every job in memory. The errors of all invalid model files are returned together.
     pub fn render(&self) -> Result<Report, BuildError> {
+        let part = self.rust.max_instrs_per_fn;
+        if !(1..=crate::model::MAX_PART_SIZE).contains(&part) {
+            return Err(BuildError::PartSize(part));
+        }
         let mut report = Report::default();
         let mut model_errors = Vec::new();
         for job in self.jobs() {

@@ -30,7 +30,8 @@ use proc_macro::TokenStream;
 /// - `max_instrs_per_fn: k;` (optional): the part size, the macro's
 ///   `Builder::max_instrs_per_fn`. A generated function longer than `k` statements is emitted as
 ///   parts of at most `k` statements (results identical bit for bit); `k` is an integer literal
-///   from 1 to `cayley_codegen::model::MAX_PART_SIZE` (10⁶), default 1500. Anything else is an
+///   from 1 to `cayley_codegen::model::MAX_PART_SIZE` (2000: longer functions crash rustc's
+///   debug-info writer), default 1500. Anything else is an
 ///   error at the literal.
 /// - `table2: false;` (optional, default `true`): the macro's `Builder::table2(false)`, leave
 ///   out the Table 2 route (`rhs_table2`, `momentum`, `generalized_force`, `gyroscopic`), most

@@ -71,6 +71,8 @@ pub mod spacecraft {
         coords: [s1, s2, s3, x1, x2, x3];
         // switched to their shadow set past |s'| = 1 (a tumbling spacecraft)
         mrp: [s1, s2, s3];
+        // The largest part size (fewer parts for the Jacobians: models/build.rs, PAPER_PART_SIZE).
+        max_instrs_per_fn: 2000;
         params: { jp: Sym3, m: f64, mu: f64, mean_motion: f64, damping: f64 }
         let s = vec3(s1, s2, s3);
         let x = vec3(x1, x2, x3);

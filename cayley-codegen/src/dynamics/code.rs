@@ -94,8 +94,8 @@ impl Factor {
 /// The emitted kernel and what the wrapper needs to call it.
 struct EmittedKernel {
     text: String,
-    /// The program and its spec, for the C emitter.
-    kernel: (Program, FunctionSpec),
+    /// The program, its spec and its annotations (views, labels), for the C emitter.
+    kernel: (Program, FunctionSpec, Annotations),
     ops: OpCounts,
     fused: Option<OpCounts>,
     /// Whether the kernel takes `t`.
@@ -283,7 +283,7 @@ impl Emitter<'_> {
         Ok(EmittedKernel {
             text,
             ops: program.op_counts(),
-            kernel: (program, spec),
+            kernel: (program, spec, notes),
             fused: fused.map(|f| f.op_counts()),
             uses_t: kp.uses_t,
             extra_args: kp.extra_args,
@@ -893,7 +893,7 @@ struct FileParts {
     /// The associated constants of the model type.
     consts: Vec<TokenStream>,
     /// The kernels for the C emitter.
-    c_kernels: Vec<(Program, FunctionSpec)>,
+    c_kernels: Vec<(Program, FunctionSpec, Annotations)>,
     /// One report per generated function.
     reports: Vec<FunctionReport>,
 }

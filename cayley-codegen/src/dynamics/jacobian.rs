@@ -429,10 +429,14 @@ mod tests {
         }
     }
 
-    fn kernel<'a>(gen: &'a crate::dynamics::Generated, name: &str) -> &'a (Program, FunctionSpec) {
+    fn kernel<'a>(
+        gen: &'a crate::dynamics::Generated,
+        name: &str,
+    ) -> (&'a Program, &'a FunctionSpec) {
         gen.kernels
             .iter()
-            .find(|(_, s)| s.name == name)
+            .find(|(_, s, _)| s.name == name)
+            .map(|(p, s, _)| (p, s))
             .expect(name)
     }
 
@@ -633,8 +637,8 @@ forces = "vec(-a, -b, -c)"
             .unwrap()
             .kernels
             .iter()
-            .find(|(_, s)| s.name == "rhs")
-            .map(|(_, s)| match s.ret {
+            .find(|(_, s, _)| s.name == "rhs")
+            .map(|(_, s, _)| match s.ret {
                 Some(crate::emit::ParamType::Array(n)) => n / 2,
                 _ => 0,
             })

@@ -346,8 +346,13 @@ pub struct Generated {
     pub code: String,
     /// One entry per generated function: name, route, paper equations, operation counts.
     pub functions: Vec<FunctionReport>,
-    /// The straight-line kernel of every function (unfused), for [`Generated::c_files`].
-    pub(crate) kernels: Vec<(crate::program::Program, crate::emit::FunctionSpec)>,
+    /// The straight-line kernel of every function (unfused) with its annotations, for
+    /// [`Generated::c_files`].
+    pub(crate) kernels: Vec<(
+        crate::program::Program,
+        crate::emit::FunctionSpec,
+        crate::emit::Annotations,
+    )>,
     /// What the file header says the code was generated from.
     pub(crate) header: String,
 }
@@ -372,9 +377,9 @@ impl Generated {
     /// `lagrange_jacobian`, `rhs_param_jacobian`, when generated) are C functions like the others,
     /// their matrix written to `double out[rows][cols]` row by row, structural zeros included.
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
-        let pairs: Vec<_> = self.kernels.iter().map(|(p, s)| (p, s)).collect();
-        crate::emit::c::emit_files(
-            &pairs,
+        let kernels: Vec<_> = self.kernels.iter().map(|(p, s, n)| (p, s, n)).collect();
+        crate::emit::c::emit_files_annotated(
+            &kernels,
             &format!("{stem}.h"),
             &self.header,
             &[

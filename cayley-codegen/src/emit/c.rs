@@ -11,10 +11,16 @@
 //! - every instruction is one `const double tN = …;` printed by the same
 //!   `Printer` as the Rust (with its C [`Syntax`](super::print::Syntax)),
 //!   with the operation order of the [`program`](crate::program) module, so that the numbers equal the Rust ones when compiled
-//!   without floating-point contraction (`-ffp-contract=off`, no `-ffast-math`).
+//!   without floating-point contraction (`-ffp-contract=off`, no `-ffast-math`);
+//! - with [`Annotations`] ([`emit_files_annotated`]), the elements of viewed arrays are read
+//!   through named locals (`const double q0 = q[0];` at the top of the body, only those read) and
+//!   a comment names what the statements below it compute, as in the Rust.
 
 use super::print::{self, Printer, Syntax as _};
-use super::{input_accesses, output_targets, Access, EmitError, FunctionSpec, ParamType};
+use super::{
+    check_views, input_accesses, output_targets, view_reads, viewed_accesses, Access, Annotations,
+    EmitError, FunctionSpec, ParamType,
+};
 use crate::program::Program;
 use serde::Serialize;
 
@@ -136,12 +142,14 @@ fn declarator(name: &str, ty: &ParamType, output: bool) -> Result<String, EmitEr
 fn function(
     program: &Program,
     spec: &FunctionSpec,
+    notes: &Annotations,
     opts: &COptions,
 ) -> Result<CFunction, EmitError> {
     print::check_params(spec)?;
+    check_views(spec, &notes.views)?;
     let accesses = input_accesses(spec, program.inputs())?;
     let targets = output_targets(spec, program.outputs().len())?;
-    let p = Printer::new(&print::C, &accesses)?;
+    let p = Printer::new(&print::C, &viewed_accesses(&accesses, &notes.views))?;
     let mut params = spec
         .params
         .iter()
@@ -171,7 +179,31 @@ fn function(
     {
         print::push_line(&mut body, 0, &format!("(void){};", prm.name));
     }
+    for v in &notes.views {
+        let read = view_reads(&accesses, v, 0..accesses.len());
+        if read.is_empty() {
+            continue;
+        }
+        for c in &v.comment {
+            p.comment(&mut body, 0, c);
+        }
+        for i in read {
+            let element = Access::Index {
+                base: v.param.clone(),
+                index: i,
+            };
+            let line = format!(
+                "const double {} = {};",
+                v.names[i],
+                print::C.access(&element, false)?
+            );
+            print::push_line(&mut body, 0, &line);
+        }
+    }
     for (i, ins) in program.instrs().iter().enumerate() {
+        if let Some(Some(label)) = notes.labels.get(i) {
+            p.comment(&mut body, 0, label);
+        }
         p.statement(&mut body, 0, i, ins);
     }
     let mut last_blk = None;
@@ -217,9 +249,35 @@ pub fn emit_files(
     emit_files_with_constants(functions, &[], header_name, inputs, preamble, opts)
 }
 
+/// [`emit_files`] with the [`Annotations`] of each function (named views of the state arrays,
+/// comments naming quantities).
+pub fn emit_files_annotated(
+    functions: &[(&Program, &FunctionSpec, &Annotations)],
+    header_name: &str,
+    inputs: &str,
+    preamble: &[&str],
+    opts: &COptions,
+) -> Result<CFiles, EmitError> {
+    render(functions, &[], header_name, inputs, preamble, opts)
+}
+
 /// [`emit_files`] with constant tables.
 pub fn emit_files_with_constants(
     functions: &[(&Program, &FunctionSpec)],
+    constants: &[CConstant],
+    header_name: &str,
+    inputs: &str,
+    preamble: &[&str],
+    opts: &COptions,
+) -> Result<CFiles, EmitError> {
+    let none = Annotations::default();
+    let annotated: Vec<_> = functions.iter().map(|&(p, s)| (p, s, &none)).collect();
+    render(&annotated, constants, header_name, inputs, preamble, opts)
+}
+
+/// The header and source of annotated functions and constant tables.
+fn render(
+    functions: &[(&Program, &FunctionSpec, &Annotations)],
     constants: &[CConstant],
     header_name: &str,
     inputs: &str,
@@ -232,7 +290,7 @@ pub fn emit_files_with_constants(
         .collect::<Result<Vec<_>, _>>()?;
     let fs = functions
         .iter()
-        .map(|(p, s)| function(p, s, opts))
+        .map(|&(p, s, n)| function(p, s, n, opts))
         .collect::<Result<Vec<_>, _>>()?;
     let guard: String = header_name
         .chars()

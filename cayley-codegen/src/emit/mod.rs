@@ -158,7 +158,7 @@ impl FunctionSpec {
 
 /// A named view of an array parameter: its elements bound to named locals at the top of every
 /// body that reads them (`let [q0, q1, _, w0, w1, _] = *y;`, unread elements `_`), so that the
-/// statements read `q0`, not `y[0]`. Only the Rust emitter uses views.
+/// statements read `q0`, not `y[0]`. The C emitter declares them as `const double q0 = y[0];`.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct View {
     /// The array parameter.
@@ -170,8 +170,9 @@ pub struct View {
     pub comment: Vec<String>,
 }
 
-/// What the Rust emitter adds to a function for a reader: named views of array parameters, and
-/// a one-line comment above the statements that compute a named quantity.
+/// What the emitters add to a function for a reader: named views of array parameters, and a
+/// one-line comment above the statements that compute a named quantity (the Rust and the C
+/// emitter alike; the C emitter prints the unfused program, so it reads `labels` only).
 #[derive(Clone, Debug, Default, PartialEq, Eq)]
 pub struct Annotations {
     /// The views of array parameters.
@@ -181,6 +182,62 @@ pub struct Annotations {
     pub labels: Vec<Option<String>>,
     /// The same for the fused program of the FMA form.
     pub fused_labels: Vec<Option<String>>,
+}
+
+/// Rejects views of parameters that are not input arrays of the spec, and view names that are
+/// not identifiers, are the printer's own or repeat a parameter or another view's name.
+pub(crate) fn check_views(spec: &FunctionSpec, views: &[View]) -> Result<(), EmitError> {
+    let mut seen: std::collections::HashSet<&str> =
+        spec.params.iter().map(|p| p.name.as_str()).collect();
+    for v in views {
+        let array = spec
+            .params
+            .iter()
+            .any(|p| p.name == v.param && matches!(p.ty, ParamType::Array(_)) && !p.output);
+        if !array {
+            return Err(EmitError::InvalidIdent(v.param.clone()));
+        }
+        for n in &v.names {
+            print::identifier(n)?;
+            if print::is_generated_name(n) || !seen.insert(n.as_str()) {
+                return Err(EmitError::ReservedName {
+                    function: spec.name.clone(),
+                    name: n.clone(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The accesses as the statements print them: an element of a viewed array by its view name.
+pub(crate) fn viewed_accesses(accesses: &[Access], views: &[View]) -> Vec<Access> {
+    accesses
+        .iter()
+        .map(|a| match a {
+            Access::Index { base, index } => views
+                .iter()
+                .find(|v| &v.param == base)
+                .and_then(|v| v.names.get(*index))
+                .map_or_else(|| a.clone(), |n| Access::Scalar(n.clone())),
+            _ => a.clone(),
+        })
+        .collect()
+}
+
+/// Per view, the element indices that the program inputs `inputs` (indices into `accesses`) read.
+pub(crate) fn view_reads(
+    accesses: &[Access],
+    view: &View,
+    inputs: impl IntoIterator<Item = usize>,
+) -> std::collections::BTreeSet<usize> {
+    inputs
+        .into_iter()
+        .filter_map(|j| match &accesses[j] {
+            Access::Index { base, index } if *base == view.param => Some(*index),
+            _ => None,
+        })
+        .collect()
 }
 
 /// Errors of the emitters.

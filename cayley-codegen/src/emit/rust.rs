@@ -140,7 +140,7 @@ pub fn emit_annotated(
     opts: &RustOptions,
 ) -> Result<String, EmitError> {
     print::check_params(spec)?;
-    check_views(spec, &notes.views)?;
+    super::check_views(spec, &notes.views)?;
     let plain = Function::new(program, spec, opts, &notes.views, &notes.labels)?;
     let mut out = String::new();
     match fused {
@@ -151,32 +151,6 @@ pub fn emit_annotated(
         }
     }
     Ok(out)
-}
-
-/// Rejects views of parameters that are not arrays of the spec, and view names that are not
-/// identifiers, fall into the printer's namespace, repeat or equal a parameter name.
-fn check_views(spec: &FunctionSpec, views: &[View]) -> Result<(), EmitError> {
-    let mut seen: std::collections::HashSet<&str> =
-        spec.params.iter().map(|p| p.name.as_str()).collect();
-    for v in views {
-        let array = spec
-            .params
-            .iter()
-            .any(|p| p.name == v.param && matches!(p.ty, ParamType::Array(_)) && !p.output);
-        if !array {
-            return Err(EmitError::InvalidIdent(v.param.clone()));
-        }
-        for n in &v.names {
-            print::identifier(n)?;
-            if print::is_generated_name(n) || !seen.insert(n.as_str()) {
-                return Err(EmitError::ReservedName {
-                    function: spec.name.clone(),
-                    name: n.clone(),
-                });
-            }
-        }
-    }
-    Ok(())
 }
 
 /// The program [`emit_function`] emits in FMA form: with [`RustOptions::fma`], `program` with its
@@ -289,17 +263,7 @@ impl<'a> Function<'a> {
         labels: &'a [Option<String>],
     ) -> Result<Self, EmitError> {
         let accesses = input_accesses(spec, program.inputs())?;
-        let printed = accesses
-            .iter()
-            .map(|a| match a {
-                Access::Index { base, index } => views
-                    .iter()
-                    .find(|v| &v.param == base)
-                    .and_then(|v| v.names.get(*index))
-                    .map_or_else(|| a.clone(), |n| Access::Scalar(n.clone())),
-                _ => a.clone(),
-            })
-            .collect();
+        let printed = super::viewed_accesses(&accesses, views);
         let targets = output_targets(spec, program.outputs().len())?;
         // A returned array starts zeroed: zero entries need no store.
         let zeroed = matches!(
@@ -522,13 +486,7 @@ impl<'a> Function<'a> {
         inputs: &std::collections::BTreeSet<usize>,
     ) {
         for v in self.views {
-            let read: std::collections::HashSet<usize> = inputs
-                .iter()
-                .filter_map(|&j| match &self.accesses[j] {
-                    Access::Index { base, index } if *base == v.param => Some(*index),
-                    _ => None,
-                })
-                .collect();
+            let read = super::view_reads(&self.accesses, v, inputs.iter().copied());
             if read.is_empty() {
                 continue;
             }

@@ -505,9 +505,14 @@ fn parse_output(
     Ok(next)
 }
 
-/// The most statements per generated function a `max_instrs_per_fn` item accepts (far more
-/// than the longest function of the largest model, N = 10; the default is 1500).
-pub const MAX_PART_SIZE: usize = 1_000_000;
+/// The most statements per generated function a `max_instrs_per_fn` item (and
+/// [`crate::builder::Builder::max_instrs_per_fn`]) accepts; the default is 1500. Not more because
+/// rustc itself crashes on longer generated functions in a build with debug info (the default
+/// `dev` profile, and `line-tables-only`): every `let` opens a lexical scope nested in the
+/// previous one, and LLVM's debug-info writer recurses once per scope (SIGSEGV in
+/// `DwarfCompileUnit::createAndAddScopeChildren`, measured 2026-12-17 with rustc 1.95: the
+/// spacecraft's Jacobian in parts of 3000 statements crashes, 2000 compiles with full debug info).
+pub const MAX_PART_SIZE: usize = 2000;
 
 /// The integer literal of a `max_instrs_per_fn` item: the part size, 1 to [`MAX_PART_SIZE`]
 /// statements (the macro's [`crate::builder::Builder::max_instrs_per_fn`]).

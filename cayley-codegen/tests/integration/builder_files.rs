@@ -114,3 +114,26 @@ fn missing_out_dir_is_a_typed_error() {
         assert!(matches!(e, BuildError::NoOutDir));
     }
 }
+
+/// A part size of 0 or past `MAX_PART_SIZE` (where rustc's debug-info writer crashes on the
+/// generated functions) is a typed error before anything is generated; the bounds themselves work.
+#[test]
+fn part_size_out_of_range_is_a_typed_error() {
+    use cayley_codegen::model::MAX_PART_SIZE;
+    for bad in [0, MAX_PART_SIZE + 1, usize::MAX] {
+        let e = Builder::new()
+            .kinematics(3)
+            .max_instrs_per_fn(bad)
+            .render()
+            .unwrap_err();
+        assert!(matches!(e, BuildError::PartSize(n) if n == bad), "{e}");
+        assert!(e.to_string().contains("from 1 to 2000"), "{e}");
+    }
+    for good in [1, MAX_PART_SIZE] {
+        Builder::new()
+            .kinematics(3)
+            .max_instrs_per_fn(good)
+            .render()
+            .unwrap_or_else(|e| panic!("{good}: {e}"));
+    }
+}

@@ -238,8 +238,8 @@ fn macro_part_size_is_validated() {
             "`max_instrs_per_fn` must be at least 1",
         ),
         (
-            "max_instrs_per_fn: 1000001;",
-            "`max_instrs_per_fn` is too large (at most 1000000)",
+            "max_instrs_per_fn: 2001;",
+            "`max_instrs_per_fn` is too large (at most 2000)",
         ),
         (
             "max_instrs_per_fn: 99999999999999999999999;",
@@ -268,4 +268,59 @@ fn macro_part_size_is_validated() {
             "{item}: {msgs:?}"
         );
     }
+}
+
+/// The C of a whole model reads the state through the same named views as the Rust
+/// (`const double q0 = y[0];`, only the elements a function reads) and carries the same comments
+/// naming quantities; the statements themselves are unchanged (`c_kernels` in the models crate
+/// compiles both and compares them).
+#[test]
+fn c_files_have_the_rusts_views_and_labels() {
+    let (toml, _) = texts("wheels");
+    let g = generate_model_str(&toml, "wheels.toml").unwrap_or_else(|e| panic!("{e}"));
+    let c = g.c_files("wheels").expect("C").source;
+    let body = |name: &str| -> String {
+        let start = c
+            .find(&format!("cayley_wheels_{name}("))
+            .unwrap_or_else(|| panic!("{name}"));
+        let end = c[start..].find("\n}\n").expect("end of the function") + start;
+        c[start..end].to_string()
+    };
+    let rhs = body("rhs");
+    for k in 0..6 {
+        assert!(
+            rhs.contains(&format!("const double q{k} = y[{k}];")),
+            "q{k}:\n{rhs}"
+        );
+        assert!(
+            rhs.contains(&format!("const double w{k} = y[{}];", 6 + k)),
+            "w{k}"
+        );
+    }
+    // No statement reads y directly: only the signature, the view's declarations and comments name it.
+    for l in rhs.lines().skip(1).filter(|l| l.contains("y[")) {
+        let l = l.trim_start();
+        assert!(l.starts_with("const double") || l.starts_with("/*"), "{l}");
+    }
+    // Each comment of the Rust kernel `rhs_unfused` is in the C `rhs`, in the same order.
+    let rust = &g.code[g.code.find("fn rhs_unfused(").expect("rust rhs")..];
+    let rust = &rust[..rust.find("\n    }\n").expect("end")];
+    let comments: Vec<&str> = rust
+        .lines()
+        .filter_map(|l| l.trim().strip_prefix("// "))
+        .collect();
+    assert!(comments.len() > 5, "{comments:?}");
+    let mut at = 0;
+    for text in comments {
+        let found = rhs[at..]
+            .find(&format!("/* {text} */"))
+            .unwrap_or_else(|| panic!("`{text}` not in the C rhs after byte {at}"));
+        at += found;
+    }
+    // A function that reads only q gets only q's view.
+    let qd = body("qdot_from_omega");
+    assert!(
+        qd.contains("const double q0 = q[0];") && !qd.contains("y["),
+        "{qd}"
+    );
 }
