@@ -30,7 +30,8 @@ use cayley_codegen::builder::Builder;
 /// (the spacecraft's 2 instead of 4): each part boundary stores and reloads the values that cross
 /// it. Measured with `cayley bench` (interleaved, same run, 2026-12-17): spacecraft
 /// `rhs_jacobian` / `rhs` 8.25–8.41× against 8.64–9.02× at the default 1500, wheels 9.1× against
-/// 10.2×; unsplit (part size 8000, which crashes rustc in debug builds) it would be 7.0× / 8.3×.
+/// 10.2× (unsplit, part size 8000, which crashes rustc in debug builds: 7.0× / 8.3×); with the
+/// parts in one dispatch, the spill array local to it, the spacecraft's is 6.8×.
 const PAPER_PART_SIZE: usize = 2000;
 
 /// The part size of the split variant: small enough that every kernel of the wheels has several

@@ -23,9 +23,12 @@
 //! compiles into the FMA-enabled caller) and the program as it is (`name_unfused`).
 //! - In one part: `name` packs its arguments into `NameArgs: cayley_runtime::fma::Kernel` and calls
 //!   `cayley_runtime::fma::run`, whose `Kernel::run::<F>` picks the body by `F::FUSED`.
-//! - In several parts: `name` asks `cayley_runtime::fma::fused()` once; if so it runs each fused
-//!   part `NameFusedPartK` through `cayley_runtime::fma::run` (each part is compiled into its own
-//!   FMA-enabled function, so no function grows past the part size), otherwise `name_unfused`.
+//! - In several parts: `name` asks `cayley_runtime::fma::fused()` once; if so it runs the fused
+//!   parts through `cayley_runtime::fma::run`, one dispatch `NameFusedGroupK` per group of
+//!   consecutive parts of at most [`DISPATCH_STATEMENTS`] statements and [`DISPATCH_PARTS`] times
+//!   the part size (an optimized build compiles
+//!   a group into one FMA-enabled function; each part stays its own `#[inline(always)]` function
+//!   of at most the part size), otherwise `name_unfused`.
 
 use super::print::{self, push_line, Printer, Rust, SPILL};
 use super::{
@@ -459,6 +462,30 @@ impl<'a> Function<'a> {
         Ok(())
     }
 
+    /// [`Self::push_part_calls`] with one call per dispatch group: `call(g)` for g in 0..`n`.
+    fn push_group_calls(
+        &self,
+        out: &mut String,
+        n: usize,
+        call: impl Fn(usize) -> String,
+    ) -> Result<(), EmitError> {
+        if let Some(t) = &self.spec.ret {
+            push_line(out, 4, &format!("let mut out = {};", zero_text(t)));
+        }
+        push_line(
+            out,
+            4,
+            &format!("let mut {SPILL} = [0.0; {}];", self.split.slots.max(1)),
+        );
+        for g in 0..n {
+            push_line(out, 4, &call(g));
+        }
+        if self.spec.ret.is_some() {
+            push_line(out, 4, "out");
+        }
+        Ok(())
+    }
+
     /// The program inputs (indices) that one part reads, in its instructions or as outputs.
     fn inputs_read(&self, part: &Part) -> std::collections::BTreeSet<usize> {
         let mut read = std::collections::BTreeSet::new();
@@ -741,9 +768,41 @@ fn emit_fma(out: &mut String, plain: &Function<'_>, fused: &Function<'_>) -> Res
     plain.emit(out, &unfused, &doc, false)
 }
 
+/// Most statements of the fused parts that one `cayley_runtime::fma::run` dispatch runs (and at
+/// most [`DISPATCH_PARTS`] parts' worth of the part size): the parts of a group are
+/// `#[inline(always)]` calls of one kernel, so an optimized build compiles them into one
+/// FMA-enabled function, where the values that cross a part boundary need not go through memory
+/// (the spacecraft's `rhs_jacobian` in 2 parts: 8.3× the time of `rhs` with one dispatch per
+/// part, 6.8× in one dispatch with the spill array local to it, see BENCHMARKS.md "Part size").
+/// The bound keeps that function of a bounded size in
+/// optimized builds too; each part stays its own function in the source, so the lexical scopes
+/// that debug info nests stay within the part size.
+pub const DISPATCH_STATEMENTS: usize = 8000;
+
+/// A dispatch group has at most this many times the part size in statements (so that the split
+/// variants of the tests, with small parts, have several groups).
+pub const DISPATCH_PARTS: usize = 4;
+
+/// The fused parts in dispatch groups: consecutive parts of at most `limit` statements together
+/// (a longer part alone).
+fn dispatch_groups(split: &Split, limit: usize) -> Vec<std::ops::Range<usize>> {
+    let mut groups = Vec::new();
+    let (mut start, mut size) = (0, 0);
+    for (k, part) in split.parts.iter().enumerate() {
+        let n = part.instrs.len() + part.outputs.len() + part.loads.len() + part.stores.len();
+        if k > start && size + n > limit {
+            groups.push(start..k);
+            (start, size) = (k, 0);
+        }
+        size += n;
+    }
+    groups.push(start..split.parts.len());
+    groups
+}
+
 /// The multi-part FMA form: `name` runs the fused parts through `cayley_runtime::fma::run` when
-/// `cayley_runtime::fma::fused()`, `name_unfused` otherwise; then each part's kernel struct and
-/// body.
+/// `cayley_runtime::fma::fused()`, one dispatch per group of parts ([`dispatch_groups`]),
+/// `name_unfused` otherwise; then each group's kernel struct and each part's body.
 fn emit_fma_parts(
     out: &mut String,
     plain: &Function<'_>,
@@ -755,16 +814,21 @@ fn emit_fma_parts(
     let name = spec.name.as_str();
     let unfused = format!("{name}_unfused");
     let fused_name = format!("{name}_fused");
+    let limit = DISPATCH_STATEMENTS.min(DISPATCH_PARTS * fused.opts.max_instrs_per_fn);
+    let groups = dispatch_groups(&fused.split, limit);
     push_line(out, 4, "if ::cayley_runtime::fma::fused() {");
+    if groups.len() == 1 {
+        return emit_fma_one_group(out, plain, fused, names, fields);
+    }
     let mut body = String::new();
-    fused.push_part_calls(&mut body, |k, _| {
+    fused.push_group_calls(&mut body, groups.len(), |g| {
         let mut a = plain.forward_args(true);
         if spec.ret.is_some() {
             a.push("out: &mut out".into());
         }
         a.push(format!("{SPILL}: &mut {SPILL}"));
         format!(
-            "::cayley_runtime::fma::run({}FusedPart{k} {{ {} }});",
+            "::cayley_runtime::fma::run({}FusedGroup{g} {{ {} }});",
             camel(name),
             a.join(", ")
         )
@@ -776,7 +840,6 @@ fn emit_fma_parts(
     push_line(out, 8, &format!("{unfused}({})", names.join(", ")));
     push_line(out, 4, "}");
     push_line(out, 0, "}");
-    let p = fused.printer()?;
     let mut pnames = names.to_vec();
     let mut pfields = fields.to_vec();
     if let Some(t) = &plain.ret {
@@ -788,18 +851,95 @@ fn emit_fma_parts(
         "{SPILL}: &'a mut [f64; {}]",
         fused.split.slots.max(1)
     ));
-    for (k, part) in fused.split.parts.iter().enumerate() {
-        let pname = format!("{fused_name}_part{k}");
+    for (g, range) in groups.iter().enumerate() {
+        let calls: Vec<String> = range
+            .clone()
+            .map(|k| format!("{fused_name}_part{k}::<F>({});", pnames.join(", ")))
+            .collect();
+        let parts = if range.len() == 1 {
+            format!("part {}", range.start)
+        } else {
+            format!("parts {}..={}", range.start, range.end - 1)
+        };
         out.push('\n');
         push_kernel_struct(
             out,
-            &format!("{}FusedPart{k}", camel(name)),
-            &format!("Part {k} of the fused body of [`{name}`], as a kernel."),
+            &format!("{}FusedGroup{g}", camel(name)),
+            &format!("The fused body of [`{name}`], {parts}, as one kernel."),
             &pfields,
             &pnames,
             "()",
-            &[format!("{pname}::<F>({})", pnames.join(", "))],
+            &calls,
         );
+    }
+    push_part_bodies(out, fused, name)
+}
+
+/// [`emit_fma_parts`] when all the parts form one dispatch group: the kernel `NameFused` holds
+/// only the arguments; the spill array and the returned array are locals of its `run`, so that an
+/// optimized build, which inlines the parts into it, can keep the values that cross a part
+/// boundary in registers.
+fn emit_fma_one_group(
+    out: &mut String,
+    plain: &Function<'_>,
+    fused: &Function<'_>,
+    names: &[String],
+    fields: &[String],
+) -> Result<(), EmitError> {
+    let name = plain.spec.name.as_str();
+    let fused_name = format!("{name}_fused");
+    let kernel = format!("{}Fused", camel(name));
+    push_line(
+        out,
+        8,
+        &format!(
+            "::cayley_runtime::fma::run({kernel} {{ {} }})",
+            plain.forward_args(true).join(", ")
+        ),
+    );
+    push_line(out, 4, "} else {");
+    push_line(out, 8, &format!("{name}_unfused({})", names.join(", ")));
+    push_line(out, 4, "}");
+    push_line(out, 0, "}");
+    let mut args = names.to_vec();
+    let mut body = Vec::new();
+    if let Some(t) = &plain.spec.ret {
+        body.push(format!("let mut out = {};", zero_text(t)));
+        args.push("&mut out".into());
+    }
+    body.push(format!(
+        "let mut {SPILL} = [0.0; {}];",
+        fused.split.slots.max(1)
+    ));
+    args.push(format!("&mut {SPILL}"));
+    for k in 0..fused.split.parts.len() {
+        body.push(format!("{fused_name}_part{k}::<F>({});", args.join(", ")));
+    }
+    if plain.spec.ret.is_some() {
+        body.push("out".into());
+    }
+    out.push('\n');
+    push_kernel_struct(
+        out,
+        &kernel,
+        &format!(
+            "The fused body of [`{name}`] (its {} parts in order), as one kernel.",
+            fused.split.parts.len()
+        ),
+        fields,
+        names,
+        plain.ret.as_deref().unwrap_or("()"),
+        &body,
+    );
+    push_part_bodies(out, fused, name)
+}
+
+/// The fused parts' bodies `name_fused_partK::<F>`, each `#[inline(always)]`.
+fn push_part_bodies(out: &mut String, fused: &Function<'_>, name: &str) -> Result<(), EmitError> {
+    let fused_name = format!("{name}_fused");
+    let p = fused.printer()?;
+    for (k, part) in fused.split.parts.iter().enumerate() {
+        let pname = format!("{fused_name}_part{k}");
         out.push('\n');
         push_docs(
             out,
@@ -874,4 +1014,33 @@ pub fn render_functions(
         .iter()
         .map(|(p, f, s)| emit_prepared(p, *f, s, opts))
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn part(n: usize) -> Part {
+        Part {
+            instrs: 0..n,
+            loads: Vec::new(),
+            stores: Vec::new(),
+            outputs: Vec::new(),
+        }
+    }
+
+    #[test]
+    fn dispatch_groups_pack_consecutive_parts_up_to_the_limit() {
+        let split = |sizes: &[usize]| Split {
+            parts: sizes.iter().map(|&n| part(n)).collect(),
+            slots: 0,
+        };
+        let g = dispatch_groups(&split(&[5000, 2000, 2000, 9000, 10]), 8000);
+        assert_eq!(g, vec![0..2, 2..3, 3..4, 4..5]);
+        assert_eq!(
+            dispatch_groups(&split(&[60; 10]), 240),
+            vec![0..4, 4..8, 8..10]
+        );
+        assert_eq!(dispatch_groups(&split(&[7]), 8000), vec![0..1]);
+    }
 }

@@ -112,7 +112,9 @@ fn split_kernels_equal_the_unsplit_ones_bit_for_bit() {
     for needle in [
         "fn rhs_unfused_part1(",
         "fn rhs_fused_part1<F",
-        "struct RhsFusedPart1",
+        "struct RhsFusedGroup0",
+        "struct RhsFusedGroup1",
+        "rhs_fused_part1::<F>(",
         "spill[0]",
     ] {
         assert!(
