@@ -439,30 +439,17 @@ impl<'a> Function<'a> {
         out: &mut String,
         call: impl Fn(usize, &str) -> String,
     ) -> Result<(), EmitError> {
-        if let Some(t) = &self.spec.ret {
-            push_line(out, 4, &format!("let mut out = {};", zero_text(t)));
-        }
-        push_line(
-            out,
-            4,
-            &format!("let mut {SPILL} = [0.0; {}];", self.split.slots.max(1)),
-        );
         let mut args: Vec<String> = self.spec.params.iter().map(|p| p.name.clone()).collect();
         if self.spec.ret.is_some() {
             args.push("&mut out".into());
         }
         args.push(format!("&mut {SPILL}"));
         let args = args.join(", ");
-        for k in 0..self.split.parts.len() {
-            push_line(out, 4, &call(k, &args));
-        }
-        if self.spec.ret.is_some() {
-            push_line(out, 4, "out");
-        }
-        Ok(())
+        self.push_group_calls(out, self.split.parts.len(), |k| call(k, &args))
     }
 
-    /// [`Self::push_part_calls`] with one call per dispatch group: `call(g)` for g in 0..`n`.
+    /// The body that runs `n` calls in order: `out` (when the function returns an array) and the
+    /// spill array declared, then the line `call(g)` for g in 0..`n`, then `out` returned.
     fn push_group_calls(
         &self,
         out: &mut String,

@@ -101,7 +101,7 @@ impl Graph {
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use crate::expr::{Graph, Id, Symbol, SymbolKind};
 
     #[test]
@@ -159,7 +159,8 @@ mod tests {
         assert!(g.is_zero(d));
     }
 
-    fn env(s: &Symbol) -> f64 {
+    /// A fixed point for the tests of the differentiation modes (velocities offset by 0.5).
+    pub(in crate::expr) fn env(s: &Symbol) -> f64 {
         [0.3, -1.2, 0.7, 2.1][s.index as usize % 4]
             + if s.kind == SymbolKind::Velocity {
                 0.5

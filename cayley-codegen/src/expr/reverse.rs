@@ -52,16 +52,8 @@ impl Graph {
 
 #[cfg(test)]
 mod tests {
+    use crate::expr::diff::tests::env;
     use crate::expr::{Graph, Id, Symbol, SymbolKind};
-
-    fn env(s: &Symbol) -> f64 {
-        [0.3, -1.2, 0.7, 2.1][s.index as usize % 4]
-            + if s.kind == SymbolKind::Velocity {
-                0.5
-            } else {
-                0.0
-            }
-    }
 
     #[test]
     fn reverse_gradient_equals_forward_diff() {
