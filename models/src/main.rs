@@ -15,6 +15,7 @@ use cayley_models::bench::{self, BenchModel};
 use cayley_models::campaign;
 use cayley_models::covariance;
 use cayley_models::error::num;
+use cayley_models::linearize::Coords;
 use cayley_models::outdir::OutputDir;
 use cayley_models::output::{self, Recorder, RunInfo};
 use cayley_models::run::{
@@ -88,14 +89,19 @@ enum Command {
         #[arg(long)]
         stm: bool,
     },
-    /// Print the Jacobian ∂ẏ/∂y of the generated Cayley-form right-hand side at the state the
-    /// scenario reaches at time T (text table, or JSON with --json).
+    /// Print the Jacobian ∂ẏ/∂y of the right-hand side and ẏ at the state the scenario reaches
+    /// at time T, in Cayley or traditional coordinates (text table, or JSON with --json).
     Linearize {
         /// A built-in scenario (`spacecraft`, `wheels`, `translation`) or a scenario file.
         scenario: String,
         /// The time, s, within [0, duration] (default 0).
         #[arg(long, value_name = "T", allow_hyphen_values = true)]
         at: Option<f64>,
+        /// The coordinates: the Cayley state [q; w], or the traditional state of the spacecraft
+        /// and wheels models (MRPs or CRPs, body rate, position and velocity or wheel angles and
+        /// rates).
+        #[arg(long, value_enum, default_value_t = Coords::Cayley)]
+        coords: Coords,
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
@@ -363,7 +369,7 @@ fn compare(run: &RunArgs) -> Result<(), Failure> {
 }
 
 /// `cayley linearize`: the Cayley-form Jacobian at a time of the run.
-fn linearize(name: &str, at: Option<f64>, json: bool) -> Result<(), Failure> {
+fn linearize(name: &str, at: Option<f64>, coords: Coords, json: bool) -> Result<(), Failure> {
     let sc = scenario(&RunArgs {
         scenario: name.to_string(),
         method: None,
@@ -373,7 +379,7 @@ fn linearize(name: &str, at: Option<f64>, json: bool) -> Result<(), Failure> {
         times: None,
         cayley_impl: CayleyImpl::Generated,
     })?;
-    let lin = cayley_models::linearize::linearize(&sc, at)?;
+    let lin = cayley_models::linearize::linearize(&sc, at, coords)?;
     if json {
         println!("{}", lin.to_json());
     } else {
@@ -406,7 +412,12 @@ fn run(cli: Cli) -> Result<(), Failure> {
             allow_divergence,
             stm,
         } => simulate(&run, formulation, out.as_deref(), allow_divergence, stm),
-        Command::Linearize { scenario, at, json } => linearize(&scenario, at, json),
+        Command::Linearize {
+            scenario,
+            at,
+            coords,
+            json,
+        } => linearize(&scenario, at, coords, json),
         Command::Compare { run } => compare(&run),
         Command::Campaign {
             scenario,

@@ -29,7 +29,7 @@
 //! ```
 
 use nalgebra::SVector;
-use num_dual::{jacobian, DualNum, DualSVec64};
+use num_dual::{jacobian, Dual64, DualNum, DualSVec, DualSVec64};
 
 use crate::spacecraft::Spacecraft;
 
@@ -304,6 +304,46 @@ impl StateMap {
             SVector::from(*z),
         );
         to_rows(&m)
+    }
+
+    /// M(z) and its rate Ṁ = Σ_k (∂M/∂z_k) ż_k along `zdot` (exact, nested forward AD: the
+    /// Jacobian over dual numbers whose ε part carries the direction ż).
+    pub fn trad_from_cayley_and_rate(
+        self,
+        z: &[f64; 12],
+        zdot: &[f64; 12],
+    ) -> ([[f64; 12]; 12], [[f64; 12]; 12]) {
+        type D = DualSVec<Dual64, f64, 12>;
+        let x: [Dual64; 12] = std::array::from_fn(|i| Dual64::new(z[i], zdot[i]));
+        let (_, m) = jacobian(
+            |x: SVector<D, 12>| {
+                let mut a = [D::from(0.0); 12];
+                a.copy_from_slice(x.as_slice());
+                SVector::from(self.from_cayley_g(&a))
+            },
+            SVector::from(x),
+        );
+        (to_rows(&m.map(|d| d.re)), to_rows(&m.map(|d| d.eps)))
+    }
+
+    /// The Jacobian of the traditional right-hand side, ∂ẏ/∂y = (M F + Ṁ) M⁻¹, from the
+    /// Cayley-form Jacobian `f_z` = ∂ż/∂z at the Cayley state `z` with ż = `zdot`: ẏ = M(z) ż
+    /// with z = z(y), so ∂ẏ/∂y = (M ∂ż/∂z + Σ_k ∂M/∂z_k ż_k) ∂z/∂y, and ∂z/∂y = N(y(z)) = M⁻¹.
+    pub fn traditional_jacobian(
+        self,
+        z: &[f64; 12],
+        zdot: &[f64; 12],
+        f_z: &[[f64; 12]; 12],
+    ) -> [[f64; 12]; 12] {
+        let (m, mdot) = self.trad_from_cayley_and_rate(z, zdot);
+        let n = self.cayley_from_trad(&self.from_cayley(z));
+        let mut a = mat_mul(&m, f_z);
+        for (ra, rd) in a.iter_mut().zip(&mdot) {
+            for (x, d) in ra.iter_mut().zip(rd) {
+                *x += d;
+            }
+        }
+        mat_mul(&a, &n)
     }
 
     /// N(y) = ∂z/∂y at the traditional state `y` (row i: Cayley component i; exact, AD).

@@ -5,11 +5,18 @@
 //!
 //! - `--out DIR` that does not exist: files are staged in `PARENT/.DIR.cayley-staging-PID`, which
 //!   is renamed to `DIR` at the end (one atomic rename).
-//! - `DIR` that exists: files are staged in `DIR/.cayley-staging-PID` (the same file system as
-//!   their destination), then each is renamed over its old version; the run's `manifest.json`
-//!   lists what it wrote, and files an earlier run wrote (its manifest, or cayley's known file
-//!   names) that this run did not write are removed, so no stale figure of another model stays
-//!   beside the new ones. Other files in `DIR` are left alone.
+//! - `DIR` that exists (on Linux, when `DIR` and its parent are one file system): files are staged
+//!   in the same place; at the end, the user's own files of `DIR` (those no cayley run wrote) are
+//!   hard-linked into the staging directory, which is then exchanged with `DIR` in one atomic
+//!   `renameat2(RENAME_EXCHANGE)`, and the old directory, now at the staging path, is removed. A
+//!   reader sees the old output or the new one, never a mixture, even if the run is killed.
+//! - Otherwise (another system, `DIR` a mount point, a file system without the exchange, or an
+//!   entry of the user's in `DIR` that is not a plain file): files are staged in
+//!   `DIR/.cayley-staging-PID` or beside it, then each is renamed over its old version.
+//!
+//! Either way the run's `manifest.json` lists what it wrote, and files an earlier run wrote (its
+//! manifest, or cayley's known file names) that this run did not write are gone afterwards, so no
+//! stale figure of another model stays beside the new ones. Other files in `DIR` are kept.
 //!
 //! An interrupted run (killed, Ctrl-C) leaves only its staging directory behind, which the next
 //! run into the same `--out` removes. [`OutputDir::with_write_limit`] simulates a full disk (for
@@ -100,6 +107,28 @@ impl Write for Limited {
     }
 }
 
+/// How the staged files reach the target (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Mode {
+    /// The target does not exist: the staging directory beside it is renamed to it.
+    New,
+    /// The staging directory beside the existing target is exchanged with it.
+    Exchange,
+    /// Each staged file is renamed into the existing target.
+    PerFile,
+}
+
+/// How the last [`OutputDir::commit`] of this process reached its target (for tests).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Committed {
+    /// A new directory, by one rename.
+    Renamed,
+    /// An existing directory, by one atomic exchange.
+    Exchanged,
+    /// An existing directory, file by file.
+    FileByFile,
+}
+
 /// The output directory of one run: validated, staged, committed at the end (see the module
 /// docs). Dropping it without [`commit`](OutputDir::commit) removes the staging directory and
 /// leaves the target as it was.
@@ -107,7 +136,7 @@ impl Write for Limited {
 pub struct OutputDir {
     target: PathBuf,
     staging: PathBuf,
-    target_existed: bool,
+    mode: Mode,
     written: Vec<String>,
     budget: Option<Rc<Cell<u64>>>,
     committed: bool,
@@ -122,24 +151,30 @@ impl OutputDir {
             source,
         };
         let pid = std::process::id();
-        let (staging, existed) = match std::fs::metadata(target) {
+        let name = target
+            .file_name()
+            .ok_or_else(|| not_writable(io::Error::other("no directory name")))?;
+        let parent = match target.parent() {
+            Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+            _ => PathBuf::from("."),
+        };
+        let beside_prefix = format!(".{}.cayley-staging-", name.to_string_lossy());
+        let beside = parent.join(format!("{beside_prefix}{pid}"));
+        let (staging, mode) = match std::fs::metadata(target) {
             Ok(m) if !m.is_dir() => return Err(OutDirError::NotADirectory(shown)),
-            Ok(_) => {
+            Ok(m) => {
                 remove_stale_staging(target, ".cayley-staging-");
-                (target.join(format!(".cayley-staging-{pid}")), true)
+                if exchange_possible(&m, &parent) {
+                    remove_stale_staging(&parent, &beside_prefix);
+                    (beside, Mode::Exchange)
+                } else {
+                    (target.join(format!(".cayley-staging-{pid}")), Mode::PerFile)
+                }
             }
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                let name = target
-                    .file_name()
-                    .ok_or_else(|| not_writable(io::Error::other("no directory name")))?;
-                let parent = match target.parent() {
-                    Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-                    _ => PathBuf::from("."),
-                };
                 std::fs::create_dir_all(&parent).map_err(not_writable)?;
-                let prefix = format!(".{}.cayley-staging-", name.to_string_lossy());
-                remove_stale_staging(&parent, &prefix);
-                (parent.join(format!("{prefix}{pid}")), false)
+                remove_stale_staging(&parent, &beside_prefix);
+                (beside, Mode::New)
             }
             Err(e) => return Err(not_writable(e)),
         };
@@ -150,7 +185,7 @@ impl OutputDir {
         Ok(Self {
             target: target.to_path_buf(),
             staging,
-            target_existed: existed,
+            mode,
             written: Vec::new(),
             budget: None,
             committed: false,
@@ -190,8 +225,8 @@ impl OutputDir {
         f.finish()
     }
 
-    /// Writes the manifest and moves everything into place (see the module docs).
-    pub fn commit(mut self) -> io::Result<()> {
+    /// Writes the manifest and moves everything into place (see the module docs); says how.
+    pub fn commit(mut self) -> io::Result<Committed> {
         let mut files = self.written.clone();
         files.sort();
         files.dedup();
@@ -199,13 +234,56 @@ impl OutputDir {
         let mut text = serde_json::to_string_pretty(&manifest).map_err(io::Error::other)?;
         text.push('\n');
         self.write(MANIFEST, text.as_bytes())?;
-        if !self.target_existed {
-            std::fs::rename(&self.staging, &self.target)?;
-            self.committed = true;
-            return Ok(());
-        }
+        files.push(MANIFEST.to_string());
+        let how = match self.mode {
+            Mode::New => {
+                std::fs::rename(&self.staging, &self.target)?;
+                Committed::Renamed
+            }
+            Mode::Exchange if self.try_exchange(&files)? => {
+                // The old output is now at the staging path.
+                let _ = std::fs::remove_dir_all(&self.staging);
+                Committed::Exchanged
+            }
+            Mode::Exchange | Mode::PerFile => {
+                self.file_by_file(&files)?;
+                Committed::FileByFile
+            }
+        };
+        self.committed = true;
+        Ok(how)
+    }
+
+    /// Links the user's files of the target into the staging directory and exchanges the two;
+    /// `false` (nothing changed in the target) when an entry of the user's is not a plain file
+    /// or the file system cannot exchange.
+    fn try_exchange(&self, files: &[String]) -> io::Result<bool> {
         let previous = previous_files(&self.target);
-        for name in &files {
+        for entry in std::fs::read_dir(&self.target)? {
+            let entry = entry?;
+            let name = entry.file_name();
+            let shown = name.to_string_lossy();
+            let cayleys = shown == MANIFEST
+                || previous.iter().any(|p| *p == shown)
+                || shown.starts_with(".cayley-staging-");
+            if cayleys || files.iter().any(|f| *f == shown) {
+                continue;
+            }
+            if !entry.file_type()?.is_file()
+                || std::fs::hard_link(entry.path(), self.staging.join(&name)).is_err()
+            {
+                return Ok(false);
+            }
+        }
+        Ok(exchange(&self.staging, &self.target).is_ok())
+    }
+
+    /// Renames each staged file over its old version, then removes what an earlier run wrote
+    /// and this one did not.
+    fn file_by_file(&self, files: &[String]) -> io::Result<()> {
+        let previous = previous_files(&self.target);
+        // The manifest last: until it is replaced, the old one still lists the old files.
+        for name in files.iter().filter(|f| *f != MANIFEST) {
             std::fs::rename(self.staging.join(name), self.target.join(name))?;
         }
         std::fs::rename(self.staging.join(MANIFEST), self.target.join(MANIFEST))?;
@@ -215,10 +293,35 @@ impl OutputDir {
                 std::fs::remove_file(path)?;
             }
         }
-        self.committed = true;
-        std::fs::remove_dir_all(&self.staging)?;
-        Ok(())
+        std::fs::remove_dir_all(&self.staging)
     }
+}
+
+/// Whether an existing target (`meta`) can be replaced by exchanging it with a staging
+/// directory in `parent`: on Linux, when both are one file system.
+fn exchange_possible(meta: &std::fs::Metadata, parent: &Path) -> bool {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::metadata(parent).is_ok_and(|p| p.dev() == meta.dev())
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        let _ = (meta, parent);
+        false
+    }
+}
+
+/// Exchanges two directories atomically (`renameat2` with `RENAME_EXCHANGE`).
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> io::Result<()> {
+    use rustix::fs::{renameat_with, RenameFlags, CWD};
+    renameat_with(CWD, a, CWD, b, RenameFlags::EXCHANGE).map_err(io::Error::from)
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_a: &Path, _b: &Path) -> io::Result<()> {
+    Err(io::Error::from(io::ErrorKind::Unsupported))
 }
 
 impl Drop for OutputDir {

@@ -267,6 +267,57 @@ macro_rules! chain {
 include!(concat!(env!("OUT_DIR"), "/corpus/chains.rs"));
 
 // ---------------------------------------------------------------------------------------------
+// Random models (issue 14's fuzz suite, compiled): drawn by `tests/build/fuzz.rs` from a fixed
+// seed, M = 1..=6, with q-dependent J, K, T0 and forces depending on q and q̇. The generated code
+// of each (through the model file, with Table 2) is compiled here and compared with the trees
+// written as plain Rust over dual numbers (`OUT_DIR/corpus/fuzz_reference.rs`).
+
+/// The references of the random models (written by build.rs from the same trees as the files).
+#[allow(
+    unused_parens,
+    clippy::eq_op,
+    clippy::double_parens,
+    clippy::neg_multiply,
+    clippy::precedence
+)]
+mod fuzz_reference {
+    use cayley_runtime::reference::LagrangianModel;
+    use nalgebra::{DMatrix, DVector};
+    use num_dual::DualNum;
+
+    include!(concat!(env!("OUT_DIR"), "/corpus/fuzz_reference.rs"));
+}
+
+/// One random model: its generated module and a test of `rhs`, `lagrange_rhs` and T at
+/// [`STATES`] random states and random `a`, then both routes integrated side by side.
+macro_rules! fuzz_model {
+    ($m:ident, $ty:ident, $params:ident, $reference:ident, $dof:literal) => {
+        corpus_model!($m, $ty);
+        #[test]
+        fn $m() {
+            let mut rng = ChaCha8Rng::seed_from_u64(4000 + $dof);
+            let make = |a: f64| ($m::$ty::new($m::$params { a }, Default::default()));
+            check_random_states(
+                stringify!($m),
+                STATES,
+                &mut rng,
+                |rng| {
+                    let a = rng.gen_range(-1.0..1.0);
+                    (make(a), fuzz_reference::$reference { a })
+                },
+                |rng| (uniform(rng, $dof, -1.5, 1.5), uniform(rng, $dof, -2.0, 2.0)),
+            );
+            let gen = make(0.5);
+            let q0 = uniform(&mut rng, $dof, -0.5, 0.5);
+            let qd0 = uniform(&mut rng, $dof, -0.5, 0.5);
+            check_routes(stringify!($m), &gen, &q0, &qd0, TF, None);
+        }
+    };
+}
+
+include!(concat!(env!("OUT_DIR"), "/corpus/fuzz_models.rs"));
+
+// ---------------------------------------------------------------------------------------------
 // The double pendulum (relative angles), padded to N = 3 and to N = 4.
 
 corpus_model!(double_pendulum_n3, DoublePendulumN3);

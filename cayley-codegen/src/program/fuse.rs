@@ -52,14 +52,59 @@ impl Program {
             f.instr(i);
         }
         let outputs = self.outputs.iter().map(|&o| f.m(o)).collect();
+        // Items that cancelled may leave the instructions that made them unread.
+        let (instrs, outputs) = drop_unread(f.out.instrs, outputs);
         // Chains of different sums may start with the same scaled term (`8·x + a`, `8·x − b`).
-        let (instrs, outputs) = super::cse::value_numbering(f.out.instrs, outputs);
+        let (instrs, outputs) = super::cse::value_numbering(instrs, outputs);
         Program {
             inputs: self.inputs.clone(),
             instrs,
             outputs,
         }
     }
+}
+
+/// Drops the instructions that no output needs, keeping the order of the others (operands come
+/// before their readers, so one backward sweep finds them), and renumbers the temporaries.
+fn drop_unread(instrs: Vec<Instr>, outputs: Vec<Operand>) -> (Vec<Instr>, Vec<Operand>) {
+    let mut needed = vec![false; instrs.len()];
+    for o in &outputs {
+        if let Operand::Temp(t) = *o {
+            needed[t as usize] = true;
+        }
+    }
+    for i in (0..instrs.len()).rev() {
+        if needed[i] {
+            instrs[i].for_each_operand(|o| {
+                if let Operand::Temp(t) = o {
+                    needed[t as usize] = true;
+                }
+            });
+        }
+    }
+    if needed.iter().all(|&n| n) {
+        return (instrs, outputs);
+    }
+    let mut new_index = vec![u32::MAX; instrs.len()];
+    let mut kept = Vec::with_capacity(instrs.len());
+    for (i, mut ins) in instrs.into_iter().enumerate() {
+        if needed[i] {
+            super::cse::map_operands(&mut ins, &|o| match o {
+                Operand::Temp(t) => Operand::Temp(new_index[t as usize]),
+                o => o,
+            });
+            new_index[i] = kept.len() as u32;
+            kept.push(ins);
+        }
+    }
+    let outputs = outputs
+        .into_iter()
+        .map(|o| match o {
+            Operand::Temp(t) => Operand::Temp(new_index[t as usize]),
+            o => o,
+        })
+        .collect();
+    (kept, outputs)
 }
 
 /// How each temporary is read: as a ±1 term of a sum, as a k·t term (the coefficients), and
@@ -263,8 +308,52 @@ impl Fuser<'_> {
                 _ => Item::Unit(self.m(o), k),
             });
         }
+        cancel_opposites(&mut items);
         (constant, items)
     }
+}
+
+/// Removes the pairs of items that cancel exactly, `k·x` and `−k·x` or `a·b` and `−a·b`, which
+/// splicing an inlined sum into a chain can bring together (`(x + y) − x`, where the two sums
+/// were separate instructions). Without this the chain would compute `x − x` (exactly 0 for a
+/// finite x, and an instruction for nothing). Linear in the number of items.
+fn cancel_opposites(items: &mut Vec<Item>) {
+    /// An item as (its value up to sign, whether it is negated).
+    fn signed(it: &Item) -> ((bool, OperandKey, OperandKey), bool) {
+        match *it {
+            Item::Unit(o, k) => ((false, key(o), key(Operand::Const(1.0))), k < 0.0),
+            Item::Fused(Operand::Const(k), x, neg) => (
+                (true, key(Operand::Const(k.abs())), key(x)),
+                neg != (k < 0.0),
+            ),
+            Item::Fused(a, b, neg) => ((true, key(a), key(b)), neg),
+        }
+    }
+    if items.len() < 2 {
+        return;
+    }
+    // Per value, the indices of its items not yet cancelled, all of one sign.
+    let mut open: FxHashMap<(bool, OperandKey, OperandKey), (bool, Vec<usize>)> =
+        FxHashMap::default();
+    let mut keep = vec![true; items.len()];
+    for (i, it) in items.iter().enumerate() {
+        let (value, negative) = signed(it);
+        let entry = open.entry(value).or_insert((negative, Vec::new()));
+        if entry.0 != negative {
+            if let Some(j) = entry.1.pop() {
+                keep[i] = false;
+                keep[j] = false;
+                continue;
+            }
+            entry.0 = negative;
+        }
+        entry.1.push(i);
+    }
+    let mut i = 0;
+    items.retain(|_| {
+        i += 1;
+        keep[i - 1]
+    });
 }
 
 /// A term of a sum being rewritten.
@@ -325,6 +414,10 @@ impl Out {
     /// sum, products and coefficient terms as multiply-adds. Without products or coefficients
     /// the sum stays as it is.
     fn chain(&mut self, constant: f64, mut items: Vec<Item>) -> Operand {
+        if items.is_empty() {
+            // Every term cancelled (see `cancel_opposites`).
+            return Operand::Const(constant);
+        }
         if items.iter().all(|it| matches!(it, Item::Unit(..))) {
             let terms = items
                 .into_iter()
@@ -420,8 +513,27 @@ impl Out {
 #[cfg(test)]
 mod tests {
     use crate::expr::{Graph, Symbol, SymbolKind};
-    use crate::program::{Instr, Program};
+    use crate::program::{Instr, Operand, Program};
     use rand::{Rng, SeedableRng};
+
+    /// Every instruction of `p` is read (by a later one or as an output): nothing dead is left.
+    fn assert_all_read(p: &Program) {
+        let mut read = vec![false; p.instrs().len()];
+        let mut mark = |o: Operand| {
+            if let Operand::Temp(t) = o {
+                read[t as usize] = true;
+            }
+        };
+        for ins in p.instrs() {
+            ins.for_each_operand(&mut mark);
+        }
+        p.outputs().iter().for_each(|&o| mark(o));
+        assert!(
+            read.iter().all(|&r| r),
+            "unread instructions: {:?}",
+            p.instrs()
+        );
+    }
 
     /// Random polynomials of a few inputs with small integer coefficients: evaluated at small
     /// integers every operation is exact, so the fused and the unfused program must agree bit for
@@ -472,6 +584,7 @@ mod tests {
                 .filter(|i| matches!(i, Instr::MulAdd { .. }))
                 .count();
             fused_any += n_fma;
+            assert_all_read(&f);
             assert_eq!(f.op_counts().fma, n_fma);
             assert!(f.op_counts().instructions() <= p.op_counts().instructions());
             for _ in 0..4 {
@@ -515,6 +628,65 @@ mod tests {
         assert_eq!((c.mul, c.fma, c.add), (1, 3, 0), "{:?}", f.instrs());
         let v = [3.0, -1.5, 2.0, 0.25, 7.0, -4.0, 0.5];
         assert_eq!(f.eval_inputs_with(&v, true), p.eval_inputs(&v));
+    }
+
+    #[test]
+    fn terms_of_an_inlined_sum_that_cancel_the_chains_are_dropped() {
+        // t0 = x0 + x1·x2 (read once: inlined), t1 = 3·x3, out = t0 − x0 + x3 − t1 + 3·x3 − x1·x2
+        // as two instructions, the way coefficient factoring can leave them: the fused chain must
+        // not compute x0 − x0, 3·x3 − 3·x3 or x1·x2 − x1·x2. What is left is x3, exactly.
+        use super::super::Operand::{Const, Input, Temp};
+        let inputs = (0..4)
+            .map(|i| Symbol::new(SymbolKind::Coord, "x", i))
+            .collect();
+        let p = Program {
+            inputs,
+            instrs: vec![
+                Instr::Product {
+                    num: vec![Input(1), Input(2)],
+                    den: vec![],
+                },
+                Instr::Sum {
+                    constant: 0.0,
+                    terms: vec![(Input(0), 1.0), (Temp(0), 1.0)],
+                },
+                Instr::Sum {
+                    constant: 0.5,
+                    terms: vec![
+                        (Temp(1), 1.0),
+                        (Input(0), -1.0),
+                        (Input(3), 1.0),
+                        (Input(3), -3.0),
+                        (Input(3), 3.0),
+                        (Temp(0), -1.0),
+                    ],
+                },
+            ],
+            outputs: vec![Temp(2), Const(2.0)],
+        };
+        let f = p.fuse_multiply_adds();
+        let x = [1e300, -3.5, 7.25, 0.1];
+        assert_eq!(f.eval_inputs_with(&x, true), [0.5 + 0.1, 2.0]);
+        assert_eq!(f.op_counts().instructions(), 1, "{:?}", f.instrs());
+        assert_all_read(&f);
+        // And when everything cancels, no instruction at all: the constant.
+        let q = Program {
+            inputs: p.inputs.clone(),
+            instrs: vec![
+                Instr::Sum {
+                    constant: 0.0,
+                    terms: vec![(Input(0), 1.0), (Input(1), 2.0)],
+                },
+                Instr::Sum {
+                    constant: 0.25,
+                    terms: vec![(Temp(0), -1.0), (Input(0), 1.0), (Input(1), 2.0)],
+                },
+            ],
+            outputs: vec![Temp(1)],
+        };
+        let f = q.fuse_multiply_adds();
+        assert_eq!(f.instrs().len(), 0, "{:?}", f.instrs());
+        assert_eq!(f.eval_inputs_with(&x, false), [0.25]);
     }
 
     #[test]

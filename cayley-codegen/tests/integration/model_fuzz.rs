@@ -21,8 +21,10 @@
 //!   K and T0 split from T by symbolic differentiation and evaluated through the program, equals
 //!   the tree's kinetic energy (a quadratic in q̇, so this is exact up to rounding); both front
 //!   ends lower to the same values; and for a few models the whole generator runs and both front
-//!   ends produce byte-identical code. (The generated Rust itself is compiled and compared with the
-//!   runtime reference by the cross-crate tests; here it is not compiled.)
+//!   ends produce byte-identical code. (The generated Rust of random models of the same kind is
+//!   compiled and compared with the runtime reference at random states by the cross-crate corpus
+//!   test, `tests/build/fuzz.rs` and `fuzz_model!` in `tests/tests/corpus.rs`; here it is not
+//!   compiled.)
 //!
 //! `cargo test` runs about 1 800 inputs (1 640 hostile, 150 random models, 6 generations) in
 //! under 20 s of a debug build. The long run,

@@ -359,11 +359,184 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::dop853_coefficients::{A, A_DENSE, B, C, C_DENSE};
+    use super::super::dop853_coefficients::{A, A_DENSE, B, BHH, C, C_DENSE, ER};
     use super::super::test_systems::{attitude_error, ConstantRateMrp};
-    use super::super::{Options, Stepper};
+    use super::super::{IntegrationError, Options, Stepper};
     use super::Dop853;
-    use crate::OdeSystem;
+    use crate::{OdeSystem, RhsError};
+
+    /// y' = λ ∘ y + μ t (componentwise): linear, non-autonomous, every term of Hairer's formulas
+    /// nonzero.
+    #[derive(Clone)]
+    struct Linear<const D: usize> {
+        lambda: [f64; D],
+        mu: [f64; D],
+    }
+
+    impl<const D: usize> OdeSystem<D> for Linear<D> {
+        fn rhs(&self, t: f64, y: &[f64; D], dydt: &mut [f64; D]) -> Result<(), RhsError> {
+            for i in 0..D {
+                dydt[i] = self.lambda[i] * y[i] + self.mu[i] * t;
+            }
+            Ok(())
+        }
+    }
+
+    fn close(a: f64, b: f64, tol: f64) -> bool {
+        (a - b).abs() <= tol * b.abs()
+    }
+
+    /// Hairer's `hinit` in closed form for the scalar y' = λy + μt at (t0, y0), sk = atol +
+    /// rtol·|y0|: h0 = 0.01·|y0|/|f0|; the Euler probe gives f1 − f0 = h0 (λ f0 + μ), so
+    /// ‖y''‖ = |λ f0 + μ|/sk; h1 = (0.01/max(‖y''‖, ‖f0‖))^(1/8); h = min(100 h0, h1).
+    #[test]
+    fn the_initial_step_is_hairers_hinit() {
+        let (lambda, mu, t0, y0) = (-3.0, 2.5, 1.0, 0.75);
+        let (rtol, atol) = (1e-7, 1e-9);
+        let sys = Linear {
+            lambda: [lambda],
+            mu: [mu],
+        };
+        let st = Dop853::new(&sys, t0, 5.0, [y0], &Options::with_tolerances(rtol, atol)).unwrap();
+        let sk = atol + rtol * y0.abs();
+        let f0 = lambda * y0 + mu * t0;
+        let h0 = 0.01 * y0.abs() / f0.abs();
+        let der12 = ((lambda * f0 + mu).abs() / sk).max(f0.abs() / sk);
+        let want = (100.0 * h0).min((0.01 / der12).powf(1.0 / 8.0));
+        assert!(
+            close(st.next_step_size(), want, 1e-13),
+            "{} vs {want}",
+            st.next_step_size()
+        );
+        // Backwards in time the same step, negative.
+        let back =
+            Dop853::new(&sys, t0, -5.0, [y0], &Options::with_tolerances(rtol, atol)).unwrap();
+        assert!(close(-back.next_step_size(), want, 1e-13));
+    }
+
+    /// One attempt against Hairer's formulas written out from the tableau: the 12 stages at
+    /// t + cᵢh, y_new = y + h Σ bⱼkⱼ, sk = atol + rtol·max(|y|, |y_new|), err5 = Σ (Σ erⱼkⱼ/sk)²,
+    /// err3 = Σ ((Σ bⱼkⱼ − Σ bhhⱼkⱼ)/sk)², err = |h|·err5/√(n·(err5 + 0.01·err3)).
+    #[test]
+    fn an_attempt_is_hairers_error_estimate() {
+        let sys = Linear {
+            lambda: [-2.0, 0.7],
+            mu: [1.5, -4.0],
+        };
+        let (t0, y0, h) = (0.3, [1.25, -0.4], 0.21);
+        let (rtol, atol) = (1e-6, 1e-8);
+        let mut st = Dop853::new(&sys, t0, 2.0, y0, &Options::with_tolerances(rtol, atol)).unwrap();
+        let err = st.attempt(h).unwrap();
+        let f = |t: f64, y: &[f64; 2]| {
+            let mut d = [0.0; 2];
+            sys.rhs(t, y, &mut d).unwrap();
+            d
+        };
+        let mut k = vec![f(t0, &y0)];
+        for (row, &c) in A.iter().zip(C.iter()) {
+            let y: [f64; 2] = std::array::from_fn(|i| {
+                y0[i] + h * row.iter().map(|&(j, a)| a * k[j][i]).sum::<f64>()
+            });
+            k.push(f(t0 + c * h, &y));
+        }
+        let (mut err5, mut err3) = (0.0, 0.0);
+        for i in 0..2 {
+            let inc: f64 = B.iter().map(|&(j, b)| b * k[j][i]).sum();
+            let ynew = y0[i] + h * inc;
+            assert!(close(st.ynew[i], ynew, 1e-15), "y_new[{i}]");
+            let sk = atol + rtol * y0[i].abs().max(ynew.abs());
+            let e5: f64 = ER.iter().map(|&(j, e)| e * k[j][i]).sum();
+            let e3 = inc - BHH.iter().map(|&(j, b)| b * k[j][i]).sum::<f64>();
+            err5 += (e5 / sk).powi(2);
+            err3 += (e3 / sk).powi(2);
+        }
+        let want = h * err5 / (2.0 * (err5 + 0.01 * err3)).sqrt();
+        assert!(close(err, want, 1e-12), "{err:e} vs {want:e}");
+    }
+
+    /// Every step against Hairer's controller (SAFE = 0.9, FAC1 = 0.333, FAC2 = 6, β = 0),
+    /// given the error estimate of each attempt: an accepted step proposes h/fac with
+    /// fac = clamp(err^(1/8)/0.9, 1/6, 1/0.333), not more than the last rejected h after a
+    /// rejection; a rejected one retries with h / min(1/0.333, err^(1/8)/0.9). The run, [0, 0.5],
+    /// is short enough that the last step is stretched onto tf (t + 1.01 h > tf).
+    #[test]
+    fn every_step_follows_hairers_controller() {
+        let sys = Linear {
+            lambda: [-40.0, -0.5],
+            mu: [30.0, 1.0],
+        };
+        let tf = 0.5;
+        let opts = Options::with_tolerances(1e-9, 1e-11);
+        let mut st = Dop853::new(&sys, 0.0, tf, [1.0, -1.0], &opts).unwrap();
+        let (mut rejections, mut steps, mut reject) = (0, 0, false);
+        while !st.is_finished() {
+            let t = st.tnew;
+            let mut h = st.h_next;
+            let (h_acc, h_next) = loop {
+                let last = t + 1.01 * h > tf;
+                if last {
+                    h = tf - t;
+                }
+                let mut probe = st.clone();
+                probe.t_old = st.tnew;
+                probe.y_old = st.ynew;
+                probe.k[0] = st.k[12];
+                let err = probe.attempt(h).unwrap();
+                let fac11 = err.powf(1.0 / 8.0);
+                if err <= 1.0 {
+                    let fac = (fac11 / 0.9).clamp(1.0 / 6.0, 1.0 / 0.333);
+                    let mut hnew = (h / fac).min(tf);
+                    if reject {
+                        hnew = hnew.min(h);
+                    }
+                    reject = false;
+                    break (h, hnew);
+                }
+                rejections += 1;
+                reject = true;
+                h /= (1.0 / 0.333f64).min(fac11 / 0.9);
+            };
+            st.step().unwrap();
+            steps += 1;
+            assert!(
+                close(st.h, h_acc, 1e-15),
+                "step {steps}: h {} vs {h_acc}",
+                st.h
+            );
+            if !st.is_finished() {
+                assert!(
+                    close(st.h_next, h_next, 1e-15),
+                    "step {steps}: next {} vs {h_next}",
+                    st.h_next
+                );
+            }
+        }
+        assert_eq!(st.tnew, tf);
+        assert_eq!(st.stats.failed_steps, rejections);
+        assert!(
+            steps >= 10 && rejections > 0,
+            "{steps} steps, {rejections} rejections"
+        );
+    }
+
+    /// A step below 10·|t|·uround is an underflow even where t + h ≠ t (Hairer's test).
+    #[test]
+    fn a_step_below_ten_uround_of_t_is_an_underflow() {
+        let sys = Linear {
+            lambda: [-1.0],
+            mu: [0.0],
+        };
+        let opts = Options {
+            initial_step: Some(5e-16),
+            ..Options::with_tolerances(1e-8, 1e-10)
+        };
+        // (1 + 5e-16 ≠ 1: the ulp of 1 is 2.2e-16, so only the 10·uround test can catch it.)
+        let mut st = Dop853::new(&sys, 1.0, 2.0, [1.0], &opts).unwrap();
+        match st.step() {
+            Err(IntegrationError::StepSizeUnderflow { t, .. }) => assert_eq!(t, 1.0),
+            other => panic!("expected an underflow, got {other:?}"),
+        }
+    }
 
     /// As for `ode45`: reusing the old chart's FSAL stage after a map gives a wrong step, where
     /// the clean restart's step of the same size is accurate.

@@ -337,3 +337,25 @@ fn driver_reports_output_count_for_refine_modes() {
     assert_eq!(summary.stats.output_points, n);
     assert_eq!(summary.t_end, TF);
 }
+
+/// A run from t0 < 0 to tf > 0 (the direction of integration is the sign of tf − t0, not of
+/// tf/t0): every output time is produced, on exp(sin t), with both adaptive methods.
+#[test]
+fn a_run_across_t_zero_gives_every_output_time() {
+    let (t0, tf) = (-1.5, 2.0);
+    let times = vec![-1.5, -1.0, -0.25, 0.0, 0.5, 1.25, 2.0];
+    let opts = Options {
+        output_times: Some(times.clone()),
+        ..Options::with_tolerances(1e-10, 1e-12)
+    };
+    let y0 = [exact(t0)];
+    for (name, sol) in [
+        ("ode45", ode45(&Periodic, t0, tf, y0, &opts).unwrap()),
+        ("dop853", dop853(&Periodic, t0, tf, y0, &opts).unwrap()),
+    ] {
+        assert_eq!(sol.t, times, "{name}");
+        for (t, y) in sol.t.iter().zip(&sol.y) {
+            assert!((y[0] - exact(*t)).abs() < 1e-8, "{name} at {t}: {}", y[0]);
+        }
+    }
+}

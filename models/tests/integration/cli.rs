@@ -697,6 +697,59 @@ fn a_full_disk_leaves_the_previous_output_intact() {
     );
 }
 
+#[cfg(target_os = "linux")]
+#[test]
+fn an_existing_output_is_replaced_by_one_atomic_exchange() {
+    use cayley_models::outdir::{Committed, OutputDir};
+    use std::os::unix::fs::MetadataExt;
+
+    let scratch = temp_dir("exchange");
+    let dir = scratch.join("o");
+    let run = |files: &[(&str, &str)]| -> Committed {
+        let mut out = OutputDir::prepare(&dir).unwrap();
+        for (name, text) in files {
+            out.write(name, text.as_bytes()).unwrap();
+        }
+        out.commit().unwrap()
+    };
+    let names = |d: &Path| -> Vec<String> { contents(d).into_iter().map(|c| c.0).collect() };
+    assert_eq!(
+        run(&[("trajectory.csv", "old\n"), ("translation.svg", "old\n")]),
+        Committed::Renamed
+    );
+    std::fs::write(dir.join("notes.txt"), "the user's\n").unwrap();
+    let (dir_before, notes_before) = (
+        std::fs::metadata(&dir).unwrap().ino(),
+        std::fs::metadata(dir.join("notes.txt")).unwrap().ino(),
+    );
+    // The second run is swapped in whole: a new directory (inode), the user's file carried over
+    // (the same file, hard-linked), the earlier run's figure gone, nothing left beside.
+    assert_eq!(run(&[("trajectory.csv", "new\n")]), Committed::Exchanged);
+    assert_ne!(std::fs::metadata(&dir).unwrap().ino(), dir_before);
+    assert_eq!(
+        std::fs::metadata(dir.join("notes.txt")).unwrap().ino(),
+        notes_before
+    );
+    assert_eq!(
+        names(&dir),
+        ["manifest.json", "notes.txt", "trajectory.csv"]
+    );
+    assert_eq!(
+        std::fs::read_to_string(dir.join("trajectory.csv")).unwrap(),
+        "new\n"
+    );
+    assert_eq!(names(&scratch), ["o"]);
+    // A directory of the user's cannot be carried over by a link: the files go in one by one,
+    // and the directory stays.
+    std::fs::create_dir(dir.join("mine")).unwrap();
+    assert_eq!(run(&[("summary.json", "{}\n")]), Committed::FileByFile);
+    assert_eq!(
+        names(&dir),
+        ["manifest.json", "mine", "notes.txt", "summary.json"]
+    );
+    assert_eq!(names(&scratch), ["o"]);
+}
+
 /// Unmounts a tmpfs when dropped.
 struct Mounted(PathBuf);
 
@@ -1481,6 +1534,114 @@ fn the_shipped_covariance_scenario_runs() {
     // sigma = 1e-4 ER on each axis: √3 · 1e-4 · 6378 km at t0.
     let pos = 3f64.sqrt() * 1e-4 * 6378.0;
     assert!((csv[0][79] - pos).abs() < 1e-12 * pos);
+}
+
+/// ∂f/∂y of a traditional model by Richardson-extrapolated central differences (error
+/// O(h⁴) + O(ε/h)), with steps `1e-3 · scale_j`.
+fn traditional_differences(
+    f: &dyn Fn(&[f64; 12]) -> [f64; 12],
+    y: &[f64; 12],
+    scale: &[f64; 12],
+) -> [[f64; 12]; 12] {
+    let mut jac = [[0.0; 12]; 12];
+    for j in 0..12 {
+        let central = |h: f64| -> [f64; 12] {
+            let (mut p, mut m) = (*y, *y);
+            p[j] += h;
+            m[j] -= h;
+            let (fp, fm) = (f(&p), f(&m));
+            std::array::from_fn(|i| (fp[i] - fm[i]) / (2.0 * h))
+        };
+        let h = 1e-3 * scale[j];
+        let (d1, d2) = (central(h), central(h / 2.0));
+        for i in 0..12 {
+            jac[i][j] = (4.0 * d2[i] - d1[i]) / 3.0;
+        }
+    }
+    jac
+}
+
+#[test]
+fn linearize_in_traditional_coordinates_is_the_traditional_models_jacobian() {
+    use cayley_models::linearize::{linearize, Coords};
+    use cayley_models::scenario::{ModelKind, Scenario};
+    use cayley_models::spacecraft::Spacecraft;
+    use cayley_models::wheels::{Attitude, Wheels};
+    use cayley_models::wheels_mrp::WheelsMrp;
+    use cayley_runtime::OdeSystem;
+
+    // The spacecraft (with its damper) at t0 and after 600 s, the wheel satellite with CRPs and
+    // with MRPs after 5 s: ẏ and ∂ẏ/∂y through the generated Cayley-form Jacobian and the map
+    // Jacobians against the hand-written traditional right-hand side, and its differences.
+    let spacecraft = Scenario::builtin(ModelKind::Spacecraft);
+    let mut wheels_mrp = Scenario::builtin(ModelKind::Wheels);
+    wheels_mrp.wheels.attitude = Attitude::Mrp;
+    let wheels_crp = Scenario::builtin(ModelKind::Wheels);
+    type Rhs = Box<dyn Fn(f64, &[f64; 12]) -> [f64; 12]>;
+    let rhs_of = |sc: &Scenario| -> Rhs {
+        fn boxed<M: OdeSystem<12> + 'static>(m: M) -> Rhs {
+            Box::new(move |t, y| {
+                let mut dy = [0.0; 12];
+                m.rhs(t, y, &mut dy).unwrap();
+                dy
+            })
+        }
+        match (sc.model, sc.wheels.attitude) {
+            (ModelKind::Spacecraft, _) => boxed(Spacecraft::new(&sc.spacecraft).unwrap()),
+            (_, Attitude::Crp) => boxed(Wheels::new(&sc.wheels).unwrap()),
+            (_, Attitude::Mrp) => boxed(WheelsMrp::new(&sc.wheels).unwrap()),
+        }
+    };
+    // Typical sizes of the components (attitude parameters, rates, positions or angles, rates).
+    let spacecraft_scale = [
+        0.1, 0.1, 0.1, 1e-3, 1e-3, 1e-3, 1.0, 1.0, 1.0, 1e-3, 1e-3, 1e-3,
+    ];
+    let wheels_scale = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+    for (sc, at, scale) in [
+        (&spacecraft, 0.0, spacecraft_scale),
+        (&spacecraft, 600.0, spacecraft_scale),
+        (&wheels_crp, 5.0, wheels_scale),
+        (&wheels_mrp, 5.0, wheels_scale),
+    ] {
+        let what = format!("{} at {at} s", sc.model.name());
+        let lin = linearize(sc, Some(at), Coords::Traditional).unwrap();
+        let cayley = linearize(sc, Some(at), Coords::Cayley).unwrap();
+        assert_eq!(lin.coords, Coords::Traditional);
+        assert_ne!(lin.names, cayley.names, "{what}: traditional names");
+        let y: [f64; 12] = lin.y[..].try_into().unwrap();
+        let rhs = rhs_of(sc);
+        let ydot = rhs(at, &y);
+        let scale_ydot = ydot.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        for (i, (got, want)) in lin.ydot.iter().zip(&ydot).enumerate() {
+            assert!(
+                (got - want).abs() <= 1e-12 * scale_ydot,
+                "{what}: ydot[{i}] {got} vs traditional {want}"
+            );
+        }
+        let fd = traditional_differences(&|y| rhs(at, y), &y, &scale);
+        // Column j scaled by the size of y_j, so that every entry counts as a change of ẏ_i.
+        let scaled = |m: &[[f64; 12]; 12]| -> [[f64; 12]; 12] {
+            std::array::from_fn(|i| std::array::from_fn(|j| m[i][j] * scale[j]))
+        };
+        let jac: [[f64; 12]; 12] = std::array::from_fn(|i| lin.jacobian[i][..].try_into().unwrap());
+        let err = row_relative(&scaled(&jac), &scaled(&fd));
+        assert!(
+            err < 1e-9,
+            "{what}: traditional Jacobian vs differences: {err:e}"
+        );
+    }
+    // Through the CLI: the JSON names its coordinates; the translation model has none.
+    let js = linearize_json(&["--coords", "traditional", "--at", "600"]);
+    assert_eq!(js["state"], "traditional");
+    assert_eq!(js["ydot"].as_array().unwrap().len(), 12);
+    let dir = temp_dir("lin-translation");
+    let out = cayley(
+        &["linearize", "translation", "--coords", "traditional"],
+        &dir,
+    );
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("--coords"), "{err}");
 }
 
 fn linearize_json(args: &[&str]) -> serde_json::Value {
