@@ -941,7 +941,11 @@ pub(crate) fn emit(
     }
     let stm_items =
         super::stm::model_items(&eqs.g, model, jac.as_ref(), opts, (&names.ty, &names.kmod))?
-            .into_parts(&mut parts.kernel_items, &mut parts.reports);
+            .into_parts(
+                &mut parts.kernel_items,
+                &mut parts.reports,
+                &mut parts.c_kernels,
+            );
     let items = type_items(model, &names, &parts, stm_items)?;
     parts
         .kernel_items

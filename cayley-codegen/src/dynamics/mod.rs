@@ -376,6 +376,10 @@ impl Generated {
     /// is the caller's (every pivot must be positive and finite). The Jacobians (`rhs_jacobian`,
     /// `lagrange_jacobian`, `rhs_param_jacobian`, when generated) are C functions like the others,
     /// their matrix written to `double out[rows][cols]` row by row, structural zeros included.
+    /// With the STM systems, `rhs_stm_product(f, z, dzdt)` and `lagrange_stm_product` write the
+    /// variational part dzdt[D..] = F Φ of z = [y; vec(Φ)] (Φ row-major) from F (the constant
+    /// entries of F are folded in, so only its non-constant entries are read); dzdt[..D] is the
+    /// caller's (`rhs` / `lagrange_rhs` at y).
     pub fn c_files(&self, stem: &str) -> Result<crate::emit::c::CFiles, crate::emit::EmitError> {
         let kernels: Vec<_> = self.kernels.iter().map(|(p, s, n)| (p, s, n)).collect();
         crate::emit::c::emit_files_annotated(

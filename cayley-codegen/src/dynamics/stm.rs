@@ -21,7 +21,7 @@ use proc_macro2::{Ident, Literal, TokenStream};
 use quote::quote;
 
 use crate::emit::rust::{emit_prepared, fma_program, RustOptions};
-use crate::emit::{Access, FunctionSpec, OutputBlock, Param, ParamType};
+use crate::emit::{Access, Annotations, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Graph, Id, Symbol, SymbolKind};
 use crate::model::SymbolicModel;
 use crate::program::{OpCounts, Program};
@@ -38,6 +38,8 @@ pub(super) struct StmItems {
     pub(super) items: TokenStream,
     /// The product kernels' reports.
     pub(super) reports: Vec<FunctionReport>,
+    /// The product kernels for the C emitter.
+    pub(super) c_kernels: Vec<(Program, FunctionSpec, Annotations)>,
 }
 
 impl StmItems {
@@ -46,9 +48,11 @@ impl StmItems {
         self,
         kernels: &mut Vec<String>,
         reports: &mut Vec<FunctionReport>,
+        c_kernels: &mut Vec<(Program, FunctionSpec, Annotations)>,
     ) -> TokenStream {
         kernels.extend(self.kernels);
         reports.extend(self.reports);
+        c_kernels.extend(self.c_kernels);
         self.items
     }
 }
@@ -79,6 +83,7 @@ pub(super) fn model_items(
             kernels: Vec::new(),
             items: TokenStream::new(),
             reports: Vec::new(),
+            c_kernels: Vec::new(),
         });
     };
     let jac_impl = ode_jacobian_impl(ty, model.q.len());
@@ -87,6 +92,7 @@ pub(super) fn model_items(
             kernels: Vec::new(),
             items: jac_impl,
             reports: Vec::new(),
+            c_kernels: Vec::new(),
         });
     }
     let mut items = stm_items(g, model, jac, opts, ty, kmod)?;
@@ -108,15 +114,25 @@ fn ode_jacobian_impl(ty: &Ident, m: usize) -> TokenStream {
     }
 }
 
+/// A product kernel: its Rust text, unfused and fused operation counts, and the program and
+/// spec (for the C emitter).
+struct ProductKernel {
+    text: String,
+    ops: OpCounts,
+    fused: Option<OpCounts>,
+    program: Program,
+    spec: FunctionSpec,
+}
+
 /// The product kernel `dzdt[D + i*D + j] = Σ_k F_ik z[D + k*D + j]` of the D × D Jacobian
-/// `entries` (row-major ids on `g`): text, unfused and fused operation counts.
+/// `entries` (row-major ids on `g`).
 fn product_kernel(
     g: &Graph,
     entries: &[Id],
     d: usize,
     name: &str,
     opts: &RustOptions,
-) -> Result<(String, OpCounts, Option<OpCounts>), String> {
+) -> Result<ProductKernel, String> {
     let e = d + d * d;
     let mut pg = Graph::new();
     let phi: Vec<Id> = (0..d * d)
@@ -212,7 +228,13 @@ fn product_kernel(
     };
     let fused = fma_program(&program, &opts);
     let text = emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| e.to_string())?;
-    Ok((text, program.op_counts(), fused.map(|f| f.op_counts())))
+    Ok(ProductKernel {
+        text,
+        ops: program.op_counts(),
+        fused: fused.map(|f| f.op_counts()),
+        program,
+        spec,
+    })
 }
 
 /// The product kernels, the `…WithStm` types and their impls.
@@ -228,6 +250,7 @@ fn stm_items(
     let d = 2 * m;
     let mut kernels = Vec::new();
     let mut reports = Vec::new();
+    let mut c_kernels = Vec::new();
     let rhs_entries: Vec<Id> = jac
         .rhs_kinematic
         .iter()
@@ -244,19 +267,20 @@ fn stm_items(
         ("rhs_stm_product", &rhs_entries),
         ("lagrange_stm_product", &lag_entries),
     ] {
-        let (text, ops, fused) =
+        let k =
             product_kernel(g, entries, d, name, opts).map_err(|message| DynamicsError::Emit {
                 model: model.name.clone(),
                 function: name.to_string(),
                 message,
             })?;
-        kernels.push(text);
+        kernels.push(k.text);
         reports.push(FunctionReport {
             name,
             route: R_PRODUCT,
-            ops,
-            fused,
+            ops: k.ops,
+            fused: k.fused,
         });
+        c_kernels.push((k.program, k.spec, Annotations::default()));
     }
     let ident = |s: String| {
         syn::parse_str::<Ident>(&s).map_err(|_| DynamicsError::InvalidName {
@@ -308,6 +332,7 @@ fn stm_items(
         kernels,
         items: quote!(#c #l),
         reports,
+        c_kernels,
     })
 }
 

@@ -172,7 +172,8 @@ impl<'a, const D: usize> Event<'a, D> {
 /// side of it (where f has the sign of `f_hi`, or is zero).
 ///
 /// Illinois regula falsi; a bisection is forced whenever two consecutive iterations fail to
-/// halve the bracket, so the cost is bounded by that of bisection (≈ 2·53 evaluations).
+/// halve the bracket, so the cost is at most three evaluations per halving of the bracket
+/// (≈ 3·53 from a bracket of the size of t).
 pub(crate) fn find_root(
     mut f: impl FnMut(f64) -> Result<f64, IntegrationError>,
     mut lo: f64,
@@ -262,6 +263,68 @@ mod tests {
         let f = |t: f64| Ok((t - 0.3).powi(3) + 1e-3 * (t - 0.3));
         let r = find_root(f, 0.0, f(0.0).unwrap(), 1.0, f(1.0).unwrap()).unwrap();
         assert!((r - 0.3).abs() < 1e-15);
+    }
+
+    /// (root, evaluations) of `f` on `[lo, hi]`.
+    fn solve(f: impl Fn(f64) -> f64, lo: f64, hi: f64) -> (f64, usize) {
+        let mut evals = 0;
+        let r = find_root(
+            |t| {
+                evals += 1;
+                Ok(f(t))
+            },
+            lo,
+            f(lo),
+            hi,
+            f(hi),
+        )
+        .unwrap();
+        (r, evals)
+    }
+
+    /// Regula falsi is exact on a linear function: the first secant step is the root.
+    #[test]
+    fn a_linear_function_takes_one_evaluation() {
+        // The bracket straddles 0, where a test of "inside" by ratios to lo would fail.
+        let (r, n) = solve(|t| t - 0.7, -1.0, 2.0);
+        assert_eq!((r, n), (0.7, 1));
+    }
+
+    /// Smooth simple roots: Illinois converges superlinearly (order ≈ 1.44 per evaluation), so
+    /// from these brackets (width ≤ 8) to the 4-ulp tolerance a dozen evaluations suffice, where
+    /// plain regula falsi stalls on one end and bisection needs about 55.
+    #[test]
+    fn smooth_simple_roots_take_a_dozen_evaluations() {
+        /// (name, f, bracket, root).
+        type Case = (&'static str, fn(f64) -> f64, f64, f64, f64);
+        let cases: [Case; 4] = [
+            ("cos", |t| t.cos(), 1.0, 2.0, core::f64::consts::FRAC_PI_2),
+            ("cubic", |t| t.powi(3) - 0.5, 0.0, 1.0, 0.5f64.cbrt()),
+            ("exp", |t| t.exp() - 10.0, -3.0, 5.0, 10f64.ln()),
+            ("tanh", |t| (50.0 * (t - 0.3)).tanh(), -1.0, 2.0, 0.3),
+        ];
+        for (name, f, lo, hi, root) in cases {
+            let (r, n) = solve(f, lo, hi);
+            let tol = 4.0 * f64::EPSILON * lo.abs().max(hi.abs()).max(hi - lo);
+            assert!((r - root).abs() <= tol, "{name}: {r} vs {root}");
+            assert!(n <= 15, "{name}: {n} evaluations");
+        }
+    }
+
+    /// A root of multiplicity 9, where the secant creeps: the forced bisections (after two
+    /// iterations that do not halve the bracket) keep the cost within three evaluations per
+    /// halving, and the root is found to the tolerance.
+    #[test]
+    fn a_flat_root_is_found_within_three_evaluations_per_halving() {
+        let (lo, hi) = (-1.0, 2.0);
+        let (r, n) = solve(|t| (t - 0.3).powi(9), lo, hi);
+        let tol = 4.0 * f64::EPSILON * 3.0;
+        assert!((r - 0.3).abs() <= tol, "{r}");
+        let halvings = ((hi - lo) / tol).log2().ceil() as usize;
+        assert!(
+            n <= 3 * halvings + 3,
+            "{n} evaluations for {halvings} halvings"
+        );
     }
 
     #[test]

@@ -2,15 +2,20 @@
 //! the system C compiler (`cc`, C99, `-ffp-contract=off`) computes what the generated Rust
 //! computes under `FmaPolicy::Never`, for every function of the model, at 20 random states, to
 //! 1e-14 relative: the split copy without Jacobians (`OUT_DIR/split/wheels.{h,c}`, 10 functions)
-//! and the model with its Jacobians (`OUT_DIR/wheels.{h,c}`, 13 functions: `rhs_jacobian`,
-//! `lagrange_jacobian` and `rhs_param_jacobian` compared entry by entry with the Rust methods).
+//! and the model with its Jacobians (`OUT_DIR/wheels.{h,c}`, 15 functions: `rhs_jacobian`,
+//! `lagrange_jacobian` and `rhs_param_jacobian` compared entry by entry with the Rust methods,
+//! and the STM products `rhs_stm_product` / `lagrange_stm_product`, F Φ from F and a random
+//! z = [y; vec(Φ)], with the variational part of `WheelsWithStm` / `WheelsLagrangeWithStm`).
 //! The C driver is written from the header's prototypes, so every function the header declares
 //! is called.
 //!
 //! This is its own test binary: it changes the process-wide FMA policy.
 
-use cayley_models::generated::wheels::{Wheels, WheelsInputs, WheelsParams};
+use cayley_models::generated::wheels::{
+    Wheels, WheelsInputs, WheelsLagrangeWithStm, WheelsParams, WheelsWithStm,
+};
 use cayley_runtime::fma::{self, FmaPolicy};
+use cayley_runtime::OdeSystem;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
@@ -95,12 +100,11 @@ fn state(rng: &mut ChaCha8Rng) -> HashMap<&'static str, Vec<f64>> {
     ])
 }
 
-/// What the Rust computes for function `f` at state `s` (the values of `out`, or the return).
-fn rust(f: &str, s: &HashMap<&str, Vec<f64>>) -> Vec<f64> {
-    let a6 = |k: &str| -> [f64; 6] { s[k][..].try_into().unwrap() };
+/// The Rust model of state `s`.
+fn model(s: &HashMap<&str, Vec<f64>>) -> Wheels {
     let a3 = |k: &str| -> [f64; 3] { s[k][..].try_into().unwrap() };
     let jb = &s["par_jb"];
-    let m = Wheels::new(
+    Wheels::new(
         WheelsParams {
             jb: [
                 [jb[0], jb[1], jb[2]],
@@ -114,7 +118,34 @@ fn rust(f: &str, s: &HashMap<&str, Vec<f64>>) -> Vec<f64> {
             u: a3("inp_u"),
             m_ext: a3("inp_m_ext"),
         },
-    );
+    )
+}
+
+/// Adds the inputs of the STM product kernels to a state: z = [y; vec(Φ)] with a random Φ, and
+/// F of each product, `f_rhs` = the Rust `rhs_jacobian` and `f_lagrange` = `lagrange_jacobian`
+/// at y.
+fn with_stm_inputs(
+    rng: &mut ChaCha8Rng,
+    mut s: HashMap<&'static str, Vec<f64>>,
+) -> HashMap<&'static str, Vec<f64>> {
+    let m = model(&s);
+    let y: [f64; 12] = s["y"][..].try_into().unwrap();
+    let t = s["t"][0];
+    let mut jac = [[0.0; 12]; 12];
+    m.rhs_jacobian(t, &y, &mut jac).unwrap();
+    s.insert("f_rhs", jac.iter().flatten().copied().collect());
+    m.lagrange_jacobian(t, &y, &mut jac).unwrap();
+    s.insert("f_lagrange", jac.iter().flatten().copied().collect());
+    let mut z = y.to_vec();
+    z.extend((0..144).map(|_| rng.gen_range(-1.0..1.0)));
+    s.insert("z", z);
+    s
+}
+
+/// What the Rust computes for function `f` at state `s` (the values of `out`, or the return).
+fn rust(f: &str, s: &HashMap<&str, Vec<f64>>) -> Vec<f64> {
+    let a6 = |k: &str| -> [f64; 6] { s[k][..].try_into().unwrap() };
+    let m = model(s);
     let (q, w, t) = (a6("q"), a6("w"), s["t"][0]);
     let y: [f64; 12] = s["y"][..].try_into().unwrap();
     let mut d = [0.0; 12];
@@ -133,6 +164,19 @@ fn rust(f: &str, s: &HashMap<&str, Vec<f64>>) -> Vec<f64> {
         "rhs_param_jacobian" => {
             m.rhs_param_jacobian(t, &y, &mut pjac).unwrap();
             pjac.iter().flatten().copied().collect()
+        }
+        // The product kernels write dz/dt[12..] = F Φ (dz/dt[..12] is the caller's, zero in
+        // the driver): the variational part of the Rust `…WithStm` systems' right-hand sides.
+        "rhs_stm_product" | "lagrange_stm_product" => {
+            let z: [f64; 156] = s["z"][..].try_into().unwrap();
+            let mut dz = [0.0; 156];
+            if f == "rhs_stm_product" {
+                WheelsWithStm::new(m).rhs(t, &z, &mut dz).unwrap();
+            } else {
+                WheelsLagrangeWithStm::new(m).rhs(t, &z, &mut dz).unwrap();
+            }
+            dz[..12].fill(0.0);
+            dz.to_vec()
         }
         "qdot_from_omega" => m.qdot_from_omega(&q, &w).to_vec(),
         "omega_from_qdot" => m.omega_from_qdot(&q, &w).to_vec(),
@@ -164,7 +208,7 @@ fn c_array(v: &[f64]) -> String {
 fn c_kernels_of_a_model_equal_the_rust() {
     let _policy = crate::lock_policy();
     check_c(&Path::new(OUT).join("split"), 10);
-    check_c(Path::new(OUT), 13);
+    check_c(Path::new(OUT), 15);
 }
 
 /// Compiles `dir/wheels.{h,c}` with a driver calling each of its `count` functions at 20 random
@@ -178,7 +222,12 @@ fn check_c(dir_in: &Path, count: usize) {
         "every function of the model is declared"
     );
     let mut rng = ChaCha8Rng::seed_from_u64(3);
-    let states: Vec<_> = (0..20).map(|_| state(&mut rng)).collect();
+    let states: Vec<_> = (0..20)
+        .map(|_| {
+            let s = state(&mut rng);
+            with_stm_inputs(&mut rng, s)
+        })
+        .collect();
     // The driver: every function at every state, outputs printed with 17 digits.
     let mut main = String::from("#include <stdio.h>\n#include \"wheels.h\"\nint main(void) {\n");
     for (k, s) in states.iter().enumerate() {
@@ -186,9 +235,13 @@ fn check_c(dir_in: &Path, count: usize) {
             main.push_str("    {\n");
             let mut args = Vec::new();
             for p in params {
-                let key = p.name.trim_start_matches('_');
+                let key = match (p.name.as_str(), f.as_str()) {
+                    ("f", "lagrange_stm_product") => "f_lagrange",
+                    ("f", _) => "f_rhs",
+                    (name, _) => name.trim_start_matches('_'),
+                };
                 if p.output {
-                    main.push_str(&format!("        double {}{};\n", p.name, p.dims));
+                    main.push_str(&format!("        double {}{} = {{0}};\n", p.name, p.dims));
                 } else if p.len == 1 {
                     main.push_str(&format!("        double {} = {:e};\n", p.name, s[key][0]));
                 } else {
@@ -202,6 +255,8 @@ fn check_c(dir_in: &Path, count: usize) {
                 // Matrices are passed as their rows.
                 args.push(if p.name == "par_jb" {
                     format!("(const double (*)[3]){}", p.name)
+                } else if p.name == "f" {
+                    format!("(const double (*)[12]){}", p.name)
                 } else {
                     p.name.clone()
                 });
@@ -212,9 +267,11 @@ fn check_c(dir_in: &Path, count: usize) {
                 main.push_str(&format!("        printf(\" %.17g\", {call});\n"));
             } else {
                 main.push_str(&format!("        {call};\n"));
-                let len = params.iter().find(|p| p.name == "out").unwrap().len;
+                // The returned array is the last parameter (`pivots` is written too).
+                let out = params.iter().rev().find(|p| p.output).unwrap();
                 main.push_str(&format!(
-                    "        for (int i = 0; i < {len}; i++) printf(\" %.17g\", ((double *)out)[i]);\n"
+                    "        for (int i = 0; i < {}; i++) printf(\" %.17g\", ((double *){})[i]);\n",
+                    out.len, out.name
                 ));
             }
             main.push_str("        printf(\"\\n\");\n    }\n");
