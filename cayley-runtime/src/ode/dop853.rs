@@ -388,30 +388,37 @@ mod tests {
 
     /// Hairer's `hinit` in closed form for the scalar y' = λy + μt at (t0, y0), sk = atol +
     /// rtol·|y0|: h0 = 0.01·|y0|/|f0|; the Euler probe gives f1 − f0 = h0 (λ f0 + μ), so
-    /// ‖y''‖ = |λ f0 + μ|/sk; h1 = (0.01/max(‖y''‖, ‖f0‖))^(1/8); h = min(100 h0, h1).
+    /// ‖y''‖ = |λ f0 + μ|/sk; h1 = (0.01/max(‖y''‖, ‖f0‖))^(1/8); h = min(100 h0, h1). Two
+    /// starts: one where h1 is the smaller, one (|y0| ≪ |f0|) where 100·h0 is.
     #[test]
     fn the_initial_step_is_hairers_hinit() {
-        let (lambda, mu, t0, y0) = (-3.0, 2.5, 1.0, 0.75);
+        let (lambda, mu, t0) = (-3.0, 2.5, 1.0);
         let (rtol, atol) = (1e-7, 1e-9);
         let sys = Linear {
             lambda: [lambda],
             mu: [mu],
         };
-        let st = Dop853::new(&sys, t0, 5.0, [y0], &Options::with_tolerances(rtol, atol)).unwrap();
-        let sk = atol + rtol * y0.abs();
-        let f0 = lambda * y0 + mu * t0;
-        let h0 = 0.01 * y0.abs() / f0.abs();
-        let der12 = ((lambda * f0 + mu).abs() / sk).max(f0.abs() / sk);
-        let want = (100.0 * h0).min((0.01 / der12).powf(1.0 / 8.0));
-        assert!(
-            close(st.next_step_size(), want, 1e-13),
-            "{} vs {want}",
-            st.next_step_size()
-        );
-        // Backwards in time the same step, negative.
-        let back =
-            Dop853::new(&sys, t0, -5.0, [y0], &Options::with_tolerances(rtol, atol)).unwrap();
-        assert!(close(-back.next_step_size(), want, 1e-13));
+        let opts = Options::with_tolerances(rtol, atol);
+        let mut binding = Vec::new();
+        for y0 in [0.75, 1e-4] {
+            let st = Dop853::new(&sys, t0, 5.0, [y0], &opts).unwrap();
+            let sk = atol + rtol * y0.abs();
+            let f0 = lambda * y0 + mu * t0;
+            let h0 = 0.01 * y0.abs() / f0.abs();
+            let der12 = ((lambda * f0 + mu).abs() / sk).max(f0.abs() / sk);
+            let h1 = (0.01 / der12).powf(1.0 / 8.0);
+            let want = (100.0 * h0).min(h1);
+            binding.push(100.0 * h0 < h1);
+            let h = st.next_step_size();
+            assert!(close(h, want, 1e-13), "y0 = {y0}: {h} vs {want}");
+            // Backwards in time the same step, negative.
+            let back = Dop853::new(&sys, t0, -5.0, [y0], &opts).unwrap();
+            assert!(
+                close(-back.next_step_size(), want, 1e-13),
+                "y0 = {y0} backwards"
+            );
+        }
+        assert_eq!(binding, [false, true], "both limits of hinit are exercised");
     }
 
     /// One attempt against Hairer's formulas written out from the tableau: the 12 stages at
