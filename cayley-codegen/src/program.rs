@@ -550,6 +550,40 @@ mod tests {
         assert_eq!(p.eval(&|_| 3.0), vec![9.0, 27.0]);
     }
 
+    /// x⁸ by squaring: x², x⁴, x⁸ (three multiplications, not seven); x⁷ = x⁶·x on the chain.
+    #[test]
+    fn powers_are_made_by_squaring() {
+        let mut g = Graph::new();
+        let x = g.sym(SymbolKind::Coord, "q", 0);
+        let x8 = g.powi(x, 8);
+        let p = Program::build(&g, &[x8]);
+        assert_eq!(p.op_counts().mul, 3, "{:?}", p.instrs());
+        assert_eq!(p.eval(&|_| 1.5), vec![1.5f64.powi(8)]);
+        let x7 = g.powi(x, 7);
+        let p = Program::build(&g, &[x7]);
+        // x² , x³ = x²·x, x⁶ = (x³)², x⁷ = x⁶·x.
+        assert_eq!(p.op_counts().mul, 4, "{:?}", p.instrs());
+    }
+
+    /// The text form names every count, and the multiply-adds only when there are some.
+    #[test]
+    fn op_counts_display() {
+        let mut c = OpCounts {
+            add: 3,
+            mul: 2,
+            ..OpCounts::default()
+        };
+        assert_eq!(
+            c.to_string(),
+            "3 add, 2 mul, 0 div, 0 sqrt, 0 trig, 0 other (5 flops)"
+        );
+        c.fma = 1;
+        assert_eq!(
+            c.to_string(),
+            "3 add, 2 mul, 0 div, 0 sqrt, 0 trig, 0 other, 1 fma (7 flops)"
+        );
+    }
+
     #[test]
     fn shared_reciprocal() {
         let mut g = Graph::new();
@@ -612,6 +646,83 @@ mod tests {
         let env = |s: &Symbol| [0.5, 1.25, -3.0, 2.0, 0.75, -1.0][s.index as usize];
         let (u, w) = (p.eval(&env)[0], g.eval(s, &env));
         assert!((u - w).abs() <= 1e-15 * w.abs().max(1.0), "{u} vs {w}");
+    }
+
+    /// Every kind of instruction, counted by hand.
+    #[test]
+    fn op_counts_count_each_kind_of_instruction() {
+        use Operand::{Input, Temp};
+        let inputs = (0..5)
+            .map(|i| Symbol::new(SymbolKind::Coord, "q", i))
+            .collect();
+        let p = Program {
+            inputs,
+            instrs: vec![
+                // 2 + x − 3y + z: 3 additions, 1 multiplication; a leading −1 term after a
+                // constant is a subtraction, not a negation.
+                Instr::Sum {
+                    constant: 2.0,
+                    terms: vec![(Input(0), -1.0), (Input(1), -3.0), (Input(2), 1.0)],
+                },
+                // −x + y: 1 addition, 1 negation.
+                Instr::Sum {
+                    constant: 0.0,
+                    terms: vec![(Input(0), -1.0), (Input(1), 1.0)],
+                },
+                // a·b·c / (d·e): 2 + 1 multiplications, 1 division.
+                Instr::Product {
+                    num: vec![Input(0), Input(1), Input(2)],
+                    den: vec![Input(3), Input(4)],
+                },
+                Instr::Call(Func::Sqrt, Temp(0)),
+                Instr::Call(Func::Sin, Temp(1)),
+                Instr::Call(Func::Atan, Temp(1)),
+                Instr::Call(Func::Exp, Temp(2)),
+                Instr::Atan2(Temp(3), Temp(4)),
+                Instr::MulAdd {
+                    a: Temp(5),
+                    b: Temp(6),
+                    c: Temp(7),
+                    negate: true,
+                },
+            ],
+            outputs: vec![Temp(8)],
+        };
+        let want = OpCounts {
+            add: 4,
+            mul: 4,
+            div: 1,
+            neg: 1,
+            sqrt: 1,
+            trig: 3,
+            other: 1,
+            fma: 1,
+        };
+        assert_eq!(p.op_counts(), want);
+        assert_eq!(want.flops(), 4 + 4 + 1 + 1 + 3 + 1 + 2);
+        assert_eq!(want.instructions(), 4 + 4 + 1 + 1 + 3 + 1 + 1);
+    }
+
+    /// The last reader of each temporary: an instruction, an output (`usize::MAX`) or none.
+    #[test]
+    fn last_uses_name_the_last_reader() {
+        let mut g = Graph::new();
+        let a = g.sym(SymbolKind::Coord, "q", 0);
+        let s = g.sin(a);
+        let c = g.cos(s);
+        let t = g.tan(s);
+        let p = Program::build(&g, &[c, t, s]);
+        // sin, cos, tan in this order; sin is read by both and is an output itself.
+        assert_eq!(p.instrs().len(), 3);
+        assert_eq!(
+            p.last_uses(),
+            vec![Some(usize::MAX), Some(usize::MAX), Some(usize::MAX)]
+        );
+        let p = Program::build(&g, &[c, t]);
+        assert_eq!(
+            p.last_uses(),
+            vec![Some(2), Some(usize::MAX), Some(usize::MAX)]
+        );
     }
 
     #[test]

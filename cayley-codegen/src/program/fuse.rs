@@ -689,6 +689,54 @@ mod tests {
         assert_eq!(f.eval_inputs_with(&x, false), [0.25]);
     }
 
+    /// ±1 terms stay additions: x0 + x1 + 2·x2 is one addition and one multiply-add, not
+    /// multiply-adds by 1.
+    #[test]
+    fn unit_terms_are_added_not_multiplied() {
+        let mut g = Graph::new();
+        let x: Vec<_> = (0..3)
+            .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+            .collect();
+        let e = g.linear_combination(0.0, &[(x[0], 1.0), (x[1], -1.0), (x[2], 2.0)]);
+        let p = Program::build(&g, &[e]);
+        let f = p.fuse_multiply_adds();
+        let c = f.op_counts();
+        assert_eq!((c.add, c.mul, c.fma), (1, 0, 1), "{:?}", f.instrs());
+        let v = [1.5, -2.0, 0.25];
+        assert_eq!(f.eval_inputs_with(&v, true), [1.5 + 2.0 + 0.5]);
+    }
+
+    /// A term whose operand is ready late (after a square root) joins the chain last, so the
+    /// chain does not wait for it: x0·x1 + √x2·x3 + x4·x5 ends with the multiply-add of √x2.
+    #[test]
+    fn late_operands_join_the_chain_last() {
+        let mut g = Graph::new();
+        let x: Vec<_> = (0..6)
+            .map(|i| g.symbol(Symbol::new(SymbolKind::Coord, "x", i)))
+            .collect();
+        let r = g.sqrt(x[2]);
+        let terms = [g.mul(x[0], x[1]), g.mul(r, x[3]), g.mul(x[4], x[5])];
+        let e = g.sum(&terms);
+        let p = Program::build(&g, &[e]);
+        let f = p.fuse_multiply_adds();
+        let Operand::Temp(last) = f.outputs()[0] else {
+            panic!("{:?}", f.instrs())
+        };
+        let Instr::MulAdd { a, b, .. } = f.instrs()[last as usize] else {
+            panic!("{:?}", f.instrs())
+        };
+        let sqrt_at = f
+            .instrs()
+            .iter()
+            .position(|i| matches!(i, Instr::Call(..)))
+            .expect("the square root");
+        assert!(
+            [a, b].contains(&Operand::Temp(sqrt_at as u32)),
+            "{:?}",
+            f.instrs()
+        );
+    }
+
     #[test]
     fn coefficient_terms_and_single_use_products_fuse() {
         // 2·a + b·c − d·e  →  t = 2·a; t = fma(b, c, t); fma(−d, e, t)

@@ -223,6 +223,29 @@ mod tests {
                 }
             }
             assert_eq!(next, p.instrs().len());
+            // Greedy: a part ends only where its next instruction would not fit.
+            let temp_stores = |part: &super::Part, t: Option<usize>| {
+                part.outputs
+                    .iter()
+                    .filter(|&&o| match (p.outputs()[o], t) {
+                        (Operand::Temp(u), Some(t)) => u as usize == t,
+                        (Operand::Temp(_), None) => true,
+                        _ => false,
+                    })
+                    .count()
+            };
+            for w in s.parts.windows(2) {
+                let (a, b) = (&w[0], &w[1]);
+                if b.instrs.is_empty() {
+                    continue;
+                }
+                let weight = a.instrs.len() + temp_stores(a, None);
+                let next_weight = 1 + temp_stores(b, Some(b.instrs.start));
+                assert!(
+                    weight + next_weight > k,
+                    "k = {k}: a part of weight {weight} closed before one of {next_weight}"
+                );
+            }
             let stored: usize = s.parts.iter().map(|q| q.outputs.len()).sum();
             assert_eq!(stored, all.len());
             assert_eq!(s.is_single(), s.parts.len() == 1);
