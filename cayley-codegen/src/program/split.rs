@@ -192,11 +192,43 @@ mod tests {
         Program::build(&g, &outs)
     }
 
+    /// [`chain`] with 17 more outputs that are inputs and constants (stored in the last part
+    /// while it has room, then in store-only parts).
+    fn chain_and_inputs(len: usize) -> Program {
+        let mut g = Graph::new();
+        let x = g.sym(SymbolKind::Coord, "q", 0);
+        let y = g.sym(SymbolKind::Coord, "q", 1);
+        let mut a = g.add(x, y);
+        let mut b = g.mul(x, y);
+        let mut outs = Vec::new();
+        for _ in 0..len {
+            let c = g.mul(a, b);
+            let d = g.sin(c);
+            let e = g.add(d, a);
+            outs.push(e);
+            a = b;
+            b = e;
+        }
+        for i in 0..17 {
+            outs.push(if i % 3 == 0 {
+                g.num(f64::from(i))
+            } else {
+                [x, y][i as usize % 2]
+            });
+        }
+        Program::build(&g, &outs)
+    }
+
     /// Every part within the bound, every instruction in exactly one part, in order; every
     /// cross-part read loaded from a slot that holds that value (no slot overwritten while live).
     #[test]
     fn parts_are_bounded_and_slots_carry_the_right_values() {
-        let p = chain(40);
+        for p in [chain(40), chain_and_inputs(12)] {
+            parts_are_bounded(&p);
+        }
+    }
+
+    fn parts_are_bounded(p: &Program) {
         let all: Vec<usize> = (0..p.outputs().len()).collect();
         for k in [1, 2, 3, 5, 8, 13, 1000] {
             let s = p.split(k, &all);
