@@ -169,12 +169,13 @@ impl Program {
 
 #[cfg(test)]
 mod tests {
-    use crate::expr::{Graph, SymbolKind};
+    use crate::expr::{Graph, Id, SymbolKind};
     use crate::program::{Operand, Program};
 
     /// A recurrence e = sin(a·b) + a, (a, b) ← (b, e), from a = x + y, b = x·y: every value is read
-    /// by the next two steps, so values cross part boundaries at every part size.
-    fn chain(len: usize) -> Program {
+    /// by the next two steps, so values cross part boundaries at every part size. The graph, the
+    /// outputs e, and the inputs x, y.
+    fn recurrence(len: usize) -> (Graph, Vec<Id>, [Id; 2]) {
         let mut g = Graph::new();
         let x = g.sym(SymbolKind::Coord, "q", 0);
         let y = g.sym(SymbolKind::Coord, "q", 1);
@@ -189,31 +190,24 @@ mod tests {
             a = b;
             b = e;
         }
+        (g, outs, [x, y])
+    }
+
+    /// The [`recurrence`] as a program.
+    fn chain(len: usize) -> Program {
+        let (g, outs, _) = recurrence(len);
         Program::build(&g, &outs)
     }
 
     /// [`chain`] with 17 more outputs that are inputs and constants (stored in the last part
     /// while it has room, then in store-only parts).
     fn chain_and_inputs(len: usize) -> Program {
-        let mut g = Graph::new();
-        let x = g.sym(SymbolKind::Coord, "q", 0);
-        let y = g.sym(SymbolKind::Coord, "q", 1);
-        let mut a = g.add(x, y);
-        let mut b = g.mul(x, y);
-        let mut outs = Vec::new();
-        for _ in 0..len {
-            let c = g.mul(a, b);
-            let d = g.sin(c);
-            let e = g.add(d, a);
-            outs.push(e);
-            a = b;
-            b = e;
-        }
+        let (mut g, mut outs, xy) = recurrence(len);
         for i in 0..17 {
             outs.push(if i % 3 == 0 {
                 g.num(f64::from(i))
             } else {
-                [x, y][i as usize % 2]
+                xy[i as usize % 2]
             });
         }
         Program::build(&g, &outs)
