@@ -11,8 +11,8 @@
 //! so J = diag(3/2 + sin dᵢ) + ccᵀ is positive definite with cond(J) ≤ 2(5/2 + M) for any
 //! trees, K = b and T0 = t0 are arbitrary. Each model is written twice from the same trees:
 //! - as a model file ([`FuzzModel::toml`]), which `build.rs` compiles through the `Builder`
-//!   like the corpus (parser, lowering, the symbolic split of T into J, K, T0, differentiation,
-//!   CSE, emission);
+//!   like the corpus chains, without Table 2 (parser, lowering, the symbolic split of T into J,
+//!   K, T0, differentiation, CSE, fusion, emission);
 //! - as plain Rust over num-dual scalars ([`FuzzModel::reference`]): J, K, T0 and f in closed
 //!   form, evaluated by the test's `cayley_runtime::reference::LagrangianModel`, which takes every
 //!   derivative by dual numbers. None of the generator's code is involved in it.
@@ -21,7 +21,7 @@
 
 use std::fmt::Write as _;
 
-/// The number of random models compiled by default.
+/// The number of random models compiled (model 8 is the one whose fused code had `x − x`).
 pub const COUNT: usize = 10;
 
 /// The seed of the model draws (fixed, so the generated code is deterministic).

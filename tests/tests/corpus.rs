@@ -269,8 +269,8 @@ include!(concat!(env!("OUT_DIR"), "/corpus/chains.rs"));
 // ---------------------------------------------------------------------------------------------
 // Random models (issue 14's fuzz suite, compiled): drawn by `tests/build/fuzz.rs` from a fixed
 // seed, M = 1..=6, with q-dependent J, K, T0 and forces depending on q and q̇. The generated code
-// of each (through the model file, with Table 2) is compiled here and compared with the trees
-// written as plain Rust over dual numbers (`OUT_DIR/corpus/fuzz_reference.rs`).
+// of each (through the model file, without Table 2 like the chains) is compiled here and compared
+// with the trees written as plain Rust over dual numbers (`OUT_DIR/corpus/fuzz_reference.rs`).
 
 /// The references of the random models (written by build.rs from the same trees as the files).
 #[allow(
