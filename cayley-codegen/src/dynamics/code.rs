@@ -309,77 +309,20 @@ impl Emitter<'_> {
                     views.push(View {
                         param: "q".into(),
                         names: names("q"),
-                        comment: self.coordinate_lines(),
+                        comment: coordinate_lines(self.model, m),
                     });
                 }
                 if takes(second) {
                     views.push(View {
                         param: second.into(),
                         names: names(second),
-                        comment: vec![self.second_line(k.second)],
+                        comment: vec![second_line(self.model, m, k.second)],
                     });
                 }
             }
-            StateArgs::Stacked => {
-                let mut all = names("q");
-                all.extend(names(second));
-                let mut comment = vec![format!(
-                    "State y = [q; {second}]: y[i] = qi, y[{m} + i] = {second}i"
-                )];
-                comment.extend(self.coordinate_lines());
-                comment.push(self.second_line(k.second));
-                views.push(View {
-                    param: "y".into(),
-                    names: all,
-                    comment,
-                });
-            }
+            StateArgs::Stacked => views.push(stacked_view(self.model, m, k.second)),
         }
         views
-    }
-
-    /// The fictitious coordinates' slots `prefix<i>` of a padded model (`None` when unpadded).
-    fn fictitious(&self, prefix: &str) -> Option<String> {
-        (self.model.m < self.m).then(|| {
-            (self.model.m..self.m)
-                .map(|i| format!("{prefix}{i}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        })
-    }
-
-    /// `Coordinates: q0 = th1, q1 = th2, …` (wrapped), then the fictitious slots.
-    fn coordinate_lines(&self) -> Vec<String> {
-        let real = self.model.m;
-        let mut lines = Vec::new();
-        let mut line = String::from("Coordinates:");
-        for (i, name) in self.model.coords.iter().take(real).enumerate() {
-            let sep = if i + 1 < real { "," } else { "" };
-            let item = format!(" q{i} = {name}{sep}");
-            if line.len() + item.len() > 90 {
-                lines.push(std::mem::take(&mut line));
-                line.push_str("   ");
-            }
-            line.push_str(&item);
-        }
-        lines.push(line);
-        if let Some(f) = self.fictitious("q") {
-            lines.push(format!("Fictitious (padding, held at zero): {f}"));
-        }
-        lines
-    }
-
-    /// What the second state array holds.
-    fn second_line(&self, second: SymbolKind) -> String {
-        if second == SymbolKind::Velocity {
-            match self.fictitious("qd") {
-                Some(f) => format!("qd = dq/dt ({f} fictitious, zero)"),
-                None => "qd = dq/dt".to_string(),
-            }
-        } else {
-            "w = A(q)^-1 dq/dt: the quasi velocities (none fictitious: A^-1 mixes all slots)"
-                .to_string()
-        }
     }
 
     /// The symbol of the second state array's element `i` (q̇_i or ω_i).
@@ -507,6 +450,72 @@ const R_LAGRANGE: &str = "ordinary Lagrange equations J q̈ = f + ∂T/∂q − 
 
 /// The kernels of the Table 2 route, left out when [`RustOptions::table2`] is off.
 const TABLE2_KERNELS: [&str; 4] = ["momentum", "generalized_force", "gyroscopic", "rhs_table2"];
+/// The view `let [q0, …, w0, …] = *y;` of a stacked state y = [q; ω] (`second` `QuasiVelocity`)
+/// or y = [q; q̇] (`Velocity`), with comment lines naming the layout, the model's coordinates and
+/// the fictitious slots (the scalar kernels and the lane kernels alike).
+pub(super) fn stacked_view(model: &SymbolicModel, m: usize, second: SymbolKind) -> View {
+    let prefix = if second == SymbolKind::Velocity {
+        "qd"
+    } else {
+        OMEGA
+    };
+    let mut names: Vec<String> = (0..m).map(|i| format!("q{i}")).collect();
+    names.extend((0..m).map(|i| format!("{prefix}{i}")));
+    let mut comment = vec![format!(
+        "State y = [q; {prefix}]: y[i] = qi, y[{m} + i] = {prefix}i"
+    )];
+    comment.extend(coordinate_lines(model, m));
+    comment.push(second_line(model, m, second));
+    View {
+        param: "y".into(),
+        names,
+        comment,
+    }
+}
+
+/// The fictitious coordinates' slots `prefix<i>` of a padded model (`None` when unpadded).
+fn fictitious(model: &SymbolicModel, m: usize, prefix: &str) -> Option<String> {
+    (model.m < m).then(|| {
+        (model.m..m)
+            .map(|i| format!("{prefix}{i}"))
+            .collect::<Vec<_>>()
+            .join(", ")
+    })
+}
+
+/// `Coordinates: q0 = th1, q1 = th2, …` (wrapped), then the fictitious slots.
+fn coordinate_lines(model: &SymbolicModel, m: usize) -> Vec<String> {
+    let real = model.m;
+    let mut lines = Vec::new();
+    let mut line = String::from("Coordinates:");
+    for (i, name) in model.coords.iter().take(real).enumerate() {
+        let sep = if i + 1 < real { "," } else { "" };
+        let item = format!(" q{i} = {name}{sep}");
+        if line.len() + item.len() > 90 {
+            lines.push(std::mem::take(&mut line));
+            line.push_str("   ");
+        }
+        line.push_str(&item);
+    }
+    lines.push(line);
+    if let Some(f) = fictitious(model, m, "q") {
+        lines.push(format!("Fictitious (padding, held at zero): {f}"));
+    }
+    lines
+}
+
+/// What the second state array holds.
+fn second_line(model: &SymbolicModel, m: usize, second: SymbolKind) -> String {
+    if second == SymbolKind::Velocity {
+        match fictitious(model, m, "qd") {
+            Some(f) => format!("qd = dq/dt ({f} fictitious, zero)"),
+            None => "qd = dq/dt".to_string(),
+        }
+    } else {
+        "w = A(q)^-1 dq/dt: the quasi velocities (none fictitious: A^-1 mixes all slots)"
+            .to_string()
+    }
+}
 
 /// The kernels of the kinematics, energies and Table 2 quantities.
 fn info_kernels<'a>(model: &SymbolicModel, e: &'a Equations) -> Vec<Kernel<'a>> {
@@ -1331,4 +1340,18 @@ pub(super) fn to_snake(s: &str) -> String {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::to_snake;
+
+    /// Type names become module and function names: `RigidMrp` → `rigid_mrp`, no leading `_`.
+    #[test]
+    fn snake_case_of_type_names() {
+        assert_eq!(to_snake("RigidMrp"), "rigid_mrp");
+        assert_eq!(to_snake("X"), "x");
+        assert_eq!(to_snake("Pendulum2"), "pendulum2");
+        assert_eq!(to_snake("ChainN5Link"), "chain_n5_link");
+    }
 }

@@ -113,6 +113,24 @@ mod tests {
         let env = |sy: &crate::expr::Symbol| [0.7, -1.3, 2.1, 0.4][sy.index as usize];
         let (u, v) = (g.eval(s, &env), g.eval(f, &env));
         assert!((u - v).abs() <= 1e-15 * v.abs());
+        // Exactly the factor of smallest magnitude, d⁻²: d⁻²·(x0·x1 + 3·x2 − d⁻¹·x3).
+        let a1 = g.mul(x[0], x[1]);
+        let c1 = g.product_pow(&[(d, -1), (x[3], 1)]);
+        let inner = g.linear_combination(0.0, &[(a1, 1.0), (x[2], 3.0), (c1, -1.0)]);
+        let want = g.product_pow(&[(d, -2), (inner, 1)]);
+        assert_eq!(f, want);
+    }
+
+    /// A sum with a constant term is left alone (a common factor of its other terms is not one
+    /// of the constant's).
+    #[test]
+    fn sums_with_a_constant_are_unchanged() {
+        let mut g = Graph::new();
+        let x: Vec<Id> = (0..3).map(|i| g.sym(SymbolKind::Coord, "q", i)).collect();
+        let a = g.mul(x[0], x[1]);
+        let b = g.mul(x[0], x[2]);
+        let s = g.linear_combination(2.0, &[(a, 3.0), (b, 3.0)]);
+        assert_eq!(factor_sums(&mut g, &[s]), vec![s]);
     }
 
     #[test]

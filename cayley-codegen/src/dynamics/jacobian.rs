@@ -410,7 +410,7 @@ fn param_jacobian(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Opti
 }
 
 #[cfg(test)]
-mod tests {
+pub(super) mod tests {
     use crate::emit::{Access, FunctionSpec};
     use crate::expr::Symbol;
     use crate::program::Program;
@@ -429,7 +429,7 @@ mod tests {
         }
     }
 
-    fn kernel<'a>(
+    pub(in crate::dynamics) fn kernel<'a>(
         gen: &'a crate::dynamics::Generated,
         name: &str,
     ) -> (&'a Program, &'a FunctionSpec) {
@@ -443,12 +443,24 @@ mod tests {
     /// The kernel `name` at `y` as a dense matrix (`rows × cols`) from its output targets: the
     /// program, or with `fused` its multiply-add form (what runs on a CPU with FMA) with fused
     /// rounding.
-    fn run(
+    pub(in crate::dynamics) fn run(
         gen: &crate::dynamics::Generated,
         name: &str,
         y: &[f64],
         cols: usize,
         fused: bool,
+    ) -> Vec<Vec<f64>> {
+        run_shifted(gen, name, y, cols, fused, &|_| 0.0)
+    }
+
+    /// [`run`] with `shift(s)` added to the value of every input `s`.
+    fn run_shifted(
+        gen: &crate::dynamics::Generated,
+        name: &str,
+        y: &[f64],
+        cols: usize,
+        fused: bool,
+        shift: &dyn Fn(&Symbol) -> f64,
     ) -> Vec<Vec<f64>> {
         let (p, spec) = kernel(gen, name);
         let p = if fused {
@@ -456,7 +468,11 @@ mod tests {
         } else {
             p.clone()
         };
-        let inputs: Vec<f64> = p.inputs().iter().map(|s| value(spec, s, y)).collect();
+        let inputs: Vec<f64> = p
+            .inputs()
+            .iter()
+            .map(|s| value(spec, s, y) + shift(s))
+            .collect();
         let out = p.eval_inputs_with(&inputs, fused);
         let mut m = vec![vec![0.0; cols]; y.len()];
         let targets = spec.blocks.iter().flat_map(|b| b.targets.iter());
@@ -627,6 +643,95 @@ forces = "vec(-a, -b, -c)"
         let c = gen.c_files("bare").expect("C");
         assert!(c.header.contains("cayley_bare_rhs_jacobian("));
         assert!(!c.header.contains("param_jacobian"));
+    }
+
+    /// `rhs_param_jacobian` of the rigid body against central differences of `rhs` in each
+    /// parameter component: one column per scalar component in declaration order (jb 3 × 3
+    /// row-major, tau, c: 13, counted here from the declarations), the column named as the
+    /// component, its values ∂ẏ/∂p_c (relative 1e-7 per row).
+    #[test]
+    fn rigid_mrp_param_jacobian_matches_central_differences() {
+        use crate::emit::ParamType;
+        use crate::model::Shape;
+        let text = include_str!("../../tests/model_fixtures/rigid_mrp.toml");
+        let model = crate::model::lower_model_str(text, "fixture.toml").expect("model");
+        let gen = crate::dynamics::generate(&model).expect("generated");
+        let want: Vec<String> = model
+            .params
+            .iter()
+            .flat_map(|d| {
+                let n = d.name.clone();
+                match d.shape {
+                    Shape::Scalar => vec![n],
+                    Shape::Vector(k) => (0..k).map(|i| format!("{n}[{i}]")).collect(),
+                    Shape::Matrix(r, c) => (0..r * c)
+                        .map(|i| format!("{n}[{}][{}]", i / c, i % c))
+                        .collect(),
+                }
+            })
+            .collect();
+        assert_eq!(want.len(), 13);
+        let list: String = want.iter().map(|n| format!("\"{n}\",")).collect();
+        let at = gen
+            .code
+            .find("PARAM_JACOBIAN_COLUMNS:")
+            .expect("the column names");
+        let decl: String = gen.code[at..]
+            .split_once("];")
+            .expect("an array")
+            .0
+            .chars()
+            .filter(|c| !c.is_whitespace())
+            .collect();
+        assert!(
+            decl == format!("PARAM_JACOBIAN_COLUMNS:[&'staticstr;13]=[{list}")
+                || decl
+                    == format!(
+                        "PARAM_JACOBIAN_COLUMNS:[&'staticstr;13]=[{}",
+                        &list[..list.len() - 1]
+                    ),
+            "{decl}"
+        );
+        let (_, spec) = kernel(&gen, "rhs_param_jacobian");
+        assert!(
+            matches!(spec.ret, Some(ParamType::Matrix(6, 13))),
+            "{:?}",
+            spec.ret
+        );
+        let y = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6];
+        let none = |_: &Symbol| 0.0;
+        for fused in [false, true] {
+            let jp = run_shifted(&gen, "rhs_param_jacobian", &y, 13, fused, &none);
+            for (c, name) in want.iter().enumerate() {
+                // The component's symbol from its name: `base[i][j]` is element i·3 + j.
+                let (base, idx) = match name.split_once('[') {
+                    None => (name.as_str(), 0),
+                    Some((b, rest)) => {
+                        let ix: Vec<u32> = rest
+                            .split(['[', ']'])
+                            .filter(|s| !s.is_empty())
+                            .map(|s| s.parse().unwrap())
+                            .collect();
+                        (b, ix.iter().fold(0, |a, &i| a * 3 + i))
+                    }
+                };
+                let sym = Symbol::new(crate::expr::SymbolKind::Param, base, idx);
+                let h = 1e-5;
+                let plus = |s: &Symbol| if *s == sym { h } else { 0.0 };
+                let minus = |s: &Symbol| if *s == sym { -h } else { 0.0 };
+                let fp = run_shifted(&gen, "rhs", &y, 1, fused, &plus);
+                let fm = run_shifted(&gen, "rhs", &y, 1, fused, &minus);
+                for r in 0..6 {
+                    let fd = (fp[r][0] - fm[r][0]) / (2.0 * h);
+                    let scale = jp[r].iter().fold(1e-300f64, |m, x| m.max(x.abs()));
+                    assert!(
+                        (jp[r][c] - fd).abs() <= 1e-7 * scale,
+                        "d ydot[{r}] / d {name} = {} but central differences give {fd}",
+                        jp[r][c]
+                    );
+                }
+            }
+        }
     }
 
     #[test]

@@ -15,7 +15,10 @@
 //!   fused body generic over `F: Fma` and an unfused body, dispatched by
 //!   `cayley_runtime::fma::run` exactly like the scalar kernel (hardware FMA and AVX2 detected at
 //!   run time and enabled in the caller the fused body is inlined into, where LLVM vectorizes the
-//!   elementwise loops).
+//!   elementwise loops). For a reader the bodies have what the scalar kernels have: the named
+//!   view of the state (`let [q0, …, w0, …] = *y;` under comments naming the coordinates) and a
+//!   comment above each instruction that computes a named quantity (the scalar labels: `let`
+//!   quantities, J entries, pivots, h, q̈).
 //!
 //! Each lane therefore computes the scalar `rhs`'s operations on its own values, and its result is
 //! the scalar result bit for bit under the same FMA policy (tested in `cayley-models`).
@@ -25,13 +28,15 @@
 //! model) is in scope.
 
 use crate::emit::print::{push_line, Printer, Rust, Syntax};
-use crate::emit::rust::{header as file_header, indent, push_allow, RustOptions};
-use crate::emit::{Access, EmitError};
+use crate::emit::rust::{header as file_header, indent, push_allow, push_destructure, RustOptions};
+use crate::emit::{view_reads, viewed_accesses, Access, EmitError, View};
 use crate::expr::{Func, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
 use crate::program::{Operand, Program};
 
+use super::code::stacked_view;
 use super::equations::{Equations, OMEGA};
+use super::labels::Labeler;
 use super::DynamicsError;
 
 /// The Rust syntax of lane kernels: values are `Lanes<L>`.
@@ -178,16 +183,37 @@ fn signature(model: &SymbolicModel, eqs: &Equations, program: &Program) -> Signa
     Signature { params, accesses }
 }
 
-/// The body of a lane kernel of `program` (instructions, then `out` and `pivots` stores).
+/// The body of a lane kernel of `program` (the view of `y`, the instructions with the comments
+/// naming what they compute, then `out` and `pivots` stores).
 fn push_body(
     out: &mut String,
     program: &Program,
     accesses: &[Access],
+    view: &View,
+    labels: &[Option<String>],
     d: usize,
 ) -> Result<(), EmitError> {
-    let p = Printer::new(&LaneSyntax, accesses)?;
+    let views = std::slice::from_ref(view);
+    let printed = viewed_accesses(accesses, views);
+    let p = Printer::new(&LaneSyntax, &printed)?;
     push_line(out, 4, &format!("let mut out = [Lanes::<L>::ZERO; {d}];"));
+    let read = view_reads(accesses, view, 0..accesses.len());
+    if !read.is_empty() {
+        for c in &view.comment {
+            p.comment(out, 4, c);
+        }
+        let names: Vec<&str> = view
+            .names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| if read.contains(&i) { n.as_str() } else { "_" })
+            .collect();
+        push_destructure(out, &names, &view.param);
+    }
     for (i, ins) in program.instrs().iter().enumerate() {
+        if let Some(Some(label)) = labels.get(i) {
+            p.comment(out, 4, label);
+        }
         p.statement(out, 4, i, ins);
     }
     for (o, &v) in program.outputs().iter().enumerate() {
@@ -204,6 +230,14 @@ fn push_body(
     Ok(())
 }
 
+/// What a reader of a lane kernel gets: the view of the state and the labels of the plain and
+/// the fused program (the scalar `rhs`'s, since the programs are the same).
+struct Notes<'a> {
+    view: &'a View,
+    labels: &'a [Option<String>],
+    fused_labels: &'a [Option<String>],
+}
+
 /// The kernel module's text: `rhs` (dispatching), its `Kernel` struct, the fused and unfused
 /// bodies.
 fn kernel_module(
@@ -211,6 +245,7 @@ fn kernel_module(
     sig: &Signature,
     program: &Program,
     fused: Option<&Program>,
+    notes: &Notes<'_>,
     d: usize,
 ) -> Result<String, EmitError> {
     let names: Vec<&str> = sig.params.iter().map(|p| p.0.as_str()).collect();
@@ -305,7 +340,14 @@ fn kernel_module(
                 params("").join(", ")
             ),
         );
-        push_body(&mut b, fp, &sig.accesses_of(fp, program), d)?;
+        push_body(
+            &mut b,
+            fp,
+            &sig.accesses_of(fp, program),
+            notes.view,
+            notes.fused_labels,
+            d,
+        )?;
         push_line(&mut b, 0, "}");
     }
     b.push('\n');
@@ -318,7 +360,7 @@ fn kernel_module(
             params("").join(", ")
         ),
     );
-    push_body(&mut b, program, &sig.accesses, d)?;
+    push_body(&mut b, program, &sig.accesses, notes.view, notes.labels, d)?;
     push_line(&mut b, 0, "}");
     s.push_str(&indent(&b, 4));
     push_line(&mut s, 0, "}");
@@ -485,9 +527,21 @@ pub(crate) fn emit(model: &SymbolicModel, eqs: &Equations) -> Result<String, Dyn
         .iter()
         .map(|&i| format!("{:?}", coords[i]))
         .collect();
+    let labeler = Labeler::new(model, eqs);
+    let view = stacked_view(model, m, SymbolKind::QuasiVelocity);
+    let labels = labeler.labels(&program);
+    let fused_labels = fused
+        .as_ref()
+        .map(|f| labeler.labels(f))
+        .unwrap_or_default();
+    let notes = Notes {
+        view: &view,
+        labels: &labels,
+        fused_labels: &fused_labels,
+    };
     let mut s = lane_items(model, &sig, &kmod, &pivot_names.join(", "));
     s.push('\n');
-    s.push_str(&kernel_module(&kmod, &sig, &program, fused.as_ref(), 2 * m).map_err(err)?);
+    s.push_str(&kernel_module(&kmod, &sig, &program, fused.as_ref(), &notes, 2 * m).map_err(err)?);
     Ok(s)
 }
 
@@ -518,4 +572,63 @@ pub(crate) fn emit_only(
         kernels: Vec::new(),
         header,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::dynamics::tests::{fixture, squashed};
+
+    /// The lane kernel of `rhs` is in the file: its argument struct passes a scalar parameter
+    /// by value and arrays by reference, and its constants are splatted numbers.
+    #[test]
+    fn the_lane_kernel_takes_scalars_by_value_and_splats_numbers() {
+        let (_, gen) = fixture("rigid_mrp");
+        let code = squashed(&gen.code);
+        assert!(code.contains(
+            "structRhsLanesArgs<'a,constL:usize>{y:&'a[Lanes<L>;6],par_jb:&'a[[Lanes<L>;3];3],\
+             par_tau:&'a[Lanes<L>;3],par_c:Lanes<L>,pivots:&'amut[Lanes<L>;3],}"
+        ));
+        assert!(code.contains("Lanes::<L>::splat(1.0)"));
+        assert!(!code.contains("splat()"));
+        syn::parse_file(&gen.code).expect("the file with its lane items parses");
+    }
+
+    /// Both lane bodies read the state through the scalar kernels' named view, under the same
+    /// comments, and name what their instructions compute with the scalar labels.
+    #[test]
+    fn the_lane_bodies_have_the_views_and_labels_of_the_scalar_kernels() {
+        let (_, gen) = fixture("rigid_mrp");
+        let at = gen
+            .code
+            .find("mod rigid_mrp_lane_kernels")
+            .expect("the lane module");
+        let lanes = &gen.code[at..];
+        let view = "        // State y = [q; w]: y[i] = qi, y[3 + i] = wi\n        \
+                    // Coordinates: q0 = s1, q1 = s2, q2 = s3\n        \
+                    // w = A(q)^-1 dq/dt: the quasi velocities (none fictitious: A^-1 mixes all \
+                    slots)\n        let [q0, q1, q2, w0, w1, w2] = *y;\n";
+        assert_eq!(lanes.matches(view).count(), 2, "{lanes}");
+        assert!(
+            (0..6).all(|i| !lanes.contains(&format!("y[{i}]"))),
+            "a body reads y past its view"
+        );
+        for label in ["// dq/dt[0] = (A(q) w)[0] (s1)", "// let n", "LDL^T pivot"] {
+            assert!(
+                lanes.matches(label).count() >= 2,
+                "`{label}` not in both bodies"
+            );
+        }
+        // The scalar fused `rhs` has the same labels on the same statements.
+        let scalar_fused = &gen.code[gen.code.find("fn rhs_fused<").expect("scalar fused")..at];
+        let label_lines = |text: &str| -> Vec<String> {
+            text.lines()
+                .map(str::trim)
+                .filter(|l| l.starts_with("// ") && !l.starts_with("// State"))
+                .take(12)
+                .map(String::from)
+                .collect()
+        };
+        let lane_fused = &lanes[lanes.find("fn rhs_fused<").expect("lane fused")..];
+        assert_eq!(label_lines(lane_fused), label_lines(scalar_fused));
+    }
 }

@@ -250,3 +250,18 @@ fn methods(model: &SymbolicModel, m: usize) -> TokenStream {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::dynamics::tests::{fixture, squashed};
+
+    /// The Cayley state's `map_state` reads q from y[..M] and ω from y[M..2M], and writes back
+    /// the declared coordinates and every ω (M = 3).
+    #[test]
+    fn map_state_reads_and_writes_the_whole_state() {
+        let (_, gen) = fixture("rigid_mrp");
+        let code = squashed(&gen.code);
+        assert!(code.contains("letmutq=[y[0],y[1],y[2]];letw=[y[3],y[4],y[5]];"));
+        assert!(code.contains("y[0]=q[0];y[1]=q[1];y[2]=q[2];y[3]=w[0];y[4]=w[1];y[5]=w[2];true"));
+    }
+}

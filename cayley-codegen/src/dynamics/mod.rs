@@ -635,3 +635,213 @@ fn check_declarations(model: &SymbolicModel) -> Result<(), DynamicsError> {
         None => Ok(()),
     }
 }
+#[cfg(test)]
+pub(super) mod tests {
+    use super::*;
+
+    /// The fixture `tests/model_fixtures/<name>.toml`, lowered, and its generated code (with the
+    /// lane kernels).
+    pub(in crate::dynamics) fn fixture(name: &str) -> (SymbolicModel, Generated) {
+        let path = format!(
+            "{}/tests/model_fixtures/{name}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        let text = std::fs::read_to_string(&path).expect("a fixture");
+        let model = crate::model::lower_model_str(&text, &path).expect("lowers");
+        let opts = RustOptions {
+            lanes: true,
+            ..RustOptions::default()
+        };
+        let gen = generate_with(&model, &opts).expect("generates");
+        (model, gen)
+    }
+
+    /// `code` without whitespace, so that a check does not depend on how prettyplease breaks
+    /// lines.
+    pub(in crate::dynamics) fn squashed(code: &str) -> String {
+        code.chars().filter(|c| !c.is_whitespace()).collect()
+    }
+
+    /// The code of a model given as text (defaults, no lanes).
+    fn generated(text: &str) -> Generated {
+        let model = crate::model::lower_model_str(text, "inline.toml").expect("lowers");
+        generate(&model).expect("generates")
+    }
+
+    /// A model of three free coordinates with these names.
+    fn free3(names: [&str; 3]) -> String {
+        let [a, b, c] = names;
+        format!(
+            "name = \"Free3\"\ncoords = [\"{a}\", \"{b}\", \"{c}\"]\n[dynamics]\n\
+             kinetic_energy = \"0.5 * (der({a}) * der({a}) + der({b}) * der({b}) \
+             + der({c}) * der({c}))\"\nforces = \"vec(-{a}, -{b}, -{c})\"\n"
+        )
+    }
+
+    /// The coordinate comment holds up to 90 characters per line: names making it exactly 90
+    /// stay on one line, one character more wraps the last item onto an indented line.
+    #[test]
+    fn the_coordinate_comment_wraps_after_90_characters() {
+        let (a, b) = ("a".repeat(20), "b".repeat(20));
+        let c = "c".repeat(18);
+        let line = format!("Coordinates: q0 = {a}, q1 = {b}, q2 = {c}");
+        assert_eq!(line.len(), 90);
+        let gen = generated(&free3([&a, &b, &c]));
+        assert!(
+            gen.code.contains(&format!("// {line}\n")),
+            "not on one line"
+        );
+        let c = "c".repeat(19);
+        let gen = generated(&free3([&a, &b, &c]));
+        let first = format!("// Coordinates: q0 = {a}, q1 = {b},\n");
+        assert!(gen.code.contains(&first), "no wrapped first line");
+        assert!(gen.code.contains(&format!("//     q2 = {c}\n")));
+    }
+
+    /// A padded model (M = 2 real coordinates in N = 3, M = 3 slots) names its fictitious slots.
+    #[test]
+    fn padded_models_name_their_fictitious_slots() {
+        let text = "name = \"Padded\"\ncoords = [\"a\", \"b\"]\n[dynamics]\n\
+                    kinetic_energy = \"0.5 * (der(a) * der(a) + der(b) * der(b))\"\n\
+                    forces = \"vec(-a, -b)\"\n";
+        let code = generated(text).code;
+        assert!(code.contains("// Fictitious (padding, held at zero): q2\n"));
+        assert!(code.contains("// qd = dq/dt (qd2 fictitious, zero)\n"));
+        let code = generated(&free3(["a", "b", "c"])).code;
+        assert!(!code.contains("Fictitious"));
+        assert!(code.contains("// qd = dq/dt\n"));
+    }
+
+    /// A kernel takes the parameters it reads and no others (T of the rigid body reads jb, not
+    /// tau or c), and the model type's `rhs` wraps its kernel with the pivot check.
+    #[test]
+    fn kernels_take_what_they_read_and_rhs_checks_the_pivots() {
+        let (_, gen) = fixture("rigid_mrp");
+        let code = squashed(&gen.code);
+        assert!(
+            code.contains("pubfnkinetic_energy(q:&[f64;3],qd:&[f64;3],par_jb:&[[f64;3];3])->f64{")
+        );
+        assert!(code.contains(
+            "pubfnrhs(&self,_t:f64,y:&[f64;6],dydt:&mut[f64;6],)->::core::result::Result<(),\
+             ::cayley_runtime::RhsError>{letmutpivots=[0.0;3];letout=rigid_mrp_kernels::rhs("
+        ));
+        assert!(code.contains("rigid_mrp_kernels::check_pivots(&pivots,&rigid_mrp_kernels::"));
+    }
+
+    /// N = 4: the closed form of A⁻¹ (`omega_from_qdot`, through the Hodge dual and the
+    /// Pfaffian) inverts `qdot_from_omega` (Eq. 8) at a generic q (interpreted, 1e-13).
+    #[test]
+    fn omega_from_qdot_inverts_qdot_from_omega_for_n4() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../models/models/spacecraft.toml"
+        );
+        let text = std::fs::read_to_string(path).expect("spacecraft.toml");
+        let model = crate::model::lower_model_str(&text, path).expect("lowers");
+        assert_eq!(model.n, 4);
+        let opts = RustOptions {
+            jacobians: false,
+            stm: false,
+            table2: false,
+            ..RustOptions::default()
+        };
+        let gen = generate_with(&model, &opts).expect("generates");
+        let call = |name: &str, q: &[f64], v: &[f64]| -> Vec<f64> {
+            let (p, spec, _) = gen
+                .kernels
+                .iter()
+                .find(|(_, s, _)| s.name == name)
+                .expect(name);
+            let inputs: Vec<f64> = p
+                .inputs()
+                .iter()
+                .map(|s| {
+                    let (_, access) = spec.inputs.iter().find(|(x, _)| x == s).expect("input");
+                    match access {
+                        crate::emit::Access::Index { base, index } if base == "q" => q[*index],
+                        crate::emit::Access::Index { index, .. } => v[*index],
+                        a => panic!("{a:?}"),
+                    }
+                })
+                .collect();
+            p.eval_inputs_with(&inputs, false)
+        };
+        let q = [0.31, -0.17, 0.23, 0.12, -0.41, 0.27];
+        let w = [0.5, -0.3, 0.8, -0.6, 0.2, 0.7];
+        let qd = call("qdot_from_omega", &q, &w);
+        let back = call("omega_from_qdot", &q, &qd);
+        for (x, y) in back.iter().zip(&w) {
+            assert!((x - y).abs() <= 1e-13, "{back:?} vs {w:?}");
+        }
+    }
+
+    /// The generator sets the kernels' own emitter options whatever the caller's: the
+    /// right-hand sides fused and the other kernels not, every kernel `pub` (the model type
+    /// calls them from outside the kernel module), and no `allow` of their own (one on the
+    /// module covers them).
+    #[test]
+    fn kernel_options_are_the_generators_own() {
+        let (model, gen) = fixture("rigid_mrp");
+        let other = RustOptions {
+            fma: true,
+            public: false,
+            allow_lints: false,
+            lanes: true,
+            ..RustOptions::default()
+        };
+        let other = generate_with(&model, &other).expect("generates");
+        for code in [&gen.code, &other.code] {
+            assert!(code.contains("fn rhs_fused<F: ::cayley_runtime::fma::Fma>("));
+            assert!(!code.contains("fn kinetic_energy_fused"));
+            assert!(squashed(code)
+                .contains("pubfnkinetic_energy(q:&[f64;3],qd:&[f64;3],par_jb:&[[f64;3];3])->f64{"));
+        }
+        let allows = |code: &str| code.matches("#[allow(").count();
+        assert_eq!(allows(&gen.code), allows(&other.code));
+        assert!(allows(&gen.code) <= 4, "{} allows", allows(&gen.code));
+    }
+
+    /// The tokens a proc-macro returns are the file's items, all of them.
+    #[test]
+    fn tokens_are_the_files_items() {
+        let (_, gen) = fixture("rigid_mrp");
+        let from_tokens = syn::parse2::<syn::File>(gen.tokens()).expect("tokens parse");
+        let from_text = syn::parse_file(&gen.code).expect("code parses");
+        assert!(from_text.items.len() > 5, "{} items", from_text.items.len());
+        assert_eq!(from_tokens.items.len(), from_text.items.len());
+    }
+
+    /// The coordinate and velocity slots must hold the model's own symbols in order: swapped
+    /// coordinates, or a coordinate in a velocity slot, are a dimension error.
+    #[test]
+    fn validate_checks_the_kind_and_the_index_of_every_slot() {
+        let (model, _) = fixture("rigid_mrp");
+        assert!(validate(&model).is_ok());
+        let mut swapped = model.clone();
+        swapped.q.swap(0, 1);
+        assert!(
+            matches!(validate(&swapped), Err(DynamicsError::Dimension { .. })),
+            "swapped coordinates accepted"
+        );
+        let mut kind = model.clone();
+        kind.qdot[0] = kind.q[0];
+        assert!(
+            matches!(validate(&kind), Err(DynamicsError::Dimension { .. })),
+            "a coordinate as a velocity accepted"
+        );
+    }
+
+    /// What the file says of the model's coordinates, and the signatures that take time: the
+    /// coordinates on one comment line when they fit, and `generalized_force(&self, t, q, …)`
+    /// takes (here an unused) time like the right-hand sides.
+    #[test]
+    fn coordinates_line_and_the_time_argument() {
+        let (_, gen) = fixture("rigid_mrp");
+        assert!(
+            gen.code
+                .contains("// Coordinates: q0 = s1, q1 = s2, q2 = s3\n"),
+            "no one-line coordinate comment"
+        );
+        assert!(squashed(&gen.code).contains("pubfngeneralized_force(&self,_t:f64,q:&[f64;3],"));
+    }
+}

@@ -529,3 +529,109 @@ fn lagrange_map(model: &SymbolicModel, m: usize) -> TokenStream {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use crate::dynamics::jacobian::tests::{kernel, run};
+    use crate::dynamics::tests::{fixture, squashed};
+    use crate::emit::Access;
+
+    /// `rhs_stm_product` (interpreted) is F·Φ: with F the Jacobian at a state (its constant
+    /// entries are folded into the kernel) and a Φ of distinct entries, every dzdt[D + i·D + j]
+    /// is written once and equals Σ_k F_ik Φ_kj; dzdt[..D] is not written.
+    #[test]
+    fn the_product_kernel_is_f_times_phi() {
+        let (_, gen) = fixture("rigid_mrp");
+        let d = 6;
+        let y = [0.1, -0.2, 0.3, 0.4, -0.5, 0.6];
+        let f = run(&gen, "rhs_jacobian", &y, d, false);
+        let z: Vec<f64> = (0..d + d * d).map(|i| 0.37 - 0.11 * i as f64).collect();
+        for name in ["rhs_stm_product", "lagrange_stm_product"] {
+            let f = if name == "rhs_stm_product" {
+                f.clone()
+            } else {
+                run(&gen, "lagrange_jacobian", &y, d, false)
+            };
+            let (p, spec) = kernel(&gen, name);
+            let inputs: Vec<f64> = p
+                .inputs()
+                .iter()
+                .map(
+                    |s| match &spec.inputs.iter().find(|(x, _)| x == s).expect("input").1 {
+                        Access::Index { index, .. } => z[*index],
+                        Access::Index2 { row, col, .. } => f[*row][*col],
+                        a => panic!("{a:?}"),
+                    },
+                )
+                .collect();
+            let out = p.eval_inputs_with(&inputs, false);
+            let mut dzdt = vec![None; d + d * d];
+            for (v, t) in out.iter().zip(spec.blocks.iter().flat_map(|b| &b.targets)) {
+                let Access::Index { base, index } = t else {
+                    panic!("{t:?}")
+                };
+                assert_eq!(base, "dzdt");
+                assert!(dzdt[*index].replace(*v).is_none(), "dzdt[{index}] twice");
+            }
+            assert!(dzdt[..d].iter().all(Option::is_none));
+            for i in 0..d {
+                for j in 0..d {
+                    let want: f64 = (0..d).map(|k| f[i][k] * z[d + k * d + j]).sum();
+                    let scale: f64 = (0..d).map(|k| (f[i][k] * z[d + k * d + j]).abs()).sum();
+                    let got = dzdt[d + i * d + j].expect("written");
+                    assert!(
+                        (got - want).abs() <= 1e-14 * scale.max(1e-300),
+                        "{name}: dPhi[{i}][{j}] = {got}, F Phi gives {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The `…WithStm` types' maps: the product kernels are public (the types call them from
+    /// outside the kernel module) whatever the caller's `public`, both maps take the D + D² = 42
+    /// components, the Jacobians of the map are D × D (D = 2M = 6), and each switched MRP
+    /// block's shadow-set Jacobian is applied with M and D.
+    #[test]
+    fn the_stm_maps_are_sized_by_the_state() {
+        let (model, gen) = fixture("rigid_mrp");
+        let private = crate::emit::rust::RustOptions {
+            public: false,
+            ..Default::default()
+        };
+        let private = crate::dynamics::generate_with(&model, &private).expect("generates");
+        for code in [&gen.code, &private.code] {
+            let code = squashed(code);
+            for f in ["rhs_stm_product", "lagrange_stm_product"] {
+                assert!(
+                    code.contains(&format!(
+                        "pubfn{f}(f:&[[f64;6];6],z:&[f64;42],dzdt:&mut[f64;42])"
+                    )),
+                    "{f} is not public"
+                );
+            }
+        }
+        let code = squashed(&gen.code);
+        assert_eq!(
+            code.matches("fnmap_state(&self,t:f64,z:&mut[f64;42])->bool")
+                .count(),
+            2
+        );
+        // Fused and without lint attributes of their own (the kernel module has one), whatever
+        // the caller's `fma` and `allow_lints` (the defaults: false and true).
+        for f in ["rhs_stm_product", "lagrange_stm_product"] {
+            assert!(code.contains(&format!("fn{f}_fused<F:::cayley_runtime::fma::Fma>(")));
+            assert!(
+                code.contains(&format!("entriesfolded.pubfn{f}(")),
+                "{f}: an attribute between its docs and its signature"
+            );
+        }
+        assert!(code.contains("letmutf0=[[0.0;6];6];letmutf1=[[0.0;6];6];"));
+        assert!(code.contains(
+            "mrp_shadow_stm::<3,6,>(&[q0[0],q0[1],q0[2]],&[qd0[0],qd0[1],qd0[2]],[0,1,2],&mutphi);"
+        ));
+        assert!(code.contains(
+            "mrp_shadow_stm::<3,6,>(&[y0[0],y0[1],y0[2]],&[y0[3],y0[4],y0[5]],[0,1,2],&mutphi);"
+        ));
+    }
+}

@@ -616,7 +616,7 @@ impl<'a> Function<'a> {
 
 /// `let [a, b, …] = *param;` at indentation 4, the names wrapped at [`print::WIDTH`] when the
 /// line would be longer.
-fn push_destructure(out: &mut String, names: &[&str], param: &str) {
+pub(crate) fn push_destructure(out: &mut String, names: &[&str], param: &str) {
     let one = format!("let [{}] = *{param};", names.join(", "));
     if one.len() + 4 <= print::WIDTH {
         push_line(out, 4, &one);
