@@ -28,7 +28,7 @@
 //! model) is in scope.
 
 use crate::emit::print::{push_line, Printer, Rust, Syntax};
-use crate::emit::rust::{header as file_header, indent, push_allow, push_destructure, RustOptions};
+use crate::emit::rust::{header as file_header, indent, push_allow, push_view, RustOptions};
 use crate::emit::{view_reads, viewed_accesses, Access, EmitError, View};
 use crate::expr::{Func, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
@@ -197,19 +197,12 @@ fn push_body(
     let printed = viewed_accesses(accesses, views);
     let p = Printer::new(&LaneSyntax, &printed)?;
     push_line(out, 4, &format!("let mut out = [Lanes::<L>::ZERO; {d}];"));
-    let read = view_reads(accesses, view, 0..accesses.len());
-    if !read.is_empty() {
-        for c in &view.comment {
-            p.comment(out, 4, c);
-        }
-        let names: Vec<&str> = view
-            .names
-            .iter()
-            .enumerate()
-            .map(|(i, n)| if read.contains(&i) { n.as_str() } else { "_" })
-            .collect();
-        push_destructure(out, &names, &view.param);
-    }
+    push_view(
+        out,
+        &p,
+        view,
+        &view_reads(accesses, view, 0..accesses.len()),
+    );
     for (i, ins) in program.instrs().iter().enumerate() {
         if let Some(Some(label)) = labels.get(i) {
             p.comment(out, 4, label);
@@ -590,6 +583,14 @@ mod tests {
         ));
         assert!(code.contains("Lanes::<L>::splat(1.0)"));
         assert!(!code.contains("splat()"));
+        // The wrapper and the `LaneSystem` impl on the D = 6 components of y = [q; ω].
+        let state = "y:&[::cayley_runtime::ensemble::Lanes<L>;6],\
+                     dydt:&mut[::cayley_runtime::ensemble::Lanes<L>;6],";
+        assert_eq!(code.matches(state).count(), 2);
+        assert!(code.contains(
+            "impl<constL:usize>::cayley_runtime::ensemble::LaneSystem<6,L>forRigidMrpLanes<L>{"
+        ));
+        assert!(code.contains("letmutpivots=[::cayley_runtime::ensemble::Lanes::<L>::ZERO;3];"));
         syn::parse_file(&gen.code).expect("the file with its lane items parses");
     }
 

@@ -341,6 +341,12 @@ mod tests {
                 d[j]
             );
         }
+        // The last block went by its adjugate: the solution divides by the two factored pivots
+        // and by det S once, not by five pivots.
+        let divisions = crate::program::Program::build(&g, s.solution.data())
+            .op_counts()
+            .div;
+        assert_eq!(divisions, 3);
     }
 
     #[test]

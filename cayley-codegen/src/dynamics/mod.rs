@@ -809,6 +809,8 @@ pub(super) mod tests {
         let from_text = syn::parse_file(&gen.code).expect("code parses");
         assert!(from_text.items.len() > 5, "{} items", from_text.items.len());
         assert_eq!(from_tokens.items.len(), from_text.items.len());
+        let consumed = syn::parse2::<syn::File>(gen.clone().into_tokens()).expect("parses");
+        assert_eq!(consumed.items.len(), from_text.items.len());
     }
 
     /// The coordinate and velocity slots must hold the model's own symbols in order: swapped
@@ -829,6 +831,15 @@ pub(super) mod tests {
             matches!(validate(&kind), Err(DynamicsError::Dimension { .. })),
             "a coordinate as a velocity accepted"
         );
+        // M real coordinates: at least one, at most the N(N−1)/2 slots.
+        for m in [0, 4] {
+            let mut bad = model.clone();
+            bad.m = m;
+            assert!(
+                matches!(validate(&bad), Err(DynamicsError::Dimension { .. })),
+                "M = {m} accepted"
+            );
+        }
     }
 
     /// What the file says of the model's coordinates, and the signatures that take time: the

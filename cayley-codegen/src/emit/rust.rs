@@ -501,19 +501,7 @@ impl<'a> Function<'a> {
     ) {
         for v in self.views {
             let read = super::view_reads(&self.accesses, v, inputs.iter().copied());
-            if read.is_empty() {
-                continue;
-            }
-            for c in &v.comment {
-                p.comment(out, 4, c);
-            }
-            let names: Vec<&str> = v
-                .names
-                .iter()
-                .enumerate()
-                .map(|(i, n)| if read.contains(&i) { n.as_str() } else { "_" })
-                .collect();
-            push_destructure(out, &names, &v.param);
+            push_view(out, p, v, &read);
         }
     }
 
@@ -614,9 +602,32 @@ impl<'a> Function<'a> {
     }
 }
 
+/// The binding of `view` under its comment lines, the elements not in `read` bound to `_`;
+/// nothing when the body reads none of them.
+pub(crate) fn push_view<S: print::Syntax>(
+    out: &mut String,
+    p: &print::Printer<'_, S>,
+    view: &super::View,
+    read: &std::collections::BTreeSet<usize>,
+) {
+    if read.is_empty() {
+        return;
+    }
+    for c in &view.comment {
+        p.comment(out, 4, c);
+    }
+    let names: Vec<&str> = view
+        .names
+        .iter()
+        .enumerate()
+        .map(|(i, n)| if read.contains(&i) { n.as_str() } else { "_" })
+        .collect();
+    push_destructure(out, &names, &view.param);
+}
+
 /// `let [a, b, …] = *param;` at indentation 4, the names wrapped at [`print::WIDTH`] when the
 /// line would be longer.
-pub(crate) fn push_destructure(out: &mut String, names: &[&str], param: &str) {
+fn push_destructure(out: &mut String, names: &[&str], param: &str) {
     let one = format!("let [{}] = *{param};", names.join(", "));
     if one.len() + 4 <= print::WIDTH {
         push_line(out, 4, &one);
