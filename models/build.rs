@@ -6,7 +6,8 @@
 //! - `wheels_mrp.rs`: the same satellite with its attitude in modified Rodrigues parameters (the
 //!   model for long runs), from `models/wheels_mrp.toml`;
 //! - `lanes/spacecraft.rs`: the lane kernel of the spacecraft's fast `rhs` (`SpacecraftLanes<L>`,
-//!   from `models/spacecraft.toml`, only the lane items), which campaigns integrate in lockstep;
+//!   from `models/spacecraft.toml`, only the lane items), which campaigns integrate in lockstep,
+//!   and `lanes/wheels.rs`, the wheel satellite's (`WheelsLanes<L>`);
 //! - `split/wheels.rs`: the same model with every function split into parts of at most
 //!   [`SPLIT_PART_SIZE`] statements (fused right-hand sides included), which
 //!   `tests/split_kernels.rs` checks against the unsplit code bit for bit; and the same kernels
@@ -55,8 +56,11 @@ fn run() -> Result<(), String> {
     // The lane kernel of the spacecraft's `rhs` for campaigns (`lanes/spacecraft.rs`: only the
     // lane items; the model type itself comes from the `cayley_model!` macro in
     // src/generated.rs, which declares the same model).
+    // Likewise the wheel satellite's (`lanes/wheels.rs`; its parameters and inputs per lane),
+    // tested against the scalar `Wheels::rhs` bit for bit.
     Builder::new()
         .model(manifest.join("models/spacecraft.toml"))
+        .model(&model)
         .lanes_only(true)
         .out_dir(out.join("lanes"))
         .generate()

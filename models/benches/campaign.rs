@@ -1,5 +1,5 @@
-//! Criterion benchmarks of issue 13's lanes: the lane kernel of the spacecraft's `rhs` at L = 4
-//! and 8 against the scalar `rhs` (per state), one-orbit spacecraft samples at RelTol = AbsTol =
+//! Criterion benchmarks of issue 13's lanes: the lane kernels of the spacecraft's and the wheel
+//! satellite's `rhs` at L = 4 and 8 against the scalar `rhs` (per state), one-orbit spacecraft samples at RelTol = AbsTol =
 //! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` (each
 //! lane its own steps, what campaigns run) and the common-step `ode45` — against the scalar
 //! `ode45` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
@@ -91,6 +91,43 @@ fn lane_kernel(c: &mut Criterion) {
     g.finish();
 }
 
+/// The wheel satellite's lane kernel (`WheelsLanes<L>`) against its scalar `rhs`, per state: the
+/// default model at a generic state in every lane.
+fn wheels_lane_kernel(c: &mut Criterion) {
+    use cayley_models::generated::wheels::Wheels as GeneratedWheels;
+    use cayley_models::generated::wheels_lanes::WheelsLanes;
+    use cayley_models::wheels::{Wheels, WheelsParams};
+    let m0 = Wheels::new(&WheelsParams::default())
+        .expect("default wheels")
+        .generated();
+    let z0: [f64; 12] = core::array::from_fn(|i| 0.1 + 0.05 * i as f64);
+    let mut g = c.benchmark_group("wheels_rhs_lanes");
+    let mut dz = [0.0; 12];
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("scalar", |b| {
+        b.iter(|| black_box(m0.rhs(0.0, black_box(&z0), black_box(&mut dz))))
+    });
+    fn lanes<const L: usize>(
+        g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+        m0: GeneratedWheels,
+        z0: [f64; 12],
+    ) {
+        let sys = WheelsLanes::<L>::from_models(&[m0; L]);
+        let mut y = [Lanes::<L>::ZERO; 12];
+        for k in 0..L {
+            set_lane_of(&mut y, k, &z0);
+        }
+        let mut d = [Lanes::<L>::ZERO; 12];
+        g.throughput(Throughput::Elements(L as u64));
+        g.bench_function(format!("lanes{L}"), |b| {
+            b.iter(|| black_box(sys.rhs_lanes(Lanes::ZERO, black_box(&y), black_box(&mut d))))
+        });
+    }
+    lanes::<4>(&mut g, m0, z0);
+    lanes::<8>(&mut g, m0, z0);
+    g.finish();
+}
+
 /// Keeps the last output state (what a campaign's sink at least reads).
 struct Last<const L: usize>([[f64; 12]; L]);
 
@@ -174,5 +211,11 @@ fn campaigns(c: &mut Criterion) {
     let _ = std::fs::remove_dir_all(&tmp);
 }
 
-criterion_group!(benches, lane_kernel, one_orbit, campaigns);
+criterion_group!(
+    benches,
+    lane_kernel,
+    wheels_lane_kernel,
+    one_orbit,
+    campaigns
+);
 criterion_main!(benches);

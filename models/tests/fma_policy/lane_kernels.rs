@@ -2,7 +2,7 @@
 //! `models/spacecraft.toml`) against the scalar `rhs` of the macro-generated `Spacecraft`: every
 //! lane equal bit for bit, under both FMA policies, at L = 4 and 8, with the inertia, mass and
 //! damping dispersed per lane; a lane whose inertia is not positive definite gets the scalar
-//! kernel's error and leaves the other lanes exact.
+//! kernel's error and leaves the other lanes exact. The wheel satellite's lane kernel likewise.
 
 use cayley_models::generated::spacecraft::Spacecraft;
 use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
@@ -113,4 +113,90 @@ fn a_lane_with_a_bad_inertia_fails_alone() {
             assert_eq!(lane_of(&d, k), scalar);
         }
     }
+}
+
+/// A generated wheel satellite with the default parameters, its inertias, wheel torques and
+/// external torque dispersed.
+fn wheels_sample(rng: &mut ChaCha8Rng) -> cayley_models::generated::wheels::Wheels {
+    use cayley_models::wheels::{Wheels as HandWheels, WheelsParams};
+    let mut g = HandWheels::new(&WheelsParams::default())
+        .unwrap()
+        .generated();
+    for r in 0..3 {
+        for c in 0..=r {
+            let v = g.params.jb[r][c] * (1.0 + 0.05 * rng.gen_range(-1.0..1.0))
+                + if r != c {
+                    0.01 * rng.gen_range(-1.0..1.0)
+                } else {
+                    0.0
+                };
+            g.params.jb[r][c] = v;
+            g.params.jb[c][r] = v;
+        }
+    }
+    g.params.ja *= 1.0 + 0.1 * rng.gen_range(-1.0..1.0);
+    g.params.jt *= 1.0 + 0.1 * rng.gen_range(-1.0..1.0);
+    for i in 0..3 {
+        g.inputs.u[i] = rng.gen_range(-0.1..0.1);
+        g.inputs.m_ext[i] = rng.gen_range(-0.01..0.01);
+    }
+    g
+}
+
+/// The wheel satellite's lane kernel (`WheelsLanes<L>`, `lanes/wheels.rs`: parameters and
+/// inputs per lane, its last block solved by the adjugate) against the scalar `Wheels::rhs`: every
+/// lane bit for bit under both FMA policies, at L = 4 and 8.
+#[test]
+fn every_wheels_lane_is_the_scalar_rhs_bit_for_bit() {
+    use cayley_models::generated::wheels::Wheels;
+    use cayley_models::generated::wheels_lanes::WheelsLanes;
+    fn check_wheels<const L: usize>(seed: u64) -> usize {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut fused_differs = 0;
+        for _ in 0..20 {
+            let models: [Wheels; L] = core::array::from_fn(|_| wheels_sample(&mut rng));
+            let lanes = WheelsLanes::<L>::from_models(&models);
+            let states: [[f64; 12]; L] = core::array::from_fn(|_| {
+                core::array::from_fn(|i| {
+                    let u: f64 = rng.gen_range(-1.0..1.0);
+                    if i < 6 {
+                        0.4 * u
+                    } else {
+                        2.0 * u
+                    }
+                })
+            });
+            let mut y = [Lanes::<L>::ZERO; 12];
+            for (k, s) in states.iter().enumerate() {
+                set_lane_of(&mut y, k, s);
+            }
+            let mut per_policy = Vec::new();
+            for policy in [FmaPolicy::Auto, FmaPolicy::Never] {
+                fma::set_policy(policy);
+                let mut d = [Lanes::<L>::ZERO; 12];
+                let errs = LaneSystem::rhs(&lanes, Lanes::ZERO, &y, &mut d);
+                for k in 0..L {
+                    let mut scalar = [0.0; 12];
+                    models[k].rhs(0.0, &states[k], &mut scalar).unwrap();
+                    assert_eq!(errs[k], None);
+                    let lane = lane_of(&d, k);
+                    for i in 0..12 {
+                        assert_eq!(
+                            lane[i].to_bits(),
+                            scalar[i].to_bits(),
+                            "{policy:?}, L = {L}, lane {k}, component {i}: {} vs {}",
+                            lane[i],
+                            scalar[i]
+                        );
+                    }
+                }
+                per_policy.push(d);
+            }
+            fused_differs += usize::from(per_policy[0] != per_policy[1]);
+        }
+        fused_differs
+    }
+    let _policy = crate::lock_policy();
+    let differs = check_wheels::<4>(5) + check_wheels::<8>(6);
+    assert_eq!(differs > 0, fma::hardware_fma());
 }
