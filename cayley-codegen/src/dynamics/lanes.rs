@@ -231,6 +231,39 @@ struct Notes<'a> {
     fused_labels: &'a [Option<String>],
 }
 
+/// The arguments of the lane `rhs` as a `cayley_runtime::fma::Kernel` (struct and impl) whose
+/// `run` picks the fused or the unfused body by `F::FUSED`.
+fn push_kernel_args(b: &mut String, params: &[String], list: &str, ret: &str) {
+    b.push('\n');
+    push_line(b, 0, "/// The arguments of [`rhs`], as a kernel.");
+    push_line(b, 0, "struct RhsLanesArgs<'a, const L: usize> {");
+    for p in params {
+        push_line(b, 4, &format!("{p},"));
+    }
+    push_line(b, 0, "}");
+    b.push('\n');
+    push_line(
+        b,
+        0,
+        "impl<const L: usize> ::cayley_runtime::fma::Kernel for RhsLanesArgs<'_, L> {",
+    );
+    push_line(b, 4, &format!("type Output = {ret};"));
+    push_line(b, 4, "#[inline(always)]");
+    push_line(
+        b,
+        4,
+        &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
+    );
+    push_line(b, 8, &format!("let RhsLanesArgs {{ {list} }} = self;"));
+    push_line(b, 8, "if F::FUSED {");
+    push_line(b, 12, &format!("rhs_fused::<F, L>({list})"));
+    push_line(b, 8, "} else {");
+    push_line(b, 12, &format!("rhs_unfused::<L>({list})"));
+    push_line(b, 8, "}");
+    push_line(b, 4, "}");
+    push_line(b, 0, "}");
+}
+
 /// The kernel module's text: `rhs` (dispatching), its `Kernel` struct, the fused and unfused
 /// bodies.
 fn kernel_module(
@@ -290,34 +323,7 @@ fn kernel_module(
     }
     push_line(&mut b, 0, "}");
     if let Some(fp) = fused {
-        b.push('\n');
-        push_line(&mut b, 0, "/// The arguments of [`rhs`], as a kernel.");
-        push_line(&mut b, 0, "struct RhsLanesArgs<'a, const L: usize> {");
-        for p in params("'a ") {
-            push_line(&mut b, 4, &format!("{p},"));
-        }
-        push_line(&mut b, 0, "}");
-        b.push('\n');
-        push_line(
-            &mut b,
-            0,
-            "impl<const L: usize> ::cayley_runtime::fma::Kernel for RhsLanesArgs<'_, L> {",
-        );
-        push_line(&mut b, 4, &format!("type Output = {ret};"));
-        push_line(&mut b, 4, "#[inline(always)]");
-        push_line(
-            &mut b,
-            4,
-            &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
-        );
-        push_line(&mut b, 8, &format!("let RhsLanesArgs {{ {list} }} = self;"));
-        push_line(&mut b, 8, "if F::FUSED {");
-        push_line(&mut b, 12, &format!("rhs_fused::<F, L>({list})"));
-        push_line(&mut b, 8, "} else {");
-        push_line(&mut b, 12, &format!("rhs_unfused::<L>({list})"));
-        push_line(&mut b, 8, "}");
-        push_line(&mut b, 4, "}");
-        push_line(&mut b, 0, "}");
+        push_kernel_args(&mut b, &params("'a "), &list, &ret);
         b.push('\n');
         push_line(
             &mut b,
