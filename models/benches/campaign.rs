@@ -19,7 +19,7 @@ use cayley_models::generated::spacecraft::Spacecraft as Generated;
 use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
 use cayley_models::run::initial_states;
 use cayley_models::spacecraft::Spacecraft;
-use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, Lanes};
+use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, LaneSystem, Lanes};
 use cayley_runtime::ode::{solve_with, Ode45, Options, OutputMode};
 
 fn scenario() -> String {
@@ -75,20 +75,29 @@ fn lane_kernel(c: &mut Criterion) {
         s: &[(Generated, [f64; 12])],
     ) {
         let models: [Generated; L] = core::array::from_fn(|k| s[k].0);
-        let sys = SpacecraftLanes::<L>::from_models(&models);
-        let mut y = [Lanes::<L>::ZERO; 12];
-        for (k, (_, z)) in s.iter().take(L).enumerate() {
-            set_lane_of(&mut y, k, z);
-        }
-        let mut d = [Lanes::<L>::ZERO; 12];
-        g.throughput(Throughput::Elements(L as u64));
-        g.bench_function(format!("lanes{L}"), |b| {
-            b.iter(|| black_box(sys.rhs_lanes(Lanes::ZERO, black_box(&y), black_box(&mut d))))
-        });
+        let states: [[f64; 12]; L] = core::array::from_fn(|k| s[k].1);
+        bench_lanes(g, &SpacecraftLanes::<L>::from_models(&models), &states);
     }
     lanes::<4>(&mut g, &s);
     lanes::<8>(&mut g, &s);
     g.finish();
+}
+
+/// `lanes{L}`: one call of the lane kernel of `sys` at `states` (throughput L states).
+fn bench_lanes<const L: usize, S: LaneSystem<12, L>>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    sys: &S,
+    states: &[[f64; 12]; L],
+) {
+    let mut y = [Lanes::<L>::ZERO; 12];
+    for (k, z) in states.iter().enumerate() {
+        set_lane_of(&mut y, k, z);
+    }
+    let mut d = [Lanes::<L>::ZERO; 12];
+    g.throughput(Throughput::Elements(L as u64));
+    g.bench_function(format!("lanes{L}"), |b| {
+        b.iter(|| black_box(sys.rhs(Lanes::ZERO, black_box(&y), black_box(&mut d))))
+    });
 }
 
 /// The wheel satellite's lane kernel (`WheelsLanes<L>`) against its scalar `rhs`, per state: the
@@ -112,16 +121,7 @@ fn wheels_lane_kernel(c: &mut Criterion) {
         m0: GeneratedWheels,
         z0: [f64; 12],
     ) {
-        let sys = WheelsLanes::<L>::from_models(&[m0; L]);
-        let mut y = [Lanes::<L>::ZERO; 12];
-        for k in 0..L {
-            set_lane_of(&mut y, k, &z0);
-        }
-        let mut d = [Lanes::<L>::ZERO; 12];
-        g.throughput(Throughput::Elements(L as u64));
-        g.bench_function(format!("lanes{L}"), |b| {
-            b.iter(|| black_box(sys.rhs_lanes(Lanes::ZERO, black_box(&y), black_box(&mut d))))
-        });
+        bench_lanes(g, &WheelsLanes::<L>::from_models(&[m0; L]), &[z0; L]);
     }
     lanes::<4>(&mut g, m0, z0);
     lanes::<8>(&mut g, m0, z0);

@@ -9,6 +9,7 @@ use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
 use cayley_models::spacecraft::{Spacecraft as Hand, SpacecraftParams};
 use cayley_runtime::ensemble::{lane_of, set_lane_of, LaneSystem, Lanes};
 use cayley_runtime::fma::{self, FmaPolicy};
+use cayley_runtime::OdeSystem;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -43,40 +44,50 @@ fn state(rng: &mut ChaCha8Rng) -> [f64; 12] {
     })
 }
 
+/// Every lane of `lanes` at `states` equals the scalar `rhs` of its model bit for bit, under
+/// both FMA policies; returns whether the two policies gave different results.
+fn lanes_match<const L: usize, S: OdeSystem<12>, K: LaneSystem<12, L>>(
+    models: &[S; L],
+    lanes: &K,
+    states: &[[f64; 12]; L],
+) -> bool {
+    let mut y = [Lanes::<L>::ZERO; 12];
+    for (k, s) in states.iter().enumerate() {
+        set_lane_of(&mut y, k, s);
+    }
+    let mut per_policy = Vec::new();
+    for policy in [FmaPolicy::Auto, FmaPolicy::Never] {
+        fma::set_policy(policy);
+        let mut d = [Lanes::<L>::ZERO; 12];
+        let errs = lanes.rhs(Lanes::ZERO, &y, &mut d);
+        for k in 0..L {
+            let mut scalar = [0.0; 12];
+            models[k].rhs(0.0, &states[k], &mut scalar).unwrap();
+            assert_eq!(errs[k], None);
+            let lane = lane_of(&d, k);
+            for i in 0..12 {
+                assert_eq!(
+                    lane[i].to_bits(),
+                    scalar[i].to_bits(),
+                    "{policy:?}, L = {L}, lane {k}, component {i}: {} vs {}",
+                    lane[i],
+                    scalar[i]
+                );
+            }
+        }
+        per_policy.push(d);
+    }
+    per_policy[0] != per_policy[1]
+}
+
 fn check<const L: usize>(seed: u64) -> usize {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut fused_differs = 0;
     for _ in 0..20 {
         let models: [Spacecraft; L] = core::array::from_fn(|_| sample(&mut rng));
         let lanes = SpacecraftLanes::<L>::from_models(&models);
-        let mut y = [Lanes::<L>::ZERO; 12];
         let states: [[f64; 12]; L] = core::array::from_fn(|_| state(&mut rng));
-        for (k, s) in states.iter().enumerate() {
-            set_lane_of(&mut y, k, s);
-        }
-        let mut per_policy = Vec::new();
-        for policy in [FmaPolicy::Auto, FmaPolicy::Never] {
-            fma::set_policy(policy);
-            let mut d = [Lanes::<L>::ZERO; 12];
-            let errs = LaneSystem::rhs(&lanes, Lanes::ZERO, &y, &mut d);
-            for k in 0..L {
-                let mut scalar = [0.0; 12];
-                models[k].rhs(0.0, &states[k], &mut scalar).unwrap();
-                assert_eq!(errs[k], None);
-                let lane = lane_of(&d, k);
-                for i in 0..12 {
-                    assert_eq!(
-                        lane[i].to_bits(),
-                        scalar[i].to_bits(),
-                        "{policy:?}, L = {L}, lane {k}, component {i}: {} vs {}",
-                        lane[i],
-                        scalar[i]
-                    );
-                }
-            }
-            per_policy.push(d);
-        }
-        fused_differs += usize::from(per_policy[0] != per_policy[1]);
+        fused_differs += usize::from(lanes_match(&models, &lanes, &states));
     }
     fused_differs
 }
@@ -166,33 +177,7 @@ fn every_wheels_lane_is_the_scalar_rhs_bit_for_bit() {
                     }
                 })
             });
-            let mut y = [Lanes::<L>::ZERO; 12];
-            for (k, s) in states.iter().enumerate() {
-                set_lane_of(&mut y, k, s);
-            }
-            let mut per_policy = Vec::new();
-            for policy in [FmaPolicy::Auto, FmaPolicy::Never] {
-                fma::set_policy(policy);
-                let mut d = [Lanes::<L>::ZERO; 12];
-                let errs = LaneSystem::rhs(&lanes, Lanes::ZERO, &y, &mut d);
-                for k in 0..L {
-                    let mut scalar = [0.0; 12];
-                    models[k].rhs(0.0, &states[k], &mut scalar).unwrap();
-                    assert_eq!(errs[k], None);
-                    let lane = lane_of(&d, k);
-                    for i in 0..12 {
-                        assert_eq!(
-                            lane[i].to_bits(),
-                            scalar[i].to_bits(),
-                            "{policy:?}, L = {L}, lane {k}, component {i}: {} vs {}",
-                            lane[i],
-                            scalar[i]
-                        );
-                    }
-                }
-                per_policy.push(d);
-            }
-            fused_differs += usize::from(per_policy[0] != per_policy[1]);
+            fused_differs += usize::from(lanes_match(&models, &lanes, &states));
         }
         fused_differs
     }
