@@ -21,6 +21,7 @@ use cayley_models::run::initial_states;
 use cayley_models::spacecraft::Spacecraft;
 use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, LaneSystem, Lanes};
 use cayley_runtime::ode::{solve_with, Ode45, Options, OutputMode};
+use cayley_runtime::OdeSystem;
 
 fn scenario() -> String {
     format!(
@@ -65,11 +66,7 @@ fn lane_kernel(c: &mut Criterion) {
     let (s, _, _) = samples(8);
     let mut g = c.benchmark_group("spacecraft_rhs_lanes");
     let (m0, z0) = s[0];
-    let mut dz = [0.0; 12];
-    g.throughput(Throughput::Elements(1));
-    g.bench_function("scalar", |b| {
-        b.iter(|| black_box(m0.rhs(0.0, black_box(&z0), black_box(&mut dz))))
-    });
+    bench_scalar(&mut g, &m0, &z0);
     fn lanes<const L: usize>(
         g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
         s: &[(Generated, [f64; 12])],
@@ -81,6 +78,19 @@ fn lane_kernel(c: &mut Criterion) {
     lanes::<4>(&mut g, &s);
     lanes::<8>(&mut g, &s);
     g.finish();
+}
+
+/// `scalar`: one call of the scalar `rhs` of `sys` at `z0` (throughput one state).
+fn bench_scalar<S: OdeSystem<12>>(
+    g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    sys: &S,
+    z0: &[f64; 12],
+) {
+    let mut dz = [0.0; 12];
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("scalar", |b| {
+        b.iter(|| black_box(sys.rhs(0.0, black_box(z0), black_box(&mut dz))))
+    });
 }
 
 /// `lanes{L}`: one call of the lane kernel of `sys` at `states` (throughput L states).
@@ -111,11 +121,7 @@ fn wheels_lane_kernel(c: &mut Criterion) {
         .generated();
     let z0: [f64; 12] = core::array::from_fn(|i| 0.1 + 0.05 * i as f64);
     let mut g = c.benchmark_group("wheels_rhs_lanes");
-    let mut dz = [0.0; 12];
-    g.throughput(Throughput::Elements(1));
-    g.bench_function("scalar", |b| {
-        b.iter(|| black_box(m0.rhs(0.0, black_box(&z0), black_box(&mut dz))))
-    });
+    bench_scalar(&mut g, &m0, &z0);
     fn lanes<const L: usize>(
         g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
         m0: GeneratedWheels,
