@@ -913,11 +913,11 @@ pub(crate) fn emit(
     eqs: Equations,
     jac: Option<Jacobians>,
     opts: &RustOptions,
+    labeler: &Labeler,
 ) -> Result<super::Generated, DynamicsError> {
     let m = model.q.len();
     let names = Names::new(model)?;
     let jac_docs = jac.as_ref().map(JacobianDocs::new);
-    let labeler = Labeler::new(model, &eqs);
     let mut kernels = info_kernels(model, &eqs);
     kernels.extend(rhs_kernels(&eqs));
     kernels.extend(jacobian_kernels(&eqs, jac.as_ref().zip(jac_docs.as_ref())));

@@ -769,7 +769,8 @@ mod timing {
         let jac = super::derive(&mut eqs, &model);
         let t_jac = start.elapsed();
         let opts = crate::emit::rust::RustOptions::default();
-        let gen = super::super::code::emit(&model, eqs, Some(jac), &opts).expect("emit");
+        let labeler = super::super::labels::Labeler::new(&model, &eqs);
+        let gen = super::super::code::emit(&model, eqs, Some(jac), &opts, &labeler).expect("emit");
         let t_all = start.elapsed();
         println!(
             "equations {t_eqs:?}, jacobians {:?}, emit {:?}\n{}",

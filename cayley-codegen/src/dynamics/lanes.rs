@@ -502,7 +502,11 @@ impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}La
 }
 
 /// The lane items of `model` as text (see the module docs).
-pub(crate) fn emit(model: &SymbolicModel, eqs: &Equations) -> Result<String, DynamicsError> {
+pub(crate) fn emit(
+    model: &SymbolicModel,
+    eqs: &Equations,
+    labeler: &Labeler,
+) -> Result<String, DynamicsError> {
     let err = |e: EmitError| DynamicsError::Emit {
         model: model.name.clone(),
         function: "rhs (lanes)".to_string(),
@@ -526,7 +530,6 @@ pub(crate) fn emit(model: &SymbolicModel, eqs: &Equations) -> Result<String, Dyn
         .iter()
         .map(|&i| format!("{:?}", coords[i]))
         .collect();
-    let labeler = Labeler::new(model, eqs);
     let view = stacked_view(model, m, SymbolKind::QuasiVelocity);
     let labels = labeler.labels(&program);
     let fused_labels = fused
@@ -563,7 +566,7 @@ pub(crate) fn emit_only(
             model.name
         )],
     );
-    code.push_str(&emit(model, eqs)?);
+    code.push_str(&emit(model, eqs, &Labeler::new(model, eqs))?);
     Ok(super::Generated {
         name: model.name.clone(),
         code,

@@ -446,9 +446,15 @@ pub fn generate_with(
     if opts.lanes_only {
         return lanes::emit_only(&model, &eqs, opts);
     }
-    let lane_items = opts.lanes.then(|| lanes::emit(&model, &eqs)).transpose()?;
+    // One labeler for the scalar and the lane kernels (it evaluates the model's quantities at
+    // sample points; the Jacobians add nodes to the graph but change none of them).
+    let labeler = labels::Labeler::new(&model, &eqs);
+    let lane_items = opts
+        .lanes
+        .then(|| lanes::emit(&model, &eqs, &labeler))
+        .transpose()?;
     let jac = opts.jacobians.then(|| jacobian::derive(&mut eqs, &model));
-    let mut generated = code::emit(&model, eqs, jac, opts)?;
+    let mut generated = code::emit(&model, eqs, jac, opts, &labeler)?;
     if let Some(items) = lane_items {
         generated.code.push('\n');
         generated.code.push_str(&items);
