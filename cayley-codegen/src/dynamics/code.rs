@@ -930,7 +930,7 @@ pub(crate) fn emit(
         eqs: &eqs,
         m,
         opts,
-        labeler: &labeler,
+        labeler,
     };
     let mut parts = FileParts::default();
     parts.consts.push(coordinates_const(model, m));
