@@ -168,6 +168,40 @@ fn run_fused<K: Kernel>(kernel: K) -> K::Output {
     }
 }
 
+/// A computation [`wide`] runs; its `run` is `#[inline(always)]` and so is what it calls, so
+/// that all of it is compiled into `wide`'s AVX2 function.
+pub(crate) trait Wide {
+    /// What the computation returns.
+    type Output;
+    /// Runs the computation.
+    fn run(self) -> Self::Output;
+}
+
+/// Runs `w` compiled for AVX2 where the CPU has it and the build does not already (x86-64), for
+/// the lane integrators: their elementwise loops over [`Lanes`](crate::ensemble::Lanes),
+/// inlined into this function, then use 256-bit registers. Only the vector width changes: the
+/// operations and their order are the same and Rust forms no multiply-adds, so the results are
+/// the bits of the plain build.
+#[inline]
+pub(crate) fn wide<W: Wide>(w: W) -> W::Output {
+    #[cfg(all(
+        not(target_feature = "avx2"),
+        any(target_arch = "x86", target_arch = "x86_64")
+    ))]
+    {
+        #[target_feature(enable = "avx2")]
+        fn with_avx2<W: Wide>(w: W) -> W::Output {
+            w.run()
+        }
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: AVX2 was detected on this CPU, the one requirement of a function compiled
+            // with that target feature.
+            return unsafe { with_avx2(w) };
+        }
+    }
+    w.run()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -260,3 +260,65 @@ fn rereferencing_the_nd_rigid_body_does_not_allocate() {
     assert_eq!(n, 0, "re-referenced rigid body allocated {n} times");
     assert!(result.unwrap().unwrap().stats.state_maps >= 5);
 }
+
+/// Four Kepler lanes evaluated lane by lane (the scalar right-hand side per lane).
+struct KeplerLanes;
+
+impl cayley_runtime::ensemble::LaneSystem<4, 4> for KeplerLanes {
+    fn rhs(
+        &self,
+        _t: cayley_runtime::ensemble::Lanes<4>,
+        y: &[cayley_runtime::ensemble::Lanes<4>; 4],
+        dydt: &mut [cayley_runtime::ensemble::Lanes<4>; 4],
+    ) -> [Option<RhsError>; 4] {
+        let r3 = (y[0] * y[0] + y[1] * y[1]).map(|r2| r2.powf(1.5));
+        *dydt = [y[2], y[3], -(y[0] / r3), -(y[1] / r3)];
+        [const { None }; 4]
+    }
+}
+
+/// Keeps the last lane state of the output points.
+struct LastLanes(usize, [cayley_runtime::ensemble::Lanes<4>; 4]);
+
+impl cayley_runtime::ensemble::LaneSink<4, 4> for LastLanes {
+    fn output(
+        &mut self,
+        _index: usize,
+        _t: f64,
+        y: &[cayley_runtime::ensemble::Lanes<4>; 4],
+        _active: &[bool; 4],
+    ) {
+        self.0 += 1;
+        self.1 = *y;
+    }
+}
+
+#[test]
+fn lockstep_ode45_and_dop853_do_not_allocate() {
+    use cayley_runtime::ensemble;
+    let times: Vec<f64> = (0..=200)
+        .map(|i| i as f64 * 0.01 * std::f64::consts::PI)
+        .collect();
+    let opts = Options {
+        output_times: Some(times),
+        ..Options::with_tolerances(1e-10, 1e-10)
+    };
+    let y0 = [start(); 4];
+    let tf = 2.0 * std::f64::consts::PI;
+    for dop in [false, true] {
+        let mut sink = LastLanes(0, Default::default());
+        let mut out = None;
+        let n = allocations_during(|| {
+            out = Some(if dop {
+                ensemble::dop853(&KeplerLanes, 0.0, tf, &y0, [true; 4], &opts, &mut sink)
+            } else {
+                ensemble::ode45(&KeplerLanes, 0.0, tf, &y0, [true; 4], &opts, &mut sink)
+            });
+        });
+        assert_eq!(n, 0, "lockstep (DOP853: {dop}) allocated {n} times");
+        assert!(out.unwrap().iter().all(Result::is_ok));
+        assert_eq!(sink.0, 201);
+        // Two full orbits: back at the start.
+        assert!((0..4).all(|i| (sink.1[i].0[0] - y0[0][i]).abs() < 1e-7));
+    }
+}

@@ -1,8 +1,8 @@
 //! Criterion benchmarks of issue 13's lanes: the lane kernels of the spacecraft's and the wheel
 //! satellite's `rhs` at L = 4 and 8 against the scalar `rhs` (per state), one-orbit spacecraft samples at RelTol = AbsTol =
 //! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` (each
-//! lane its own steps, what campaigns run) and the common-step `ode45` — against the scalar
-//! `ode45` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
+//! lane its own steps, what campaigns run) and the common-step `ode45` and `dop853` — against
+//! the scalar `ode45` and `Dop853` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
 //! 1 and 4 lanes. The samples are the first ones of `scenarios/spacecraft-dispersed.toml`.
 //!
 //! Run: `cargo bench -p cayley-models --bench campaign -- --warm-up-time 1 --measurement-time 3`
@@ -20,7 +20,7 @@ use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
 use cayley_models::run::initial_states;
 use cayley_models::spacecraft::Spacecraft;
 use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, LaneSystem, Lanes};
-use cayley_runtime::ode::{solve_with, Ode45, Options, OutputMode};
+use cayley_runtime::ode::{solve_with, Dop853, Ode45, Options, OutputMode};
 use cayley_runtime::OdeSystem;
 
 fn scenario() -> String {
@@ -165,6 +165,17 @@ fn one_orbit(c: &mut Criterion) {
             black_box(last)
         })
     });
+    g.bench_function("scalar_dop853", |b| {
+        b.iter(|| {
+            let (m, z0) = &s[0];
+            let mut st = Dop853::new(m, 0.0, tf, *z0, &opts).expect("set-up");
+            let mut last = [0.0; 12];
+            let mut sink = |_t: f64, y: &[f64; 12]| last = *y;
+            let times = opts.output_times.as_deref().unwrap_or(&[]);
+            solve_with(&mut st, OutputMode::Times(times), &mut [], &mut sink).expect("orbit");
+            black_box(last)
+        })
+    });
     fn each<const L: usize>(
         g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
         s: &[(Generated, [f64; 12])],
@@ -186,6 +197,13 @@ fn one_orbit(c: &mut Criterion) {
             b.iter(|| {
                 let mut sink = Last([[0.0; 12]; L]);
                 let r = ensemble::ode45(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
+                black_box((r, sink.0))
+            })
+        });
+        g.bench_function(format!("common_step_dop853_lanes{L}"), |b| {
+            b.iter(|| {
+                let mut sink = Last([[0.0; 12]; L]);
+                let r = ensemble::dop853(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
                 black_box((r, sink.0))
             })
         });

@@ -67,6 +67,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
 
     /// Evaluates every lane at its own time `t[k]` into stage `stage`; running lanes with a
     /// non-finite state, an error or a non-finite derivative fail (the scalar `eval_rhs`).
+    #[inline(always)]
     fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
         let fin = Lanes::finite(y);
         for k in 0..L {
@@ -88,6 +89,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
 
     /// Starts lane k's next step from its last accepted state (FSAL) with MATLAB's clamping and
     /// stretch onto `tf`.
+    #[inline(always)]
     fn begin(&mut self, k: usize, fsal: bool) {
         if fsal {
             for i in 0..D {
@@ -112,6 +114,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     }
 
     /// One attempt of every running lane's current step: stages, `ynew`, the error norms.
+    #[inline(always)]
     fn attempt(&mut self) -> [f64; L] {
         let h = Lanes(core::array::from_fn(|k| {
             if self.lanes[k].running {
@@ -201,6 +204,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     }
 
     /// Lane k's state at `t` inside its last step (`ntrp45`, the scalar stepper's arithmetic).
+    #[inline(always)]
     fn interpolate(&self, k: usize, t: f64) -> [f64; D] {
         let l = &self.lanes[k];
         if l.h_acc == 0.0 {
@@ -226,6 +230,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
 
     /// MATLAB's decision on lane k's attempt with error `err`: retry smaller, fail at `hmin`, or
     /// accept (then `Some(done)`).
+    #[inline(always)]
     fn decide(&mut self, k: usize, err: f64) -> Option<bool> {
         let (rtol, tdir) = (self.rtol, self.tdir);
         if err > rtol {
@@ -262,6 +267,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
 
     /// Lane k's state map after an accepted step (not the last), as the scalar stepper's
     /// `map_state`: one evaluation at the mapped state, a restart without the old stages.
+    #[inline(always)]
     fn map_lane(&mut self, k: usize) {
         let tnew = self.lanes[k].tnew;
         let mut v = lane_of(&self.ynew, k);
@@ -310,8 +316,50 @@ where
     S: LaneSystem<D, L> + ?Sized,
     K: EachSink<D> + ?Sized,
 {
-    let mut run = start(sys, t0, tf, y0, active, opts);
+    let run = start(sys, t0, tf, y0, active, opts);
     let times: &[f64] = opts.output_times.as_deref().unwrap_or(&[]);
+    /// The lanes' loop as one computation for [`crate::fma::wide`].
+    struct Steps<'a, 's, const D: usize, const L: usize, S: ?Sized, K: ?Sized> {
+        run: Each<'s, D, L, S>,
+        t0: f64,
+        y0: &'a [[f64; D]; L],
+        times: &'a [f64],
+        sink: &'a mut K,
+    }
+    impl<const D: usize, const L: usize, S, K> crate::fma::Wide for Steps<'_, '_, D, L, S, K>
+    where
+        S: LaneSystem<D, L> + ?Sized,
+        K: EachSink<D> + ?Sized,
+    {
+        type Output = [LaneOutcome; L];
+        #[inline(always)]
+        fn run(self) -> [LaneOutcome; L] {
+            steps(self.run, self.t0, self.y0, self.times, self.sink)
+        }
+    }
+    crate::fma::wide(Steps {
+        run,
+        t0,
+        y0,
+        times,
+        sink,
+    })
+}
+
+/// The loop of [`ode45_each`]: every running lane attempts a step, each lane decides on its
+/// own, delivers its output points, maps its state and begins its next step.
+#[inline(always)]
+fn steps<const D: usize, const L: usize, S, K>(
+    mut run: Each<'_, D, L, S>,
+    t0: f64,
+    y0: &[[f64; D]; L],
+    times: &[f64],
+    sink: &mut K,
+) -> [LaneOutcome; L]
+where
+    S: LaneSystem<D, L> + ?Sized,
+    K: EachSink<D> + ?Sized,
+{
     for k in 0..L {
         if run.lanes[k].running {
             if times.first() == Some(&t0) {

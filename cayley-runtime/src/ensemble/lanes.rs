@@ -175,6 +175,7 @@ pub fn lane_fma<F: Fma, const L: usize>(a: Lanes<L>, b: Lanes<L>, c: Lanes<L>) -
 /// The per-lane check of a lane kernel's LDLᵀ pivots (what the scalar `check_pivots` of a
 /// generated model does, lane by lane): lane k's error is the first pivot of that lane that is
 /// not a positive finite number (its `coordinate` is `None`; see [`check_pivots_named`]).
+#[inline]
 pub fn check_pivots<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
 ) -> [Option<RhsError>; L] {
@@ -183,6 +184,7 @@ pub fn check_pivots<const M: usize, const L: usize>(
 
 /// [`check_pivots`] with the name of what each pivot belongs to (`names[i]` for pivot i, the
 /// generated model's coordinate names in elimination order), as the scalar check reports it.
+#[inline]
 pub fn check_pivots_named<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
     names: &[&'static str; M],
@@ -190,14 +192,24 @@ pub fn check_pivots_named<const M: usize, const L: usize>(
     check(pivots, |i| Some(names[i]))
 }
 
+#[inline]
 fn check<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
     name: impl Fn(usize) -> Option<&'static str>,
 ) -> [Option<RhsError>; L] {
+    // The common case first, in vector operations: every pivot of every lane finite, and the
+    // smallest of each lane's pivots positive.
+    let smallest = pivots
+        .iter()
+        .fold(Lanes::splat(f64::INFINITY), |m, p| m.zip(*p, f64::min));
+    if Lanes::finite(pivots).iter().all(|&f| f) && smallest.0.iter().all(|&v| v > 0.0) {
+        return core::array::from_fn(|_| None);
+    }
+    let good = |v: f64| v > 0.0 && v < f64::INFINITY;
     core::array::from_fn(|k| {
         pivots.iter().enumerate().find_map(|(i, p)| {
             let v = p.0[k];
-            (!(v > 0.0 && v < f64::INFINITY)).then(|| RhsError::NotPositiveDefinite {
+            (!good(v)).then(|| RhsError::NotPositiveDefinite {
                 pivot: i,
                 value: v,
                 coordinate: name(i),

@@ -9,6 +9,9 @@
 //!   ensemble (a step is accepted only when every active lane's error norm is within the
 //!   tolerance, so each lane meets its own), lanes that fail are masked and the others go on;
 //!   dense output at common output times; allocation-free.
+//! - [`dop853`]: the lockstep DOP853 (Hairer's step control applied to the ensemble the same
+//!   way: a step is accepted only when every active lane's scaled error is ≤ 1), with its
+//!   7th-order dense output at the common output times; allocation-free.
 //! - [`ode45_each`]: L lanes each with its own steps (MATLAB's algorithm per lane), the
 //!   right-hand side evaluated for all lanes at once: every lane is the scalar `ode45` run of
 //!   its problem bit for bit, whatever its companions — what campaigns use, so that a sample's
@@ -16,21 +19,30 @@
 //! - [`rk4`]: the fixed-step RK4 in lockstep (the step sequence is common anyway, so each lane is
 //!   its scalar run bit for bit).
 //!
-//! Each lane's trajectory is a valid `ode45` solution of its own problem to the same
-//! tolerances, on a step sequence at least as fine as its own; with L copies of one problem it
-//! is the scalar [`Ode45`](crate::ode::Ode45) run bit for bit (tested).
+//! In the common-step integrators each lane's trajectory is a valid solution of its own problem
+//! to the same tolerances, on a step sequence at least as fine as its own; with L copies of one
+//! problem it is the scalar [`Ode45`](crate::ode::Ode45) or [`Dop853`](crate::ode::Dop853) run
+//! bit for bit (tested). What the two share (the lanes' bookkeeping, the masked evaluation, the
+//! output loop) is one driver.
 
+mod common_step;
+mod dop853;
 mod each;
 mod lanes;
 mod ode45;
 mod rk4;
 
+pub use dop853::dop853;
 pub use each::{ode45_each, EachSink};
 pub use lanes::{check_pivots, check_pivots_named, lane_fma, LaneValue, Lanes};
-pub use ode45::{ode45, LaneOutcome};
+pub use ode45::ode45;
 pub use rk4::rk4;
 
+use crate::ode::{IntegrationError, Stats};
 use crate::system::RhsError;
+
+/// How one lane's integration ended.
+pub type LaneOutcome = Result<Stats, IntegrationError>;
 
 /// L first-order systems ẏ = F_k(t, y) (k < L) of one model with a state of `D` components,
 /// evaluated together in structure-of-arrays form: component i of every lane is `y[i]`.

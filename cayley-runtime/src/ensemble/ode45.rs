@@ -17,16 +17,14 @@
 
 #![allow(clippy::needless_range_loop)] // index loops mirror the scalar stepper's
 
-use super::{lane_of, set_lane_of, LaneSink, LaneSystem, Lanes};
+use super::common_step::{drive_wide, CommonStep, Ensemble};
+use super::{LaneOutcome, LaneSink, LaneSystem, Lanes};
 use crate::ode::dopri5::*;
-use crate::ode::{IntegrationError, Options, Stats};
-
-/// How one lane's integration ended.
-pub type LaneOutcome = Result<Stats, IntegrationError>;
+use crate::ode::{IntegrationError, Options};
 
 /// The lockstep state.
 struct Lockstep<'s, const D: usize, const L: usize, S: ?Sized> {
-    sys: &'s S,
+    lanes: Ensemble<'s, D, L, S>,
     tf: f64,
     tdir: f64,
     rtol: f64,
@@ -39,54 +37,18 @@ struct Lockstep<'s, const D: usize, const L: usize, S: ?Sized> {
     ynew: [Lanes<L>; D],
     h: f64,
     k: [[Lanes<L>; D]; 7],
-    active: [bool; L],
-    errors: [Option<IntegrationError>; L],
-    stats: [Stats; L],
-    attempted: usize,
-    max_steps: usize,
 }
 
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, D, L, S> {
-    fn fail(&mut self, k: usize, e: IntegrationError) {
-        if self.active[k] {
-            self.active[k] = false;
-            self.errors[k] = Some(e);
-        }
-    }
-
-    fn any_active(&self) -> bool {
-        self.active.iter().any(|&a| a)
-    }
-
-    /// Adds `n` to the evaluations of the active lanes.
-    fn count_evals(&mut self, n: usize) {
-        for (s, _) in self.stats.iter_mut().zip(self.active).filter(|(_, a)| *a) {
-            s.function_evaluations += n;
-        }
-    }
-
-    /// Evaluates the lanes at `(t, y)` into stage `stage`; lanes with a non-finite state, an
-    /// error or a non-finite derivative fail.
+    /// Evaluates the lanes at `(t, y)` into stage `stage`.
+    #[inline(always)]
     fn eval(&mut self, t: f64, y: &[Lanes<L>; D], stage: usize) {
-        let fin = Lanes::finite(y);
-        for k in 0..L {
-            if self.active[k] && !fin[k] {
-                self.fail(k, IntegrationError::NonFinite { t });
-            }
-        }
-        let errs = self.sys.rhs(Lanes::splat(t), y, &mut self.k[stage]);
-        let fin = Lanes::finite(&self.k[stage]);
-        for (k, e) in errs.into_iter().enumerate() {
-            if let Some(source) = e {
-                self.fail(k, IntegrationError::Rhs { t, source });
-            } else if !fin[k] {
-                self.fail(k, IntegrationError::NonFinite { t });
-            }
-        }
+        self.lanes.eval(Lanes::splat(t), y, &mut self.k[stage]);
     }
 
     /// One attempt of a step of length `h`: stages 2..7, `ynew`, the per-lane error norms
     /// (times `absh`); returns the purified `h`.
+    #[inline(always)]
     fn attempt(&mut self, h: f64, absh: f64, done: bool, err: &mut [f64; L]) -> f64 {
         let t = self.t_old;
         let y = self.y_old;
@@ -134,7 +96,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
         }
         let ynew = self.ynew;
         self.eval(tnew, &ynew, 6);
-        self.count_evals(6);
+        self.lanes.count_evals(6);
         let k = &self.k;
         let mut nl = Lanes::<L>::ZERO;
         for i in 0..D {
@@ -152,7 +114,11 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
         }
         let norm = nl.0;
         for l in 0..L {
-            err[l] = if self.active[l] { absh * norm[l] } else { 0.0 };
+            err[l] = if self.lanes.active[l] {
+                absh * norm[l]
+            } else {
+                0.0
+            };
         }
         self.tnew = tnew;
         h
@@ -160,6 +126,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
 
     /// One accepted step (MATLAB's loop over attempts); `Ok(done)`. Lanes that cannot meet the
     /// tolerance at `hmin` fail; when the step limit is reached every active lane fails.
+    #[inline(always)]
     fn step(&mut self) -> bool {
         let t = self.t_old;
         let hmin = 16.0 * matlab_eps(t);
@@ -174,28 +141,23 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
         let mut nofailed = true;
         let mut errs = [0.0; L];
         let err = loop {
-            if self.attempted >= self.max_steps {
-                for k in 0..L {
-                    let steps = self.stats[k].attempted_steps();
-                    self.fail(k, IntegrationError::MaxStepsExceeded { t, steps });
-                }
+            if self.lanes.out_of_steps(t) {
                 return true;
             }
-            self.attempted += 1;
+            self.lanes.count_attempt();
             let h_pure = self.attempt(h, absh, done, &mut errs);
             let err = errs.iter().fold(0.0f64, |a, &b| a.max(b));
-            if !self.any_active() {
+            if !self.lanes.any_active() {
                 return true;
             }
             if err > self.rtol {
-                for s in self.stats.iter_mut().zip(self.active).filter(|p| p.1) {
-                    s.0.failed_steps += 1;
-                }
+                self.lanes.count_failed();
                 if absh <= hmin {
                     // The lanes that need a smaller step fail; the others take this one.
                     for (k, &e) in errs.iter().enumerate() {
                         if e > self.rtol {
-                            self.fail(k, IntegrationError::StepSizeUnderflow { t, h: absh });
+                            self.lanes
+                                .fail(k, IntegrationError::StepSizeUnderflow { t, h: absh });
                         }
                     }
                     h = h_pure;
@@ -216,9 +178,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 break err;
             }
         };
-        for s in self.stats.iter_mut().zip(self.active).filter(|p| p.1) {
-            s.0.accepted_steps += 1;
-        }
+        self.lanes.count_accepted();
         self.h = h;
         if nofailed {
             let temp = 1.25 * (err / self.rtol).powf(POW);
@@ -229,6 +189,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
     }
 
     /// The state at `t` inside the last step (MATLAB's `ntrp45`) into `y`.
+    #[inline(always)]
     fn interpolate(&self, t: f64, y: &mut [Lanes<L>; D]) {
         if self.h == 0.0 {
             *y = self.ynew;
@@ -254,25 +215,55 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
 
     /// The lanes' state maps after an accepted step (not the last): a lane whose map moved it
     /// restarts there; then f is evaluated once at the (partly) mapped states.
+    #[inline(always)]
     fn map_states(&mut self) {
-        let mut mapped = false;
-        for k in 0..L {
-            if !self.active[k] {
-                continue;
-            }
-            let mut v = lane_of(&self.ynew, k);
-            if self.sys.map_lane(self.tnew, k, &mut v) {
-                set_lane_of(&mut self.ynew, k, &v);
-                self.stats[k].state_maps += 1;
-                mapped = true;
-            }
-        }
-        if mapped {
+        if self.lanes.map_lanes(self.tnew, &mut self.ynew) {
             let (t, y) = (self.tnew, self.ynew);
             self.eval(t, &y, 6);
-            self.count_evals(1);
+            self.lanes.count_evals(1);
             self.h = 0.0;
         }
+    }
+}
+
+impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> CommonStep<D, L>
+    for Lockstep<'_, D, L, S>
+{
+    fn active(&self) -> [bool; L] {
+        self.lanes.active
+    }
+
+    fn tdir(&self) -> f64 {
+        self.tdir
+    }
+
+    #[inline(always)]
+    fn advance(&mut self) {
+        self.t_old = self.tnew;
+        self.y_old = self.ynew;
+        self.k[0] = self.k[6];
+    }
+
+    #[inline(always)]
+    fn step(&mut self) -> bool {
+        Lockstep::step(self)
+    }
+
+    fn end(&self) -> (f64, &[Lanes<L>; D]) {
+        (self.tnew, &self.ynew)
+    }
+
+    #[inline(always)]
+    fn interpolate(&mut self, t: f64, y: &mut [Lanes<L>; D]) {
+        Lockstep::interpolate(self, t, y);
+    }
+
+    fn map_states(&mut self) {
+        Lockstep::map_states(self);
+    }
+
+    fn outcomes(self, points: [usize; L]) -> [LaneOutcome; L] {
+        self.lanes.outcomes(points)
     }
 }
 
@@ -295,73 +286,9 @@ where
     S: LaneSystem<D, L> + ?Sized,
     K: LaneSink<D, L> + ?Sized,
 {
-    let inactive = || IntegrationError::InvalidInput("lane not integrated".into());
-    let mut errors: [Option<IntegrationError>; L] = core::array::from_fn(|_| None);
-    let mut act = active;
-    for k in 0..L {
-        if !act[k] {
-            errors[k] = Some(inactive());
-        } else if let Err(e) = opts.validate(t0, tf, &y0[k]) {
-            act[k] = false;
-            errors[k] = Some(e);
-        }
-    }
+    let run = start(sys, t0, tf, y0, active, opts);
     let times: &[f64] = opts.output_times.as_deref().unwrap_or(&[]);
-    let mut run = start(sys, t0, tf, y0, act, errors, opts);
-    let mut ybuf = [Lanes::<L>::ZERO; D];
-    let mut next = 0;
-    let mut points = [0usize; L];
-    let mut emit = |index: usize, t: f64, y: &[Lanes<L>; D], active: &[bool; L]| {
-        sink.output(index, t, y, active);
-        for (p, _) in points.iter_mut().zip(active).filter(|(_, a)| **a) {
-            *p += 1;
-        }
-    };
-    if times.first() == Some(&t0) && run.any_active() {
-        emit(0, t0, &run.ynew, &run.active);
-        next = 1;
-    }
-    let mut stepped = false;
-    while run.any_active() {
-        if stepped {
-            run.t_old = run.tnew;
-            run.y_old = run.ynew;
-            run.k[0] = run.k[6];
-        }
-        let done = run.step();
-        stepped = true;
-        if !run.any_active() {
-            break;
-        }
-        let t_end = run.tnew;
-        while let Some(&t) = times.get(next) {
-            if run.tdir * (t_end - t) < 0.0 {
-                break;
-            }
-            if t == t_end {
-                emit(next, t, &run.ynew, &run.active);
-            } else {
-                run.interpolate(t, &mut ybuf);
-                emit(next, t, &ybuf, &run.active);
-            }
-            next += 1;
-        }
-        if done {
-            break;
-        }
-        run.map_states();
-    }
-    let mut out: [LaneOutcome; L] = core::array::from_fn(|_| Err(inactive()));
-    for k in 0..L {
-        out[k] = match run.errors[k].take() {
-            Some(e) => Err(e),
-            None => Ok(Stats {
-                output_points: points[k],
-                ..run.stats[k]
-            }),
-        };
-    }
-    out
+    drive_wide(run, t0, times, sink)
 }
 
 /// Sets up the lockstep run: evaluates f(t0, y0) and chooses MATLAB's initial step for the
@@ -372,9 +299,9 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
     tf: f64,
     y0: &[[f64; D]; L],
     active: [bool; L],
-    errors: [Option<IntegrationError>; L],
     opts: &Options<D>,
 ) -> Lockstep<'s, D, L, S> {
+    let (lanes, y) = Ensemble::new(sys, (t0, tf), y0, active, opts, || Ok(()));
     let tdir = (tf - t0).signum();
     let span = (tf - t0).abs();
     let rtol = opts.rtol.max(100.0 * f64::EPSILON);
@@ -386,19 +313,8 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         .as_deref()
         .and_then(|ts| ts.iter().find(|&&t| t != t0))
         .map_or(span, |&t| (t - t0).abs());
-    // Inactive lanes hold a copy of an active lane's state (harmless values in their slots).
-    let first = (0..L).find(|&k| active[k]).unwrap_or(0);
-    let y: [Lanes<L>; D] = core::array::from_fn(|i| {
-        Lanes(core::array::from_fn(|k| {
-            if active[k] {
-                y0[k][i]
-            } else {
-                y0[first][i]
-            }
-        }))
-    });
     let mut run = Lockstep {
-        sys,
+        lanes,
         tf,
         tdir,
         rtol,
@@ -411,22 +327,17 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         ynew: y,
         h: 0.0,
         k: [[Lanes::<L>::ZERO; D]; 7],
-        active,
-        errors,
-        stats: [Stats::default(); L],
-        attempted: 0,
-        max_steps: opts.max_steps,
     };
     run.eval(t0, &y, 6);
     run.k[0] = run.k[6];
-    run.count_evals(1);
+    run.lanes.count_evals(1);
     let hmin = 16.0 * matlab_eps(t0);
     run.absh = match opts.initial_step {
         Some(htry) => hmax.min(hmin.max(htry)),
         None => {
             let mut absh = hmax.min(htspan);
             let mut norm = 0.0f64;
-            for k in (0..L).filter(|&k| run.active[k]) {
+            for k in (0..L).filter(|&k| run.lanes.active[k]) {
                 for i in 0..D {
                     norm = norm.max((run.k[0][i].0[k] / y[i].0[k].abs().max(threshold[i])).abs());
                 }

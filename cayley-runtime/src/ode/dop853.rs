@@ -28,7 +28,7 @@ use super::stepper::{apply_map, finished_error, step_state_accessors, Stepper};
 use crate::system::OdeSystem;
 
 /// Unit round-off used by Hairer's code.
-const UROUND: f64 = 2.3e-16;
+pub(crate) const UROUND: f64 = 2.3e-16;
 /// Safety factor.
 const SAFE: f64 = 0.9;
 /// Lower bound of hnew/h.
@@ -92,13 +92,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         opts: &Options<D>,
     ) -> Result<Self, IntegrationError> {
         opts.validate(t0, tf, &y0)?;
-        if opts.rtol <= 10.0 * UROUND {
-            return Err(IntegrationError::InvalidInput(format!(
-                "DOP853 needs rtol > 10·uround = {:e}, got {:e}",
-                10.0 * UROUND,
-                opts.rtol
-            )));
-        }
+        check_rtol(opts.rtol)?;
         let posneg = (tf - t0).signum();
         let hmax = opts.max_step.unwrap_or((tf - t0).abs());
         let mut st = Dop853 {
@@ -143,38 +137,28 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         self.h_next
     }
 
-    /// Hairer's `hinit`: a first guess from ‖y0‖ and ‖f0‖, refined by an explicit Euler probe of
-    /// the second derivative such that h⁸·max(‖f0‖, ‖y''‖) = 0.01.
+    /// Hairer's `hinit` (see [`hinit_probe`], [`hinit_step`]).
     fn hinit(&mut self) -> Result<f64, IntegrationError> {
         let (t, y, f0) = (self.t_old, self.y_old, self.k[0]);
-        let sk = |i: usize| self.atol[i] + self.rtol * y[i].abs();
-        let (mut dnf, mut dny) = (0.0, 0.0);
-        for i in 0..self.controlled {
-            dnf += (f0[i] / sk(i)).powi(2);
-            dny += (y[i] / sk(i)).powi(2);
-        }
-        let mut h = if dnf <= 1e-10 || dny <= 1e-10 {
-            1e-6
-        } else {
-            (dny / dnf).sqrt() * 0.01
-        };
-        h = self.posneg * h.min(self.hmax);
+        let tol = self.tolerances();
+        let (h, dnf) = hinit_probe(&tol, &y, &f0);
         let y1: [f64; D] = core::array::from_fn(|i| y[i] + h * f0[i]);
         let mut f1 = [0.0; D];
-        eval_rhs(self.sys, t + h, &y1, &mut f1)?;
+        let probe = eval_rhs(self.sys, t + h, &y1, &mut f1);
+        let h = hinit_step(&tol, &y, &f0, &f1, h, dnf);
+        probe?;
         self.stats.function_evaluations += 1;
-        let mut der2 = 0.0;
-        for i in 0..self.controlled {
-            der2 += ((f1[i] - f0[i]) / sk(i)).powi(2);
+        Ok(h)
+    }
+
+    fn tolerances(&self) -> Tolerances<'_, D> {
+        Tolerances {
+            rtol: self.rtol,
+            atol: &self.atol,
+            controlled: self.controlled,
+            posneg: self.posneg,
+            hmax: self.hmax,
         }
-        let der2 = der2.sqrt() / h;
-        let der12 = der2.abs().max(dnf.sqrt());
-        let h1 = if der12 <= 1e-15 {
-            1e-6f64.max(h.abs() * 1e-3)
-        } else {
-            (0.01 / der12).powf(1.0 / ORDER)
-        };
-        Ok(self.posneg * (100.0 * h.abs()).min(h1).min(self.hmax))
     }
 
     /// Evaluates stage `s` (0-based) of the current step at `t + c·h` from its coefficient row.
@@ -185,14 +169,8 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
         row: &[(usize, f64)],
         h: f64,
     ) -> Result<(), IntegrationError> {
-        let mut ys = [0.0; D];
-        for (i, yi) in ys.iter_mut().enumerate() {
-            let mut acc = 0.0;
-            for &(j, a) in row {
-                acc += a * self.k[j][i];
-            }
-            *yi = self.y_old[i] + h * acc;
-        }
+        let acc = combine(&self.k, 0.0, row);
+        let ys: [f64; D] = core::array::from_fn(|i| self.y_old[i] + h * acc[i]);
         eval_rhs(self.sys, self.t_old + c * h, &ys, &mut self.k[s])
     }
 
@@ -203,27 +181,28 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
             self.stage(s + 1, c, row, h)?;
         }
         self.stats.function_evaluations += 11;
+        let inc = combine(&self.k, -0.0, &B);
+        let e5 = combine(&self.k, -0.0, &ER);
+        // e3 = inc − Σ bhh_j k_j, subtracted term by term.
+        let mut e3 = inc;
+        for &(j, b) in &BHH {
+            for (e, k) in e3.iter_mut().zip(&self.k[j]) {
+                *e -= b * k;
+            }
+        }
         let (mut err5, mut err3) = (0.0, 0.0);
         for i in 0..D {
-            let k = &self.k;
-            let inc: f64 = B.iter().map(|&(j, b)| b * k[j][i]).sum();
-            self.ynew[i] = self.y_old[i] + h * inc;
+            self.ynew[i] = self.y_old[i] + h * inc[i];
             let sk = self.atol[i] + self.rtol * self.y_old[i].abs().max(self.ynew[i].abs());
             if i < self.controlled {
-                let e3 = BHH.iter().fold(inc, |acc, &(j, b)| acc - b * k[j][i]);
-                let e5: f64 = ER.iter().map(|&(j, e)| e * k[j][i]).sum();
-                err3 += (e3 / sk).powi(2);
-                err5 += (e5 / sk).powi(2);
+                err3 += (e3[i] / sk).powi(2);
+                err5 += (e5[i] / sk).powi(2);
             }
         }
         if !all_finite(&self.ynew) {
             return Err(IntegrationError::NonFinite { t: self.t_old + h });
         }
-        let mut deno = err5 + 0.01 * err3;
-        if deno <= 0.0 {
-            deno = 1.0;
-        }
-        Ok(h.abs() * err5 * (1.0 / (self.controlled as f64 * deno)).sqrt())
+        Ok(scaled_error(h, err5, err3, self.controlled))
     }
 
     /// Computes the three extra stages and the coefficients of the 7th-order dense output of the
@@ -244,13 +223,155 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
             self.rcont[1][i] = ydiff;
             self.rcont[2][i] = bspl;
             self.rcont[3][i] = ydiff - h * k[12][i] - bspl;
-            for (r, d) in D_DENSE.iter().enumerate() {
-                self.rcont[4 + r][i] = h * d.iter().map(|&(j, c)| c * k[j][i]).sum::<f64>();
+        }
+        for (r, d) in D_DENSE.iter().enumerate() {
+            let sum = combine(k, -0.0, d);
+            for (c, v) in self.rcont[4 + r].iter_mut().zip(sum) {
+                *c = h * v;
             }
         }
         self.dense_ready = true;
         Ok(())
     }
+}
+
+/// `start + Σ_j c_j·k_j` of every component, the terms added in the order of `terms` (`start`
+/// −0.0 is where `f64`'s `Sum` starts). The components' sums are interleaved, so that their
+/// chains of additions run side by side; each component's sum is the same. `T` is `f64` here
+/// and [`Lanes`](crate::ensemble::Lanes) in the lockstep DOP853.
+#[inline(always)]
+pub(crate) fn combine<T, const D: usize>(
+    k: &[[T; D]; 16],
+    start: T,
+    terms: &[(usize, f64)],
+) -> [T; D]
+where
+    T: Copy + core::ops::Add<Output = T>,
+    f64: core::ops::Mul<T, Output = T>,
+{
+    let mut acc = [start; D];
+    for &(j, c) in terms {
+        for (a, &kj) in acc.iter_mut().zip(&k[j]) {
+            *a = *a + c * kj;
+        }
+    }
+    acc
+}
+
+/// Hairer's lower limit of the relative tolerance: rtol > 10·uround.
+pub(crate) fn check_rtol(rtol: f64) -> Result<(), IntegrationError> {
+    if rtol <= 10.0 * UROUND {
+        return Err(IntegrationError::InvalidInput(format!(
+            "DOP853 needs rtol > 10·uround = {:e}, got {:e}",
+            10.0 * UROUND,
+            rtol
+        )));
+    }
+    Ok(())
+}
+
+/// What Hairer's `hinit` and error norms read of the options.
+pub(crate) struct Tolerances<'a, const D: usize> {
+    pub(crate) rtol: f64,
+    pub(crate) atol: &'a [f64; D],
+    /// The leading components the norms measure.
+    pub(crate) controlled: usize,
+    pub(crate) posneg: f64,
+    pub(crate) hmax: f64,
+}
+
+/// The first half of Hairer's `hinit`: a first guess h (signed) from ‖y0‖ and ‖f0‖, and
+/// ‖f0‖² (weighted by `atol_i + rtol·|y0_i|`). The caller evaluates f1 = f(t0 + h, y0 + h·f0).
+pub(crate) fn hinit_probe<const D: usize>(
+    tol: &Tolerances<'_, D>,
+    y: &[f64; D],
+    f0: &[f64; D],
+) -> (f64, f64) {
+    let (mut dnf, mut dny) = (0.0, 0.0);
+    for i in 0..tol.controlled {
+        let sk = tol.atol[i] + tol.rtol * y[i].abs();
+        dnf += (f0[i] / sk).powi(2);
+        dny += (y[i] / sk).powi(2);
+    }
+    let h = if dnf <= 1e-10 || dny <= 1e-10 {
+        1e-6
+    } else {
+        (dny / dnf).sqrt() * 0.01
+    };
+    (tol.posneg * h.min(tol.hmax), dnf)
+}
+
+/// The second half of Hairer's `hinit`: from the Euler probe's f1 the second derivative, and
+/// the step h with h⁸·max(‖f0‖, ‖y''‖) = 0.01 (at most 100 times the guess and `hmax`).
+pub(crate) fn hinit_step<const D: usize>(
+    tol: &Tolerances<'_, D>,
+    y: &[f64; D],
+    f0: &[f64; D],
+    f1: &[f64; D],
+    h: f64,
+    dnf: f64,
+) -> f64 {
+    let mut der2 = 0.0;
+    for i in 0..tol.controlled {
+        let sk = tol.atol[i] + tol.rtol * y[i].abs();
+        der2 += ((f1[i] - f0[i]) / sk).powi(2);
+    }
+    let der2 = der2.sqrt() / h;
+    let der12 = der2.abs().max(dnf.sqrt());
+    let h1 = if der12 <= 1e-15 {
+        1e-6f64.max(h.abs() * 1e-3)
+    } else {
+        (0.01 / der12).powf(1.0 / ORDER)
+    };
+    tol.posneg * (100.0 * h.abs()).min(h1).min(tol.hmax)
+}
+
+/// Hairer's scaled error `|h|·err5/√(n·(err5 + 0.01·err3))` of the squared norms `err5`,
+/// `err3` over `n` components.
+pub(crate) fn scaled_error(h: f64, err5: f64, err3: f64, n: usize) -> f64 {
+    let mut deno = err5 + 0.01 * err3;
+    if deno <= 0.0 {
+        deno = 1.0;
+    }
+    h.abs() * err5 * (1.0 / (n as f64 * deno)).sqrt()
+}
+
+/// Whether the signed step `h` at `t` is below Hairer's limit (`0.1·|h| ≤ uround·|t|`, or
+/// too small to move t).
+pub(crate) fn underflows(t: f64, h: f64) -> bool {
+    0.1 * h.abs() <= t.abs() * UROUND || t + h == t
+}
+
+/// The controller after an attempt of `h` with error `err`: `(err^(1/8 − 0.2β), h/fac)`.
+pub(crate) fn proposal(err: f64, h: f64, facold: f64) -> (f64, f64) {
+    let expo1 = 1.0 / 8.0 - BETA * 0.2;
+    let fac11 = err.powf(expo1);
+    let fac = (fac11 / facold.powf(BETA) / SAFE).clamp(1.0 / FAC2, 1.0 / FAC1);
+    (fac11, h / fac)
+}
+
+/// The step after an accepted one of `h`: the proposal `hnew` limited to `hmax`, and not longer
+/// than `h` right after a rejection.
+pub(crate) fn next_after_acceptance(
+    hnew: f64,
+    h: f64,
+    hmax: f64,
+    posneg: f64,
+    reject: bool,
+) -> f64 {
+    let mut hnew = hnew;
+    if hnew.abs() > hmax {
+        hnew = posneg * hmax;
+    }
+    if reject {
+        hnew = posneg * hnew.abs().min(h.abs());
+    }
+    hnew
+}
+
+/// The step retried after a rejected attempt of `h`.
+pub(crate) fn after_rejection(h: f64, fac11: f64) -> f64 {
+    h / (1.0 / FAC1).min(fac11 / SAFE)
 }
 
 impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
@@ -272,7 +393,6 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
         self.dense_ready = false;
         let t = self.t_old;
         let mut h = self.h_next;
-        let expo1 = 1.0 / 8.0 - BETA * 0.2;
         loop {
             if self.stats.attempted_steps() >= self.max_steps {
                 return Err(IntegrationError::MaxStepsExceeded {
@@ -280,7 +400,7 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
                     steps: self.stats.attempted_steps(),
                 });
             }
-            if 0.1 * h.abs() <= t.abs() * UROUND || t + h == t {
+            if underflows(t, h) {
                 return Err(IntegrationError::StepSizeUnderflow { t, h: h.abs() });
             }
             let mut last = false;
@@ -289,32 +409,24 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Dop853<'_, D, S> {
                 last = true;
             }
             let err = self.attempt(h)?;
-            let fac11 = err.powf(expo1);
-            let fac = (fac11 / self.facold.powf(BETA) / SAFE).clamp(1.0 / FAC2, 1.0 / FAC1);
-            let mut hnew = h / fac;
+            let (fac11, hnew) = proposal(err, h, self.facold);
             if err <= 1.0 {
                 self.facold = err.max(1e-4);
                 let tnew = if last { self.tf } else { t + h };
                 eval_rhs(self.sys, tnew, &self.ynew, &mut self.k[12])?;
                 self.stats.function_evaluations += 1;
                 self.stats.accepted_steps += 1;
-                if hnew.abs() > self.hmax {
-                    hnew = self.posneg * self.hmax;
-                }
-                if self.reject {
-                    hnew = self.posneg * hnew.abs().min(h.abs());
-                }
+                self.h_next = next_after_acceptance(hnew, h, self.hmax, self.posneg, self.reject);
                 self.reject = false;
                 self.tnew = tnew;
                 self.h = h;
-                self.h_next = hnew;
                 self.done = last;
                 self.stepped = true;
                 return Ok(());
             }
             self.stats.failed_steps += 1;
             self.reject = true;
-            h /= (1.0 / FAC1).min(fac11 / SAFE);
+            h = after_rejection(h, fac11);
         }
     }
 

@@ -10,7 +10,7 @@
 #![allow(clippy::excessive_precision)]
 
 /// Nodes c_i of stages 2..12 (index 0 = stage 2).
-pub(super) const C: [f64; 11] = [
+pub(crate) const C: [f64; 11] = [
     0.526001519587677318785587544488e-01,
     0.789002279381515978178381316732e-01,
     0.118350341907227396726757197510e+00,
@@ -25,10 +25,10 @@ pub(super) const C: [f64; 11] = [
 ];
 
 /// Nodes of the dense-output stages 14, 15, 16.
-pub(super) const C_DENSE: [f64; 3] = [0.1e+00, 0.2e+00, 0.777777777777777777777777777778e+00];
+pub(crate) const C_DENSE: [f64; 3] = [0.1e+00, 0.2e+00, 0.777777777777777777777777777778e+00];
 
 /// Runge–Kutta matrix rows of stages 2..12 (index 0 = stage 2).
-pub(super) const A: [&[(usize, f64)]; 11] = [
+pub(crate) const A: [&[(usize, f64)]; 11] = [
     &[(0, 5.26001519587677318785587544488e-2)],
     &[
         (0, 1.97250569845378994544595329183e-2),
@@ -102,7 +102,7 @@ pub(super) const A: [&[(usize, f64)]; 11] = [
 ];
 
 /// 8th-order weights b_i (stages 1, 6..12).
-pub(super) const B: [(usize, f64); 8] = [
+pub(crate) const B: [(usize, f64); 8] = [
     (0, 5.42937341165687622380535766363e-2),
     (5, 4.45031289275240888144113950566e0),
     (6, 1.89151789931450038304281599044e0),
@@ -115,14 +115,14 @@ pub(super) const B: [(usize, f64); 8] = [
 
 /// Weights of the 3rd-order embedded solution subtracted from the 8th-order increment
 /// (stages 1, 9, 12): `bhh1, bhh2, bhh3`.
-pub(super) const BHH: [(usize, f64); 3] = [
+pub(crate) const BHH: [(usize, f64); 3] = [
     (0, 0.244094488188976377952755905512e+00),
     (8, 0.733846688281611857341361741547e+00),
     (11, 0.220588235294117647058823529412e-01),
 ];
 
 /// Weights of the 5th-order error estimate (stages 1, 6..12): `er1, er6, …, er12`.
-pub(super) const ER: [(usize, f64); 8] = [
+pub(crate) const ER: [(usize, f64); 8] = [
     (0, 0.1312004499419488073250102996e-01),
     (5, -0.1225156446376204440720569753e+01),
     (6, -0.4957589496572501915214079952e+00),
@@ -134,7 +134,7 @@ pub(super) const ER: [(usize, f64); 8] = [
 ];
 
 /// Runge–Kutta matrix rows of the dense-output stages 14, 15, 16.
-pub(super) const A_DENSE: [&[(usize, f64)]; 3] = [
+pub(crate) const A_DENSE: [&[(usize, f64)]; 3] = [
     &[
         (0, 5.61675022830479523392909219681e-2),
         (6, 2.53500210216624811088794765333e-1),
@@ -168,7 +168,7 @@ pub(super) const A_DENSE: [&[(usize, f64)]; 3] = [
 ];
 
 /// Dense-output coefficients d4..d7 over stages 1, 6..16.
-pub(super) const D_DENSE: [[(usize, f64); 12]; 4] = [
+pub(crate) const D_DENSE: [[(usize, f64); 12]; 4] = [
     [
         (0, -0.84289382761090128651353491142e+01),
         (5, 0.56671495351937776962531783590e+00),

@@ -55,8 +55,8 @@
 //! assert!((sol.y.last().unwrap()[0] - 1f64.cos()).abs() < 1e-7);
 //! ```
 
-mod dop853;
-mod dop853_coefficients;
+pub(crate) mod dop853;
+pub(crate) mod dop853_coefficients;
 pub(crate) mod dopri5;
 mod driver;
 mod error;

@@ -1,12 +1,13 @@
-//! The lockstep `ode45` of `cayley_runtime::ensemble` against the scalar `ode45`: L copies of one
-//! problem reproduce the scalar run bit for bit (same steps, same outputs, same statistics);
-//! lanes with different problems each meet their tolerance (Kepler orbits of different
-//! eccentricities, which return exactly to their start after one period 2π); a failing lane
+//! The common-step `ode45` and `dop853` of `cayley_runtime::ensemble` against the scalar
+//! integrators: L copies of one problem reproduce the scalar run bit for bit (same steps, same
+//! outputs, same statistics; with state maps too); lanes with different problems each meet
+//! their tolerance (Kepler orbits of different eccentricities, which return exactly to their
+//! start after one period 2π); a lane whose right-hand side fails, or which runs into a pole,
 //! stops alone. `ode45_each` (each lane its own steps): every lane is its scalar run bit for
 //! bit, failure included.
 
 use cayley_runtime::ensemble::{self, LaneSink, LaneSystem, Lanes};
-use cayley_runtime::ode::{ode45, IntegrationError, Options};
+use cayley_runtime::ode::{dop853, ode45, IntegrationError, Options, Solution};
 use cayley_runtime::{OdeSystem, RhsError};
 
 /// The Kepler problem (period 2π for every eccentricity); `limit`: the right-hand side fails
@@ -28,24 +29,28 @@ impl OdeSystem<4> for Kepler {
     }
 }
 
-/// L Kepler problems, the same arithmetic lane by lane.
-struct KeplerLanes<const L: usize>([Kepler; L]);
+/// L problems of one type, the scalar arithmetic lane by lane (and the scalar state map).
+struct Each<S, const L: usize>([S; L]);
 
-impl<const L: usize> LaneSystem<4, L> for KeplerLanes<L> {
+impl<const D: usize, const L: usize, S: OdeSystem<D>> LaneSystem<D, L> for Each<S, L> {
     fn rhs(
         &self,
         t: Lanes<L>,
-        y: &[Lanes<L>; 4],
-        dydt: &mut [Lanes<L>; 4],
+        y: &[Lanes<L>; D],
+        dydt: &mut [Lanes<L>; D],
     ) -> [Option<RhsError>; L] {
         core::array::from_fn(|k| {
-            let mut d = [0.0; 4];
+            let mut d = [0.0; D];
             let r = self.0[k]
                 .rhs(t.0[k], &ensemble::lane_of(y, k), &mut d)
                 .err();
             ensemble::set_lane_of(dydt, k, &d);
             r
         })
+    }
+
+    fn map_lane(&self, t: f64, k: usize, y: &mut [f64; D]) -> bool {
+        self.0[k].map_state(t, y)
     }
 }
 
@@ -54,14 +59,24 @@ fn start(e: f64) -> [f64; 4] {
 }
 
 /// Collects every lane's output points.
-struct Collect<const L: usize> {
+struct Collect<const D: usize, const L: usize> {
     t: Vec<f64>,
-    y: Vec<[[f64; 4]; L]>,
+    y: Vec<[[f64; D]; L]>,
     active: Vec<[bool; L]>,
 }
 
-impl<const L: usize> LaneSink<4, L> for Collect<L> {
-    fn output(&mut self, index: usize, t: f64, y: &[Lanes<L>; 4], active: &[bool; L]) {
+impl<const D: usize, const L: usize> Collect<D, L> {
+    fn new() -> Self {
+        Collect {
+            t: Vec::new(),
+            y: Vec::new(),
+            active: Vec::new(),
+        }
+    }
+}
+
+impl<const D: usize, const L: usize> LaneSink<D, L> for Collect<D, L> {
+    fn output(&mut self, index: usize, t: f64, y: &[Lanes<L>; D], active: &[bool; L]) {
         assert_eq!(index, self.t.len());
         self.t.push(t);
         self.y
@@ -81,19 +96,62 @@ fn opts(tol: f64) -> Options<4> {
     o
 }
 
-fn lockstep<const L: usize>(
-    sys: &KeplerLanes<L>,
-    y0: &[[f64; 4]; L],
-    o: &Options<4>,
-) -> (Collect<L>, [ensemble::LaneOutcome; L]) {
-    let mut sink = Collect {
-        t: Vec::new(),
-        y: Vec::new(),
-        active: Vec::new(),
-    };
-    let tf = std::f64::consts::TAU;
-    let out = ensemble::ode45(sys, 0.0, tf, y0, [true; L], o, &mut sink);
-    (sink, out)
+/// The two common-step integrators, and their scalar counterparts.
+#[derive(Clone, Copy, Debug)]
+enum Method {
+    Ode45,
+    Dop853,
+}
+
+impl Method {
+    fn lanes<const D: usize, const L: usize, S: LaneSystem<D, L>>(
+        self,
+        sys: &S,
+        tf: f64,
+        y0: &[[f64; D]; L],
+        o: &Options<D>,
+    ) -> (Collect<D, L>, [ensemble::LaneOutcome; L]) {
+        let mut sink = Collect::new();
+        let out = match self {
+            Method::Ode45 => ensemble::ode45(sys, 0.0, tf, y0, [true; L], o, &mut sink),
+            Method::Dop853 => ensemble::dop853(sys, 0.0, tf, y0, [true; L], o, &mut sink),
+        };
+        (sink, out)
+    }
+
+    fn scalar<const D: usize, S: OdeSystem<D>>(
+        self,
+        sys: &S,
+        tf: f64,
+        y0: [f64; D],
+        o: &Options<D>,
+    ) -> Result<Solution<D>, IntegrationError> {
+        match self {
+            Method::Ode45 => ode45(sys, 0.0, tf, y0, o),
+            Method::Dop853 => dop853(sys, 0.0, tf, y0, o),
+        }
+    }
+}
+
+const METHODS: [Method; 2] = [Method::Ode45, Method::Dop853];
+
+/// Asserts that every lane of `lanes` is the scalar run `scalar` bit for bit: the same output
+/// times and states, the same statistics.
+fn lanes_are_the_scalar_run<const D: usize, const L: usize>(
+    m: Method,
+    lanes: &Collect<D, L>,
+    out: &[ensemble::LaneOutcome; L],
+    scalar: &Solution<D>,
+) {
+    assert_eq!(lanes.t, scalar.t, "{m:?}");
+    for (p, ys) in lanes.y.iter().zip(&scalar.y) {
+        for lane in p {
+            assert_eq!(lane, ys, "{m:?}");
+        }
+    }
+    for r in out {
+        assert_eq!(r.clone().unwrap(), scalar.stats, "{m:?}");
+    }
 }
 
 #[test]
@@ -101,16 +159,43 @@ fn copies_of_one_problem_are_the_scalar_run_bit_for_bit() {
     let k = Kepler { limit: 10.0 };
     let o = opts(1e-10);
     let y0 = start(0.6);
-    let scalar = ode45(&k, 0.0, std::f64::consts::TAU, y0, &o).unwrap();
-    let (lanes, out) = lockstep(&KeplerLanes([k; 4]), &[y0; 4], &o);
-    assert_eq!(lanes.t, scalar.t);
-    for (p, ys) in lanes.y.iter().zip(&scalar.y) {
-        for lane in p {
-            assert_eq!(lane, ys);
-        }
+    let tf = std::f64::consts::TAU;
+    for m in METHODS {
+        let scalar = m.scalar(&k, tf, y0, &o).unwrap();
+        let (lanes, out) = m.lanes(&Each([k; 4]), tf, &[y0; 4], &o);
+        lanes_are_the_scalar_run(m, &lanes, &out, &scalar);
     }
-    for r in out {
-        assert_eq!(r.unwrap(), scalar.stats);
+}
+
+/// y' = 1/y (t ↦ √(y0² + 2t)) with the state map y ↦ y − 1 once y > 2: maps restart the
+/// integration part-way, which the copies of the problem follow as the scalar run does.
+#[derive(Clone, Copy)]
+struct Reset;
+
+impl OdeSystem<1> for Reset {
+    fn rhs(&self, _t: f64, y: &[f64; 1], dydt: &mut [f64; 1]) -> Result<(), RhsError> {
+        dydt[0] = 1.0 / y[0];
+        Ok(())
+    }
+
+    fn map_state(&self, _t: f64, y: &mut [f64; 1]) -> bool {
+        if y[0] <= 2.0 {
+            return false;
+        }
+        y[0] -= 1.0;
+        true
+    }
+}
+
+#[test]
+fn copies_with_state_maps_are_the_scalar_run_bit_for_bit() {
+    let mut o = Options::<1>::with_tolerances(1e-9, 1e-9);
+    o.output_times = Some((0..=30).map(|i| 0.25 * i as f64).collect());
+    for m in METHODS {
+        let scalar = m.scalar(&Reset, 7.5, [1.0], &o).unwrap();
+        assert!(scalar.stats.state_maps >= 3, "{m:?}: {:?}", scalar.stats);
+        let (lanes, out) = m.lanes(&Each([Reset; 4]), 7.5, &[[1.0]; 4], &o);
+        lanes_are_the_scalar_run(m, &lanes, &out, &scalar);
     }
 }
 
@@ -123,26 +208,27 @@ fn copies_of_one_problem_are_the_scalar_run_bit_for_bit() {
 fn different_lanes_each_meet_their_tolerance() {
     let es = [0.1, 0.3, 0.5, 0.7];
     let k = Kepler { limit: 10.0 };
-    for tol in [1e-8, 1e-10] {
+    let tf = std::f64::consts::TAU;
+    for (m, tol) in METHODS.into_iter().flat_map(|m| [(m, 1e-8), (m, 1e-10)]) {
         let o = opts(tol);
         let y0 = es.map(start);
-        let (lanes, out) = lockstep(&KeplerLanes([k; 4]), &y0, &o);
+        let (lanes, out) = m.lanes(&Each([k; 4]), tf, &y0, &o);
         for (l, e) in es.iter().enumerate() {
             let stats = out[l].clone().unwrap();
-            let scalar = ode45(&k, 0.0, std::f64::consts::TAU, y0[l], &o).unwrap();
+            let scalar = m.scalar(&k, tf, y0[l], &o).unwrap();
             assert!(stats.accepted_steps >= scalar.stats.accepted_steps);
             let err = |y: &[f64; 4]| (0..4).map(|i| (y[i] - y0[l][i]).abs()).fold(0.0, f64::max);
             let last = lanes.y.last().unwrap()[l];
             let (e_lane, e_scalar) = (err(&last), err(scalar.y.last().unwrap()));
-            eprintln!("tol {tol:e} e = {e}: lane {e_lane:e}, scalar {e_scalar:e}");
+            eprintln!("{m:?} tol {tol:e} e = {e}: lane {e_lane:e}, scalar {e_scalar:e}");
             assert!(
                 e_lane <= 2.0 * e_scalar.max(tol),
-                "e = {e}: {e_lane:e} vs {e_scalar:e}"
+                "{m:?} e = {e}: {e_lane:e} vs {e_scalar:e}"
             );
             for (p, ys) in lanes.y.iter().zip(&scalar.y) {
                 for i in 0..4 {
                     let d = (p[l][i] - ys[i]).abs();
-                    assert!(d <= 3.0 * e_scalar.max(tol), "e = {e}: {d:e}");
+                    assert!(d <= 3.0 * e_scalar.max(tol), "{m:?} e = {e}: {d:e}");
                 }
             }
         }
@@ -155,7 +241,7 @@ fn different_lanes_each_meet_their_tolerance() {
 fn a_failing_lane_does_not_stop_the_others() {
     let es = [0.1, 0.7, 0.5, 0.3];
     // Lane 1 (apoapsis 1.7) fails past r = 1.5; the others stay within r ≤ 1.5.
-    let sys = KeplerLanes([
+    let sys = Each([
         Kepler { limit: 10.0 },
         Kepler { limit: 1.5 },
         Kepler { limit: 10.0 },
@@ -163,22 +249,66 @@ fn a_failing_lane_does_not_stop_the_others() {
     ]);
     let o = opts(1e-10);
     let y0 = es.map(start);
-    let (lanes, out) = lockstep(&sys, &y0, &o);
-    assert!(
-        matches!(out[1], Err(IntegrationError::Rhs { source: RhsError::Domain(_), t }) if t > 0.5 && t < 3.2),
-        "{:?}",
-        out[1]
-    );
-    assert_eq!(lanes.t.len(), 41);
-    assert!(lanes.active.first().unwrap()[1] && !lanes.active.last().unwrap()[1]);
-    for l in [0, 2, 3] {
-        out[l].clone().unwrap();
-        let last = lanes.y.last().unwrap()[l];
-        let d = (0..4)
-            .map(|i| (last[i] - y0[l][i]).abs())
-            .fold(0.0, f64::max);
-        assert!(d < 1e-7, "lane {l}: {d:e}");
-        assert!(lanes.active.last().unwrap()[l]);
+    for m in METHODS {
+        let (lanes, out) = m.lanes(&sys, std::f64::consts::TAU, &y0, &o);
+        assert!(
+            matches!(out[1], Err(IntegrationError::Rhs { source: RhsError::Domain(_), t }) if t > 0.5 && t < 3.2),
+            "{m:?}: {:?}",
+            out[1]
+        );
+        assert_eq!(lanes.t.len(), 41);
+        assert!(lanes.active.first().unwrap()[1] && !lanes.active.last().unwrap()[1]);
+        for l in [0, 2, 3] {
+            out[l].clone().unwrap();
+            let last = lanes.y.last().unwrap()[l];
+            let d = (0..4)
+                .map(|i| (last[i] - y0[l][i]).abs())
+                .fold(0.0, f64::max);
+            assert!(d < 1e-7, "{m:?} lane {l}: {d:e}");
+            assert!(lanes.active.last().unwrap()[l]);
+        }
+    }
+}
+
+/// y' = y² (y0 = 1: y = 1/(1 − t), a pole at t = 1), or the decay y' = −y: a lane running into
+/// the pole fails as its scalar run does (the step underflows there), and the decaying lanes
+/// that share its steps take the last step that met their tolerance and finish.
+#[derive(Clone, Copy)]
+struct Pole {
+    blows_up: bool,
+}
+
+impl OdeSystem<1> for Pole {
+    fn rhs(&self, _t: f64, y: &[f64; 1], dydt: &mut [f64; 1]) -> Result<(), RhsError> {
+        dydt[0] = if self.blows_up { y[0] * y[0] } else { -y[0] };
+        Ok(())
+    }
+}
+
+#[test]
+fn a_lane_at_a_pole_fails_alone() {
+    let sys = Each([false, true, false, false].map(|blows_up| Pole { blows_up }));
+    let mut o = Options::<1>::with_tolerances(1e-8, 1e-8);
+    o.output_times = Some((0..=20).map(|i| 0.1 * i as f64).collect());
+    for m in METHODS {
+        let scalar = m.scalar(&sys.0[1], 2.0, [1.0], &o).unwrap_err();
+        let (lanes, out) = m.lanes(&sys, 2.0, &[[1.0]; 4], &o);
+        let t_fail = |e: &IntegrationError| match *e {
+            IntegrationError::StepSizeUnderflow { t, .. } | IntegrationError::NonFinite { t } => t,
+            ref e => panic!("{m:?}: {e:?}"),
+        };
+        let (got, want) = (out[1].clone().unwrap_err(), scalar);
+        // The pole lane has the largest error of every attempt, so it drives the common steps:
+        // its run up to the failure is its scalar run.
+        assert_eq!(got, want, "{m:?}");
+        assert!((t_fail(&got) - 1.0).abs() < 1e-6, "{m:?}: {got:?}");
+        for l in [0, 2, 3] {
+            out[l].clone().unwrap();
+            let y = lanes.y.last().unwrap()[l][0];
+            let exact = (-2.0f64).exp();
+            assert!((y - exact).abs() < 1e-7, "{m:?} lane {l}: {y} vs {exact}");
+        }
+        assert_eq!(lanes.t.len(), 21);
     }
 }
 
@@ -199,7 +329,7 @@ fn each_lane_with_its_own_steps_is_the_scalar_run_bit_for_bit() {
     let es = [0.1, 0.7, 0.5, 0.3, 0.6, 0.2, 0.4, 0.05];
     let mut ks = [Kepler { limit: 10.0 }; 8];
     ks[1].limit = 1.5;
-    let sys = KeplerLanes(ks);
+    let sys = Each(ks);
     let o = opts(1e-10);
     let y0 = es.map(start);
     let mut active = [true; 8];
@@ -237,7 +367,7 @@ fn rk4_lanes_are_the_scalar_runs_bit_for_bit() {
     let es = [0.1, 0.7, 0.5, 0.3];
     let mut ks = [Kepler { limit: 10.0 }; 4];
     ks[1].limit = 1.5;
-    let sys = KeplerLanes(ks);
+    let sys = Each(ks);
     let y0 = es.map(start);
     let tf = std::f64::consts::TAU;
     let times = opts(1e-3).output_times.unwrap();
