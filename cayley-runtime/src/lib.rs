@@ -13,7 +13,7 @@
 //!   sets, re-centred cyclic coordinates) that keep the coordinates of long runs bounded.
 //! - [`fma`]: fused multiply-add dispatch for generated kernels (hardware FMA when the CPU has it).
 //! - [`ensemble`]: L trajectories in lockstep over lane kernels ([`ensemble::Lanes`],
-//!   [`ensemble::LaneSystem`], the lockstep [`ensemble::ode45`]).
+//!   [`ensemble::LaneSystem`], the lockstep [`ensemble::ode45`] and [`ensemble::dop853`]).
 //! - [`variational`]: the [`OdeJacobian`] trait and the generic [`Variational`] system that
 //!   propagates the state transition matrix Φ(t, t0) with the state.
 

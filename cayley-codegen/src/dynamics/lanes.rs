@@ -1,5 +1,6 @@
-//! The lane kernel of a model's fast `rhs` ([`RustOptions::lanes`]): the same straight-line
-//! program evaluated on L states at once, in structure-of-arrays form.
+//! The lane kernels of a model's fast `rhs` and of its Lagrange form `lagrange_rhs`
+//! ([`RustOptions::lanes`]): the same straight-line programs evaluated on L states at once, in
+//! structure-of-arrays form.
 //!
 //! For a model `Foo` with state length D = 2M it emits
 //!
@@ -7,21 +8,26 @@
 //!   `cayley_runtime::ensemble::Lanes<L>` (arrays of them for vectors and matrices), one sample
 //!   per lane, and `FooLanes<L> { params, inputs }` with `set_lane(k, &Foo)`, `from_models`;
 //! - `FooLanes::rhs_lanes` and `impl cayley_runtime::ensemble::LaneSystem<D, L>`: the kernel on
-//!   `[Lanes<L>; D]`, the LDLᵀ pivots checked lane by lane (`ensemble::check_pivots`, a failing
-//!   lane gets its own `RhsError::NotPositiveDefinite`);
-//! - a module `foo_lane_kernels` with the kernel: the program of `rhs` (the same roots, so the
-//!   same instructions in the same order) printed through [`LaneSyntax`] — every operand a
-//!   `Lanes<L>`, constants splatted, elementary functions and multiply-adds elementwise — as a
-//!   fused body generic over `F: Fma` and an unfused body, dispatched by
+//!   `[Lanes<L>; D]` (y = [q; ω] per lane), the LDLᵀ pivots checked lane by lane
+//!   (`ensemble::check_pivots`, a failing lane gets its own `RhsError::NotPositiveDefinite`);
+//! - `FooLanes::lagrange_rhs_lanes` and `FooLagrangeLanes<L>(FooLanes<L>)`, whose `LaneSystem`
+//!   is the ordinary Lagrange form (y = [q; q̇] per lane), with the same pivot check;
+//! - a module `foo_lane_kernels` with the kernels: the programs of `rhs` and `lagrange_rhs` (the
+//!   same roots, so the same instructions in the same order) printed through [`LaneSyntax`] —
+//!   every operand a `Lanes<L>`, constants splatted, elementary functions and multiply-adds
+//!   elementwise — each as a fused body generic over `F: Fma` and an unfused body, dispatched by
 //!   `cayley_runtime::fma::run` exactly like the scalar kernel (hardware FMA and AVX2 detected at
 //!   run time and enabled in the caller the fused body is inlined into, where LLVM vectorizes the
 //!   elementwise loops). For a reader the bodies have what the scalar kernels have: the named
-//!   view of the state (`let [q0, …, w0, …] = *y;` under comments naming the coordinates) and a
-//!   comment above each instruction that computes a named quantity (the scalar labels: `let`
-//!   quantities, J entries, pivots, h, q̈).
+//!   view of the state (`let [q0, …, w0, …] = *y;` or `[q0, …, qd0, …]` under comments naming
+//!   the coordinates) and a comment above each instruction that computes a named quantity (the
+//!   scalar labels: `let` quantities, J entries, pivots, h, q̈).
 //!
-//! Each lane therefore computes the scalar `rhs`'s operations on its own values, and its result is
-//! the scalar result bit for bit under the same FMA policy (tested in `cayley-models`).
+//! Each lane therefore computes the scalar kernel's operations on its own values, and its result
+//! is the scalar result bit for bit under the same FMA policy (tested in `cayley-models`). The
+//! faithful Table 2 assembly `rhs_table2` has no lane kernel: it is the cross-check of the fast
+//! route (algebraically equal, about three times its operations), not a route to run ensembles
+//! on.
 //!
 //! With [`RustOptions::lanes_only`] the file holds only these items; it is meant to be included
 //! into a module where the model's own type `Foo` (from the macro or another file of the same
@@ -117,7 +123,12 @@ struct Signature {
     accesses: Vec<Access>,
 }
 
-fn signature(model: &SymbolicModel, eqs: &Equations, program: &Program) -> Signature {
+fn signature(
+    model: &SymbolicModel,
+    eqs: &Equations,
+    program: &Program,
+    second: SymbolKind,
+) -> Signature {
     let g = &eqs.g;
     let m = model.q.len();
     let used = program.inputs();
@@ -131,10 +142,14 @@ fn signature(model: &SymbolicModel, eqs: &Equations, program: &Program) -> Signa
         if let Some(s) = g.as_symbol(model.q[i]) {
             map.push((s.clone(), decl_access("y", Shape::Vector(2 * m), i)));
         }
-        map.push((
-            Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32),
-            decl_access("y", Shape::Vector(2 * m), m + i),
-        ));
+        let velocity = if second == SymbolKind::Velocity {
+            g.as_symbol(model.qdot[i]).cloned()
+        } else {
+            Some(Symbol::new(SymbolKind::QuasiVelocity, OMEGA, i as u32))
+        };
+        if let Some(v) = velocity {
+            map.push((v, decl_access("y", Shape::Vector(2 * m), m + i)));
+        }
     }
     if let Some(time) = g.as_symbol(model.t) {
         if used.contains(time) {
@@ -223,20 +238,17 @@ fn push_body(
     Ok(())
 }
 
-/// What a reader of a lane kernel gets: the view of the state and the labels of the plain and
-/// the fused program (the scalar `rhs`'s, since the programs are the same).
-struct Notes<'a> {
-    view: &'a View,
-    labels: &'a [Option<String>],
-    fused_labels: &'a [Option<String>],
-}
-
-/// The arguments of the lane `rhs` as a `cayley_runtime::fma::Kernel` (struct and impl) whose
-/// `run` picks the fused or the unfused body by `F::FUSED`.
-fn push_kernel_args(b: &mut String, params: &[String], list: &str, ret: &str) {
+/// The arguments of the lane kernel `f` as a `cayley_runtime::fma::Kernel` (struct and impl)
+/// whose `run` picks the fused or the unfused body by `F::FUSED`.
+fn push_kernel_args(b: &mut String, f: &LaneFn, params: &[String], list: &str, ret: &str) {
+    let (name, args) = (f.name, f.args);
     b.push('\n');
-    push_line(b, 0, "/// The arguments of [`rhs`], as a kernel.");
-    push_line(b, 0, "struct RhsLanesArgs<'a, const L: usize> {");
+    push_line(
+        b,
+        0,
+        &format!("/// The arguments of [`{name}`], as a kernel."),
+    );
+    push_line(b, 0, &format!("struct {args}<'a, const L: usize> {{"));
     for p in params {
         push_line(b, 4, &format!("{p},"));
     }
@@ -245,7 +257,7 @@ fn push_kernel_args(b: &mut String, params: &[String], list: &str, ret: &str) {
     push_line(
         b,
         0,
-        "impl<const L: usize> ::cayley_runtime::fma::Kernel for RhsLanesArgs<'_, L> {",
+        &format!("impl<const L: usize> ::cayley_runtime::fma::Kernel for {args}<'_, L> {{"),
     );
     push_line(b, 4, &format!("type Output = {ret};"));
     push_line(b, 4, "#[inline(always)]");
@@ -254,35 +266,58 @@ fn push_kernel_args(b: &mut String, params: &[String], list: &str, ret: &str) {
         4,
         &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
     );
-    push_line(b, 8, &format!("let RhsLanesArgs {{ {list} }} = self;"));
+    push_line(b, 8, &format!("let {args} {{ {list} }} = self;"));
     push_line(b, 8, "if F::FUSED {");
-    push_line(b, 12, &format!("rhs_fused::<F, L>({list})"));
+    push_line(b, 12, &format!("{name}_fused::<F, L>({list})"));
     push_line(b, 8, "} else {");
-    push_line(b, 12, &format!("rhs_unfused::<L>({list})"));
+    push_line(b, 12, &format!("{name}_unfused::<L>({list})"));
     push_line(b, 8, "}");
     push_line(b, 4, "}");
     push_line(b, 0, "}");
 }
 
-/// The kernel module's text: `rhs` (dispatching), its `Kernel` struct, the fused and unfused
-/// bodies.
-fn kernel_module(
-    kmod: &str,
-    sig: &Signature,
-    program: &Program,
-    fused: Option<&Program>,
-    notes: &Notes<'_>,
-    d: usize,
-) -> Result<String, EmitError> {
-    let names: Vec<&str> = sig.params.iter().map(|p| p.0.as_str()).collect();
-    let list = names.join(", ");
-    let params = |lt: &str| -> Vec<String> {
-        sig.params
-            .iter()
-            .map(|(n, t, _)| format!("{n}: {}", t.replacen('&', &format!("&{lt}"), 1)))
-            .collect()
-    };
-    let ret = format!("[Lanes<L>; {d}]");
+/// One lane kernel: which right-hand side it is.
+struct LaneFn {
+    /// The kernel's name (`rhs`, `lagrange_rhs`; its bodies add `_fused`, `_unfused`).
+    name: &'static str,
+    /// The name of its `Kernel` struct.
+    args: &'static str,
+    /// Its doc line.
+    doc: &'static str,
+    /// The second half of its state: ω (`QuasiVelocity`) or q̇ (`Velocity`).
+    second: SymbolKind,
+}
+
+/// The fast-route Cayley-form `rhs`: the lane kernel of [`LaneSystem`] on `FooLanes`.
+const RHS: LaneFn = LaneFn {
+    name: "rhs",
+    args: "RhsLanesArgs",
+    doc: "The fast-route `rhs` on L lanes (FMA picked at run time).",
+    second: SymbolKind::QuasiVelocity,
+};
+
+/// The ordinary Lagrange equations `lagrange_rhs` (state [q; q̇]): `FooLagrangeLanes`.
+const LAGRANGE: LaneFn = LaneFn {
+    name: "lagrange_rhs",
+    args: "LagrangeRhsLanesArgs",
+    doc: "The ordinary Lagrange `lagrange_rhs` on L lanes (FMA picked at run time).",
+    second: SymbolKind::Velocity,
+};
+
+/// A lane kernel with everything its text is made of.
+struct LaneKernel<'a> {
+    f: &'a LaneFn,
+    sig: Signature,
+    program: Program,
+    fused: Option<Program>,
+    view: View,
+    labels: Vec<Option<String>>,
+    fused_labels: Vec<Option<String>>,
+}
+
+/// The kernel module's text: for each kernel, the dispatching function, its `Kernel` struct,
+/// the fused and the unfused bodies.
+fn kernel_module(kmod: &str, kernels: &[LaneKernel<'_>], d: usize) -> Result<String, EmitError> {
     let mut s = String::new();
     push_line(
         &mut s,
@@ -298,72 +333,80 @@ fn kernel_module(
         0,
         "use ::cayley_runtime::ensemble::{lane_fma, Lanes};",
     );
-    b.push('\n');
-    push_line(
-        &mut b,
-        0,
-        "/// The fast-route `rhs` on L lanes (FMA picked at run time).",
-    );
-    push_line(&mut b, 0, "#[inline]");
-    push_line(
-        &mut b,
-        0,
-        &format!(
-            "pub fn rhs<const L: usize>({}) -> {ret} {{",
-            params("").join(", ")
-        ),
-    );
-    match fused {
-        Some(_) => push_line(
-            &mut b,
-            4,
-            &format!("::cayley_runtime::fma::run(RhsLanesArgs {{ {list} }})"),
-        ),
-        None => push_line(&mut b, 4, &format!("rhs_unfused::<L>({list})")),
+    for k in kernels {
+        push_kernel(&mut b, k, d)?;
     }
-    push_line(&mut b, 0, "}");
-    if let Some(fp) = fused {
-        push_kernel_args(&mut b, &params("'a "), &list, &ret);
-        b.push('\n');
-        push_line(
-            &mut b,
-            0,
-            "/// [`rhs`] with multiply-adds `F::fma` in every lane.",
-        );
-        push_line(&mut b, 0, "#[inline(always)]");
-        push_line(
-            &mut b,
-            0,
-            &format!(
-                "fn rhs_fused<F: ::cayley_runtime::fma::Fma, const L: usize>({}) -> {ret} {{",
-                params("").join(", ")
-            ),
-        );
-        push_body(
-            &mut b,
-            fp,
-            &sig.accesses_of(fp, program),
-            notes.view,
-            notes.fused_labels,
-            d,
-        )?;
-        push_line(&mut b, 0, "}");
-    }
-    b.push('\n');
-    push_line(&mut b, 0, "/// [`rhs`] without multiply-adds.");
-    push_line(
-        &mut b,
-        0,
-        &format!(
-            "fn rhs_unfused<const L: usize>({}) -> {ret} {{",
-            params("").join(", ")
-        ),
-    );
-    push_body(&mut b, program, &sig.accesses, notes.view, notes.labels, d)?;
-    push_line(&mut b, 0, "}");
     s.push_str(&indent(&b, 4));
     push_line(&mut s, 0, "}");
     Ok(s)
+}
+
+/// One kernel's items in the kernel module.
+fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitError> {
+    let (sig, name) = (&k.sig, k.f.name);
+    let names: Vec<&str> = sig.params.iter().map(|p| p.0.as_str()).collect();
+    let list = names.join(", ");
+    let params = |lt: &str| -> Vec<String> {
+        sig.params
+            .iter()
+            .map(|(n, t, _)| format!("{n}: {}", t.replacen('&', &format!("&{lt}"), 1)))
+            .collect()
+    };
+    let ret = format!("[Lanes<L>; {d}]");
+    b.push('\n');
+    push_line(b, 0, &format!("/// {}", k.f.doc));
+    push_line(b, 0, "#[inline]");
+    push_line(
+        b,
+        0,
+        &format!(
+            "pub fn {name}<const L: usize>({}) -> {ret} {{",
+            params("").join(", ")
+        ),
+    );
+    match k.fused {
+        Some(_) => push_line(
+            b,
+            4,
+            &format!("::cayley_runtime::fma::run({} {{ {list} }})", k.f.args),
+        ),
+        None => push_line(b, 4, &format!("{name}_unfused::<L>({list})")),
+    }
+    push_line(b, 0, "}");
+    if let Some(fp) = &k.fused {
+        push_kernel_args(b, k.f, &params("'a "), &list, &ret);
+        b.push('\n');
+        push_line(
+            b,
+            0,
+            &format!("/// [`{name}`] with multiply-adds `F::fma` in every lane."),
+        );
+        push_line(b, 0, "#[inline(always)]");
+        push_line(
+            b,
+            0,
+            &format!(
+                "fn {name}_fused<F: ::cayley_runtime::fma::Fma, const L: usize>({}) -> {ret} {{",
+                params("").join(", ")
+            ),
+        );
+        let accesses = sig.accesses_of(fp, &k.program);
+        push_body(b, fp, &accesses, &k.view, &k.fused_labels, d)?;
+        push_line(b, 0, "}");
+    }
+    b.push('\n');
+    push_line(b, 0, &format!("/// [`{name}`] without multiply-adds."));
+    push_line(
+        b,
+        0,
+        &format!(
+            "fn {name}_unfused<const L: usize>({}) -> {ret} {{",
+            params("").join(", ")
+        ),
+    );
+    push_body(b, &k.program, &sig.accesses, &k.view, &k.labels, d)?;
+    push_line(b, 0, "}");
+    Ok(())
 }
 
 impl Signature {
@@ -383,7 +426,12 @@ impl Signature {
 }
 
 /// The lane structs, their methods and the `LaneSystem` impl.
-fn lane_items(model: &SymbolicModel, sig: &Signature, kmod: &str, pivot_names: &str) -> String {
+fn lane_items(
+    model: &SymbolicModel,
+    kernels: &[LaneKernel<'_>],
+    kmod: &str,
+    pivot_names: &str,
+) -> String {
     let name = &model.name;
     let m = model.q.len();
     let d = 2 * m;
@@ -435,7 +483,10 @@ fn lane_items(model: &SymbolicModel, sig: &Signature, kmod: &str, pivot_names: &
                 .map(|p| format!("self.inputs.{0}.set_lane(k, &model.inputs.{0});", p.name)),
         )
         .collect();
-    let args: Vec<&str> = sig.params.iter().map(|p| p.2.as_str()).collect();
+    let args = |k: &LaneKernel<'_>| -> String {
+        let a: Vec<&str> = k.sig.params.iter().map(|p| p.2.as_str()).collect();
+        a.join(", ")
+    };
     let text = format!(
         r#"/// [`{name}`] over `L` lanes: L samples of the model (own parameters and inputs) whose fast
 /// right-hand side [`{name}::rhs`] is evaluated on L states at once (structure of arrays, a
@@ -481,6 +532,20 @@ impl<const L: usize> {name}Lanes<L> {{
         *dydt = {kmod}::rhs({args});
         ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
     }}
+
+    /// The ordinary Lagrange right-hand side [`{name}::lagrange_rhs`] of every lane into `dydt`
+    /// (state y = [q; q̇] per lane), with the pivot check of [`Self::rhs_lanes`].
+    pub fn lagrange_rhs_lanes(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        let _ = t;
+        let mut pivots = [{lanes}::<L>::ZERO; {m}];
+        *dydt = {kmod}::lagrange_rhs({lagrange_args});
+        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
+    }}
 }}
 
 impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}Lanes<L> {{
@@ -493,9 +558,29 @@ impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}La
         self.rhs_lanes(t, y, dydt)
     }}
 }}
+
+/// [`{name}Lanes`] integrated in the ordinary Lagrange form: its [`LaneSystem`] is
+/// [`{name}Lanes::lagrange_rhs_lanes`] (state y = [q; q̇] per lane), for cross-checks of the
+/// Cayley form on an ensemble.
+///
+/// [`LaneSystem`]: ::cayley_runtime::ensemble::LaneSystem
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+{vis}struct {name}LagrangeLanes<const L: usize>(pub {name}Lanes<L>);
+
+impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}LagrangeLanes<L> {{
+    fn rhs(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        self.0.lagrange_rhs_lanes(t, y, dydt)
+    }}
+}}
 "#,
         setters = indent(&setters.join("\n"), 8).trim_end_matches('\n'),
-        args = args.join(", "),
+        args = args(&kernels[0]),
+        lagrange_args = args(&kernels[1]),
     );
     s.push_str(&text);
     s
@@ -513,37 +598,46 @@ pub(crate) fn emit(
         message: e.to_string(),
     };
     let m = model.q.len();
-    let mut roots: Vec<_> = eqs.qdot_of_w.data().to_vec();
-    roots.extend_from_slice(eqs.fast_wdot.data());
-    roots.extend_from_slice(&eqs.fast_pivots);
-    let program = Program::build(&eqs.g, &roots);
-    let fused = Some(program.fuse_multiply_adds()).filter(|f| f.op_counts().fma > 0);
-    let sig = signature(model, eqs, &program);
-    if sig.accesses.iter().any(|a| a.base() == "unbound") {
-        return Err(err(EmitError::InvalidIdent("unbound lane input".into())));
+    let mut fast: Vec<_> = eqs.qdot_of_w.data().to_vec();
+    fast.extend_from_slice(eqs.fast_wdot.data());
+    fast.extend_from_slice(&eqs.fast_pivots);
+    let mut lagrange: Vec<_> = eqs.qd.clone();
+    lagrange.extend_from_slice(eqs.lagrange.solution.data());
+    lagrange.extend_from_slice(&eqs.lagrange.pivots);
+    let mut kernels = Vec::new();
+    for (f, roots) in [(&RHS, fast), (&LAGRANGE, lagrange)] {
+        // The same roots as the scalar kernel, so the same instructions in the same order.
+        let program = Program::build(&eqs.g, &roots);
+        let fused = Some(program.fuse_multiply_adds()).filter(|p| p.op_counts().fma > 0);
+        let sig = signature(model, eqs, &program, f.second);
+        if sig.accesses.iter().any(|a| a.base() == "unbound") {
+            return Err(err(EmitError::InvalidIdent("unbound lane input".into())));
+        }
+        kernels.push(LaneKernel {
+            f,
+            view: stacked_view(model, m, f.second),
+            labels: labeler.labels(&program),
+            fused_labels: fused
+                .as_ref()
+                .map(|p| labeler.labels(p))
+                .unwrap_or_default(),
+            sig,
+            program,
+            fused,
+        });
     }
     let kmod = format!("{}_lane_kernels", super::code::to_snake(&model.name));
-    // The coordinate of each pivot of J in elimination order, as the scalar check names it.
+    // The coordinate of each pivot of J in elimination order, as the scalar check names it (the
+    // two kernels factor J in the same order).
     let coords = super::code::coordinate_names(model, m);
     let pivot_names: Vec<String> = eqs
         .order
         .iter()
         .map(|&i| format!("{:?}", coords[i]))
         .collect();
-    let view = stacked_view(model, m, SymbolKind::QuasiVelocity);
-    let labels = labeler.labels(&program);
-    let fused_labels = fused
-        .as_ref()
-        .map(|f| labeler.labels(f))
-        .unwrap_or_default();
-    let notes = Notes {
-        view: &view,
-        labels: &labels,
-        fused_labels: &fused_labels,
-    };
-    let mut s = lane_items(model, &sig, &kmod, &pivot_names.join(", "));
+    let mut s = lane_items(model, &kernels, &kmod, &pivot_names.join(", "));
     s.push('\n');
-    s.push_str(&kernel_module(&kmod, &sig, &program, fused.as_ref(), &notes, 2 * m).map_err(err)?);
+    s.push_str(&kernel_module(&kmod, &kernels, 2 * m).map_err(err)?);
     Ok(s)
 }
 
@@ -580,8 +674,8 @@ pub(crate) fn emit_only(
 mod tests {
     use crate::dynamics::tests::{fixture, squashed};
 
-    /// The lane kernel of `rhs` is in the file: its argument struct passes a scalar parameter
-    /// by value and arrays by reference, and its constants are splatted numbers.
+    /// The lane kernels of `rhs` and `lagrange_rhs` are in the file: the argument struct passes a
+    /// scalar parameter by value and arrays by reference, and constants are splatted numbers.
     #[test]
     fn the_lane_kernel_takes_scalars_by_value_and_splats_numbers() {
         let (_, gen) = fixture("rigid_mrp");
@@ -592,13 +686,21 @@ mod tests {
         ));
         assert!(code.contains("Lanes::<L>::splat(1.0)"));
         assert!(!code.contains("splat()"));
-        // The wrapper and the `LaneSystem` impl on the D = 6 components of y = [q; ω].
+        // The wrappers and the `LaneSystem` impls on the D = 6 components of y = [q; ω] and of
+        // y = [q; q̇] (the Lagrange form).
         let state = "y:&[::cayley_runtime::ensemble::Lanes<L>;6],\
                      dydt:&mut[::cayley_runtime::ensemble::Lanes<L>;6],";
-        assert_eq!(code.matches(state).count(), 2);
+        assert_eq!(code.matches(state).count(), 4);
         assert!(code.contains(
             "impl<constL:usize>::cayley_runtime::ensemble::LaneSystem<6,L>forRigidMrpLanes<L>{"
         ));
+        assert!(code.contains(
+            "impl<constL:usize>::cayley_runtime::ensemble::LaneSystem<6,L>\
+             forRigidMrpLagrangeLanes<L>{"
+        ));
+        assert!(code.contains("*dydt=rigid_mrp_lane_kernels::lagrange_rhs(y,"));
+        assert!(code.contains("structLagrangeRhsLanesArgs<'a,constL:usize>{y:&'a[Lanes<L>;6],"));
+        assert!(code.contains("let[q0,q1,q2,qd0,qd1,qd2]=*y;"));
         assert!(code.contains("letmutpivots=[::cayley_runtime::ensemble::Lanes::<L>::ZERO;3];"));
         syn::parse_file(&gen.code).expect("the file with its lane items parses");
     }

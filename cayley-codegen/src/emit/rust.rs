@@ -67,10 +67,11 @@ pub struct RustOptions {
     /// default). They are most of a large model's code (83 % of a 21-link chain's) and only
     /// cross-check the fast `rhs`, so a caller that does not read them may turn them off.
     pub table2: bool,
-    /// Also generate the lane kernel of a model's fast `rhs` (read by [`crate::dynamics`]: a
-    /// model `Foo` gets `FooLanes<const L: usize>`, L samples evaluated at once in
-    /// structure-of-arrays form, implementing `cayley_runtime::ensemble::LaneSystem`). It adds
-    /// two more bodies of `rhs` per lane count used, so it is off by default.
+    /// Also generate the lane kernels of a model's fast `rhs` and of its Lagrange form (read by
+    /// [`crate::dynamics`]: a model `Foo` gets `FooLanes<const L: usize>`, L samples evaluated
+    /// at once in structure-of-arrays form, implementing `cayley_runtime::ensemble::LaneSystem`,
+    /// and `FooLagrangeLanes<L>`, whose `LaneSystem` is `lagrange_rhs`). It adds two more
+    /// bodies of each per lane count used, so it is off by default.
     pub lanes: bool,
     /// Generate only the lane items of a model (for a file included next to the model's type
     /// generated elsewhere, e.g. by the `cayley_model!` macro). Off by default.

@@ -1,8 +1,9 @@
 //! [`Lanes`]: L doubles evaluated together, the value type of generated lane kernels.
 //!
 //! Every operation is elementwise and `#[inline(always)]`, written as a loop over the L
-//! elements that LLVM turns into vector instructions (SSE2 by default, AVX2 and FMA inside the
-//! `#[target_feature]` function of [`crate::fma::run`]). Each element goes through exactly the
+//! elements that LLVM turns into vector instructions (SSE2 by default; AVX2 and FMA inside the
+//! `#[target_feature]` function of [`crate::fma::run`] that runs a kernel, AVX2 inside the one of
+//! `fma::wide` that runs a lane integrator). Each element goes through exactly the
 //! operation the scalar code applies to it, so a lane kernel computes, lane by lane, the bits of
 //! the scalar kernel under the same FMA policy.
 

@@ -2,10 +2,12 @@
 //! `models/spacecraft.toml`) against the scalar `rhs` of the macro-generated `Spacecraft`: every
 //! lane equal bit for bit, under both FMA policies, at L = 4 and 8, with the inertia, mass and
 //! damping dispersed per lane; a lane whose inertia is not positive definite gets the scalar
-//! kernel's error and leaves the other lanes exact. The wheel satellite's lane kernel likewise.
+//! kernel's error and leaves the other lanes exact. The wheel satellite's lane kernel likewise,
+//! and both models' lane kernels of the Lagrange form (`…LagrangeLanes`, state [q; q̇]) against
+//! their scalar `lagrange_rhs`.
 
 use cayley_models::generated::spacecraft::Spacecraft;
-use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
+use cayley_models::generated::spacecraft_lanes::{SpacecraftLagrangeLanes, SpacecraftLanes};
 use cayley_models::spacecraft::{Spacecraft as Hand, SpacecraftParams};
 use cayley_runtime::ensemble::{lane_of, set_lane_of, LaneSystem, Lanes};
 use cayley_runtime::fma::{self, FmaPolicy};
@@ -44,10 +46,11 @@ fn state(rng: &mut ChaCha8Rng) -> [f64; 12] {
     })
 }
 
-/// Every lane of `lanes` at `states` equals the scalar `rhs` of its model bit for bit, under
-/// both FMA policies; returns whether the two policies gave different results.
-fn lanes_match<const L: usize, S: OdeSystem<12>, K: LaneSystem<12, L>>(
-    models: &[S; L],
+/// Every lane of `lanes` at `states` equals the scalar right-hand side of its model
+/// (`scalar(k, y)`: lane k's) bit for bit, under both FMA policies; returns whether the two
+/// policies gave different results.
+fn lanes_match<const L: usize, K: LaneSystem<12, L>>(
+    scalar: impl Fn(usize, &[f64; 12]) -> [f64; 12],
     lanes: &K,
     states: &[[f64; 12]; L],
 ) -> bool {
@@ -61,8 +64,7 @@ fn lanes_match<const L: usize, S: OdeSystem<12>, K: LaneSystem<12, L>>(
         let mut d = [Lanes::<L>::ZERO; 12];
         let errs = lanes.rhs(Lanes::ZERO, &y, &mut d);
         for k in 0..L {
-            let mut scalar = [0.0; 12];
-            models[k].rhs(0.0, &states[k], &mut scalar).unwrap();
+            let scalar = scalar(k, &states[k]);
             assert_eq!(errs[k], None);
             let lane = lane_of(&d, k);
             for i in 0..12 {
@@ -87,11 +89,29 @@ fn check<const L: usize>(seed: u64) -> usize {
         let models: [Spacecraft; L] = core::array::from_fn(|_| sample(&mut rng));
         let lanes = SpacecraftLanes::<L>::from_models(&models);
         let states: [[f64; 12]; L] = core::array::from_fn(|_| state(&mut rng));
-        fused_differs += usize::from(lanes_match(&models, &lanes, &states));
+        fused_differs += usize::from(lanes_match(rhs_of(&models), &lanes, &states));
+        let lagrange = SpacecraftLagrangeLanes(lanes);
+        let scalar = |k: usize, y: &[f64; 12]| {
+            let mut d = [0.0; 12];
+            models[k].lagrange_rhs(0.0, y, &mut d).unwrap();
+            d
+        };
+        fused_differs += usize::from(lanes_match(scalar, &lagrange, &states));
     }
     fused_differs
 }
 
+/// The scalar `rhs` of lane k's model.
+fn rhs_of<S: OdeSystem<12>>(models: &[S]) -> impl Fn(usize, &[f64; 12]) -> [f64; 12] + '_ {
+    |k, y| {
+        let mut d = [0.0; 12];
+        models[k].rhs(0.0, y, &mut d).unwrap();
+        d
+    }
+}
+
+/// The spacecraft's lane kernels of `rhs` and of the Lagrange form `lagrange_rhs`
+/// (`SpacecraftLagrangeLanes`, state [q; q̇]) against the scalar kernels.
 #[test]
 fn every_lane_is_the_scalar_rhs_bit_for_bit() {
     let _policy = crate::lock_policy();
@@ -154,13 +174,14 @@ fn wheels_sample(rng: &mut ChaCha8Rng) -> cayley_models::generated::wheels::Whee
     g
 }
 
-/// The wheel satellite's lane kernel (`WheelsLanes<L>`, `lanes/wheels.rs`: parameters and
-/// inputs per lane, its last block solved by the adjugate) against the scalar `Wheels::rhs`: every
-/// lane bit for bit under both FMA policies, at L = 4 and 8.
+/// The wheel satellite's lane kernels (`WheelsLanes<L>`, `lanes/wheels.rs`: parameters and
+/// inputs per lane, its last block solved by the adjugate; and `WheelsLagrangeLanes<L>`)
+/// against the scalar `Wheels::rhs` and `Wheels::lagrange_rhs`: every lane bit for bit under both
+/// FMA policies, at L = 4 and 8.
 #[test]
 fn every_wheels_lane_is_the_scalar_rhs_bit_for_bit() {
     use cayley_models::generated::wheels::Wheels;
-    use cayley_models::generated::wheels_lanes::WheelsLanes;
+    use cayley_models::generated::wheels_lanes::{WheelsLagrangeLanes, WheelsLanes};
     fn check_wheels<const L: usize>(seed: u64) -> usize {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let mut fused_differs = 0;
@@ -177,7 +198,14 @@ fn every_wheels_lane_is_the_scalar_rhs_bit_for_bit() {
                     }
                 })
             });
-            fused_differs += usize::from(lanes_match(&models, &lanes, &states));
+            fused_differs += usize::from(lanes_match(rhs_of(&models), &lanes, &states));
+            let scalar = |k: usize, y: &[f64; 12]| {
+                let mut d = [0.0; 12];
+                models[k].lagrange_rhs(0.0, y, &mut d).unwrap();
+                d
+            };
+            let lagrange = WheelsLagrangeLanes(lanes);
+            fused_differs += usize::from(lanes_match(scalar, &lagrange, &states));
         }
         fused_differs
     }
