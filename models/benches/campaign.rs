@@ -1,5 +1,6 @@
 //! Criterion benchmarks of issue 13's lanes: the lane kernels of the spacecraft's and the wheel
-//! satellite's `rhs` at L = 4 and 8 against the scalar `rhs` (per state), one-orbit spacecraft samples at RelTol = AbsTol =
+//! satellite's `rhs` (and of the spacecraft's `lagrange_rhs`) at L = 4 and 8 against the scalar
+//! kernels (per state), one-orbit spacecraft samples at RelTol = AbsTol =
 //! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` (each
 //! lane its own steps, what campaigns run) and the common-step `ode45` and `dop853` — against
 //! the scalar `ode45` and `Dop853` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
@@ -16,7 +17,7 @@ use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use cayley_models::campaign::dispersions::draw_sample;
 use cayley_models::campaign::{self, CampaignArgs};
 use cayley_models::generated::spacecraft::Spacecraft as Generated;
-use cayley_models::generated::spacecraft_lanes::SpacecraftLanes;
+use cayley_models::generated::spacecraft_lanes::{SpacecraftLagrangeLanes, SpacecraftLanes};
 use cayley_models::run::initial_states;
 use cayley_models::spacecraft::Spacecraft;
 use cayley_runtime::ensemble::{self, set_lane_of, EachSink, LaneSink, LaneSystem, Lanes};
@@ -73,8 +74,16 @@ fn lane_kernel(c: &mut Criterion) {
     ) {
         let models: [Generated; L] = core::array::from_fn(|k| s[k].0);
         let states: [[f64; 12]; L] = core::array::from_fn(|k| s[k].1);
-        bench_lanes(g, &SpacecraftLanes::<L>::from_models(&models), &states);
+        let lanes = SpacecraftLanes::<L>::from_models(&models);
+        bench_lanes(g, "", &lanes, &states);
+        bench_lanes(g, "lagrange_", &SpacecraftLagrangeLanes(lanes), &states);
     }
+    // The Lagrange form's kernels (state [q; q̇]; the Cayley states serve as numbers).
+    let mut dz = [0.0; 12];
+    g.throughput(Throughput::Elements(1));
+    g.bench_function("lagrange_scalar", |b| {
+        b.iter(|| black_box(m0.lagrange_rhs(0.0, black_box(&z0), black_box(&mut dz))))
+    });
     lanes::<4>(&mut g, &s);
     lanes::<8>(&mut g, &s);
     g.finish();
@@ -93,9 +102,10 @@ fn bench_scalar<S: OdeSystem<12>>(
     });
 }
 
-/// `lanes{L}`: one call of the lane kernel of `sys` at `states` (throughput L states).
+/// `{prefix}lanes{L}`: one call of the lane kernel of `sys` at `states` (throughput L states).
 fn bench_lanes<const L: usize, S: LaneSystem<12, L>>(
     g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallTime>,
+    prefix: &str,
     sys: &S,
     states: &[[f64; 12]; L],
 ) {
@@ -105,7 +115,7 @@ fn bench_lanes<const L: usize, S: LaneSystem<12, L>>(
     }
     let mut d = [Lanes::<L>::ZERO; 12];
     g.throughput(Throughput::Elements(L as u64));
-    g.bench_function(format!("lanes{L}"), |b| {
+    g.bench_function(format!("{prefix}lanes{L}"), |b| {
         b.iter(|| black_box(sys.rhs(Lanes::ZERO, black_box(&y), black_box(&mut d))))
     });
 }
@@ -127,7 +137,7 @@ fn wheels_lane_kernel(c: &mut Criterion) {
         m0: GeneratedWheels,
         z0: [f64; 12],
     ) {
-        bench_lanes(g, &WheelsLanes::<L>::from_models(&[m0; L]), &[z0; L]);
+        bench_lanes(g, "", &WheelsLanes::<L>::from_models(&[m0; L]), &[z0; L]);
     }
     lanes::<4>(&mut g, m0, z0);
     lanes::<8>(&mut g, m0, z0);
