@@ -203,29 +203,77 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         norm
     }
 
-    /// Lane k's state at `t` inside its last step (`ntrp45`, the scalar stepper's arithmetic).
+    /// Every lane's state at its own time `t[k]` inside its last step (`ntrp45`, the scalar
+    /// stepper's arithmetic lane by lane; a lane restarted by its map, `h_acc` 0, gets its
+    /// state `ynew`).
     #[inline(always)]
-    fn interpolate(&self, k: usize, t: f64) -> [f64; D] {
-        let l = &self.lanes[k];
-        if l.h_acc == 0.0 {
-            return lane_of(&self.ynew, k);
-        }
-        let s = (t - l.t_old) / l.h_acc;
+    fn interpolate(&self, t: Lanes<L>) -> [Lanes<L>; D] {
+        let t_old = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+        let h = Lanes(core::array::from_fn(|k| self.lanes[k].h_acc));
+        let s = (t - t_old) / h;
         let s2 = s * s;
         let b = |r: &[f64; 3]| s2 * (r[0] + s * (r[1] + r[2] * s));
         let bs1 = s + b(&BI[0]);
         let [bs3, bs4, bs5, bs6, bs7] = [b(&BI[1]), b(&BI[2]), b(&BI[3]), b(&BI[4]), b(&BI[5])];
-        let kk = &self.k;
-        core::array::from_fn(|i| {
-            self.y_old[i].0[k]
-                + l.h_acc
-                    * (kk[0][i].0[k] * bs1
-                        + kk[2][i].0[k] * bs3
-                        + kk[3][i].0[k] * bs4
-                        + kk[4][i].0[k] * bs5
-                        + kk[5][i].0[k] * bs6
-                        + kk[6][i].0[k] * bs7)
-        })
+        let k = &self.k;
+        let mut y: [Lanes<L>; D] = core::array::from_fn(|i| {
+            self.y_old[i]
+                + h * (k[0][i] * bs1
+                    + k[2][i] * bs3
+                    + k[3][i] * bs4
+                    + k[4][i] * bs5
+                    + k[5][i] * bs6
+                    + k[6][i] * bs7)
+        });
+        for (l, lane) in self.lanes.iter().enumerate() {
+            if lane.h_acc == 0.0 {
+                for (yi, yn) in y.iter_mut().zip(&self.ynew) {
+                    yi.0[l] = yn.0[l];
+                }
+            }
+        }
+        y
+    }
+
+    /// The output points of the lanes whose step was accepted (`accepted[k]` is `Some`), each
+    /// lane's in order: the points of all lanes at their next output times are interpolated
+    /// together, until no lane has one left in its step (a time equal to the step's end gets
+    /// the step's end state).
+    #[inline(always)]
+    fn deliver<K: EachSink<D> + ?Sized>(
+        &mut self,
+        accepted: &[Option<bool>; L],
+        times: &[f64],
+        sink: &mut K,
+    ) {
+        loop {
+            let mut pending = [false; L];
+            let mut t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+            for k in 0..L {
+                let l = &self.lanes[k];
+                if let (Some(_), Some(&tk)) = (accepted[k], times.get(l.next)) {
+                    if self.tdir * (l.tnew - tk) >= 0.0 {
+                        pending[k] = true;
+                        t.0[k] = tk;
+                    }
+                }
+            }
+            if !pending.contains(&true) {
+                return;
+            }
+            let y = self.interpolate(t);
+            for k in (0..L).filter(|&k| pending[k]) {
+                let (tk, l) = (t.0[k], &mut self.lanes[k]);
+                let v = if tk == l.tnew {
+                    lane_of(&self.ynew, k)
+                } else {
+                    lane_of(&y, k)
+                };
+                sink.output(k, l.next, tk, &v);
+                l.stats.output_points += 1;
+                l.next += 1;
+            }
+        }
     }
 
     /// MATLAB's decision on lane k's attempt with error `err`: retry smaller, fail at `hmin`, or
@@ -380,27 +428,18 @@ where
         }
         let was: [bool; L] = core::array::from_fn(|k| run.lanes[k].running);
         let err = run.attempt();
+        // Each lane's decision: `Some(done)` when its step was accepted.
+        let mut accepted = [None; L];
         for k in 0..L {
-            if !(was[k] && run.lanes[k].running) {
-                continue;
+            if was[k] && run.lanes[k].running {
+                accepted[k] = run.decide(k, err[k]);
             }
-            let Some(done) = run.decide(k, err[k]) else {
+        }
+        run.deliver(&accepted, times, sink);
+        for (k, done) in accepted.into_iter().enumerate() {
+            let Some(done) = done else {
                 continue;
             };
-            let t_end = run.lanes[k].tnew;
-            while let Some(&t) = times.get(run.lanes[k].next) {
-                if run.tdir * (t_end - t) < 0.0 {
-                    break;
-                }
-                let y = if t == t_end {
-                    lane_of(&run.ynew, k)
-                } else {
-                    run.interpolate(k, t)
-                };
-                sink.output(k, run.lanes[k].next, t, &y);
-                run.lanes[k].stats.output_points += 1;
-                run.lanes[k].next += 1;
-            }
             if done {
                 run.lanes[k].running = false;
             } else {
