@@ -518,35 +518,7 @@ impl<const L: usize> {name}Lanes<L> {{
         s
     }}
 
-    /// The fast-route Cayley-form right-hand side of every lane into `dydt` (state y = [q; ω]
-    /// per lane, lane k at time `t[k]`); lane k's entry of the result is `RhsError::NotPositiveDefinite` when its mass
-    /// matrix is not positive definite (its `dydt` lane is then meaningless).
-    pub fn rhs_lanes(
-        &self,
-        t: {lanes}<L>,
-        y: &[{lanes}<L>; {d}],
-        dydt: &mut [{lanes}<L>; {d}],
-    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
-        let _ = t;
-        let mut pivots = [{lanes}::<L>::ZERO; {m}];
-        *dydt = {kmod}::rhs({args});
-        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
-    }}
-
-    /// The ordinary Lagrange right-hand side [`{name}::lagrange_rhs`] of every lane into `dydt`
-    /// (state y = [q; q̇] per lane), with the pivot check of [`Self::rhs_lanes`].
-    pub fn lagrange_rhs_lanes(
-        &self,
-        t: {lanes}<L>,
-        y: &[{lanes}<L>; {d}],
-        dydt: &mut [{lanes}<L>; {d}],
-    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
-        let _ = t;
-        let mut pivots = [{lanes}::<L>::ZERO; {m}];
-        *dydt = {kmod}::lagrange_rhs({lagrange_args});
-        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
-    }}
-}}
+{methods}}}
 
 impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}Lanes<L> {{
     fn rhs(
@@ -579,8 +551,42 @@ impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}La
 }}
 "#,
         setters = indent(&setters.join("\n"), 8).trim_end_matches('\n'),
-        args = args(&kernels[0]),
-        lagrange_args = args(&kernels[1]),
+        methods = [
+            (
+                "The fast-route Cayley-form right-hand side of every lane into `dydt` (state y = [q; ω]\n    \
+                 /// per lane, lane k at time `t[k]`); lane k's entry of the result is\n    \
+                 /// `RhsError::NotPositiveDefinite` when its mass matrix is not positive definite (its\n    \
+                 /// `dydt` lane is then meaningless).",
+                &kernels[0],
+            ),
+            (
+                &format!(
+                    "The ordinary Lagrange right-hand side [`{name}::lagrange_rhs`] of every lane into\n    \
+                     /// `dydt` (state y = [q; q̇] per lane), with the pivot check of [`Self::rhs_lanes`]."
+                ),
+                &kernels[1],
+            ),
+        ]
+        .map(|(doc, k)| {
+            format!(
+                r#"    /// {doc}
+    pub fn {f}_lanes(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        let _ = t;
+        let mut pivots = [{lanes}::<L>::ZERO; {m}];
+        *dydt = {kmod}::{f}({args});
+        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
+    }}
+"#,
+                f = k.f.name,
+                args = args(k),
+            )
+        })
+        .join("\n"),
     );
     s.push_str(&text);
     s
