@@ -425,22 +425,9 @@ impl Signature {
     }
 }
 
-/// The lane structs, their methods and the `LaneSystem` impl.
-fn lane_items(
-    model: &SymbolicModel,
-    kernels: &[LaneKernel<'_>],
-    kmod: &str,
-    pivot_names: &str,
-) -> String {
+/// `FooLaneParams<L>` and `FooLaneInputs<L>`: every parameter and input as lanes.
+fn lane_structs(model: &SymbolicModel, vis: &str, lanes: &str) -> String {
     let name = &model.name;
-    let m = model.q.len();
-    let d = 2 * m;
-    let vis = match model.vis {
-        crate::model::Visibility::Public => "pub ",
-        crate::model::Visibility::Crate => "pub(crate) ",
-        crate::model::Visibility::Private => "",
-    };
-    let lanes = "::cayley_runtime::ensemble::Lanes";
     let mut s = String::new();
     for (what, decls, ty) in [
         ("Parameters", &model.params, format!("{name}LaneParams")),
@@ -472,6 +459,80 @@ fn lane_items(
         push_line(&mut s, 0, "}");
         s.push('\n');
     }
+    s
+}
+
+/// `rhs_lanes` and `lagrange_rhs_lanes`: each lane kernel called with the lanes' parameters,
+/// its pivots checked lane by lane.
+fn lane_methods(
+    model: &SymbolicModel,
+    kernels: &[LaneKernel<'_>],
+    kmod: &str,
+    pivot_names: &str,
+) -> String {
+    let name = &model.name;
+    let m = model.q.len();
+    let d = 2 * m;
+    let lanes = "::cayley_runtime::ensemble::Lanes";
+    let args = |k: &LaneKernel<'_>| -> String {
+        let a: Vec<&str> = k.sig.params.iter().map(|p| p.2.as_str()).collect();
+        a.join(", ")
+    };
+    [
+        (
+            "The fast-route Cayley-form right-hand side of every lane into `dydt` (state y = [q; ω]\n    \
+             /// per lane, lane k at time `t[k]`); lane k's entry of the result is\n    \
+             /// `RhsError::NotPositiveDefinite` when its mass matrix is not positive definite (its\n    \
+             /// `dydt` lane is then meaningless).",
+            &kernels[0],
+        ),
+        (
+            &format!(
+                "The ordinary Lagrange right-hand side [`{name}::lagrange_rhs`] of every lane into\n    \
+                 /// `dydt` (state y = [q; q̇] per lane), with the pivot check of [`Self::rhs_lanes`]."
+            ),
+            &kernels[1],
+        ),
+    ]
+    .map(|(doc, k)| {
+        format!(
+            r#"    /// {doc}
+    pub fn {f}_lanes(
+        &self,
+        t: {lanes}<L>,
+        y: &[{lanes}<L>; {d}],
+        dydt: &mut [{lanes}<L>; {d}],
+    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
+        let _ = t;
+        let mut pivots = [{lanes}::<L>::ZERO; {m}];
+        *dydt = {kmod}::{f}({args});
+        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
+    }}
+"#,
+            f = k.f.name,
+            args = args(k),
+        )
+    })
+    .join("\n")
+}
+
+/// The lane structs, their methods and the `LaneSystem` impl.
+fn lane_items(
+    model: &SymbolicModel,
+    kernels: &[LaneKernel<'_>],
+    kmod: &str,
+    pivot_names: &str,
+) -> String {
+    let name = &model.name;
+    let m = model.q.len();
+    let d = 2 * m;
+    let vis = match model.vis {
+        crate::model::Visibility::Public => "pub ",
+        crate::model::Visibility::Crate => "pub(crate) ",
+        crate::model::Visibility::Private => "",
+    };
+    let lanes = "::cayley_runtime::ensemble::Lanes";
+    let mut s = lane_structs(model, vis, lanes);
     let setters: Vec<String> = model
         .params
         .iter()
@@ -483,10 +544,6 @@ fn lane_items(
                 .map(|p| format!("self.inputs.{0}.set_lane(k, &model.inputs.{0});", p.name)),
         )
         .collect();
-    let args = |k: &LaneKernel<'_>| -> String {
-        let a: Vec<&str> = k.sig.params.iter().map(|p| p.2.as_str()).collect();
-        a.join(", ")
-    };
     let text = format!(
         r#"/// [`{name}`] over `L` lanes: L samples of the model (own parameters and inputs) whose fast
 /// right-hand side [`{name}::rhs`] is evaluated on L states at once (structure of arrays, a
@@ -551,42 +608,7 @@ impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}La
 }}
 "#,
         setters = indent(&setters.join("\n"), 8).trim_end_matches('\n'),
-        methods = [
-            (
-                "The fast-route Cayley-form right-hand side of every lane into `dydt` (state y = [q; ω]\n    \
-                 /// per lane, lane k at time `t[k]`); lane k's entry of the result is\n    \
-                 /// `RhsError::NotPositiveDefinite` when its mass matrix is not positive definite (its\n    \
-                 /// `dydt` lane is then meaningless).",
-                &kernels[0],
-            ),
-            (
-                &format!(
-                    "The ordinary Lagrange right-hand side [`{name}::lagrange_rhs`] of every lane into\n    \
-                     /// `dydt` (state y = [q; q̇] per lane), with the pivot check of [`Self::rhs_lanes`]."
-                ),
-                &kernels[1],
-            ),
-        ]
-        .map(|(doc, k)| {
-            format!(
-                r#"    /// {doc}
-    pub fn {f}_lanes(
-        &self,
-        t: {lanes}<L>,
-        y: &[{lanes}<L>; {d}],
-        dydt: &mut [{lanes}<L>; {d}],
-    ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
-        let _ = t;
-        let mut pivots = [{lanes}::<L>::ZERO; {m}];
-        *dydt = {kmod}::{f}({args});
-        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
-    }}
-"#,
-                f = k.f.name,
-                args = args(k),
-            )
-        })
-        .join("\n"),
+        methods = lane_methods(model, kernels, kmod, pivot_names),
     );
     s.push_str(&text);
     s
