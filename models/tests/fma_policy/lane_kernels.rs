@@ -4,7 +4,8 @@
 //! damping dispersed per lane; a lane whose inertia is not positive definite gets the scalar
 //! kernel's error and leaves the other lanes exact. The wheel satellite's lane kernel likewise,
 //! and both models' lane kernels of the Lagrange form (`…LagrangeLanes`, state [q; q̇]) against
-//! their scalar `lagrange_rhs`.
+//! their scalar `lagrange_rhs`. The lockstep `ode45` and DOP853 over the spacecraft's lane
+//! kernel reproduce the scalar runs bit for bit.
 
 use cayley_models::generated::spacecraft::Spacecraft;
 use cayley_models::generated::spacecraft_lanes::{SpacecraftLagrangeLanes, SpacecraftLanes};
@@ -212,4 +213,54 @@ fn every_wheels_lane_is_the_scalar_rhs_bit_for_bit() {
     let _policy = crate::lock_policy();
     let differs = check_wheels::<4>(5) + check_wheels::<8>(6);
     assert_eq!(differs > 0, fma::hardware_fma());
+}
+
+/// Collects the lane states at the output points.
+struct Points<const L: usize>(Vec<f64>, Vec<[[f64; 12]; L]>);
+
+impl<const L: usize> cayley_runtime::ensemble::LaneSink<12, L> for Points<L> {
+    fn output(&mut self, _i: usize, t: f64, y: &[Lanes<L>; 12], _active: &[bool; L]) {
+        self.0.push(t);
+        self.1.push(core::array::from_fn(|k| lane_of(y, k)));
+    }
+}
+
+/// The lockstep `ode45` and DOP853 over the generated lane kernel: four copies of one dispersed
+/// spacecraft, integrated for 600 s at 1e-10 from the paper's initial state, are the scalar runs
+/// of the generated `Spacecraft` bit for bit (output times, states and statistics), the lane
+/// integrators compiled for AVX2 where the CPU has it.
+#[test]
+fn lockstep_runs_on_the_lane_kernel_are_the_scalar_runs() {
+    use cayley_runtime::ensemble;
+    use cayley_runtime::ode::{dop853, ode45, Options};
+    let _policy = crate::lock_policy();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let m = sample(&mut rng);
+    let hand = Hand::new(&SpacecraftParams::default()).unwrap();
+    let (_, z0) = cayley_models::run::initial_states(&hand).unwrap();
+    let mut o = Options::<12>::with_tolerances(1e-10, 1e-10);
+    o.output_times = Some((0..=10).map(|i| 60.0 * i as f64).collect());
+    let lanes = SpacecraftLanes::<4>::from_models(&[m; 4]);
+    for dop in [false, true] {
+        let scalar = if dop {
+            dop853(&m, 0.0, 600.0, z0, &o)
+        } else {
+            ode45(&m, 0.0, 600.0, z0, &o)
+        }
+        .unwrap();
+        let mut p = Points::<4>(Vec::new(), Vec::new());
+        let out = if dop {
+            ensemble::dop853(&lanes, 0.0, 600.0, &[z0; 4], [true; 4], &o, &mut p)
+        } else {
+            ensemble::ode45(&lanes, 0.0, 600.0, &[z0; 4], [true; 4], &o, &mut p)
+        };
+        assert_eq!(p.0, scalar.t, "DOP853: {dop}");
+        for (lanes_y, y) in p.1.iter().zip(&scalar.y) {
+            assert!(lanes_y.iter().all(|l| l == y), "DOP853: {dop}");
+        }
+        for r in out {
+            assert_eq!(r.unwrap(), scalar.stats, "DOP853: {dop}");
+        }
+        assert!(scalar.stats.accepted_steps > 5, "{:?}", scalar.stats);
+    }
 }
