@@ -88,6 +88,11 @@ impl<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Ensemble<
         self.count(|s| s.failed_steps += 1);
     }
 
+    /// Takes back the last rejection of the active lanes (they take that attempt after all).
+    pub(super) fn uncount_failed(&mut self) {
+        self.count(|s| s.failed_steps -= 1);
+    }
+
     /// Counts an accepted step for the active lanes.
     pub(super) fn count_accepted(&mut self) {
         self.count(|s| s.accepted_steps += 1);

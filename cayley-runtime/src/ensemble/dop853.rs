@@ -194,6 +194,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 if !self.lanes.any_active() {
                     return true;
                 }
+                // The lanes left take the rejected attempt: an accepted step, not a failed one.
+                self.lanes.uncount_failed();
                 let err = self.worst(&errs);
                 return self.accept(hp, last, err);
             }

@@ -151,7 +151,6 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 return true;
             }
             if err > self.rtol {
-                self.lanes.count_failed();
                 if absh <= hmin {
                     // The lanes that need a smaller step fail; the others take this one.
                     for (k, &e) in errs.iter().enumerate() {
@@ -165,6 +164,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                         .iter()
                         .fold(0.0f64, |a, &b| if b > self.rtol { a } else { a.max(b) });
                 }
+                // A rejection (at hmin the lanes left take the attempt: an accepted step).
+                self.lanes.count_failed();
                 absh = if nofailed {
                     nofailed = false;
                     hmin.max(absh * 0.1f64.max(0.8 * (self.rtol / err).powf(POW)))

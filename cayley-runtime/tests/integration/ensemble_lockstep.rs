@@ -303,10 +303,23 @@ fn a_lane_at_a_pole_fails_alone() {
         assert_eq!(got, want, "{m:?}");
         assert!((t_fail(&got) - 1.0).abs() < 1e-6, "{m:?}: {got:?}");
         for l in [0, 2, 3] {
-            out[l].clone().unwrap();
+            let stats = out[l].clone().unwrap();
             let y = lanes.y.last().unwrap()[l][0];
             let exact = (-2.0f64).exp();
             assert!((y - exact).abs() < 1e-7, "{m:?} lane {l}: {y} vs {exact}");
+            // Every attempt counted once, as accepted or as failed (the attempt the lanes take
+            // at the underflow is accepted): the evaluations follow from the attempts. ode45: 1
+            // at the start and 6 per attempt; DOP853: 2 at the start (f0 and the `hinit`
+            // probe), 11 per attempt, 1 per accepted step, 3 per dense output.
+            let (acc, att) = (stats.accepted_steps, stats.attempted_steps());
+            let evals = stats.function_evaluations;
+            match m {
+                Method::Ode45 => assert_eq!(evals, 1 + 6 * att, "{m:?} lane {l}: {stats:?}"),
+                Method::Dop853 => {
+                    let dense = evals - 2 - 11 * att - acc;
+                    assert_eq!(dense % 3, 0, "{m:?} lane {l}: {stats:?}");
+                }
+            }
         }
         assert_eq!(lanes.t.len(), 21);
     }
