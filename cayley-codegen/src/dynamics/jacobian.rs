@@ -228,6 +228,13 @@ fn chained_columns(g: &mut Graph, eqs: &Equations, q: &[Id], kinematic: &[Id]) -
 /// ∂ω̇/∂y of the fast route ω̇ = A⁻¹(q) q̈ + vec(ΩQΩ), q̈ = J⁻¹h(q, Aω): with z standing for q̈,
 /// ∂ω̇/∂y_j = ∂(A⁻¹z + vec(ΩQΩ))/∂y_j at z = q̈ plus A⁻¹ ∂q̈/∂y_j, the columns ∂q̈/∂y_j given
 /// (`cols`, one per variable), or by [`implicit_columns`] when `None`.
+///
+/// A coordinate's ∂A⁻¹/∂q_j z is not differentiated through the closed form of A⁻¹ (rational
+/// in q): ∂A⁻¹/∂q_j = −A⁻¹ (∂A/∂q_j) A⁻¹, and (∂A/∂q_j) u with u = A⁻¹q̈ is the kinematic
+/// block ∂(A(q)ω)/∂q_j at ω = u (bilinear, a few operations per entry), so column j is
+/// ∂vec(ΩQΩ)/∂q_j + A⁻¹(∂q̈/∂q_j − ∂(A u)/∂q_j): one A⁻¹ product per column as before
+/// (`rhs_jacobian` of `models/models/spacecraft.toml` 5 571 → 5 533 flops, of `wheels.toml`
+/// 4 941 → 4 854).
 fn implicit_wdot_rows(
     g: &mut Graph,
     eqs: &Equations,
@@ -244,21 +251,47 @@ fn implicit_wdot_rows(
     let qv = Matrix::column(q.to_vec());
     let qm = kinematics::skew(g, n, &qv);
     let az = a_inverse(g, n, &qv, &qm, &Matrix::column(z.clone()));
-    let wz = az.add(g, &eqs.fast_oqo);
     let at_qdd: std::collections::HashMap<Id, Id> = z
         .iter()
         .copied()
         .zip(eqs.fast_qdd.data().iter().copied())
+        .collect();
+    // u = A⁻¹q̈, and ω → u for the kinematic block at u.
+    let u = g.substitute_many(az.data(), &at_qdd);
+    let at_u: std::collections::HashMap<Id, Id> = (0..m)
+        .map(|k| g.sym(SymbolKind::QuasiVelocity, OMEGA, k as u32))
+        .zip(u.iter().copied())
+        .collect();
+    // (∂A/∂vars_j) u for the coordinates among the variables (`None` for the others).
+    let a_u_partials: Vec<Option<Vec<Id>>> = vars
+        .iter()
+        .map(|&v| {
+            q.contains(&v).then(|| {
+                let d: Vec<Id> = (0..m).map(|k| g.diff(eqs.qdot_of_w.at(k), v)).collect();
+                g.substitute_many(&d, &at_u)
+            })
+        })
         .collect();
     let mut rows = Vec::with_capacity(m * vars.len());
     for i in 0..m {
         // A⁻¹'s row i: ∂(A⁻¹z)_i/∂z_k (A⁻¹z is linear in z).
         let ainv: Vec<Id> = z.iter().map(|&zk| g.diff(az.at(i), zk)).collect();
         for (j, &v) in vars.iter().enumerate() {
-            let partial = g.diff(wz.at(i), v);
-            let mut terms = vec![(g.substitute(partial, &at_qdd), 1.0)];
+            let partial = match &a_u_partials[j] {
+                // ∂A⁻¹/∂q_j z is in the A⁻¹ product below.
+                Some(_) => g.diff(eqs.fast_oqo.at(i), v),
+                None => {
+                    let wz_i = g.add(az.at(i), eqs.fast_oqo.at(i));
+                    let d = g.diff(wz_i, v);
+                    g.substitute(d, &at_qdd)
+                }
+            };
+            let mut terms = vec![(partial, 1.0)];
             for (k, &a) in ainv.iter().enumerate() {
-                let c = cols[j].at(k);
+                let mut c = cols[j].at(k);
+                if let Some(au) = &a_u_partials[j] {
+                    c = g.linear_combination(0.0, &[(c, 1.0), (au[k], -1.0)]);
+                }
                 if !g.is_zero(a) && !g.is_zero(c) {
                     terms.push((g.mul(a, c), 1.0));
                 }
