@@ -322,3 +322,42 @@ fn lockstep_ode45_and_dop853_do_not_allocate() {
         assert!((0..4).all(|i| (sink.1[i].0[0] - y0[0][i]).abs() < 1e-7));
     }
 }
+
+/// Counts `ode45_each`'s and `dop853_each`'s output points, keeping each lane's last state.
+struct EachLast(usize, [[f64; 4]; 4]);
+
+impl cayley_runtime::ensemble::EachSink<4> for EachLast {
+    fn output(&mut self, lane: usize, _index: usize, _t: f64, y: &[f64; 4]) {
+        self.0 += 1;
+        self.1[lane] = *y;
+    }
+}
+
+#[test]
+fn each_lane_integrators_do_not_allocate() {
+    use cayley_runtime::ensemble;
+    let times: Vec<f64> = (0..=200)
+        .map(|i| i as f64 * 0.01 * std::f64::consts::PI)
+        .collect();
+    let opts = Options {
+        output_times: Some(times),
+        ..Options::with_tolerances(1e-10, 1e-10)
+    };
+    let y0 = [start(); 4];
+    let tf = 2.0 * std::f64::consts::PI;
+    for dop in [false, true] {
+        let mut sink = EachLast(0, [[0.0; 4]; 4]);
+        let mut out = None;
+        let n = allocations_during(|| {
+            out = Some(if dop {
+                ensemble::dop853_each(&KeplerLanes, 0.0, tf, &y0, [true; 4], &opts, &mut sink)
+            } else {
+                ensemble::ode45_each(&KeplerLanes, 0.0, tf, &y0, [true; 4], &opts, &mut sink)
+            });
+        });
+        assert_eq!(n, 0, "each-lane (DOP853: {dop}) allocated {n} times");
+        assert!(out.unwrap().iter().all(Result::is_ok));
+        assert_eq!(sink.0, 4 * 201);
+        assert!((0..4).all(|k| (0..4).all(|i| (sink.1[k][i] - y0[0][i]).abs() < 1e-7)));
+    }
+}

@@ -1,8 +1,9 @@
 //! Criterion benchmarks of issue 13's lanes: the lane kernels of the spacecraft's and the wheel
 //! satellite's `rhs` (and of the spacecraft's `lagrange_rhs`) at L = 4 and 8 against the scalar
 //! kernels (per state), one-orbit spacecraft samples at RelTol = AbsTol =
-//! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` (each
-//! lane its own steps, what campaigns run) and the common-step `ode45` and `dop853` — against
+//! 1e-10 (361 output times, as the shipped campaign) integrated on lanes — `ode45_each` and
+//! `dop853_each` (each lane its own steps, what campaigns run) and the common-step `ode45` and
+//! `dop853` — against
 //! the scalar `ode45` and `Dop853` (per sample), and whole campaigns (`campaign::run`, 32 samples) at 1 and 2 threads and
 //! 1 and 4 lanes. The samples are the first ones of `scenarios/spacecraft-dispersed.toml`.
 //!
@@ -200,6 +201,13 @@ fn one_orbit(c: &mut Criterion) {
             b.iter(|| {
                 let mut sink = Last([[0.0; 12]; L]);
                 let r = ensemble::ode45_each(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
+                black_box((r, sink.0))
+            })
+        });
+        g.bench_function(format!("dop853_each_lanes{L}"), |b| {
+            b.iter(|| {
+                let mut sink = Last([[0.0; 12]; L]);
+                let r = ensemble::dop853_each(&sys, 0.0, tf, &z0, [true; L], opts, &mut sink);
                 black_box((r, sink.0))
             })
         });

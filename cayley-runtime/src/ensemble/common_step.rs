@@ -32,29 +32,8 @@ impl<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Ensemble<
         opts: &Options<D>,
         check: impl Fn() -> Result<(), IntegrationError>,
     ) -> (Self, [Lanes<L>; D]) {
-        let mut errors: [Option<IntegrationError>; L] = core::array::from_fn(|_| None);
-        let mut act = active;
-        for k in 0..L {
-            let valid = if act[k] {
-                opts.validate(t0, tf, &y0[k]).and_then(|()| check())
-            } else {
-                Err(not_integrated())
-            };
-            if let Err(e) = valid {
-                act[k] = false;
-                errors[k] = Some(e);
-            }
-        }
-        let first = (0..L).find(|&k| act[k]).unwrap_or(0);
-        let y = core::array::from_fn(|i| {
-            Lanes(core::array::from_fn(|k| {
-                if act[k] {
-                    y0[k][i]
-                } else {
-                    y0[first][i]
-                }
-            }))
-        });
+        let (errors, y) = super::initial_lanes((t0, tf), y0, active, opts, check);
+        let act = core::array::from_fn(|k| errors[k].is_none());
         let lanes = Ensemble {
             sys,
             active: act,
@@ -171,11 +150,6 @@ impl<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Ensemble<
             }),
         })
     }
-}
-
-/// The error of a lane that was not asked to run.
-fn not_integrated() -> IntegrationError {
-    IntegrationError::InvalidInput("lane not integrated".into())
 }
 
 /// A common-step method over L lanes, as [`drive`] runs it.

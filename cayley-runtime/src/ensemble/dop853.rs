@@ -105,25 +105,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
             self.stage(s + 1, c, row, h);
         }
         self.lanes.count_evals(11);
-        let inc = combine(&self.k, Lanes::splat(NEG_ZERO), &B);
-        let e5 = combine(&self.k, Lanes::splat(NEG_ZERO), &ER);
-        // e3 = inc − Σ bhh_j k_j, subtracted term by term.
-        let mut e3 = inc;
-        for &(j, b) in &BHH {
-            for i in 0..D {
-                e3[i] = e3[i] - b * self.k[j][i];
-            }
-        }
-        let (mut err5, mut err3) = (Lanes::<L>::ZERO, Lanes::<L>::ZERO);
-        let sq = |x: Lanes<L>| x.map(|v| v.powi(2));
-        for i in 0..D {
-            self.ynew[i] = self.y_old[i] + h * inc[i];
-            let sk = self.atol[i] + self.rtol * self.y_old[i].abs().max(self.ynew[i].abs());
-            if i < self.controlled {
-                err3 = err3 + sq(e3[i] / sk);
-                err5 = err5 + sq(e5[i] / sk);
-            }
-        }
+        let tol = (&self.atol, self.rtol, self.controlled);
+        let (err5, err3) = estimate(&self.k, &self.y_old, Lanes::splat(h), tol, &mut self.ynew);
         let fin = Lanes::finite(&self.ynew);
         let t = self.t_old + h;
         for k in 0..L {
@@ -230,21 +213,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
             self.stage(13 + s, c, row, h);
         }
         self.lanes.count_evals(3);
-        let k = &self.k;
-        for i in 0..D {
-            let ydiff = self.ynew[i] - self.y_old[i];
-            let bspl = h * k[0][i] - ydiff;
-            self.rcont[0][i] = self.y_old[i];
-            self.rcont[1][i] = ydiff;
-            self.rcont[2][i] = bspl;
-            self.rcont[3][i] = ydiff - h * k[12][i] - bspl;
-        }
-        for (r, d) in D_DENSE.iter().enumerate() {
-            let sum = combine(k, Lanes::splat(NEG_ZERO), d);
-            for i in 0..D {
-                self.rcont[4 + r][i] = h * sum[i];
-            }
-        }
+        let h = Lanes::splat(h);
+        dense_coefficients(&self.k, &self.y_old, &self.ynew, h, &mut self.rcont);
         self.dense_ready = true;
     }
 }
@@ -286,12 +256,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> CommonStep<D,
             self.prepare_dense();
         }
         let s = (t - self.t_old) / self.h;
-        let s1 = 1.0 - s;
-        let r = &self.rcont;
-        for i in 0..D {
-            let conpar = r[4][i] + s * (r[5][i] + s1 * (r[6][i] + s * r[7][i]));
-            y[i] = r[0][i] + s * (r[1][i] + s1 * (r[2][i] + s * (r[3][i] + s1 * conpar)));
-        }
+        *y = dense_at(&self.rcont, Lanes::splat(s));
     }
 
     /// A lane whose map moved it restarts there; f is evaluated once at the (partly) mapped
@@ -368,4 +333,77 @@ where
     };
     let times: &[f64] = opts.output_times.as_deref().unwrap_or(&[]);
     drive_wide(run, t0, times, sink)
+}
+
+/// The end of an attempt of every lane's step `h` from `y_old` with the stages `k` filled:
+/// the new states (written to `ynew`) and each lane's squared error norms (err5, err3) over the
+/// `controlled` leading components — the scalar stepper's arithmetic lane by lane.
+#[inline(always)]
+pub(super) fn estimate<const D: usize, const L: usize>(
+    k: &[[Lanes<L>; D]; 16],
+    y_old: &[Lanes<L>; D],
+    h: Lanes<L>,
+    (atol, rtol, controlled): (&[f64; D], f64, usize),
+    ynew: &mut [Lanes<L>; D],
+) -> (Lanes<L>, Lanes<L>) {
+    let inc = combine(k, Lanes::splat(NEG_ZERO), &B);
+    let e5 = combine(k, Lanes::splat(NEG_ZERO), &ER);
+    // e3 = inc − Σ bhh_j k_j, subtracted term by term.
+    let mut e3 = inc;
+    for &(j, b) in &BHH {
+        for i in 0..D {
+            e3[i] = e3[i] - b * k[j][i];
+        }
+    }
+    let (mut err5, mut err3) = (Lanes::<L>::ZERO, Lanes::<L>::ZERO);
+    let sq = |x: Lanes<L>| x.map(|v| v.powi(2));
+    for i in 0..D {
+        ynew[i] = y_old[i] + h * inc[i];
+        let sk = atol[i] + rtol * y_old[i].abs().max(ynew[i].abs());
+        if i < controlled {
+            err3 = err3 + sq(e3[i] / sk);
+            err5 = err5 + sq(e5[i] / sk);
+        }
+    }
+    (err5, err3)
+}
+
+/// The coefficients of the 7th-order dense output of every lane's step `h` from `y_old` to
+/// `ynew`, its 16 stages in `k` (the scalar stepper's arithmetic lane by lane).
+#[inline(always)]
+pub(super) fn dense_coefficients<const D: usize, const L: usize>(
+    k: &[[Lanes<L>; D]; 16],
+    y_old: &[Lanes<L>; D],
+    ynew: &[Lanes<L>; D],
+    h: Lanes<L>,
+    rcont: &mut [[Lanes<L>; D]; 8],
+) {
+    for i in 0..D {
+        let ydiff = ynew[i] - y_old[i];
+        let bspl = h * k[0][i] - ydiff;
+        rcont[0][i] = y_old[i];
+        rcont[1][i] = ydiff;
+        rcont[2][i] = bspl;
+        rcont[3][i] = ydiff - h * k[12][i] - bspl;
+    }
+    for (r, d) in D_DENSE.iter().enumerate() {
+        let sum = combine(k, Lanes::splat(NEG_ZERO), d);
+        for i in 0..D {
+            rcont[4 + r][i] = h * sum[i];
+        }
+    }
+}
+
+/// The dense output of every lane at its own fraction `s` of its step.
+#[inline(always)]
+pub(super) fn dense_at<const D: usize, const L: usize>(
+    rcont: &[[Lanes<L>; D]; 8],
+    s: Lanes<L>,
+) -> [Lanes<L>; D] {
+    let s1 = 1.0 - s;
+    let r = rcont;
+    core::array::from_fn(|i| {
+        let conpar = r[4][i] + s * (r[5][i] + s1 * (r[6][i] + s * r[7][i]));
+        r[0][i] + s * (r[1][i] + s1 * (r[2][i] + s * (r[3][i] + s1 * conpar)))
+    })
 }

@@ -69,22 +69,15 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// non-finite state, an error or a non-finite derivative fail (the scalar `eval_rhs`).
     #[inline(always)]
     fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
-        let fin = Lanes::finite(y);
-        for k in 0..L {
-            if self.lanes[k].running && !fin[k] {
-                self.fail(k, IntegrationError::NonFinite { t: t.0[k] });
+        let running = core::array::from_fn(|k| self.lanes[k].running);
+        let lanes = &mut self.lanes;
+        eval_lanes(self.sys, &running, t, y, &mut self.k[stage], |k, e| {
+            let l = &mut lanes[k];
+            if l.running {
+                l.running = false;
+                l.error = Some(e);
             }
-        }
-        let errs = self.sys.rhs(t, y, &mut self.k[stage]);
-        let fin = Lanes::finite(&self.k[stage]);
-        for (k, e) in errs.into_iter().enumerate() {
-            let t = t.0[k];
-            if let Some(source) = e {
-                self.fail(k, IntegrationError::Rhs { t, source });
-            } else if !fin[k] {
-                self.fail(k, IntegrationError::NonFinite { t });
-            }
-        }
+        });
     }
 
     /// Starts lane k's next step from its last accepted state (FSAL) with MATLAB's clamping and
@@ -317,34 +310,82 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// `map_state`: one evaluation at the mapped state, a restart without the old stages.
     #[inline(always)]
     fn map_lane(&mut self, k: usize) {
-        let tnew = self.lanes[k].tnew;
-        let mut v = lane_of(&self.ynew, k);
-        if !self.sys.map_lane(tnew, k, &mut v) {
-            return;
-        }
-        if v.iter().any(|x| !x.is_finite()) {
-            self.fail(k, IntegrationError::NonFinite { t: tnew });
-            return;
-        }
-        set_lane_of(&mut self.ynew, k, &v);
         let t = Lanes(core::array::from_fn(|j| self.lanes[j].tnew));
-        let mut f = [Lanes::<L>::ZERO; D];
-        let e = self.sys.rhs(t, &self.ynew, &mut f);
-        if let Some(source) = e.into_iter().nth(k).flatten() {
-            self.fail(k, IntegrationError::Rhs { t: tnew, source });
-            return;
+        match map_lane_state(self.sys, t, k, &mut self.ynew, &mut self.k[6]) {
+            Ok(false) => {}
+            Ok(true) => {
+                let l = &mut self.lanes[k];
+                l.stats.function_evaluations += 1;
+                l.stats.state_maps += 1;
+                l.h_acc = 0.0;
+            }
+            Err(e) => self.fail(k, e),
         }
-        let fk = lane_of(&f, k);
-        if fk.iter().any(|x| !x.is_finite()) {
-            self.fail(k, IntegrationError::NonFinite { t: tnew });
-            return;
-        }
-        set_lane_of(&mut self.k[6], k, &fk);
-        let l = &mut self.lanes[k];
-        l.stats.function_evaluations += 1;
-        l.stats.state_maps += 1;
-        l.h_acc = 0.0;
     }
+}
+
+/// Evaluates every lane of `sys` at its own time `t[k]` into `out`, and reports to `fail` the
+/// error of each lane in `counted` as the scalar `eval_rhs` finds it: a non-finite state, then
+/// the system's error, then a non-finite derivative.
+#[inline(always)]
+pub(super) fn eval_lanes<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
+    sys: &S,
+    counted: &[bool; L],
+    t: Lanes<L>,
+    y: &[Lanes<L>; D],
+    out: &mut [Lanes<L>; D],
+    mut fail: impl FnMut(usize, IntegrationError),
+) {
+    let fin_y = Lanes::finite(y);
+    let errs = sys.rhs(t, y, out);
+    let fin = Lanes::finite(out);
+    for (k, e) in errs.into_iter().enumerate() {
+        if !counted[k] {
+            continue;
+        }
+        let t = t.0[k];
+        if !fin_y[k] {
+            fail(k, IntegrationError::NonFinite { t });
+        } else if let Some(source) = e {
+            fail(k, IntegrationError::Rhs { t, source });
+        } else if !fin[k] {
+            fail(k, IntegrationError::NonFinite { t });
+        }
+    }
+}
+
+/// Lane k's state map at its time `t[k]`, as the scalar `apply_map`: `Ok(true)` when the map
+/// moved the state (then `y` holds the image and `f` its derivative in lane k, from one
+/// evaluation of all lanes at `t`), an error when the image or its derivative is not finite or
+/// the system fails there.
+#[inline(always)]
+pub(super) fn map_lane_state<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
+    sys: &S,
+    t: Lanes<L>,
+    k: usize,
+    y: &mut [Lanes<L>; D],
+    f: &mut [Lanes<L>; D],
+) -> Result<bool, IntegrationError> {
+    let tk = t.0[k];
+    let mut v = lane_of(y, k);
+    if !sys.map_lane(tk, k, &mut v) {
+        return Ok(false);
+    }
+    if v.iter().any(|x| !x.is_finite()) {
+        return Err(IntegrationError::NonFinite { t: tk });
+    }
+    set_lane_of(y, k, &v);
+    let mut out = [Lanes::<L>::ZERO; D];
+    let e = sys.rhs(t, y, &mut out);
+    if let Some(source) = e.into_iter().nth(k).flatten() {
+        return Err(IntegrationError::Rhs { t: tk, source });
+    }
+    let fk = lane_of(&out, k);
+    if fk.iter().any(|x| !x.is_finite()) {
+        return Err(IntegrationError::NonFinite { t: tk });
+    }
+    set_lane_of(f, k, &fk);
+    Ok(true)
 }
 
 /// Integrates lane k of `sys` from `(t0, y0[k])` to `tf` (the lanes with `active[k]`) with the
@@ -476,15 +517,10 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         .as_deref()
         .and_then(|ts| ts.iter().find(|&&t| t != t0))
         .map_or(span, |&t| (t - t0).abs());
+    let (mut errors, y) = super::initial_lanes((t0, tf), y0, active, opts, || Ok(()));
     let lanes: [Lane; L] = core::array::from_fn(|k| {
-        let (running, error) = match (active[k], opts.validate(t0, tf, &y0[k])) {
-            (false, _) => (
-                false,
-                Some(IntegrationError::InvalidInput("lane not integrated".into())),
-            ),
-            (true, Err(e)) => (false, Some(e)),
-            (true, Ok(())) => (true, None),
-        };
+        let error = errors[k].take();
+        let running = error.is_none();
         Lane {
             t_old: t0,
             tnew: t0,
@@ -500,16 +536,6 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
             stats: Stats::default(),
             error,
         }
-    });
-    let first = (0..L).find(|&k| lanes[k].running).unwrap_or(0);
-    let y: [Lanes<L>; D] = core::array::from_fn(|i| {
-        Lanes(core::array::from_fn(|k| {
-            if lanes[k].running {
-                y0[k][i]
-            } else {
-                y0[first][i]
-            }
-        }))
     });
     let mut run = Each {
         sys,

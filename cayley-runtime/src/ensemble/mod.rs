@@ -16,6 +16,9 @@
 //!   right-hand side evaluated for all lanes at once: every lane is the scalar `ode45` run of
 //!   its problem bit for bit, whatever its companions — what campaigns use, so that a sample's
 //!   result depends on nothing but the sample.
+//! - [`dop853_each`]: the same for DOP853 (Hairer's algorithm per lane, the dense stages
+//!   evaluated for the lanes with an output time in their step): every lane is the scalar
+//!   `Dop853` run of its problem bit for bit.
 //! - [`rk4`]: the fixed-step RK4 in lockstep (the step sequence is common anyway, so each lane is
 //!   its scalar run bit for bit).
 //!
@@ -27,18 +30,20 @@
 
 mod common_step;
 mod dop853;
+mod dop853_each;
 mod each;
 mod lanes;
 mod ode45;
 mod rk4;
 
 pub use dop853::dop853;
+pub use dop853_each::dop853_each;
 pub use each::{ode45_each, EachSink};
 pub use lanes::{check_pivots, check_pivots_named, lane_fma, LaneValue, Lanes};
 pub use ode45::ode45;
 pub use rk4::rk4;
 
-use crate::ode::{IntegrationError, Stats};
+use crate::ode::{IntegrationError, Options, Stats};
 use crate::system::RhsError;
 
 /// How one lane's integration ended.
@@ -82,4 +87,34 @@ pub fn set_lane_of<const D: usize, const L: usize>(y: &mut [Lanes<L>; D], k: usi
     for (x, s) in y.iter_mut().zip(v) {
         x.set_lane(k, s);
     }
+}
+
+/// The lanes' start: each lane's error when it does not run (not `active`, or its `opts`
+/// or the method's `check` reject it), and the lane state of the initial states, a lane that
+/// does not run taking the first running lane's (harmless values to compute with).
+pub(crate) fn initial_lanes<const D: usize, const L: usize>(
+    (t0, tf): (f64, f64),
+    y0: &[[f64; D]; L],
+    active: [bool; L],
+    opts: &Options<D>,
+    check: impl Fn() -> Result<(), IntegrationError>,
+) -> ([Option<IntegrationError>; L], [Lanes<L>; D]) {
+    let errors: [Option<IntegrationError>; L] = core::array::from_fn(|k| {
+        if active[k] {
+            opts.validate(t0, tf, &y0[k]).and_then(|()| check()).err()
+        } else {
+            Some(IntegrationError::InvalidInput("lane not integrated".into()))
+        }
+    });
+    let first = (0..L).find(|&k| errors[k].is_none()).unwrap_or(0);
+    let y = core::array::from_fn(|i| {
+        Lanes(core::array::from_fn(|k| {
+            if errors[k].is_none() {
+                y0[k][i]
+            } else {
+                y0[first][i]
+            }
+        }))
+    });
+    (errors, y)
 }

@@ -3,12 +3,13 @@
 //! outputs, same statistics; with state maps too); lanes with different problems each meet
 //! their tolerance (Kepler orbits of different eccentricities, which return exactly to their
 //! start after one period 2π); a lane whose right-hand side fails, or which runs into a pole,
-//! stops alone. `ode45_each` (each lane its own steps): every lane is its scalar run bit for
-//! bit, failure included.
+//! stops alone. `ode45_each` and `dop853_each` (each lane its own steps): every lane is its
+//! scalar run bit for bit, state maps and failures included.
 
 use cayley_runtime::ensemble::{self, LaneSink, LaneSystem, Lanes};
 use cayley_runtime::ode::{dop853, ode45, IntegrationError, Options, Solution};
 use cayley_runtime::{OdeSystem, RhsError};
+use std::f64::consts::TAU;
 
 /// The Kepler problem (period 2π for every eccentricity); `limit`: the right-hand side fails
 /// (a domain error) past that distance from the origin.
@@ -325,51 +326,119 @@ fn a_lane_at_a_pole_fails_alone() {
     }
 }
 
-/// Collects `ode45_each`'s output points per lane.
-struct PerLane<const L: usize>([Vec<(usize, f64, [f64; 4])>; L]);
+impl Method {
+    /// The each-lane-its-own-steps integrator of the method.
+    fn each<const L: usize, S: LaneSystem<D, L>, const D: usize>(
+        self,
+        sys: &S,
+        tf: f64,
+        y0: &[[f64; D]; L],
+        active: [bool; L],
+        o: &Options<D>,
+        sink: &mut impl ensemble::EachSink<D>,
+    ) -> [ensemble::LaneOutcome; L] {
+        match self {
+            Method::Ode45 => ensemble::ode45_each(sys, 0.0, tf, y0, active, o, sink),
+            Method::Dop853 => ensemble::dop853_each(sys, 0.0, tf, y0, active, o, sink),
+        }
+    }
+}
 
-impl<const L: usize> ensemble::EachSink<4> for PerLane<L> {
-    fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; 4]) {
+/// Collects the output points of `ode45_each` and `dop853_each` per lane.
+struct PerLane<const D: usize, const L: usize>([Vec<(usize, f64, [f64; D])>; L]);
+
+impl<const D: usize, const L: usize> PerLane<D, L> {
+    fn new() -> Self {
+        PerLane(core::array::from_fn(|_| Vec::new()))
+    }
+}
+
+impl<const D: usize, const L: usize> ensemble::EachSink<D> for PerLane<D, L> {
+    fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; D]) {
         self.0[lane].push((index, t, *y));
     }
 }
 
-/// `ode45_each`: every lane — different eccentricities, one lane failing part-way, one lane not
-/// integrated — is the scalar `ode45` run of its own problem bit for bit: the same output
-/// points, the same statistics, the same error.
+/// Runs `ode45_each` or `dop853_each` on `systems` (lanes with `active`) and asserts that
+/// every lane is the scalar run of its own problem bit for bit: the same output points, the
+/// same statistics, or the same error. Returns the outcomes.
+fn each_lane_is_its_scalar_run<S: OdeSystem<D> + Copy, const D: usize, const L: usize>(
+    m: Method,
+    systems: [S; L],
+    y0: &[[f64; D]; L],
+    active: [bool; L],
+    tf: f64,
+    o: &Options<D>,
+) -> [ensemble::LaneOutcome; L] {
+    let mut sink = PerLane::<D, L>::new();
+    let out = m.each(&Each(systems), tf, y0, active, o, &mut sink);
+    for l in 0..L {
+        if !active[l] {
+            assert!(out[l].is_err() && sink.0[l].is_empty(), "{m:?} lane {l}");
+            continue;
+        }
+        match (&out[l], m.scalar(&systems[l], tf, y0[l], o)) {
+            (Ok(stats), Ok(sol)) => {
+                assert_eq!(*stats, sol.stats, "{m:?} lane {l}");
+                assert_eq!(sink.0[l].len(), sol.t.len(), "{m:?} lane {l}");
+                for (i, (idx, t, y)) in sink.0[l].iter().enumerate() {
+                    assert_eq!((*idx, *t, *y), (i, sol.t[i], sol.y[i]), "{m:?} lane {l}");
+                }
+            }
+            (Err(a), Err(b)) => assert_eq!(*a, b, "{m:?} lane {l}"),
+            (a, b) => panic!("{m:?} lane {l}: {a:?} vs {:?}", b.map(|s| s.stats)),
+        }
+    }
+    out
+}
+
+/// `ode45_each` and `dop853_each`: every lane — different eccentricities, one lane failing
+/// part-way, one lane not integrated — is the scalar run of its own problem bit for bit.
 #[test]
 fn each_lane_with_its_own_steps_is_the_scalar_run_bit_for_bit() {
     let es = [0.1, 0.7, 0.5, 0.3, 0.6, 0.2, 0.4, 0.05];
     let mut ks = [Kepler { limit: 10.0 }; 8];
     ks[1].limit = 1.5;
-    let sys = Each(ks);
-    let o = opts(1e-10);
-    let y0 = es.map(start);
     let mut active = [true; 8];
     active[6] = false;
-    let mut sink = PerLane::<8>(core::array::from_fn(|_| Vec::new()));
-    let tf = std::f64::consts::TAU;
-    let out = ensemble::ode45_each(&sys, 0.0, tf, &y0, active, &o, &mut sink);
-    for l in 0..8 {
-        if !active[l] {
-            assert!(out[l].is_err() && sink.0[l].is_empty());
-            continue;
+    for m in METHODS {
+        let out = each_lane_is_its_scalar_run(m, ks, &es.map(start), active, TAU, &opts(1e-10));
+        assert!(out[1].is_err() && out[0].is_ok() && out[7].is_ok(), "{m:?}");
+        // The lanes took different numbers of steps (their own).
+        let steps: Vec<usize> = [0, 2, 3]
+            .map(|l| out[l].clone().unwrap().accepted_steps)
+            .into();
+        assert!(
+            steps[0] != steps[1] && steps[1] != steps[2],
+            "{m:?}: {steps:?}"
+        );
+    }
+}
+
+/// Each lane with its own state maps (y' = 1/y restarted at y > 2, from different starts) and
+/// a lane running into a pole among decaying ones (y' = y² against y' = −y): each is its
+/// scalar run bit for bit, maps and the step-size underflow included.
+#[test]
+fn each_lane_maps_and_fails_as_its_scalar_run() {
+    let mut o = Options::<1>::with_tolerances(1e-9, 1e-9);
+    o.output_times = Some((0..=30).map(|i| 0.25 * i as f64).collect());
+    let mut pole = o.clone();
+    pole.output_times = Some((0..=20).map(|i| 0.1 * i as f64).collect());
+    let poles = [false, true, false, false].map(|blows_up| Pole { blows_up });
+    for m in METHODS {
+        let y0 = [[1.0], [1.4], [0.6], [1.9]];
+        let out = each_lane_is_its_scalar_run(m, [Reset; 4], &y0, [true; 4], 7.5, &o);
+        for r in &out {
+            assert!(r.clone().unwrap().state_maps >= 3, "{m:?}: {r:?}");
         }
-        let scalar = ode45(&ks[l], 0.0, tf, y0[l], &o);
-        match (&out[l], scalar) {
-            (Ok(stats), Ok(sol)) => {
-                assert_eq!(*stats, sol.stats, "lane {l}");
-                assert_eq!(sink.0[l].len(), sol.t.len());
-                for (i, (idx, t, y)) in sink.0[l].iter().enumerate() {
-                    assert_eq!((*idx, *t, *y), (i, sol.t[i], sol.y[i]), "lane {l}");
-                }
-            }
-            (Err(a), Err(b)) => {
-                assert_eq!(*a, b, "lane {l}");
-                assert_eq!(l, 1);
-            }
-            (a, b) => panic!("lane {l}: {a:?} vs {:?}", b.map(|s| s.stats)),
-        }
+        let y0 = [[1.0], [1.0], [0.5], [2.0]];
+        let out = each_lane_is_its_scalar_run(m, poles, &y0, [true; 4], 2.0, &pole);
+        let e = out[1].clone().unwrap_err();
+        assert!(
+            matches!(e, IntegrationError::StepSizeUnderflow { t, .. } if (t - 1.0).abs() < 1e-6),
+            "{m:?}: {e:?}"
+        );
+        assert!(out[0].is_ok() && out[2].is_ok() && out[3].is_ok(), "{m:?}");
     }
 }
 
@@ -385,7 +454,7 @@ fn rk4_lanes_are_the_scalar_runs_bit_for_bit() {
     let tf = std::f64::consts::TAU;
     let times = opts(1e-3).output_times.unwrap();
     let h = 0.01;
-    let mut sink = PerLane::<4>(core::array::from_fn(|_| Vec::new()));
+    let mut sink = PerLane::<4, 4>::new();
     let out = ensemble::rk4(&sys, 0.0, tf, &y0, [true; 4], h, &times, &mut sink);
     for l in 0..4 {
         let mut st = Rk4::new(&ks[l], 0.0, tf, y0[l], h).unwrap();

@@ -1,6 +1,7 @@
 //! Campaign samples on lanes: L spacecraft samples integrated together by
-//! `cayley_runtime::ensemble::ode45_each` (or `ensemble::rk4`) over the generated lane kernel
-//! ([`SpacecraftLanes`]), each lane with its own MATLAB steps, so every sample's output points,
+//! `cayley_runtime::ensemble::ode45_each`, `ensemble::dop853_each` (or `ensemble::rk4`) over the
+//! generated lane kernel ([`SpacecraftLanes`]), each lane with its own steps (MATLAB's, or
+//! Hairer's for DOP853), so every sample's output points,
 //! statistics and failure are those of its scalar run ([`super::sample::run_batch`] with
 //! lanes = 1) bit for bit.
 //!
@@ -24,11 +25,10 @@ use crate::spacecraft::Spacecraft;
 
 use super::sample::{draw, Job, SampleResult, SampleSink};
 
-/// Whether a job's samples can run on lanes: the spacecraft (the model with a lane kernel)
-/// integrated by `ode45` or RK4.
+/// Whether a job's samples can run on lanes: the spacecraft (the model with a lane kernel),
+/// whatever its integrator (`ode45`, DOP853, RK4).
 pub fn supported(job: &Job) -> bool {
     job.base.model == ModelKind::Spacecraft
-        && matches!(job.base.integrator.method, Method::Ode45 | Method::Rk4)
 }
 
 /// The lane system: the lane kernel, each lane's generated model (for its state map) and the
@@ -152,11 +152,13 @@ fn run_group<const L: usize>(job: &Job, chunk: &[usize], out: &mut Vec<SampleRes
         sys: &sys,
         tf,
     };
-    let outcomes = if it.method == Method::Rk4 {
-        let times = opts.output_times.as_deref().unwrap_or(&[]);
-        ensemble::rk4(&sys, 0.0, tf, &z0, active, it.step, times, &mut sinks)
-    } else {
-        ensemble::ode45_each(&sys, 0.0, tf, &z0, active, &opts, &mut sinks)
+    let outcomes = match it.method {
+        Method::Rk4 => {
+            let times = opts.output_times.as_deref().unwrap_or(&[]);
+            ensemble::rk4(&sys, 0.0, tf, &z0, active, it.step, times, &mut sinks)
+        }
+        Method::Ode45 => ensemble::ode45_each(&sys, 0.0, tf, &z0, active, &opts, &mut sinks),
+        Method::Dop853 => ensemble::dop853_each(&sys, 0.0, tf, &z0, active, &opts, &mut sinks),
     };
     for (k, (outcome, result)) in outcomes.into_iter().zip(&mut results).enumerate() {
         let Some(sink) = sinks.sinks[k].take() else {

@@ -992,9 +992,9 @@ fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
     // RK4 on lanes (the lockstep ensemble::rk4) is the one-at-a-time RK4 campaign too.
     let rk4 = format!("{CAMPAIGN}[integrator]\nmethod = \"rk4\"\nstep = 5.0\n");
     std::fs::write(dir.join("r.toml"), rk4).unwrap();
-    let rk4_run = |lanes: &str| {
-        let d = format!("rk4_{lanes}");
-        let out = cayley(&["campaign", "r.toml", "--lanes", lanes, "--out", &d], &dir);
+    let method_run = |file: &str, lanes: &str| {
+        let d = format!("{file}_{lanes}");
+        let out = cayley(&["campaign", file, "--lanes", lanes, "--out", &d], &dir);
         assert!(
             out.status.success(),
             "{}",
@@ -1002,9 +1002,23 @@ fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
         );
         campaign_files(&dir.join(&d))
     };
-    let rk4_one = rk4_run("1");
+    let rk4_one = method_run("r.toml", "1");
     assert_ne!(rk4_one, reference);
-    assert_eq!(rk4_run("4"), rk4_one, "rk4 on 4 lanes");
+    assert_eq!(method_run("r.toml", "4"), rk4_one, "rk4 on 4 lanes");
+    // DOP853 on lanes (ensemble::dop853_each, each lane Hairer's own steps) is the
+    // one-at-a-time DOP853 campaign (the scalar Dop853 through the driver).
+    let dop = format!("{CAMPAIGN}[integrator]\nmethod = \"dop853\"\n");
+    std::fs::write(dir.join("d.toml"), dop).unwrap();
+    let dop_one = method_run("d.toml", "1");
+    assert_ne!(dop_one, reference);
+    assert_ne!(dop_one, rk4_one);
+    for lanes in ["4", "8"] {
+        assert_eq!(
+            method_run("d.toml", lanes),
+            dop_one,
+            "dop853 on {lanes} lanes"
+        );
+    }
     let out = cayley(
         &["campaign", "c.toml", "--lanes", "3", "--out", "bad"],
         &dir,
