@@ -123,8 +123,8 @@ enum Command {
         /// Worker threads (default: all cores).
         #[arg(long, value_name = "T")]
         threads: Option<usize>,
-        /// Samples integrated together on SIMD lanes: 1, 4 or 8 (default 4; the spacecraft with
-        /// ode45 or rk4, other models run one at a time). Results do not depend on it.
+        /// Samples integrated together on SIMD lanes: 1, 4 or 8 (default 4; the spacecraft, with
+        /// any integrator; other models run one at a time). Results do not depend on it.
         #[arg(long, value_name = "L")]
         lanes: Option<usize>,
         /// Output directory (samples are appended as they finish).
