@@ -204,7 +204,7 @@
 //! | padded 2-DOF (N = 3) | 101 | 364 | 46 | 99 | 202 (P = 6) |
 //! | ten oscillators (N = 5) | 1 226 | 15 549 | 20 | 10 | 1 394 (P = 11) |
 //!
-//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 5 571, `lagrange_rhs` 631,
+//! and `models/models/spacecraft.toml`: `rhs` 868, `rhs_jacobian` 5 533, `lagrange_rhs` 631,
 //! `lagrange_jacobian` 4 109, `rhs_param_jacobian` 2 422 flops (6.4×, 6.5× and 2.8× the
 //! right-hand side; `rhs_jacobian` was 8 739 before the chaining).
 //!
