@@ -415,6 +415,36 @@ fn each_lane_with_its_own_steps_is_the_scalar_run_bit_for_bit() {
     }
 }
 
+/// `ode45_each` and `dop853_each` backwards in time, from a given initial step, with a step
+/// limit that stops the eccentric lanes (`MaxStepsExceeded`) while the others finish: still
+/// each lane's scalar run bit for bit.
+#[test]
+fn each_lane_backwards_with_a_step_limit_is_the_scalar_run() {
+    let es = [0.1, 0.8, 0.3, 0.9];
+    let ks = [Kepler { limit: 10.0 }; 4];
+    let mut o = opts(1e-9);
+    o.output_times = o.output_times.map(|ts| ts.iter().map(|t| -t).collect());
+    o.initial_step = Some(0.01);
+    for m in METHODS {
+        // The limit: between the steps of the mildest and of the most eccentric orbit.
+        let steps = |e: f64| {
+            let sol = m
+                .scalar(&Kepler { limit: 10.0 }, -TAU, start(e), &o)
+                .unwrap();
+            sol.stats.attempted_steps()
+        };
+        let mut limited = o.clone();
+        limited.max_steps = (steps(0.1) + steps(0.9)) / 2;
+        let out = each_lane_is_its_scalar_run(m, ks, &es.map(start), [true; 4], -TAU, &limited);
+        assert!(out[0].is_ok() && out[2].is_ok(), "{m:?}: {out:?}");
+        assert!(
+            matches!(out[3], Err(IntegrationError::MaxStepsExceeded { .. })),
+            "{m:?}: {:?}",
+            out[3]
+        );
+    }
+}
+
 /// Each lane with its own state maps (y' = 1/y restarted at y > 2, from different starts) and
 /// a lane running into a pole among decaying ones (y' = y² against y' = −y): each is its
 /// scalar run bit for bit, maps and the step-size underflow included.
