@@ -200,23 +200,27 @@ fn check<const M: usize, const L: usize>(
 ) -> [Option<RhsError>; L] {
     // The common case first, in vector operations: every pivot of every lane finite, and the
     // smallest of each lane's pivots positive.
+    // One result array, returned in place (building it in the slow path's closure and
+    // returning that made the optimized build copy it, 160 bytes at L = 4, with `memcpy`).
+    let mut out = [const { None }; L];
     let smallest = pivots
         .iter()
         .fold(Lanes::splat(f64::INFINITY), |m, p| m.zip(*p, f64::min));
     if Lanes::finite(pivots).iter().all(|&f| f) && smallest.0.iter().all(|&v| v > 0.0) {
-        return core::array::from_fn(|_| None);
+        return out;
     }
     let good = |v: f64| v > 0.0 && v < f64::INFINITY;
-    core::array::from_fn(|k| {
-        pivots.iter().enumerate().find_map(|(i, p)| {
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = pivots.iter().enumerate().find_map(|(i, p)| {
             let v = p.0[k];
             (!good(v)).then(|| RhsError::NotPositiveDefinite {
                 pivot: i,
                 value: v,
                 coordinate: name(i),
             })
-        })
-    })
+        });
+    }
+    out
 }
 
 /// A value with one scalar counterpart per lane: [`Lanes`] (an `f64` per lane) and arrays of
