@@ -21,7 +21,7 @@
 #![allow(clippy::needless_range_loop)] // index loops mirror the scalar stepper's
 
 use super::dop853::{dense_at, dense_coefficients, estimate};
-use super::each::{eval_lanes, map_lane_state, EachSink};
+use super::each::{eval_lanes, map_lane_state, EachSink, Failures};
 use super::{lane_of, set_lane_of, LaneOutcome, LaneSystem, Lanes};
 use crate::ode::dop853::{
     after_rejection, check_rtol, combine, hinit_probe, hinit_step, next_after_acceptance, proposal,
@@ -36,6 +36,9 @@ struct Lane {
     t_old: f64,
     /// End of the last accepted step.
     tnew: f64,
+    /// What the scalar stepper's `t()` returns: `tnew` once the step's new derivative was
+    /// evaluated (for [`EachSink::failed`]).
+    t_step: f64,
     /// Signed length of the last accepted step (0 after a restart by a state map).
     h_acc: f64,
     /// The current attempt's signed step, and whether it lands on `tf`.
@@ -53,11 +56,14 @@ struct Lane {
 }
 
 impl Lane {
-    fn fail(&mut self, e: IntegrationError) {
+    /// Fails the lane if it is running; whether it did.
+    fn fail(&mut self, e: IntegrationError) -> bool {
         if self.running {
             self.running = false;
             self.error = Some(e);
+            return true;
         }
+        false
     }
 }
 
@@ -75,6 +81,7 @@ struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
     rcont: [[Lanes<L>; D]; 8],
     max_steps: usize,
     lanes: [Lane; L],
+    failures: Failures<D, L>,
 }
 
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
@@ -89,8 +96,12 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         out: &mut [Lanes<L>; D],
     ) {
         let counted = core::array::from_fn(|k| counted[k] && self.lanes[k].running);
-        let lanes = &mut self.lanes;
-        eval_lanes(self.sys, &counted, t, y, out, |k, e| lanes[k].fail(e));
+        let (lanes, failures, ynew) = (&mut self.lanes, &mut self.failures, &self.ynew);
+        eval_lanes(self.sys, &counted, t, y, out, |k, e| {
+            if lanes[k].fail(e) {
+                failures.record(k, lanes[k].t_step, ynew);
+            }
+        });
     }
 
     fn running(&self) -> [bool; L] {
@@ -179,8 +190,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
             let l = &mut self.lanes[k];
             if l.running {
                 l.stats.function_evaluations += 11;
-                if !fin[k] {
-                    l.fail(IntegrationError::NonFinite { t: l.t_old + l.h });
+                if !fin[k] && l.fail(IntegrationError::NonFinite { t: l.t_old + l.h }) {
+                    self.failures.record(k, l.t_step, &self.ynew);
                 }
             }
         }
@@ -223,20 +234,22 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         let (tf, posneg, max_steps) = (self.tf, self.posneg, self.max_steps);
         let l = &mut self.lanes[k];
         let t = l.t_old;
-        if l.stats.attempted_steps() >= max_steps {
+        let e = if l.stats.attempted_steps() >= max_steps {
             let steps = l.stats.attempted_steps();
-            l.fail(IntegrationError::MaxStepsExceeded { t, steps });
-            return;
-        }
-        if underflows(t, l.h) {
+            IntegrationError::MaxStepsExceeded { t, steps }
+        } else if underflows(t, l.h) {
             let h = l.h.abs();
-            l.fail(IntegrationError::StepSizeUnderflow { t, h });
+            IntegrationError::StepSizeUnderflow { t, h }
+        } else {
+            l.last = false;
+            if (t + 1.01 * l.h - tf) * posneg > 0.0 {
+                l.h = tf - t;
+                l.last = true;
+            }
             return;
-        }
-        l.last = false;
-        if (t + 1.01 * l.h - tf) * posneg > 0.0 {
-            l.h = tf - t;
-            l.last = true;
+        };
+        if l.fail(e) {
+            self.failures.record(k, l.t_step, &self.ynew);
         }
     }
 
@@ -296,7 +309,10 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
             accepted[k] && self.lanes[k].running && self.wants_dense(k, times)
         });
         if dense.contains(&true) {
+            // The driver's interpolation, not inside the scalar `step()`.
+            self.failures.watch = false;
             self.prepare_dense(dense);
+            self.failures.watch = true;
         }
         loop {
             let mut pending = [false; L];
@@ -408,6 +424,8 @@ where
             l.h = l.h_next;
         }
     }
+    // From here on a failure is inside the scalar `step()`.
+    run.failures.watch = true;
     while run.lanes.iter().any(|l| l.running) {
         for k in 0..L {
             if run.lanes[k].running {
@@ -448,6 +466,7 @@ where
         for k in 0..L {
             if accepted[k] && run.lanes[k].running {
                 set_lane_of(&mut run.k[12], k, &lane_of(&f, k));
+                run.lanes[k].t_step = run.lanes[k].tnew;
                 run.lanes[k].stats.function_evaluations += 1;
             }
         }
@@ -474,6 +493,7 @@ where
             }
         }
     }
+    run.failures.report(sink);
     core::array::from_fn(|k| match run.lanes[k].error.take() {
         Some(e) => Err(e),
         None => Ok(run.lanes[k].stats),
@@ -488,7 +508,11 @@ fn map<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
     k: usize,
 ) {
     let t = Lanes(core::array::from_fn(|j| run.lanes[j].tnew));
-    match map_lane_state(run.sys, t, k, &mut run.ynew, &mut run.k[12]) {
+    // Not inside the scalar `step()`: no failure state recorded.
+    run.failures.watch = false;
+    let mapped = map_lane_state(run.sys, t, k, &mut run.ynew, &mut run.k[12]);
+    run.failures.watch = true;
+    match mapped {
         Ok(false) => {}
         Ok(true) => {
             let l = &mut run.lanes[k];
@@ -496,7 +520,9 @@ fn map<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
             l.stats.state_maps += 1;
             l.h_acc = 0.0;
         }
-        Err(e) => run.lanes[k].fail(e),
+        Err(e) => {
+            run.lanes[k].fail(e);
+        }
     }
 }
 
@@ -519,6 +545,7 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         Lane {
             t_old: t0,
             tnew: t0,
+            t_step: t0,
             h_acc: 0.0,
             h: 0.0,
             last: false,
@@ -544,6 +571,7 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         rcont: [[Lanes::<L>::ZERO; D]; 8],
         max_steps: opts.max_steps,
         lanes,
+        failures: Failures::new(),
     };
     let running = run.running();
     let mut f0 = [Lanes::<L>::ZERO; D];

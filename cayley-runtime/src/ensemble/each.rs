@@ -16,10 +16,55 @@ use super::{lane_of, set_lane_of, LaneOutcome, LaneSystem, Lanes};
 use crate::ode::dopri5::*;
 use crate::ode::{IntegrationError, Options, Stats};
 
-/// Receives the output points of [`ode45_each`], lane by lane.
+/// Receives the output points of [`ode45_each`] and [`dop853_each`](super::dop853_each), lane
+/// by lane.
 pub trait EachSink<const D: usize> {
     /// Lane `lane`'s output point `index` (of the output times) at time `t`, state `y`.
     fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; D]);
+
+    /// Lane `lane` failed in a step: `t` and `y` are what the scalar stepper's
+    /// [`t()`](crate::ode::Stepper::t) and [`y()`](crate::ode::Stepper::y) return when its
+    /// `step()` returns that error (`y` may be the failed attempt's state), for a driver that
+    /// inspects the state after every step, as a singularity guard does. Not called for a
+    /// failure at the start, in a state map or in the dense output, which are not inside
+    /// `step()`. Called once, after the last lane is done, before the outcomes are returned.
+    /// The default ignores it.
+    fn failed(&mut self, lane: usize, t: f64, y: &[f64; D]) {
+        let _ = (lane, t, y);
+    }
+}
+
+/// What the scalar stepper's `t()` and `y()` were at each lane's failure inside a step, while
+/// `watch` is on (see [`EachSink::failed`]).
+pub(super) struct Failures<const D: usize, const L: usize> {
+    pub(super) watch: bool,
+    pub(super) at: [Option<(f64, [f64; D])>; L],
+}
+
+impl<const D: usize, const L: usize> Failures<D, L> {
+    pub(super) fn new() -> Self {
+        Failures {
+            watch: false,
+            at: [None; L],
+        }
+    }
+
+    /// Lane k just failed with the stepper at `t` and the lane state `ynew`.
+    #[inline(always)]
+    pub(super) fn record(&mut self, k: usize, t: f64, ynew: &[Lanes<L>; D]) {
+        if self.watch {
+            self.at[k] = Some((t, lane_of(ynew, k)));
+        }
+    }
+
+    /// Reports the recorded failures to `sink`.
+    pub(super) fn report<K: EachSink<D> + ?Sized>(&self, sink: &mut K) {
+        for (k, at) in self.at.iter().enumerate() {
+            if let Some((t, y)) = at {
+                sink.failed(k, *t, y);
+            }
+        }
+    }
 }
 
 /// Per-lane scalars of the run.
@@ -54,6 +99,7 @@ struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
     ynew: [Lanes<L>; D],
     k: [[Lanes<L>; D]; 7],
     lanes: [Lane; L],
+    failures: Failures<D, L>,
 }
 
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
@@ -62,6 +108,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         if l.running {
             l.running = false;
             l.error = Some(e);
+            self.failures.record(k, l.tnew, &self.ynew);
         }
     }
 
@@ -70,12 +117,13 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     #[inline(always)]
     fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
         let running = core::array::from_fn(|k| self.lanes[k].running);
-        let lanes = &mut self.lanes;
+        let (lanes, failures, ynew) = (&mut self.lanes, &mut self.failures, &self.ynew);
         eval_lanes(self.sys, &running, t, y, &mut self.k[stage], |k, e| {
             let l = &mut lanes[k];
             if l.running {
                 l.running = false;
                 l.error = Some(e);
+                failures.record(k, l.tnew, ynew);
             }
         });
     }
@@ -311,7 +359,11 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     #[inline(always)]
     fn map_lane(&mut self, k: usize) {
         let t = Lanes(core::array::from_fn(|j| self.lanes[j].tnew));
-        match map_lane_state(self.sys, t, k, &mut self.ynew, &mut self.k[6]) {
+        // Not inside the scalar `step()`: no failure state recorded.
+        self.failures.watch = false;
+        let mapped = map_lane_state(self.sys, t, k, &mut self.ynew, &mut self.k[6]);
+        self.failures.watch = true;
+        match mapped {
             Ok(false) => {}
             Ok(true) => {
                 let l = &mut self.lanes[k];
@@ -459,6 +511,8 @@ where
             run.begin(k, false);
         }
     }
+    // From here on a failure is inside the scalar `step()`.
+    run.failures.watch = true;
     while run.lanes.iter().any(|l| l.running) {
         for k in 0..L {
             let l = &run.lanes[k];
@@ -492,6 +546,7 @@ where
             }
         }
     }
+    run.failures.report(sink);
     core::array::from_fn(|k| match run.lanes[k].error.take() {
         Some(e) => Err(e),
         None => Ok(run.lanes[k].stats),
@@ -549,6 +604,7 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         ynew: y,
         k: [[Lanes::<L>::ZERO; D]; 7],
         lanes,
+        failures: Failures::new(),
     };
     run.eval(Lanes::splat(t0), &y, 6);
     run.k[0] = run.k[6];

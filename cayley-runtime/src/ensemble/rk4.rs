@@ -87,6 +87,8 @@ where
     }
     let tdir = (tf - t0).signum();
     let mut t_old = t0;
+    // Each lane's state at a failure inside a step (`EachSink::failed`).
+    let mut failed: [Option<(f64, [f64; D])>; L] = [None; L];
     let (mut k2, mut k3, mut k4, mut fnew) = (
         [Lanes::<L>::ZERO; D],
         [Lanes::<L>::ZERO; D],
@@ -99,15 +101,25 @@ where
         }
         let tnew = if n == n_steps { tf } else { t0 + n as f64 * hs };
         let h = tnew - t_old;
+        let was = run;
         let mut ys: [Lanes<L>; D] = core::array::from_fn(|i| y[i] + 0.5 * h * f[i]);
         eval(t_old + 0.5 * h, &ys, &mut k2, &mut run, &mut errors);
         ys = core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]);
         eval(t_old + 0.5 * h, &ys, &mut k3, &mut run, &mut errors);
         ys = core::array::from_fn(|i| y[i] + h * k3[i]);
         eval(tnew, &ys, &mut k4, &mut run, &mut errors);
+        // A lane failing in a stage leaves the scalar stepper at its last state (`y()` is the
+        // step's start, `t()` the previous step's end), one failing at the new state there.
+        for k in (0..L).filter(|&k| was[k] && !run[k]) {
+            failed[k] = Some((t_old, lane_of(&y, k)));
+        }
+        let was = run;
         let ynew: [Lanes<L>; D] =
             core::array::from_fn(|i| y[i] + h / 6.0 * (f[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
         eval(tnew, &ynew, &mut fnew, &mut run, &mut errors);
+        for k in (0..L).filter(|&k| was[k] && !run[k]) {
+            failed[k] = Some((t_old, lane_of(&ynew, k)));
+        }
         for k in (0..L).filter(|&k| run[k]) {
             stats[k].function_evaluations += 4;
             stats[k].accepted_steps += 1;
@@ -129,6 +141,11 @@ where
         (y, f, t_old) = (ynew, fnew, tnew);
         if n < n_steps {
             map_lanes(sys, tnew, &mut y, &mut f, &mut run, &mut errors, &mut stats);
+        }
+    }
+    for (k, at) in failed.iter().enumerate() {
+        if let Some((t, v)) = at {
+            sink.failed(k, *t, v);
         }
     }
     core::array::from_fn(|k| match errors[k].take() {

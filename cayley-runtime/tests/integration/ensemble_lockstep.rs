@@ -7,7 +7,9 @@
 //! scalar run bit for bit, state maps and failures included.
 
 use cayley_runtime::ensemble::{self, LaneSink, LaneSystem, Lanes};
-use cayley_runtime::ode::{dop853, ode45, IntegrationError, Options, Solution};
+use cayley_runtime::ode::{
+    dop853, ode45, Dop853, IntegrationError, Ode45, Options, Solution, Stepper,
+};
 use cayley_runtime::{OdeSystem, RhsError};
 use std::f64::consts::TAU;
 
@@ -344,18 +346,73 @@ impl Method {
     }
 }
 
-/// Collects the output points of `ode45_each` and `dop853_each` per lane.
-struct PerLane<const D: usize, const L: usize>([Vec<(usize, f64, [f64; D])>; L]);
+/// Collects the output points of `ode45_each` and `dop853_each` per lane, and the states
+/// reported at failures.
+struct PerLane<const D: usize, const L: usize>(
+    [Vec<(usize, f64, [f64; D])>; L],
+    [Option<(f64, [f64; D])>; L],
+);
 
 impl<const D: usize, const L: usize> PerLane<D, L> {
     fn new() -> Self {
-        PerLane(core::array::from_fn(|_| Vec::new()))
+        PerLane(core::array::from_fn(|_| Vec::new()), [None; L])
     }
 }
 
 impl<const D: usize, const L: usize> ensemble::EachSink<D> for PerLane<D, L> {
     fn output(&mut self, lane: usize, index: usize, t: f64, y: &[f64; D]) {
         self.0[lane].push((index, t, *y));
+    }
+
+    fn failed(&mut self, lane: usize, t: f64, y: &[f64; D]) {
+        assert!(self.1[lane].is_none(), "lane {lane} reported twice");
+        self.1[lane] = Some((t, *y));
+    }
+}
+
+/// Drives `st` as `solve_with` does at the output times `times`; the stepper's `t()` and `y()`
+/// when a `step()` fails (`None`: no failure inside a step).
+fn drive_to_failure<St: Stepper<D>, const D: usize>(
+    mut st: St,
+    times: &[f64],
+) -> Option<(f64, [f64; D])> {
+    let tdir = (st.t_final() - st.t()).signum();
+    let mut next = usize::from(times.first() == Some(&st.t()));
+    while !st.is_finished() {
+        if st.step().is_err() {
+            return Some((st.t(), *st.y()));
+        }
+        let t_end = st.t();
+        while let Some(&t) = times.get(next) {
+            if tdir * (t_end - t) < 0.0 {
+                break;
+            }
+            let mut y = [0.0; D];
+            if t != t_end && st.interpolate(t, &mut y).is_err() {
+                return None;
+            }
+            next += 1;
+        }
+        if !st.is_finished() && st.map_state().is_err() {
+            return None;
+        }
+    }
+    None
+}
+
+/// The scalar stepper's `t()` and `y()` when its `step()` fails, driven as `solve_with` drives
+/// it at the output times (`None`: it did not fail inside a step).
+fn scalar_failure<S: OdeSystem<D>, const D: usize>(
+    m: Method,
+    sys: &S,
+    tf: f64,
+    y0: [f64; D],
+    o: &Options<D>,
+) -> Option<(f64, [f64; D])> {
+    let times = o.output_times.as_deref().unwrap_or(&[]);
+    match m {
+        Method::Ode45 => drive_to_failure(Ode45::new(sys, 0.0, tf, y0, o).ok()?, times),
+        Method::Dop853 => drive_to_failure(Dop853::new(sys, 0.0, tf, y0, o).ok()?, times),
     }
 }
 
@@ -377,6 +434,9 @@ fn each_lane_is_its_scalar_run<S: OdeSystem<D> + Copy, const D: usize, const L: 
             assert!(out[l].is_err() && sink.0[l].is_empty(), "{m:?} lane {l}");
             continue;
         }
+        // A failure inside a step reports the scalar stepper's state at that failure.
+        let want = scalar_failure(m, &systems[l], tf, y0[l], o);
+        assert_eq!(sink.1[l], want, "{m:?} lane {l}: the state at the failure");
         match (&out[l], m.scalar(&systems[l], tf, y0[l], o)) {
             (Ok(stats), Ok(sol)) => {
                 assert_eq!(*stats, sol.stats, "{m:?} lane {l}");
@@ -487,6 +547,12 @@ fn rk4_lanes_are_the_scalar_runs_bit_for_bit() {
     let mut sink = PerLane::<4, 4>::new();
     let out = ensemble::rk4(&sys, 0.0, tf, &y0, [true; 4], h, &times, &mut sink);
     for l in 0..4 {
+        let st = Rk4::new(&ks[l], 0.0, tf, y0[l], h).unwrap();
+        assert_eq!(
+            sink.1[l],
+            drive_to_failure(st, &times),
+            "lane {l}: the state at the failure"
+        );
         let mut st = Rk4::new(&ks[l], 0.0, tf, y0[l], h).unwrap();
         let mut pts: Vec<(f64, [f64; 4])> = Vec::new();
         let mut s = |t: f64, y: &[f64; 4]| pts.push((t, *y));

@@ -9,7 +9,9 @@
 //! energy, the angle (the scalar path's [`crate::run`] driver also builds q̇ and the conserved
 //! quantities for its general output). The scalar driver's singularity check (|s| past
 //! [`CHART_LIMIT`] after an accepted step) is kept: after every accepted step but the last
-//! (where the state maps are applied) and at the final output point.
+//! (where the state maps are applied) and at the final output point; and so is its other
+//! branch, an integrator failure while |s| is past [`NEAR_CHART_LIMIT`] reported as the
+//! singularity (`EachSink::failed` gives the stepper's state at the failure).
 
 use std::cell::Cell;
 
@@ -19,7 +21,7 @@ use cayley_runtime::RhsError;
 
 use crate::generated::spacecraft::Spacecraft as Generated;
 use crate::generated::spacecraft_lanes::SpacecraftLanes;
-use crate::run::{initial_states, ChartLimit, RunError, CHART_LIMIT};
+use crate::run::{initial_states, ChartLimit, RunError, CHART_LIMIT, NEAR_CHART_LIMIT};
 use crate::scenario::{Method, ModelKind};
 use crate::spacecraft::Spacecraft;
 
@@ -89,6 +91,16 @@ impl<const L: usize> EachSink<12> for Sinks<'_, L> {
             }
             let trad = m.from_cayley(z);
             sink.add(t, &trad, m.energy(&trad));
+        }
+    }
+
+    /// The other branch of the scalar driver's singularity check: an integrator failure while
+    /// the MRPs are past [`NEAR_CHART_LIMIT`] is reported as the singularity (at the stepper's
+    /// state and time when its step failed).
+    fn failed(&mut self, lane: usize, t: f64, z: &[f64; 12]) {
+        let size = ChartLimit::MRP.size(z);
+        if size > NEAR_CHART_LIMIT {
+            self.sys.singular[lane].set(Some(ChartLimit::MRP.message(size, t)));
         }
     }
 }

@@ -969,6 +969,37 @@ fn campaign_files(dir: &Path) -> Vec<String> {
         .collect()
 }
 
+/// Tumbling spacecraft without the MRPs' shadow switch and with a step limit: samples fail,
+/// some of them with the MRPs past 10 (a rotation near 360°), which the scalar driver reports
+/// as the singularity rather than as the failure. On lanes the same samples get the same
+/// reasons: the lane integrators report the stepper's state at a failure
+/// (`EachSink::failed`) and the campaign applies the same rule. (Before, the lanes reported
+/// the step limit for those samples.)
+#[test]
+fn failing_samples_get_the_same_reason_on_lanes() {
+    let dir = temp_dir("campaign_near_chart");
+    let text = "model = \"spacecraft\"\nduration = 3000.0\n\
+        [integrator]\nstate_maps = false\nmax_steps = 200\n\
+        [campaign]\nsamples = 100\nseed = 3\noutput_points = 5\n\
+        [dispersions]\nrate_lvlh = { sigma = 0.01 }\n";
+    std::fs::write(dir.join("c.toml"), text).unwrap();
+    let run = |lanes: &str| {
+        let d = format!("lanes{lanes}");
+        campaign_ok(&dir, &["--lanes", lanes, "--out", &d]);
+        std::fs::read_to_string(dir.join(&d).join("samples.csv")).unwrap()
+    };
+    let one = run("1");
+    let singular = one.matches("reached |s| = ").count();
+    let step_limit = one.matches("maximum number of steps").count();
+    assert!(
+        singular >= 2 && step_limit >= 10,
+        "{singular} singular, {step_limit} step limits"
+    );
+    for lanes in ["4", "8"] {
+        assert_eq!(run(lanes), one, "{lanes} lanes");
+    }
+}
+
 #[test]
 fn campaigns_are_identical_at_any_threads_shards_lanes_and_interruptions() {
     let dir = temp_dir("campaign");
