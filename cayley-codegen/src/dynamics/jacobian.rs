@@ -262,36 +262,39 @@ fn implicit_wdot_rows(
         .map(|k| g.sym(SymbolKind::QuasiVelocity, OMEGA, k as u32))
         .zip(u.iter().copied())
         .collect();
-    // (∂A/∂vars_j) u for the coordinates among the variables (`None` for the others).
-    let a_u_partials: Vec<Option<Vec<Id>>> = vars
+    // What A⁻¹ multiplies in column j: ∂q̈/∂q_j − (∂A/∂q_j) u for a coordinate, ∂q̈/∂vars_j
+    // for any other variable (whether column j is a coordinate's).
+    let inputs: Vec<(Vec<Id>, bool)> = vars
         .iter()
-        .map(|&v| {
-            q.contains(&v).then(|| {
-                let d: Vec<Id> = (0..m).map(|k| g.diff(eqs.qdot_of_w.at(k), v)).collect();
-                g.substitute_many(&d, &at_u)
-            })
+        .zip(&cols)
+        .map(|(&v, col)| {
+            if !q.contains(&v) {
+                return (col.data().to_vec(), false);
+            }
+            let d: Vec<Id> = (0..m).map(|k| g.diff(eqs.qdot_of_w.at(k), v)).collect();
+            let a_u = g.substitute_many(&d, &at_u);
+            let c = (0..m)
+                .map(|k| g.linear_combination(0.0, &[(col.at(k), 1.0), (a_u[k], -1.0)]))
+                .collect();
+            (c, true)
         })
         .collect();
+    let wz = az.add(g, &eqs.fast_oqo);
     let mut rows = Vec::with_capacity(m * vars.len());
     for i in 0..m {
         // A⁻¹'s row i: ∂(A⁻¹z)_i/∂z_k (A⁻¹z is linear in z).
         let ainv: Vec<Id> = z.iter().map(|&zk| g.diff(az.at(i), zk)).collect();
         for (j, &v) in vars.iter().enumerate() {
-            let partial = match &a_u_partials[j] {
+            let (c, coordinate) = &inputs[j];
+            let partial = if *coordinate {
                 // ∂A⁻¹/∂q_j z is in the A⁻¹ product below.
-                Some(_) => g.diff(eqs.fast_oqo.at(i), v),
-                None => {
-                    let wz_i = g.add(az.at(i), eqs.fast_oqo.at(i));
-                    let d = g.diff(wz_i, v);
-                    g.substitute(d, &at_qdd)
-                }
+                g.diff(eqs.fast_oqo.at(i), v)
+            } else {
+                let d = g.diff(wz.at(i), v);
+                g.substitute(d, &at_qdd)
             };
             let mut terms = vec![(partial, 1.0)];
-            for (k, &a) in ainv.iter().enumerate() {
-                let mut c = cols[j].at(k);
-                if let Some(au) = &a_u_partials[j] {
-                    c = g.linear_combination(0.0, &[(c, 1.0), (au[k], -1.0)]);
-                }
+            for (&a, &c) in ainv.iter().zip(c) {
                 if !g.is_zero(a) && !g.is_zero(c) {
                     terms.push((g.mul(a, c), 1.0));
                 }

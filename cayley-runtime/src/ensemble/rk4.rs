@@ -88,7 +88,8 @@ where
     let tdir = (tf - t0).signum();
     let mut t_old = t0;
     // Each lane's state at a failure inside a step (`EachSink::failed`).
-    let mut failed: [Option<(f64, [f64; D])>; L] = [None; L];
+    let mut failed = super::each::Failures::<D, L>::new();
+    failed.watch = true;
     let (mut k2, mut k3, mut k4, mut fnew) = (
         [Lanes::<L>::ZERO; D],
         [Lanes::<L>::ZERO; D],
@@ -111,14 +112,14 @@ where
         // A lane failing in a stage leaves the scalar stepper at its last state (`y()` is the
         // step's start, `t()` the previous step's end), one failing at the new state there.
         for k in (0..L).filter(|&k| was[k] && !run[k]) {
-            failed[k] = Some((t_old, lane_of(&y, k)));
+            failed.record(k, t_old, &y);
         }
         let was = run;
         let ynew: [Lanes<L>; D] =
             core::array::from_fn(|i| y[i] + h / 6.0 * (f[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
         eval(tnew, &ynew, &mut fnew, &mut run, &mut errors);
         for k in (0..L).filter(|&k| was[k] && !run[k]) {
-            failed[k] = Some((t_old, lane_of(&ynew, k)));
+            failed.record(k, t_old, &ynew);
         }
         for k in (0..L).filter(|&k| run[k]) {
             stats[k].function_evaluations += 4;
@@ -143,11 +144,7 @@ where
             map_lanes(sys, tnew, &mut y, &mut f, &mut run, &mut errors, &mut stats);
         }
     }
-    for (k, at) in failed.iter().enumerate() {
-        if let Some((t, v)) = at {
-            sink.failed(k, *t, v);
-        }
-    }
+    failed.report(sink);
     core::array::from_fn(|k| match errors[k].take() {
         Some(e) => Err(e),
         None => Ok(stats[k]),
