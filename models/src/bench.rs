@@ -11,6 +11,11 @@
 //! The state is the paper's default case 30 min into the orbit (spacecraft) or 5 s into the run
 //! (wheels), obtained by integrating the traditional equations; the Cayley implementations are
 //! evaluated at the same physical state converted to [q, ω].
+//!
+//! With `--campaign SCENARIO` it measures instead one-orbit samples of a spacecraft campaign,
+//! one at a time and on lanes, in the same interleaved rounds ([`lanes`]).
+
+pub mod lanes;
 
 use std::hint::black_box;
 use std::time::Instant;

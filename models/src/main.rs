@@ -159,6 +159,10 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
+        /// Measure instead the one-orbit samples of this spacecraft campaign (FILE.toml): the
+        /// scalar ode45 and DOP853 against the lane integrators at L = 4, µs per sample.
+        #[arg(long, value_name = "SCENARIO")]
+        campaign: Option<String>,
         /// Seconds of measurement per variant (at least 0.01).
         #[arg(
             long,
@@ -447,12 +451,31 @@ fn run(cli: Cli) -> Result<(), Failure> {
             print!("{}", campaign::merge(&dirs, &out)?);
             Ok(())
         }
-        Command::Bench { model, json, time } => {
+        Command::Bench {
+            model,
+            json,
+            campaign,
+            time,
+        } => {
             if !(time.is_finite() && time >= 0.01) {
                 return Err(input_error(format!(
                     "--time: must be at least 0.01 s, got {}",
                     num(time)
                 )));
+            }
+            if let Some(scenario) = campaign {
+                if model != BenchModel::Spacecraft {
+                    return Err(input_error(
+                        "--campaign: the lane integrators run the spacecraft only (not --model wheels)",
+                    ));
+                }
+                let report = bench::lanes::run(&scenario, time)?;
+                if json {
+                    println!("{}", report.to_json());
+                } else {
+                    print!("{}", report.to_table());
+                }
+                return Ok(());
             }
             let report = bench::run(model, time).map_err(Failure::from)?;
             if json {

@@ -10,6 +10,11 @@
 //! - `FooLanes::rhs_lanes` and `impl cayley_runtime::ensemble::LaneSystem<D, L>`: the kernel on
 //!   `[Lanes<L>; D]` (y = [q; ω] per lane), the LDLᵀ pivots checked lane by lane
 //!   (`ensemble::check_pivots`, a failing lane gets its own `RhsError::NotPositiveDefinite`);
+//!   the kernel writes into the caller's `dydt` and returns `ensemble::pivots_positive` of its
+//!   pivots, computed inside its FMA body, so that the lane-by-lane check runs only when a pivot
+//!   failed (returning the derivative by value, and checking the pivots in the non-inlined
+//!   caller, cost a `memcpy` and scalar comparisons per evaluation: about a tenth of a
+//!   lockstep run's instructions);
 //! - `FooLanes::lagrange_rhs_lanes` and `FooLagrangeLanes<L>(FooLanes<L>)`, whose `LaneSystem`
 //!   is the ordinary Lagrange form (y = [q; q̇] per lane), with the same pivot check;
 //! - a module `foo_lane_kernels` with the kernels: the programs of `rhs` and `lagrange_rhs` (the
@@ -38,7 +43,7 @@ use crate::emit::rust::{header as file_header, indent, push_allow, push_view, Ru
 use crate::emit::{view_reads, viewed_accesses, Access, EmitError, View};
 use crate::expr::{Func, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
-use crate::program::{Operand, Program};
+use crate::program::Program;
 
 use super::code::stacked_view;
 use super::equations::{Equations, OMEGA};
@@ -187,6 +192,13 @@ fn signature(
         format!("&mut [Lanes<L>; {m}]"),
         "&mut pivots".into(),
     ));
+    // The derivative is written in place: returned by value, the optimized build copied it
+    // (`memcpy`, 8·D·L bytes) out of the kernel on every evaluation.
+    params.push((
+        "out".into(),
+        format!("&mut [Lanes<L>; {}]", 2 * m),
+        "dydt".into(),
+    ));
     let accesses = used
         .iter()
         .map(|s| {
@@ -211,7 +223,6 @@ fn push_body(
     let views = std::slice::from_ref(view);
     let printed = viewed_accesses(accesses, views);
     let p = Printer::new(&LaneSyntax, &printed)?;
-    push_line(out, 4, &format!("let mut out = [Lanes::<L>::ZERO; {d}];"));
     push_view(
         out,
         &p,
@@ -226,21 +237,25 @@ fn push_body(
     }
     for (o, &v) in program.outputs().iter().enumerate() {
         if o < d {
-            // The scalar kernel leaves zero entries of its zeroed `out` unstored.
-            if v != Operand::Const(0.0) {
-                p.store(out, 4, &format!("out[{o}]"), &p.operand(v));
-            }
+            // Every entry is stored, zeros too: `out` is the caller's buffer.
+            p.store(out, 4, &format!("out[{o}]"), &p.operand(v));
         } else {
             p.store(out, 4, &format!("pivots[{}]", o - d), &p.operand(v));
         }
     }
-    push_line(out, 4, "out");
+    // The pivots' fast check here, in the caller's vector instructions (called from the
+    // non-inlined wrapper, the same comparisons ran scalar and cost a tenth of the kernel).
+    push_line(
+        out,
+        4,
+        "::cayley_runtime::ensemble::pivots_positive(pivots)",
+    );
     Ok(())
 }
 
 /// The arguments of the lane kernel `f` as a `cayley_runtime::fma::Kernel` (struct and impl)
 /// whose `run` picks the fused or the unfused body by `F::FUSED`.
-fn push_kernel_args(b: &mut String, f: &LaneFn, params: &[String], list: &str, ret: &str) {
+fn push_kernel_args(b: &mut String, f: &LaneFn, params: &[String], list: &str) {
     let (name, args) = (f.name, f.args);
     b.push('\n');
     push_line(
@@ -259,12 +274,12 @@ fn push_kernel_args(b: &mut String, f: &LaneFn, params: &[String], list: &str, r
         0,
         &format!("impl<const L: usize> ::cayley_runtime::fma::Kernel for {args}<'_, L> {{"),
     );
-    push_line(b, 4, &format!("type Output = {ret};"));
+    push_line(b, 4, "type Output = bool;");
     push_line(b, 4, "#[inline(always)]");
     push_line(
         b,
         4,
-        &format!("fn run<F: ::cayley_runtime::fma::Fma>(self) -> {ret} {{"),
+        "fn run<F: ::cayley_runtime::fma::Fma>(self) -> bool {",
     );
     push_line(b, 8, &format!("let {args} {{ {list} }} = self;"));
     push_line(b, 8, "if F::FUSED {");
@@ -292,7 +307,8 @@ struct LaneFn {
 const RHS: LaneFn = LaneFn {
     name: "rhs",
     args: "RhsLanesArgs",
-    doc: "The fast-route `rhs` on L lanes (FMA picked at run time).",
+    doc: "The fast-route `rhs` on L lanes into `out` (FMA picked at run time); whether every \
+          pivot is positive.",
     second: SymbolKind::QuasiVelocity,
 };
 
@@ -300,7 +316,8 @@ const RHS: LaneFn = LaneFn {
 const LAGRANGE: LaneFn = LaneFn {
     name: "lagrange_rhs",
     args: "LagrangeRhsLanesArgs",
-    doc: "The ordinary Lagrange `lagrange_rhs` on L lanes (FMA picked at run time).",
+    doc: "The ordinary Lagrange `lagrange_rhs` on L lanes into `out` (FMA picked at run \
+          time); whether every pivot is positive.",
     second: SymbolKind::Velocity,
 };
 
@@ -352,7 +369,6 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
             .map(|(n, t, _)| format!("{n}: {}", t.replacen('&', &format!("&{lt}"), 1)))
             .collect()
     };
-    let ret = format!("[Lanes<L>; {d}]");
     b.push('\n');
     push_line(b, 0, &format!("/// {}", k.f.doc));
     push_line(b, 0, "#[inline]");
@@ -360,7 +376,7 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
         b,
         0,
         &format!(
-            "pub fn {name}<const L: usize>({}) -> {ret} {{",
+            "pub fn {name}<const L: usize>({}) -> bool {{",
             params("").join(", ")
         ),
     );
@@ -374,7 +390,7 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
     }
     push_line(b, 0, "}");
     if let Some(fp) = &k.fused {
-        push_kernel_args(b, k.f, &params("'a "), &list, &ret);
+        push_kernel_args(b, k.f, &params("'a "), &list);
         b.push('\n');
         push_line(
             b,
@@ -386,7 +402,7 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
             b,
             0,
             &format!(
-                "fn {name}_fused<F: ::cayley_runtime::fma::Fma, const L: usize>({}) -> {ret} {{",
+                "fn {name}_fused<F: ::cayley_runtime::fma::Fma, const L: usize>({}) -> bool {{",
                 params("").join(", ")
             ),
         );
@@ -400,7 +416,7 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
         b,
         0,
         &format!(
-            "fn {name}_unfused<const L: usize>({}) -> {ret} {{",
+            "fn {name}_unfused<const L: usize>({}) -> bool {{",
             params("").join(", ")
         ),
     );
@@ -497,6 +513,7 @@ fn lane_methods(
     .map(|(doc, k)| {
         format!(
             r#"    /// {doc}
+    #[inline(always)]
     pub fn {f}_lanes(
         &self,
         t: {lanes}<L>,
@@ -505,8 +522,11 @@ fn lane_methods(
     ) -> [::core::option::Option<::cayley_runtime::RhsError>; L] {{
         let _ = t;
         let mut pivots = [{lanes}::<L>::ZERO; {m}];
-        *dydt = {kmod}::{f}({args});
-        ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
+        if {kmod}::{f}({args}) {{
+            [const {{ None }}; L]
+        }} else {{
+            ::cayley_runtime::ensemble::check_pivots_named(&pivots, &[{pivot_names}])
+        }}
     }}
 "#,
             f = k.f.name,
@@ -578,6 +598,7 @@ impl<const L: usize> {name}Lanes<L> {{
 {methods}}}
 
 impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}Lanes<L> {{
+    #[inline(always)]
     fn rhs(
         &self,
         t: {lanes}<L>,
@@ -597,6 +618,7 @@ impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}La
 {vis}struct {name}LagrangeLanes<const L: usize>(pub {name}Lanes<L>);
 
 impl<const L: usize> ::cayley_runtime::ensemble::LaneSystem<{d}, L> for {name}LagrangeLanes<L> {{
+    #[inline(always)]
     fn rhs(
         &self,
         t: {lanes}<L>,
@@ -710,8 +732,21 @@ mod tests {
         let code = squashed(&gen.code);
         assert!(code.contains(
             "structRhsLanesArgs<'a,constL:usize>{y:&'a[Lanes<L>;6],par_jb:&'a[[Lanes<L>;3];3],\
-             par_tau:&'a[Lanes<L>;3],par_c:Lanes<L>,pivots:&'amut[Lanes<L>;3],}"
+             par_tau:&'a[Lanes<L>;3],par_c:Lanes<L>,pivots:&'amut[Lanes<L>;3],\
+             out:&'amut[Lanes<L>;6],}"
         ));
+        // The derivative is written into the caller's `dydt` (no array returned and copied),
+        // and the kernel returns the pivots' fast check, made inside its FMA body.
+        assert_eq!(
+            code.matches("::cayley_runtime::ensemble::pivots_positive(pivots)")
+                .count(),
+            4
+        );
+        assert!(code.contains("typeOutput=bool;"));
+        let lane_module = &code[code.find("modrigid_mrp_lane_kernels").expect("lane module")..];
+        assert!(!lane_module.contains("letmutout="));
+        assert!(code.contains("ifrigid_mrp_lane_kernels::rhs(y,"));
+        assert!(code.contains("&mutpivots,dydt){[const{None};L]}else{"));
         assert!(code.contains("Lanes::<L>::splat(1.0)"));
         assert!(!code.contains("splat()"));
         // The wrappers and the `LaneSystem` impls on the D = 6 components of y = [q; ω] and of
@@ -726,7 +761,7 @@ mod tests {
             "impl<constL:usize>::cayley_runtime::ensemble::LaneSystem<6,L>\
              forRigidMrpLagrangeLanes<L>{"
         ));
-        assert!(code.contains("*dydt=rigid_mrp_lane_kernels::lagrange_rhs(y,"));
+        assert!(code.contains("rigid_mrp_lane_kernels::lagrange_rhs(y,"));
         assert!(code.contains("structLagrangeRhsLanesArgs<'a,constL:usize>{y:&'a[Lanes<L>;6],"));
         assert!(code.contains("let[q0,q1,q2,qd0,qd1,qd2]=*y;"));
         assert!(code.contains("letmutpivots=[::cayley_runtime::ensemble::Lanes::<L>::ZERO;3];"));

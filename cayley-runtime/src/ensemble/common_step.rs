@@ -106,15 +106,17 @@ impl<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Ensemble<
     /// reports an error or whose derivative is not finite fails.
     #[inline(always)]
     pub(super) fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], out: &mut [Lanes<L>; D]) {
-        for (k, fin) in Lanes::finite(y).into_iter().enumerate() {
-            if !fin {
-                self.fail(k, IntegrationError::NonFinite { t: t.0[k] });
-            }
-        }
+        let fin_y = Lanes::finite(y);
         let errs = self.sys.rhs(t, y, out);
         let fin = Lanes::finite(out);
+        if fin_y.iter().chain(&fin).all(|&f| f) && errs.iter().all(Option::is_none) {
+            return;
+        }
+        // A failing lane (the first error of a lane is kept, in the scalar order).
         for (k, e) in errs.into_iter().enumerate() {
-            if let Some(source) = e {
+            if !fin_y[k] {
+                self.fail(k, IntegrationError::NonFinite { t: t.0[k] });
+            } else if let Some(source) = e {
                 self.fail(k, IntegrationError::Rhs { t: t.0[k], source });
             } else if !fin[k] {
                 self.fail(k, IntegrationError::NonFinite { t: t.0[k] });

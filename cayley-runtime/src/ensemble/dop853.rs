@@ -73,7 +73,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
             let (y, f0) = (lane_of(&self.y_old, k), lane_of(&self.k[0], k));
             let (h, dnf) = hinit_probe(&tol, &y, &f0);
             probes[k] = (h, dnf);
-            set_lane_of(&mut y1, k, &core::array::from_fn(|i| y[i] + h * f0[i]));
+            set_lane_of(&mut y1, k, &super::array_with(|i| y[i] + h * f0[i]));
             t1.0[k] = t + h;
         }
         let mut f1 = [Lanes::<L>::ZERO; D];
@@ -92,7 +92,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
     #[inline(always)]
     fn stage(&mut self, s: usize, c: f64, row: &[(usize, f64)], h: f64) {
         let acc = combine(&self.k, Lanes::ZERO, row);
-        let ys = core::array::from_fn(|i| self.y_old[i] + h * acc[i]);
+        let ys = super::array_with(|i| self.y_old[i] + h * acc[i]);
         let t = Lanes::splat(self.t_old + c * h);
         self.lanes.eval(t, &ys, &mut self.k[s]);
     }
@@ -114,7 +114,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 self.lanes.fail(k, IntegrationError::NonFinite { t });
             }
         }
-        core::array::from_fn(|k| {
+        super::array_with(|k| {
             if self.lanes.active[k] {
                 scaled_error(h, err5.0[k], err3.0[k], self.controlled)
             } else {
@@ -137,8 +137,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
         let (_, hnew) = proposal(err, h, self.facold);
         self.facold = err.max(1e-4);
         let tnew = if last { self.tf } else { self.t_old + h };
-        let ynew = self.ynew;
-        self.lanes.eval(Lanes::splat(tnew), &ynew, &mut self.k[12]);
+        self.lanes
+            .eval(Lanes::splat(tnew), &self.ynew, &mut self.k[12]);
         self.lanes.count_evals(1);
         self.lanes.count_accepted();
         self.h_next = next_after_acceptance(hnew, h, self.hmax, self.posneg, self.reject);
@@ -264,9 +264,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> CommonStep<D,
     #[inline(always)]
     fn map_states(&mut self) {
         if self.lanes.map_lanes(self.tnew, &mut self.ynew) {
-            let ynew = self.ynew;
             self.lanes
-                .eval(Lanes::splat(self.tnew), &ynew, &mut self.k[12]);
+                .eval(Lanes::splat(self.tnew), &self.ynew, &mut self.k[12]);
             self.lanes.count_evals(1);
             self.t_old = self.tnew;
             self.y_old = self.ynew;
@@ -402,7 +401,7 @@ pub(super) fn dense_at<const D: usize, const L: usize>(
 ) -> [Lanes<L>; D] {
     let s1 = 1.0 - s;
     let r = rcont;
-    core::array::from_fn(|i| {
+    super::array_with(|i| {
         let conpar = r[4][i] + s * (r[5][i] + s1 * (r[6][i] + s * r[7][i]));
         r[0][i] + s * (r[1][i] + s1 * (r[2][i] + s * (r[3][i] + s1 * conpar)))
     })

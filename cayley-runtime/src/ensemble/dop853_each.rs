@@ -84,6 +84,26 @@ struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
     failures: Failures<D, L>,
 }
 
+/// [`Each::eval`] on the fields it needs, borrowed apart from the stages: evaluates every lane
+/// at its own time into `out`; the lanes in `counted` that are running fail on an error (the
+/// scalar `eval_rhs`), their failure recorded with `ynew`.
+#[inline(always)]
+fn eval_running<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
+    sys: &S,
+    (lanes, failures, ynew): (&mut [Lane; L], &mut Failures<D, L>, &[Lanes<L>; D]),
+    counted: [bool; L],
+    t: Lanes<L>,
+    y: &[Lanes<L>; D],
+    out: &mut [Lanes<L>; D],
+) {
+    let counted = super::array_with(|k| counted[k] && lanes[k].running);
+    eval_lanes(sys, &counted, t, y, out, |k, e| {
+        if lanes[k].fail(e) {
+            failures.record(k, lanes[k].t_step, ynew);
+        }
+    });
+}
+
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
     /// Evaluates every lane at its own time into `out`; the lanes in `counted` that are running
     /// fail on an error (the scalar `eval_rhs`).
@@ -95,17 +115,12 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         y: &[Lanes<L>; D],
         out: &mut [Lanes<L>; D],
     ) {
-        let counted = core::array::from_fn(|k| counted[k] && self.lanes[k].running);
-        let (lanes, failures, ynew) = (&mut self.lanes, &mut self.failures, &self.ynew);
-        eval_lanes(self.sys, &counted, t, y, out, |k, e| {
-            if lanes[k].fail(e) {
-                failures.record(k, lanes[k].t_step, ynew);
-            }
-        });
+        let (lanes, failures) = (&mut self.lanes, &mut self.failures);
+        eval_running(self.sys, (lanes, failures, &self.ynew), counted, t, y, out);
     }
 
     fn running(&self) -> [bool; L] {
-        core::array::from_fn(|k| self.lanes[k].running)
+        super::array_with(|k| self.lanes[k].running)
     }
 
     /// Every running lane's `hinit`, each probing at its own guess (one evaluation).
@@ -120,12 +135,12 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         };
         let mut probes = [(0.0, 0.0); L];
         let mut y1 = self.y_old;
-        let mut t1 = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+        let mut t1 = Lanes(super::array_with(|k| self.lanes[k].t_old));
         for k in (0..L).filter(|&k| self.lanes[k].running) {
             let (y, f0) = (lane_of(&self.y_old, k), lane_of(&self.k[0], k));
             let (h, dnf) = hinit_probe(&tol, &y, &f0);
             probes[k] = (h, dnf);
-            set_lane_of(&mut y1, k, &core::array::from_fn(|i| y[i] + h * f0[i]));
+            set_lane_of(&mut y1, k, &super::array_with(|i| y[i] + h * f0[i]));
             t1.0[k] += h;
         }
         let mut f1 = [Lanes::<L>::ZERO; D];
@@ -145,14 +160,14 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// The lanes' current attempts as lane values: the step (0 for an idle lane) and the start.
     #[inline(always)]
     fn steps(&self) -> (Lanes<L>, Lanes<L>) {
-        let h = Lanes(core::array::from_fn(|k| {
+        let h = Lanes(super::array_with(|k| {
             if self.lanes[k].running {
                 self.lanes[k].h
             } else {
                 0.0
             }
         }));
-        (h, Lanes(core::array::from_fn(|k| self.lanes[k].t_old)))
+        (h, Lanes(super::array_with(|k| self.lanes[k].t_old)))
     }
 
     /// Evaluates stage `s` (0-based) of every lane's current step (`h`, from `t`) at
@@ -168,10 +183,18 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         t: Lanes<L>,
     ) {
         let acc = combine(&self.k, Lanes::ZERO, row);
-        let ys = core::array::from_fn(|i| self.y_old[i] + h * acc[i]);
-        let mut out = [Lanes::<L>::ZERO; D];
-        self.eval(counted, t + c * h, &ys, &mut out);
-        self.k[s] = out;
+        let ys = super::array_with(|i| self.y_old[i] + h * acc[i]);
+        // Into the stage itself (through a local `out`, each stage was a `memcpy`).
+        let (lanes, failures) = (&mut self.lanes, &mut self.failures);
+        let out = &mut self.k[s];
+        eval_running(
+            self.sys,
+            (lanes, failures, &self.ynew),
+            counted,
+            t + c * h,
+            &ys,
+            out,
+        );
     }
 
     /// One attempt of every running lane's current step: stages 2..12, `ynew` and each lane's
@@ -195,7 +218,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
                 }
             }
         }
-        core::array::from_fn(|k| {
+        super::array_with(|k| {
             if self.lanes[k].running {
                 scaled_error(self.lanes[k].h, err5.0[k], err3.0[k], self.controlled)
             } else {
@@ -257,14 +280,14 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// others' coefficients are not used).
     #[inline(always)]
     fn prepare_dense(&mut self, dense: [bool; L]) {
-        let h = Lanes(core::array::from_fn(|k| {
+        let h = Lanes(super::array_with(|k| {
             if dense[k] {
                 self.lanes[k].h_acc
             } else {
                 0.0
             }
         }));
-        let t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+        let t = Lanes(super::array_with(|k| self.lanes[k].t_old));
         for (s, (&c, row)) in C_DENSE.iter().zip(A_DENSE.iter()).enumerate() {
             self.stage(dense, 13 + s, c, row, h, t);
         }
@@ -282,8 +305,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// Every lane's dense output at its own time `t[k]` (the lanes with coefficients).
     #[inline(always)]
     fn interpolate(&self, t: Lanes<L>) -> [Lanes<L>; D] {
-        let t_old = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
-        let h = Lanes(core::array::from_fn(|k| self.lanes[k].h_acc));
+        let t_old = Lanes(super::array_with(|k| self.lanes[k].t_old));
+        let h = Lanes(super::array_with(|k| self.lanes[k].h_acc));
         dense_at(&self.rcont, (t - t_old) / h)
     }
 
@@ -305,7 +328,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         times: &[f64],
         sink: &mut K,
     ) {
-        let dense: [bool; L] = core::array::from_fn(|k| {
+        let dense: [bool; L] = super::array_with(|k| {
             accepted[k] && self.lanes[k].running && self.wants_dense(k, times)
         });
         if dense.contains(&true) {
@@ -316,7 +339,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         }
         loop {
             let mut pending = [false; L];
-            let mut t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+            let mut t = Lanes(super::array_with(|k| self.lanes[k].t_old));
             for k in 0..L {
                 let l = &self.lanes[k];
                 if let (true, true, Some(&tk)) = (accepted[k], l.running, times.get(l.next)) {
@@ -444,7 +467,7 @@ where
             continue;
         }
         // The new derivative of the lanes that accepted (the others' slots at their start).
-        let t = Lanes(core::array::from_fn(|k| {
+        let t = Lanes(super::array_with(|k| {
             let l = &run.lanes[k];
             if accepted[k] {
                 l.tnew
@@ -452,8 +475,8 @@ where
                 l.t_old
             }
         }));
-        let y: [Lanes<L>; D] = core::array::from_fn(|i| {
-            Lanes(core::array::from_fn(|k| {
+        let y: [Lanes<L>; D] = super::array_with(|i| {
+            Lanes(super::array_with(|k| {
                 if accepted[k] {
                     run.ynew[i].0[k]
                 } else {
@@ -507,7 +530,7 @@ fn map<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
     run: &mut Each<'_, D, L, S>,
     k: usize,
 ) {
-    let t = Lanes(core::array::from_fn(|j| run.lanes[j].tnew));
+    let t = Lanes(super::array_with(|j| run.lanes[j].tnew));
     // Not inside the scalar `step()`: no failure state recorded.
     run.failures.watch = false;
     let mapped = map_lane_state(run.sys, t, k, &mut run.ynew, &mut run.k[12]);

@@ -102,6 +102,30 @@ struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
     failures: Failures<D, L>,
 }
 
+/// [`Each::eval`] on the fields it needs, borrowed apart from the states and stages (so that
+/// neither is copied to be evaluated): evaluates every lane at its own time `t[k]` into `out`;
+/// running lanes with a non-finite state, an error or a non-finite derivative fail (the scalar
+/// `eval_rhs`), their failure recorded with `ynew`.
+#[inline(always)]
+fn eval_running<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
+    sys: &S,
+    (lanes, failures): (&mut [Lane; L], &mut Failures<D, L>),
+    ynew: &[Lanes<L>; D],
+    t: Lanes<L>,
+    y: &[Lanes<L>; D],
+    out: &mut [Lanes<L>; D],
+) {
+    let running = super::array_with(|k| lanes[k].running);
+    eval_lanes(sys, &running, t, y, out, |k, e| {
+        let l = &mut lanes[k];
+        if l.running {
+            l.running = false;
+            l.error = Some(e);
+            failures.record(k, l.tnew, ynew);
+        }
+    });
+}
+
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
     fn fail(&mut self, k: usize, e: IntegrationError) {
         let l = &mut self.lanes[k];
@@ -116,16 +140,23 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// non-finite state, an error or a non-finite derivative fail (the scalar `eval_rhs`).
     #[inline(always)]
     fn eval(&mut self, t: Lanes<L>, y: &[Lanes<L>; D], stage: usize) {
-        let running = core::array::from_fn(|k| self.lanes[k].running);
-        let (lanes, failures, ynew) = (&mut self.lanes, &mut self.failures, &self.ynew);
-        eval_lanes(self.sys, &running, t, y, &mut self.k[stage], |k, e| {
-            let l = &mut lanes[k];
-            if l.running {
-                l.running = false;
-                l.error = Some(e);
-                failures.record(k, l.tnew, ynew);
-            }
-        });
+        self.eval_at(t, Some(y), stage);
+    }
+
+    /// [`Self::eval`] at `y`, or at `ynew` for `None` (neither copied to be evaluated: each
+    /// copy of a state was a `memcpy` call).
+    #[inline(always)]
+    fn eval_at(&mut self, t: Lanes<L>, y: Option<&[Lanes<L>; D]>, stage: usize) {
+        let out = &mut self.k[stage];
+        let y = y.unwrap_or(&self.ynew);
+        eval_running(
+            self.sys,
+            (&mut self.lanes, &mut self.failures),
+            &self.ynew,
+            t,
+            y,
+            out,
+        );
     }
 
     /// Starts lane k's next step from its last accepted state (FSAL) with MATLAB's clamping and
@@ -157,37 +188,36 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// One attempt of every running lane's current step: stages, `ynew`, the error norms.
     #[inline(always)]
     fn attempt(&mut self) -> [f64; L] {
-        let h = Lanes(core::array::from_fn(|k| {
+        let h = Lanes(super::array_with(|k| {
             if self.lanes[k].running {
                 self.lanes[k].h
             } else {
                 0.0
             }
         }));
-        let t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
-        let y = self.y_old;
+        let t = Lanes(super::array_with(|k| self.lanes[k].t_old));
         let mut ys = [Lanes::<L>::ZERO; D];
-        let k = &self.k;
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B21 * k[0][i]);
         }
-        self.eval(t + h * A2, &ys, 1);
-        let k = &self.k;
+        self.eval_at(t + h * A2, Some(&ys), 1);
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B31 * k[0][i] + B32 * k[1][i]);
         }
-        self.eval(t + h * A3, &ys, 2);
-        let k = &self.k;
+        self.eval_at(t + h * A3, Some(&ys), 2);
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B41 * k[0][i] + B42 * k[1][i] + B43 * k[2][i]);
         }
-        self.eval(t + h * A4, &ys, 3);
-        let k = &self.k;
+        self.eval_at(t + h * A4, Some(&ys), 3);
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B51 * k[0][i] + B52 * k[1][i] + B53 * k[2][i] + B54 * k[3][i]);
         }
-        self.eval(t + h * A5, &ys, 4);
-        let k = &self.k;
+        self.eval_at(t + h * A5, Some(&ys), 4);
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i]
                 + h * (B61 * k[0][i]
@@ -196,8 +226,8 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
                     + B64 * k[3][i]
                     + B65 * k[4][i]);
         }
-        self.eval(t + h, &ys, 5);
-        let tnew = Lanes(core::array::from_fn(|k| {
+        self.eval_at(t + h, Some(&ys), 5);
+        let tnew = Lanes(super::array_with(|k| {
             if self.lanes[k].done {
                 self.tf
             } else {
@@ -205,7 +235,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
             }
         }));
         let hp = tnew - t;
-        let k = &self.k;
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             self.ynew[i] = y[i]
                 + hp * (B71 * k[0][i]
@@ -214,10 +244,9 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
                     + B75 * k[4][i]
                     + B76 * k[5][i]);
         }
-        let ynew = self.ynew;
-        self.eval(tnew, &ynew, 6);
-        let k = &self.k;
+        self.eval_at(tnew, None, 6);
         let mut nl = Lanes::<L>::ZERO;
+        let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             let fe = k[0][i] * E1
                 + k[2][i] * E3
@@ -249,15 +278,15 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// state `ynew`).
     #[inline(always)]
     fn interpolate(&self, t: Lanes<L>) -> [Lanes<L>; D] {
-        let t_old = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
-        let h = Lanes(core::array::from_fn(|k| self.lanes[k].h_acc));
+        let t_old = Lanes(super::array_with(|k| self.lanes[k].t_old));
+        let h = Lanes(super::array_with(|k| self.lanes[k].h_acc));
         let s = (t - t_old) / h;
         let s2 = s * s;
         let b = |r: &[f64; 3]| s2 * (r[0] + s * (r[1] + r[2] * s));
         let bs1 = s + b(&BI[0]);
         let [bs3, bs4, bs5, bs6, bs7] = [b(&BI[1]), b(&BI[2]), b(&BI[3]), b(&BI[4]), b(&BI[5])];
         let k = &self.k;
-        let mut y: [Lanes<L>; D] = core::array::from_fn(|i| {
+        let mut y: [Lanes<L>; D] = super::array_with(|i| {
             self.y_old[i]
                 + h * (k[0][i] * bs1
                     + k[2][i] * bs3
@@ -289,7 +318,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     ) {
         loop {
             let mut pending = [false; L];
-            let mut t = Lanes(core::array::from_fn(|k| self.lanes[k].t_old));
+            let mut t = Lanes(super::array_with(|k| self.lanes[k].t_old));
             for k in 0..L {
                 let l = &self.lanes[k];
                 if let (Some(_), Some(&tk)) = (accepted[k], times.get(l.next)) {
@@ -358,7 +387,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
     /// `map_state`: one evaluation at the mapped state, a restart without the old stages.
     #[inline(always)]
     fn map_lane(&mut self, k: usize) {
-        let t = Lanes(core::array::from_fn(|j| self.lanes[j].tnew));
+        let t = Lanes(super::array_with(|j| self.lanes[j].tnew));
         // Not inside the scalar `step()`: no failure state recorded.
         self.failures.watch = false;
         let mapped = map_lane_state(self.sys, t, k, &mut self.ynew, &mut self.k[6]);
@@ -391,6 +420,9 @@ pub(super) fn eval_lanes<const D: usize, const L: usize, S: LaneSystem<D, L> + ?
     let fin_y = Lanes::finite(y);
     let errs = sys.rhs(t, y, out);
     let fin = Lanes::finite(out);
+    if fin_y.iter().chain(&fin).all(|&f| f) && errs.iter().all(Option::is_none) {
+        return;
+    }
     for (k, e) in errs.into_iter().enumerate() {
         if !counted[k] {
             continue;
@@ -521,7 +553,7 @@ where
                 run.fail(k, IntegrationError::MaxStepsExceeded { t, steps });
             }
         }
-        let was: [bool; L] = core::array::from_fn(|k| run.lanes[k].running);
+        let was: [bool; L] = super::array_with(|k| run.lanes[k].running);
         let err = run.attempt();
         // Each lane's decision: `Some(done)` when its step was accepted.
         let mut accepted = [None; L];
@@ -564,7 +596,7 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
 ) -> Each<'s, D, L, S> {
     let span = (tf - t0).abs();
     let rtol = opts.rtol.max(100.0 * f64::EPSILON);
-    let threshold: [f64; D] = core::array::from_fn(|i| opts.atol.get(i) / rtol);
+    let threshold: [f64; D] = super::array_with(|i| opts.atol.get(i) / rtol);
     let default_hmax = (0.1 * span).max(16.0 * f64::EPSILON * t0.abs().max(tf.abs()));
     let hmax = span.min(opts.max_step.unwrap_or(default_hmax));
     let htspan = opts

@@ -67,14 +67,16 @@ impl<const L: usize> Lanes<L> {
 
     /// Whether every lane of every value of `v` is finite, lane by lane (x − x is 0 for a
     /// finite x and NaN otherwise).
-    #[inline]
+    #[inline(always)]
     #[allow(clippy::eq_op)] // x − x is the point
     pub fn finite<const D: usize>(v: &[Self; D]) -> [bool; L] {
-        let mut acc = Self::ZERO;
-        for x in v {
-            acc = acc + (*x - *x);
+        // Four partial sums, not one chain of D dependent additions: every term is 0 or NaN, so
+        // the order of the sum does not change the answer.
+        let mut acc = [Self::ZERO; 4];
+        for (i, x) in v.iter().enumerate() {
+            acc[i % 4] = acc[i % 4] + (*x - *x);
         }
-        acc.0.map(|a| a == 0.0)
+        ((acc[0] + acc[1]) + (acc[2] + acc[3])).0.map(|a| a == 0.0)
     }
 
     /// Lane `k` (0 when `k ≥ L`).
@@ -176,7 +178,7 @@ pub fn lane_fma<F: Fma, const L: usize>(a: Lanes<L>, b: Lanes<L>, c: Lanes<L>) -
 /// The per-lane check of a lane kernel's LDLᵀ pivots (what the scalar `check_pivots` of a
 /// generated model does, lane by lane): lane k's error is the first pivot of that lane that is
 /// not a positive finite number (its `coordinate` is `None`; see [`check_pivots_named`]).
-#[inline]
+#[inline(always)]
 pub fn check_pivots<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
 ) -> [Option<RhsError>; L] {
@@ -185,7 +187,7 @@ pub fn check_pivots<const M: usize, const L: usize>(
 
 /// [`check_pivots`] with the name of what each pivot belongs to (`names[i]` for pivot i, the
 /// generated model's coordinate names in elimination order), as the scalar check reports it.
-#[inline]
+#[inline(always)]
 pub fn check_pivots_named<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
     names: &[&'static str; M],
@@ -193,22 +195,40 @@ pub fn check_pivots_named<const M: usize, const L: usize>(
     check(pivots, |i| Some(names[i]))
 }
 
-#[inline]
+#[inline(always)]
 fn check<const M: usize, const L: usize>(
     pivots: &[Lanes<L>; M],
     name: impl Fn(usize) -> Option<&'static str>,
 ) -> [Option<RhsError>; L] {
-    // The common case first, in vector operations: every pivot of every lane finite, and the
-    // smallest of each lane's pivots positive.
-    // One result array, returned in place (building it in the slow path's closure and
-    // returning that made the optimized build copy it, 160 bytes at L = 4, with `memcpy`).
-    let mut out = [const { None }; L];
+    if pivots_positive(pivots) {
+        return [const { None }; L];
+    }
+    failed_pivots(pivots, name)
+}
+
+/// Whether every pivot of every lane is a positive finite number: the common case of
+/// [`check_pivots`], in vector operations with no early exit, which a lane kernel calls at its
+/// end (inside its FMA/AVX2 function) so that the lane-by-lane search runs only on a failure.
+#[inline(always)]
+pub fn pivots_positive<const M: usize, const L: usize>(pivots: &[Lanes<L>; M]) -> bool {
+    // Finite: x − x is 0 (NaN for ±∞ and NaN); positive: the smallest pivot (`f64::min`
+    // passes over a NaN, which the finiteness test catches).
     let smallest = pivots
         .iter()
         .fold(Lanes::splat(f64::INFINITY), |m, p| m.zip(*p, f64::min));
-    if Lanes::finite(pivots).iter().all(|&f| f) && smallest.0.iter().all(|&v| v > 0.0) {
-        return out;
-    }
+    Lanes::finite(pivots).iter().all(|&f| f) && smallest.0.iter().all(|&v| v > 0.0)
+}
+
+/// Each lane's first pivot that is not a positive finite number, once [`check`] found one.
+#[cold]
+#[inline(never)]
+fn failed_pivots<const M: usize, const L: usize>(
+    pivots: &[Lanes<L>; M],
+    name: impl Fn(usize) -> Option<&'static str>,
+) -> [Option<RhsError>; L] {
+    // One result array, returned in place (building it in a closure and returning that made
+    // the optimized build copy it, 160 bytes at L = 4, with `memcpy`).
+    let mut out = [const { None }; L];
     let good = |v: f64| v > 0.0 && v < f64::INFINITY;
     for (k, o) in out.iter_mut().enumerate() {
         *o = pivots.iter().enumerate().find_map(|(i, p)| {
@@ -315,6 +335,27 @@ mod tests {
             Lanes([-1e308, 2.0, f64::NAN]),
         ];
         assert_eq!(Lanes::finite(&v), [true, false, false]);
+        // The fast check: every pivot of every lane positive and finite, NaN included.
+        assert!(pivots_positive(&[
+            Lanes([1.0, 2.0]),
+            Lanes([3.0, f64::MIN_POSITIVE])
+        ]));
+        for bad in [0.0, -0.0, -1.0, f64::INFINITY, f64::NAN, f64::NEG_INFINITY] {
+            assert!(
+                !pivots_positive(&[Lanes([1.0, 2.0]), Lanes([3.0, bad])]),
+                "{bad}"
+            );
+            assert!(
+                !pivots_positive(&[Lanes([bad, 2.0]), Lanes([3.0, 4.0])]),
+                "{bad}"
+            );
+        }
+        // Finite over more values than partial sums (every position of a non-finite one).
+        for at in 0..7 {
+            let mut w = [Lanes([1.0, -2.0]); 7];
+            w[at] = Lanes([f64::NAN, 5.0]);
+            assert_eq!(Lanes::finite(&w), [false, true], "{at}");
+        }
         let mut m = [[Lanes::<3>::ZERO; 2]; 2];
         m.set_lane(1, &[[1.0, 2.0], [3.0, 4.0]]);
         m.set_lane(7, &[[9.0; 2]; 2]);

@@ -1,8 +1,8 @@
 //! Ensembles in lockstep: L trajectories of one model (each with its own parameters and initial
 //! state) advanced together with one common step, every value a [`Lanes`] of L doubles.
 //!
-//! - [`Lanes`], [`lane_fma`], [`check_pivots`] / [`check_pivots_named`], [`LaneValue`]: what generated lane kernels are
-//!   written in (`cayley_codegen`'s `RustOptions::lanes`: a model `Foo` gets `FooLanes<L>`
+//! - [`Lanes`], [`lane_fma`], [`pivots_positive`], [`check_pivots`] / [`check_pivots_named`],
+//!   [`LaneValue`]: what generated lane kernels are written in (`cayley_codegen`'s `RustOptions::lanes`: a model `Foo` gets `FooLanes<L>`
 //!   implementing [`LaneSystem`]).
 //! - [`LaneSystem`]: the right-hand side of L systems at once, with an error per lane.
 //! - [`ode45`]: the lockstep Dormand–Prince 5(4) pair with MATLAB's step control applied to the
@@ -39,7 +39,7 @@ mod rk4;
 pub use dop853::dop853;
 pub use dop853_each::dop853_each;
 pub use each::{ode45_each, EachSink};
-pub use lanes::{check_pivots, check_pivots_named, lane_fma, LaneValue, Lanes};
+pub use lanes::{check_pivots, check_pivots_named, lane_fma, pivots_positive, LaneValue, Lanes};
 pub use ode45::ode45;
 pub use rk4::rk4;
 
@@ -78,8 +78,24 @@ pub trait LaneSink<const D: usize, const L: usize> {
 }
 
 /// Lane `k` of a lane state as a scalar state.
+#[inline]
 pub fn lane_of<const D: usize, const L: usize>(y: &[Lanes<L>; D], k: usize) -> [f64; D] {
-    core::array::from_fn(|i| y[i].lane(k))
+    array_with(|i| y[i].lane(k))
+}
+
+/// `core::array::from_fn` for the lane integrators' hot paths: the elements computed by a loop
+/// into a default-filled array, all of it inlined. (In the optimized build `from_fn` called its
+/// closure out of line, once per element and compiled without the caller's AVX2: 10–15 % of
+/// the each-lane integrators' instructions.)
+#[inline(always)]
+pub(crate) fn array_with<T: Copy + Default, const N: usize>(
+    mut f: impl FnMut(usize) -> T,
+) -> [T; N] {
+    let mut a = [T::default(); N];
+    for (i, x) in a.iter_mut().enumerate() {
+        *x = f(i);
+    }
+    a
 }
 
 /// Sets lane `k` of a lane state to the scalar state `v`.

@@ -40,10 +40,11 @@ struct Lockstep<'s, const D: usize, const L: usize, S: ?Sized> {
 }
 
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, D, L, S> {
-    /// Evaluates the lanes at `(t, y)` into stage `stage`.
+    /// Evaluates the lanes at `(t, ynew)` into stage `stage`.
     #[inline(always)]
-    fn eval(&mut self, t: f64, y: &[Lanes<L>; D], stage: usize) {
-        self.lanes.eval(Lanes::splat(t), y, &mut self.k[stage]);
+    fn eval(&mut self, t: f64, stage: usize) {
+        self.lanes
+            .eval(Lanes::splat(t), &self.ynew, &mut self.k[stage]);
     }
 
     /// One attempt of a step of length `h`: stages 2..7, `ynew`, the per-lane error norms
@@ -51,29 +52,37 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
     #[inline(always)]
     fn attempt(&mut self, h: f64, absh: f64, done: bool, err: &mut [f64; L]) -> f64 {
         let t = self.t_old;
-        let y = self.y_old;
+        let tnew = if done { self.tf } else { t + h };
+        // The fields borrowed apart, so that no state is copied to be evaluated (each copy of
+        // a [Lanes<L>; D] was a `memcpy` call).
+        let Lockstep {
+            lanes,
+            y_old: y,
+            ynew,
+            k,
+            threshold,
+            ..
+        } = self;
+        let mut eval = |t: f64, ys: &[Lanes<L>; D], out: &mut [Lanes<L>; D]| {
+            lanes.eval(Lanes::splat(t), ys, out);
+        };
         let mut ys = [Lanes::<L>::ZERO; D];
-        let k = &self.k;
         for i in 0..D {
             ys[i] = y[i] + h * (B21 * k[0][i]);
         }
-        self.eval(t + h * A2, &ys, 1);
-        let k = &self.k;
+        eval(t + h * A2, &ys, &mut k[1]);
         for i in 0..D {
             ys[i] = y[i] + h * (B31 * k[0][i] + B32 * k[1][i]);
         }
-        self.eval(t + h * A3, &ys, 2);
-        let k = &self.k;
+        eval(t + h * A3, &ys, &mut k[2]);
         for i in 0..D {
             ys[i] = y[i] + h * (B41 * k[0][i] + B42 * k[1][i] + B43 * k[2][i]);
         }
-        self.eval(t + h * A4, &ys, 3);
-        let k = &self.k;
+        eval(t + h * A4, &ys, &mut k[3]);
         for i in 0..D {
             ys[i] = y[i] + h * (B51 * k[0][i] + B52 * k[1][i] + B53 * k[2][i] + B54 * k[3][i]);
         }
-        self.eval(t + h * A5, &ys, 4);
-        let k = &self.k;
+        eval(t + h * A5, &ys, &mut k[4]);
         for i in 0..D {
             ys[i] = y[i]
                 + h * (B61 * k[0][i]
@@ -82,22 +91,18 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                     + B64 * k[3][i]
                     + B65 * k[4][i]);
         }
-        self.eval(t + h, &ys, 5);
-        let tnew = if done { self.tf } else { t + h };
+        eval(t + h, &ys, &mut k[5]);
         let h = tnew - t;
-        let k = &self.k;
         for i in 0..D {
-            self.ynew[i] = y[i]
+            ynew[i] = y[i]
                 + h * (B71 * k[0][i]
                     + B73 * k[2][i]
                     + B74 * k[3][i]
                     + B75 * k[4][i]
                     + B76 * k[5][i]);
         }
-        let ynew = self.ynew;
-        self.eval(tnew, &ynew, 6);
-        self.lanes.count_evals(6);
-        let k = &self.k;
+        eval(tnew, ynew, &mut k[6]);
+        lanes.count_evals(6);
         let mut nl = Lanes::<L>::ZERO;
         for i in 0..D {
             let fe = k[0][i] * E1
@@ -108,17 +113,13 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
                 + k[6][i] * E7;
             let wt = y[i]
                 .abs()
-                .max(self.ynew[i].abs())
-                .max(Lanes::splat(self.threshold[i]));
+                .max(ynew[i].abs())
+                .max(Lanes::splat(threshold[i]));
             nl = nl.max((fe / wt).abs());
         }
         let norm = nl.0;
         for l in 0..L {
-            err[l] = if self.lanes.active[l] {
-                absh * norm[l]
-            } else {
-                0.0
-            };
+            err[l] = if lanes.active[l] { absh * norm[l] } else { 0.0 };
         }
         self.tnew = tnew;
         h
@@ -219,8 +220,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Lockstep<'_, 
     #[inline(always)]
     fn map_states(&mut self) {
         if self.lanes.map_lanes(self.tnew, &mut self.ynew) {
-            let (t, y) = (self.tnew, self.ynew);
-            self.eval(t, &y, 6);
+            self.eval(self.tnew, 6);
             self.lanes.count_evals(1);
             self.h = 0.0;
         }
@@ -329,7 +329,7 @@ fn start<'s, const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
         h: 0.0,
         k: [[Lanes::<L>::ZERO; D]; 7],
     };
-    run.eval(t0, &y, 6);
+    run.eval(t0, 6);
     run.k[0] = run.k[6];
     run.lanes.count_evals(1);
     let hmin = 16.0 * matlab_eps(t0);

@@ -57,11 +57,8 @@ where
     let n_steps = steps as usize;
     let hs = (tf - t0).signum() * h;
     let first = (0..L).find(|&k| run[k]).unwrap_or(0);
-    let mut y: [Lanes<L>; D] = core::array::from_fn(|i| {
-        Lanes(core::array::from_fn(|k| {
-            y0[if run[k] { k } else { first }][i]
-        }))
-    });
+    let mut y: [Lanes<L>; D] =
+        super::array_with(|i| Lanes(super::array_with(|k| y0[if run[k] { k } else { first }][i])));
     let mut f = [Lanes::<L>::ZERO; D];
     let eval = |t: f64,
                 y: &[Lanes<L>; D],
@@ -103,11 +100,11 @@ where
         let tnew = if n == n_steps { tf } else { t0 + n as f64 * hs };
         let h = tnew - t_old;
         let was = run;
-        let mut ys: [Lanes<L>; D] = core::array::from_fn(|i| y[i] + 0.5 * h * f[i]);
+        let mut ys: [Lanes<L>; D] = super::array_with(|i| y[i] + 0.5 * h * f[i]);
         eval(t_old + 0.5 * h, &ys, &mut k2, &mut run, &mut errors);
-        ys = core::array::from_fn(|i| y[i] + 0.5 * h * k2[i]);
+        ys = super::array_with(|i| y[i] + 0.5 * h * k2[i]);
         eval(t_old + 0.5 * h, &ys, &mut k3, &mut run, &mut errors);
-        ys = core::array::from_fn(|i| y[i] + h * k3[i]);
+        ys = super::array_with(|i| y[i] + h * k3[i]);
         eval(tnew, &ys, &mut k4, &mut run, &mut errors);
         // A lane failing in a stage leaves the scalar stepper at its last state (`y()` is the
         // step's start, `t()` the previous step's end), one failing at the new state there.
@@ -116,7 +113,7 @@ where
         }
         let was = run;
         let ynew: [Lanes<L>; D] =
-            core::array::from_fn(|i| y[i] + h / 6.0 * (f[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
+            super::array_with(|i| y[i] + h / 6.0 * (f[i] + 2.0 * (k2[i] + k3[i]) + k4[i]));
         eval(tnew, &ynew, &mut fnew, &mut run, &mut errors);
         for k in (0..L).filter(|&k| was[k] && !run[k]) {
             failed.record(k, t_old, &ynew);
@@ -171,7 +168,7 @@ fn hermite<const D: usize, const L: usize>(
     let h10 = s * s1 * s1;
     let h01 = s * s * (3.0 - 2.0 * s);
     let h11 = s * s * s1;
-    core::array::from_fn(|i| h00 * y[i] + h10 * h * f[i] + h01 * ynew[i] + h11 * h * fnew[i])
+    super::array_with(|i| h00 * y[i] + h10 * h * f[i] + h01 * ynew[i] + h11 * h * fnew[i])
 }
 
 /// Evaluates every lane at `(t, y)` into `out`; running lanes with a non-finite state, an error

@@ -270,19 +270,24 @@ fn compare_prints_both_differences() {
     );
 }
 
-#[test]
-fn bench_json_has_the_documented_keys() {
-    let dir = temp_dir("bench");
-    let out = cayley(
-        &["bench", "--model", "wheels", "--json", "--time", "0.01"],
-        &dir,
-    );
+/// `cayley bench ARGS --json --time 0.01` in `dir`, which must succeed: its JSON object.
+fn bench_json(args: &[&str], dir: &Path) -> serde_json::Value {
+    let mut all = vec!["bench"];
+    all.extend_from_slice(args);
+    all.extend_from_slice(&["--json", "--time", "0.01"]);
+    let out = cayley(&all, dir);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let js: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+#[test]
+fn bench_json_has_the_documented_keys() {
+    let dir = temp_dir("bench");
+    let js = bench_json(&["--model", "wheels"], &dir);
     assert_eq!(js["model"], "wheels");
     assert!(js["ns_per_eval"]["generic"].as_f64().unwrap() > 0.0);
     assert!(js["ns_per_eval"]["traditional"].as_f64().unwrap() > 0.0);
@@ -298,6 +303,64 @@ fn bench_json_has_the_documented_keys() {
         cayley_runtime::fma::hardware_fma()
     );
     assert!(js["machine"].is_string());
+}
+
+/// `cayley bench --campaign`: the shipped campaign (shortened to a fiftieth of an orbit, so
+/// that the unoptimized test binary measures it quickly) gives the documented keys, per-sample
+/// times and speed-ups that agree with them; a campaign of another model, and `--model wheels`,
+/// are one-line input errors.
+#[test]
+fn bench_campaign_measures_samples_on_lanes() {
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/spacecraft-dispersed.toml");
+    let text = std::fs::read_to_string(shipped).unwrap();
+    assert!(text.contains("orbits = 1.0\n"));
+    let dir = temp_dir("bench-campaign");
+    std::fs::write(
+        dir.join("c.toml"),
+        text.replace("orbits = 1.0\n", "orbits = 0.02\n"),
+    )
+    .unwrap();
+    let js = bench_json(&["--campaign", "c.toml"], &dir);
+    assert_eq!(js["lanes"], 4);
+    let us = |k: &str| js["us_per_sample"][k].as_f64().unwrap();
+    let speedup = |k: &str| js["speedup"][k].as_f64().unwrap();
+    for k in [
+        "scalar_ode45",
+        "ode45_each",
+        "common_step_ode45",
+        "scalar_dop853",
+        "dop853_each",
+    ] {
+        assert!(us(k) > 0.0 && us(k).is_finite(), "{k}");
+    }
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b;
+    assert!(close(
+        speedup("ode45_each"),
+        us("scalar_ode45") / us("ode45_each")
+    ));
+    assert!(close(
+        speedup("common_step_ode45"),
+        us("scalar_ode45") / us("common_step_ode45")
+    ));
+    assert!(close(
+        speedup("dop853_each"),
+        us("scalar_dop853") / us("dop853_each")
+    ));
+    assert!(js["machine"].is_string());
+    // Not a spacecraft campaign, and a model without lanes: refused in one line.
+    let wheels = "model = \"wheels\"\nduration = 0.1\n[campaign]\nsamples = 4\nseed = 1\n\
+                  [dispersions]\nbody_rate = { sigma = 0.3 }\n";
+    std::fs::write(dir.join("w.toml"), wheels).unwrap();
+    for args in [
+        &["bench", "--campaign", "w.toml", "--time", "0.01"][..],
+        &["bench", "--model", "wheels", "--campaign", "c.toml"][..],
+    ] {
+        let out = cayley(args, &dir);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+        assert!(err.contains("--campaign"), "{err}");
+    }
 }
 
 /// Runs `cayley` with a scenario file `s.toml` in a fresh directory; returns the directory and
