@@ -51,7 +51,7 @@ pub fn chi(n: usize, i: usize, k: usize) -> Option<(usize, f64)> {
     let (x, y) = ((i.max(k) + 1) as i64, (i.min(k) + 1) as i64);
     let nn = n as i64;
     let z = (y * y + y + nn * nn + nn) / 2 - nn * y - x + 1;
-    let parity = if (i + k) % 2 == 0 { 1.0 } else { -1.0 };
+    let parity = if (i + k).is_multiple_of(2) { 1.0 } else { -1.0 };
     let sgn = if k > i { 1.0 } else { -1.0 };
     Some(((z - 1) as usize, parity * sgn))
 }

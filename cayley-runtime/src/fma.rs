@@ -14,6 +14,10 @@
 //!   [`FmaPolicy::Never`]. (The generated `Kernel::run` picks the body by [`Fma::FUSED`]; with
 //!   [`Unfused`] it runs the unfused body.)
 //!
+//! Lane kernels (L states at once) run through [`run_lanes`], which adds a third body on x86-64:
+//! the fused one compiled for AVX-512F where the CPU has it (512-bit registers for `Lanes<8>`;
+//! the same bits as the AVX2 body).
+//!
 //! The two differ only in rounding: a fused multiply-add is at least as accurate as the separate
 //! operations. Fusing halves the floating-point instructions of the `a·b + c` pairs, and scalar
 //! double arithmetic runs on two execution ports, so the kernels are port-bound (see
@@ -168,8 +172,50 @@ fn run_fused<K: Kernel>(kernel: K) -> K::Output {
     }
 }
 
+/// Runs a generated *lane* kernel (`cayley_codegen`'s `RustOptions::lanes`) like [`run`], with
+/// one more body on x86-64: where the CPU has AVX-512F, the fused body compiled for it (with
+/// AVX2 and FMA), so that a `Lanes<8>` value is one 512-bit register instead of two 256-bit
+/// ones. Only the vector width changes — the same operations in the same order, each rounded
+/// once — so every lane's result is the bits of the AVX2 body (and of the scalar kernel).
+#[inline]
+pub fn run_lanes<K: Kernel>(kernel: K) -> K::Output {
+    if !fused() {
+        return kernel.run::<Unfused>();
+    }
+    #[cfg(all(
+        not(target_feature = "avx512f"),
+        any(target_arch = "x86", target_arch = "x86_64")
+    ))]
+    {
+        #[target_feature(enable = "avx512f,avx2,fma")]
+        fn with_avx512<K: Kernel>(kernel: K) -> K::Output {
+            kernel.run::<Fused>()
+        }
+        if avx512() {
+            // SAFETY: AVX-512F detected here, FMA and AVX2 by `fused()`: the requirements of a
+            // function compiled with these target features.
+            return unsafe { with_avx512(kernel) };
+        }
+    }
+    run_fused(kernel)
+}
+
+/// Whether this CPU has AVX-512F, so that [`run_lanes`] runs its AVX-512 body (with
+/// hardware FMA); false off x86.
+#[inline]
+pub fn avx512() -> bool {
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    {
+        std::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(any(target_arch = "x86", target_arch = "x86_64")))]
+    {
+        false
+    }
+}
+
 /// A computation [`wide`] runs; its `run` is `#[inline(always)]` and so is what it calls, so
-/// that all of it is compiled into `wide`'s AVX2 function.
+/// that all of it is compiled into `wide`'s AVX2 (or AVX-512F) function.
 pub(crate) trait Wide {
     /// What the computation returns.
     type Output;
@@ -177,11 +223,12 @@ pub(crate) trait Wide {
     fn run(self) -> Self::Output;
 }
 
-/// Runs `w` compiled for AVX2 where the CPU has it and the build does not already (x86-64), for
-/// the lane integrators: their elementwise loops over [`Lanes`](crate::ensemble::Lanes),
-/// inlined into this function, then use 256-bit registers. Only the vector width changes: the
-/// operations and their order are the same and Rust forms no multiply-adds, so the results are
-/// the bits of the plain build.
+/// Runs `w` compiled for AVX2 where the CPU has it and the build does not already (x86-64), or
+/// for AVX-512F where the CPU has that, for the lane integrators: their elementwise loops over
+/// [`Lanes`](crate::ensemble::Lanes), inlined into this function, then use 256-bit (512-bit)
+/// registers. Only the vector width changes: the operations and their order are the same and
+/// Rust forms no multiply-adds (AVX-512F brings FMA instructions, which only `mul_add` would
+/// use), so the results are the bits of the plain build.
 #[inline]
 pub(crate) fn wide<W: Wide>(w: W) -> W::Output {
     #[cfg(all(
@@ -192,6 +239,15 @@ pub(crate) fn wide<W: Wide>(w: W) -> W::Output {
         #[target_feature(enable = "avx2")]
         fn with_avx2<W: Wide>(w: W) -> W::Output {
             w.run()
+        }
+        #[target_feature(enable = "avx512f,avx2")]
+        fn with_avx512<W: Wide>(w: W) -> W::Output {
+            w.run()
+        }
+        if avx512() {
+            // SAFETY: AVX-512F (which includes AVX2) was detected on this CPU, the one
+            // requirement of a function compiled with these target features.
+            return unsafe { with_avx512(w) };
         }
         if std::is_x86_feature_detected!("avx2") {
             // SAFETY: AVX2 was detected on this CPU, the one requirement of a function compiled
@@ -233,10 +289,13 @@ mod tests {
         assert_eq!(policy(), FmaPolicy::Auto);
         let auto = run(Probe);
         assert_eq!(auto, if hardware_fma() { -(e * e) } else { 0.0 });
+        // The lane dispatch (its AVX-512 body where the CPU has AVX-512F) rounds the same way.
+        assert_eq!(run_lanes(Probe), auto);
         set_policy(FmaPolicy::Never);
         assert_eq!(policy(), FmaPolicy::Never);
         assert!(!fused());
         assert_eq!(run(Probe), 0.0);
+        assert_eq!(run_lanes(Probe), 0.0);
         set_policy(FmaPolicy::Auto);
         assert_eq!(run(Probe), auto);
     }

@@ -21,9 +21,9 @@
 //!   same roots, so the same instructions in the same order) printed through [`LaneSyntax`] —
 //!   every operand a `Lanes<L>`, constants splatted, elementary functions and multiply-adds
 //!   elementwise — each as a fused body generic over `F: Fma` and an unfused body, dispatched by
-//!   `cayley_runtime::fma::run` exactly like the scalar kernel (hardware FMA and AVX2 detected at
+//!   `cayley_runtime::fma::run_lanes` like the scalar kernel (hardware FMA and AVX2 detected at
 //!   run time and enabled in the caller the fused body is inlined into, where LLVM vectorizes the
-//!   elementwise loops). For a reader the bodies have what the scalar kernels have: the named
+//!   elementwise loops), with one more body compiled for AVX-512F where the CPU has it. For a reader the bodies have what the scalar kernels have: the named
 //!   view of the state (`let [q0, …, w0, …] = *y;` or `[q0, …, qd0, …]` under comments naming
 //!   the coordinates) and a comment above each instruction that computes a named quantity (the
 //!   scalar labels: `let` quantities, J entries, pivots, h, q̈).
@@ -384,7 +384,10 @@ fn push_kernel(b: &mut String, k: &LaneKernel<'_>, d: usize) -> Result<(), EmitE
         Some(_) => push_line(
             b,
             4,
-            &format!("::cayley_runtime::fma::run({} {{ {list} }})", k.f.args),
+            &format!(
+                "::cayley_runtime::fma::run_lanes({} {{ {list} }})",
+                k.f.args
+            ),
         ),
         None => push_line(b, 4, &format!("{name}_unfused::<L>({list})")),
     }
@@ -745,6 +748,9 @@ mod tests {
         assert!(code.contains("typeOutput=bool;"));
         let lane_module = &code[code.find("modrigid_mrp_lane_kernels").expect("lane module")..];
         assert!(!lane_module.contains("letmutout="));
+        // Dispatched with the lane kernels' AVX-512 body.
+        assert!(lane_module.contains("::cayley_runtime::fma::run_lanes(RhsLanesArgs{"));
+        assert!(!lane_module.contains("::cayley_runtime::fma::run("));
         assert!(code.contains("ifrigid_mrp_lane_kernels::rhs(y,"));
         assert!(code.contains("&mutpivots,dydt){[const{None};L]}else{"));
         assert!(code.contains("Lanes::<L>::splat(1.0)"));

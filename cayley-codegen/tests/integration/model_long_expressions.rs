@@ -77,7 +77,7 @@ fn chains(n: usize, x: f64) -> Vec<(&'static str, String, f64)> {
         (
             "minus signs",
             format!("{}x", "- ".repeat(n)),
-            if n % 2 == 0 { x } else { -x },
+            if n.is_multiple_of(2) { x } else { -x },
         ),
         ("transposes", format!("x{}", ".t()".repeat(n)), x),
         ("quotients", format!("x{}", " / x * x".repeat(n)), x),

@@ -174,7 +174,8 @@ pub(super) trait CommonStep<const D: usize, const L: usize> {
     fn outcomes(self, points: [usize; L]) -> [LaneOutcome; L];
 }
 
-/// [`drive`] compiled for AVX2 where the CPU has it ([`crate::fma::wide`]; the same results).
+/// [`drive`] compiled for AVX2 or AVX-512F where the CPU has it ([`crate::fma::wide`]; the same
+/// results).
 pub(super) fn drive_wide<const D: usize, const L: usize, M, K>(
     run: M,
     t0: f64,

@@ -1,9 +1,10 @@
 //! [`Lanes`]: L doubles evaluated together, the value type of generated lane kernels.
 //!
 //! Every operation is elementwise and `#[inline(always)]`, written as a loop over the L
-//! elements that LLVM turns into vector instructions (SSE2 by default; AVX2 and FMA inside the
-//! `#[target_feature]` function of [`crate::fma::run`] that runs a kernel, AVX2 inside the one of
-//! `fma::wide` that runs a lane integrator). Each element goes through exactly the
+//! elements that LLVM turns into vector instructions (SSE2 by default; AVX2 and FMA, or
+//! AVX-512F, inside the `#[target_feature]` function of [`crate::fma::run_lanes`] that runs a
+//! kernel, AVX2 or AVX-512F inside the one of `fma::wide` that runs a lane integrator). Each
+//! element goes through exactly the
 //! operation the scalar code applies to it, so a lane kernel computes, lane by lane, the bits of
 //! the scalar kernel under the same FMA policy.
 
@@ -208,7 +209,7 @@ fn check<const M: usize, const L: usize>(
 
 /// Whether every pivot of every lane is a positive finite number: the common case of
 /// [`check_pivots`], in vector operations with no early exit, which a lane kernel calls at its
-/// end (inside its FMA/AVX2 function) so that the lane-by-lane search runs only on a failure.
+/// end (inside its FMA function) so that the lane-by-lane search runs only on a failure.
 #[inline(always)]
 pub fn pivots_positive<const M: usize, const L: usize>(pivots: &[Lanes<L>; M]) -> bool {
     // Finite: x − x is 0 (NaN for ±∞ and NaN); positive: the smallest pivot (`f64::min`

@@ -54,7 +54,7 @@ pub fn chi_one_based(n: usize, j: usize, i: usize, k: usize) -> i8 {
     if z != j as i64 {
         return 0;
     }
-    let parity = if (i + k) % 2 == 0 { 1 } else { -1 };
+    let parity = if (i + k).is_multiple_of(2) { 1 } else { -1 };
     let sgn = if k > i { 1 } else { -1 };
     parity * sgn
 }
