@@ -23,10 +23,11 @@
 //!   elementwise — each as a fused body generic over `F: Fma` and an unfused body, dispatched by
 //!   `cayley_runtime::fma::run_lanes` like the scalar kernel (hardware FMA and AVX2 detected at
 //!   run time and enabled in the caller the fused body is inlined into, where LLVM vectorizes the
-//!   elementwise loops), with one more body compiled for AVX-512F where the CPU has it. For a reader the bodies have what the scalar kernels have: the named
-//!   view of the state (`let [q0, …, w0, …] = *y;` or `[q0, …, qd0, …]` under comments naming
-//!   the coordinates) and a comment above each instruction that computes a named quantity (the
-//!   scalar labels: `let` quantities, J entries, pivots, h, q̈).
+//!   elementwise loops), with one more body compiled for AVX-512F where the CPU has it. For a
+//!   reader the bodies have what the scalar kernels have: the named view of the state
+//!   (`let [q0, …, w0, …] = *y;` or `[q0, …, qd0, …]` under comments naming the coordinates)
+//!   and a comment above each instruction that computes a named quantity (the scalar labels:
+//!   `let` quantities, J entries, pivots, h, q̈).
 //!
 //! Each lane therefore computes the scalar kernel's operations on its own values, and its result
 //! is the scalar result bit for bit under the same FMA policy (tested in `cayley-models`). The
@@ -243,8 +244,8 @@ fn push_body(
             p.store(out, 4, &format!("pivots[{}]", o - d), &p.operand(v));
         }
     }
-    // The pivots' fast check here, in the caller's vector instructions (called from the
-    // non-inlined wrapper, the same comparisons ran scalar and cost a tenth of the kernel).
+    // The pivots' fast check here, in the kernel's vector instructions (in the non-inlined
+    // wrapper the same check ran scalar: 7 % of a lockstep run's instructions).
     push_line(
         out,
         4,

@@ -102,30 +102,6 @@ struct Each<'s, const D: usize, const L: usize, S: ?Sized> {
     failures: Failures<D, L>,
 }
 
-/// [`Each::eval`] on the fields it needs, borrowed apart from the states and stages (so that
-/// neither is copied to be evaluated): evaluates every lane at its own time `t[k]` into `out`;
-/// running lanes with a non-finite state, an error or a non-finite derivative fail (the scalar
-/// `eval_rhs`), their failure recorded with `ynew`.
-#[inline(always)]
-fn eval_running<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized>(
-    sys: &S,
-    (lanes, failures): (&mut [Lane; L], &mut Failures<D, L>),
-    ynew: &[Lanes<L>; D],
-    t: Lanes<L>,
-    y: &[Lanes<L>; D],
-    out: &mut [Lanes<L>; D],
-) {
-    let running = super::array_with(|k| lanes[k].running);
-    eval_lanes(sys, &running, t, y, out, |k, e| {
-        let l = &mut lanes[k];
-        if l.running {
-            l.running = false;
-            l.error = Some(e);
-            failures.record(k, l.tnew, ynew);
-        }
-    });
-}
-
 impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L, S> {
     fn fail(&mut self, k: usize, e: IntegrationError) {
         let l = &mut self.lanes[k];
@@ -143,20 +119,21 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         self.eval_at(t, Some(y), stage);
     }
 
-    /// [`Self::eval`] at `y`, or at `ynew` for `None` (neither copied to be evaluated: each
-    /// copy of a state was a `memcpy` call).
+    /// [`Self::eval`] at `y`, or at `ynew` for `None`: the fields borrowed apart, so that
+    /// neither the state nor the stage is copied to be evaluated (each copy was a `memcpy`).
     #[inline(always)]
     fn eval_at(&mut self, t: Lanes<L>, y: Option<&[Lanes<L>; D]>, stage: usize) {
-        let out = &mut self.k[stage];
-        let y = y.unwrap_or(&self.ynew);
-        eval_running(
-            self.sys,
-            (&mut self.lanes, &mut self.failures),
-            &self.ynew,
-            t,
-            y,
-            out,
-        );
+        let (lanes, failures, ynew) = (&mut self.lanes, &mut self.failures, &self.ynew);
+        let running = super::array_with(|k| lanes[k].running);
+        let y = y.unwrap_or(ynew);
+        eval_lanes(self.sys, &running, t, y, &mut self.k[stage], |k, e| {
+            let l = &mut lanes[k];
+            if l.running {
+                l.running = false;
+                l.error = Some(e);
+                failures.record(k, l.tnew, ynew);
+            }
+        });
     }
 
     /// Starts lane k's next step from its last accepted state (FSAL) with MATLAB's clamping and
@@ -201,22 +178,22 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
         for i in 0..D {
             ys[i] = y[i] + h * (B21 * k[0][i]);
         }
-        self.eval_at(t + h * A2, Some(&ys), 1);
+        self.eval(t + h * A2, &ys, 1);
         let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B31 * k[0][i] + B32 * k[1][i]);
         }
-        self.eval_at(t + h * A3, Some(&ys), 2);
+        self.eval(t + h * A3, &ys, 2);
         let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B41 * k[0][i] + B42 * k[1][i] + B43 * k[2][i]);
         }
-        self.eval_at(t + h * A4, Some(&ys), 3);
+        self.eval(t + h * A4, &ys, 3);
         let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i] + h * (B51 * k[0][i] + B52 * k[1][i] + B53 * k[2][i] + B54 * k[3][i]);
         }
-        self.eval_at(t + h * A5, Some(&ys), 4);
+        self.eval(t + h * A5, &ys, 4);
         let (y, k) = (&self.y_old, &self.k);
         for i in 0..D {
             ys[i] = y[i]
@@ -226,7 +203,7 @@ impl<const D: usize, const L: usize, S: LaneSystem<D, L> + ?Sized> Each<'_, D, L
                     + B64 * k[3][i]
                     + B65 * k[4][i]);
         }
-        self.eval_at(t + h, Some(&ys), 5);
+        self.eval(t + h, &ys, 5);
         let tnew = Lanes(super::array_with(|k| {
             if self.lanes[k].done {
                 self.tf

@@ -201,9 +201,12 @@ pub fn run(scenario: &str, seconds: f64) -> Result<LanesReport, CampaignError> {
         message: format!("--campaign: {e}"),
         code: 2,
     };
-    // Each stepper is set up once here, so that a bad set-up is an error, not a panic below.
-    Ode45::new(&models[0], 0.0, tf, z0[0], &opts).map_err(set_up)?;
-    Dop853::new(&models[0], 0.0, tf, z0[0], &opts).map_err(set_up)?;
+    // Every sample's steppers are set up once here, so that a bad set-up is an error (the
+    // measured runs below skip none).
+    for (m, z) in models.iter().zip(z0) {
+        Ode45::new(m, 0.0, tf, z, &opts).map_err(set_up)?;
+        Dop853::new(m, 0.0, tf, z, &opts).map_err(set_up)?;
+    }
     let new_ode45 = |k: usize| Ode45::new(&models[k], 0.0, tf, z0[k], &opts).ok();
     let new_dop853 = |k: usize| Dop853::new(&models[k], 0.0, tf, z0[k], &opts).ok();
     let scalar_ode45 = || scalar((0..L).filter_map(new_ode45), &times);
