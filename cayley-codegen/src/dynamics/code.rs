@@ -13,6 +13,7 @@ use crate::expr::{Id, Symbol, SymbolKind};
 use crate::model::{Decl, Shape, SymbolicModel};
 use crate::program::{OpCounts, Program};
 
+use super::columns::ColumnBlocks;
 use super::equations::{Equations, OMEGA};
 use super::jacobian::{DynamicRows, Jacobians, Mode};
 use super::labels::Labeler;
@@ -800,6 +801,19 @@ fn param_columns_const(jac: Option<&Jacobians>) -> Option<TokenStream> {
     })
 }
 
+/// The doc attributes of a Jacobian method: its doc, route, arithmetic and the pivot error.
+fn jacobian_docs(doc: &str, route: &str, arith: &str) -> TokenStream {
+    quote! {
+        #[doc = #doc]
+        #[doc = ""]
+        #[doc = #route]
+        #[doc = ""]
+        #[doc = #arith]
+        #[doc = ""]
+        #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `jac` untouched) when the mass matrix is not positive definite."]
+    }
+}
+
 /// The public wrapper of a Jacobian kernel: pivots checked like the right-hand sides', `jac`
 /// written only when they pass.
 fn jacobian_method(
@@ -836,19 +850,78 @@ fn jacobian_method(
         Literal::usize_unsuffixed(2 * m),
         Literal::usize_unsuffixed(cols),
     );
+    let docs = jacobian_docs(&doc, &route_doc, &arith_doc);
     quote! {
-        #[doc = #doc]
-        #[doc = ""]
-        #[doc = #route_doc]
-        #[doc = ""]
-        #[doc = #arith_doc]
-        #[doc = ""]
-        #[doc = " Returns `RhsError::NotPositiveDefinite` (and leaves `jac` untouched) when the mass matrix is not positive definite."]
+        #docs
         pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #cl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
             let mut pivots = [0.0; #ml];
             let out = #kmod::#fname(y, #t_arg #(#extra,)* &mut pivots);
             #kmod::check_pivots(&pivots, &#kmod::#names)?;
             *jac = out;
+            Ok(())
+        }
+    }
+}
+
+const R_JAC_INPUTS: &str = "the scalar part of `rhs_jacobian`: the kinematic rows, the pivots, \
+and for the column body (`dynamics/columns.rs`) each column's E, K, U, P rows and the uniform \
+values, packed four columns to a row";
+
+/// The scalar kernel `rhs_jacobian_inputs` of the column form of `rhs_jacobian` (`k`): the
+/// packed array of [`ColumnBlocks::packed`] as its returned matrix, the same pivots.
+fn columns_inputs_kernel<'a>(k: &Kernel<'a>, b: &ColumnBlocks) -> Kernel<'a> {
+    Kernel {
+        name: "rhs_jacobian_inputs",
+        route: R_JAC_INPUTS,
+        doc: "The packed inputs of `rhs_jacobian_columns` (per group of four columns one row per \
+              lane input, then the uniform values) and the pivots of J.",
+        state: k.state,
+        second: k.second,
+        outputs: Outputs::Matrix {
+            cols: super::columns::LANES,
+            blocks: vec![("Column inputs (E, K, U, P) and uniform values", b.packed())],
+        },
+        pivots: k.pivots,
+    }
+}
+
+/// `rhs_jacobian` in its column form: the inputs kernel, the pivot check, the lane kernel
+/// writing `jac` (only when the pivots pass).
+fn columns_method(
+    k: &Kernel<'_>,
+    ek: &EmittedKernel,
+    inputs: &EmittedKernel,
+    kmod: &proc_macro2::Ident,
+    m: usize,
+) -> TokenStream {
+    let fname = format_ident!("{}", k.name);
+    let (t_arg, t_param) = if inputs.uses_t {
+        (quote!(t,), quote!(t: f64))
+    } else {
+        (quote!(), quote!(_t: f64))
+    };
+    let extra = &inputs.extra_args;
+    let doc = format!(" {}", k.doc);
+    let route_doc = format!(" Route: {}.", k.route);
+    let arith_doc = format!(
+        " Arithmetic: the scalar program has {} flops ({} instructions with fused multiply-adds); \
+         run as its scalar part `rhs_jacobian_inputs` and the column body on four columns at a \
+         time (`Lanes<4>`, `dynamics/columns.rs`).",
+        ek.ops.flops(),
+        ek.fused.map_or(ek.ops.instructions(), |f| f.instructions())
+    );
+    let (ml, dl) = (
+        Literal::usize_unsuffixed(m),
+        Literal::usize_unsuffixed(2 * m),
+    );
+    let docs = jacobian_docs(&doc, &route_doc, &arith_doc);
+    quote! {
+        #docs
+        pub fn #fname(&self, #t_param, y: &[f64; #dl], jac: &mut [[f64; #dl]; #dl]) -> ::core::result::Result<(), ::cayley_runtime::RhsError> {
+            let mut pivots = [0.0; #ml];
+            let a = #kmod::rhs_jacobian_inputs(y, #t_arg #(#extra,)* &mut pivots);
+            #kmod::check_pivots(&pivots, &#kmod::J_PIVOTS)?;
+            #kmod::rhs_jacobian_columns(&a, jac);
             Ok(())
         }
     }
@@ -935,9 +1008,13 @@ pub(crate) fn emit(
     let mut parts = FileParts::default();
     parts.consts.push(coordinates_const(model, m));
     parts.consts.extend(param_columns_const(jac.as_ref()));
+    let columns = jac
+        .as_ref()
+        .and_then(|j| j.rhs_columns.as_ref())
+        .map(|b| (b, Program::build(&eqs.g, &b.body)))
+        .filter(|(_, p)| p.instrs().len() <= super::columns::MAX_BODY);
     for k in &kernels {
         let ek = emitter.kernel(k)?;
-        parts.methods.push(method(k, &ek, &names.kmod, m));
         parts.consts.extend(flops_consts(k, &ek));
         parts.reports.push(FunctionReport {
             name: k.name,
@@ -945,7 +1022,28 @@ pub(crate) fn emit(
             ops: ek.ops,
             fused: ek.fused,
         });
-        parts.kernel_items.push(ek.text);
+        match &columns {
+            Some((blocks, body)) if k.name == "rhs_jacobian" => {
+                // The scalar program is the C kernel's and the report's; the Rust method runs
+                // the inputs kernel and the column body on lanes (`dynamics/columns.rs`).
+                let inputs = emitter.kernel(&columns_inputs_kernel(k, blocks))?;
+                let text =
+                    super::columns::lane_kernel(blocks, body).map_err(|e| DynamicsError::Emit {
+                        model: model.name.clone(),
+                        function: "rhs_jacobian_columns".to_string(),
+                        message: e.to_string(),
+                    })?;
+                parts
+                    .methods
+                    .push(columns_method(k, &ek, &inputs, &names.kmod, m));
+                parts.kernel_items.push(inputs.text);
+                parts.kernel_items.push(text);
+            }
+            _ => {
+                parts.methods.push(method(k, &ek, &names.kmod, m));
+                parts.kernel_items.push(ek.text);
+            }
+        }
         parts.c_kernels.push(ek.kernel);
     }
     let stm_items =

@@ -81,6 +81,9 @@ pub(crate) struct Jacobians {
     pub(crate) rhs_kinematic: Vec<Id>,
     /// ∂ω̇/∂[q; ω], M × 2M.
     pub(crate) rhs_dynamic: DynamicRows,
+    /// The same rows as one column body evaluated four columns at a time (the implicit mode
+    /// only; [`super::columns`]), which the Rust `rhs_jacobian` runs.
+    pub(crate) rhs_columns: Option<super::columns::ColumnBlocks>,
     /// ∂q̇/∂[q; q̇] = [0 | I], M × 2M.
     pub(crate) lagrange_kinematic: Vec<Id>,
     /// ∂q̈/∂[q; q̇], M × 2M.
@@ -367,12 +370,11 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let cols = chained_columns(g, eqs, &model.q, &rhs_kinematic);
     let chained = implicit_wdot_rows(g, eqs, model.n, &model.q, &y_cayley, Some(cols));
     // The implicit candidate is the cheaper of its two ways of forming ∂h/∂y.
-    let implicit = if dag_flops(g, &chained) < dag_flops(g, &implicit) {
-        chained
-    } else {
-        implicit
-    };
+    let is_chained = dag_flops(g, &chained) < dag_flops(g, &implicit);
+    let implicit = if is_chained { chained } else { implicit };
     let rhs_dynamic = cheapest(g, Some(forward), reverse, implicit);
+    let rhs_columns = (rhs_dynamic.mode == Mode::Implicit)
+        .then(|| super::columns::derive(g, eqs, model.n, &model.q, &rhs_kinematic, is_chained));
 
     let (zero, one) = (g.zero(), g.one());
     let mut lagrange_kinematic = Vec::with_capacity(2 * m * m);
@@ -394,6 +396,7 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     Jacobians {
         rhs_kinematic,
         rhs_dynamic,
+        rhs_columns,
         lagrange_kinematic,
         lagrange_dynamic,
         rhs_param,

@@ -130,6 +130,15 @@
 //! the same pivots (`RhsError::NotPositiveDefinite`, `jac` untouched). [`Generated::c_files`]
 //! emits them as C like every other kernel (`double out[rows][cols]`).
 //!
+//! When the implicit mode is kept for `rhs_jacobian`, the Rust method runs it in its **column
+//! form** (`dynamics/columns.rs`): every column's pipeline b = E_j + H_v K_j, x = J⁻¹b,
+//! ∂ω̇/∂y_j = P_j + A⁻¹(x − U_j) is one column body emitted on `Lanes<4>` (four columns per
+//! evaluation, AVX2 under the FMA dispatch), fed by the scalar kernel `rhs_jacobian_inputs`
+//! (the column-specific E, K, U, P rows, the uniform values H_v, the factors and A⁻¹, the
+//! kinematic rows and the pivots). The scalar program of the same Jacobian is what the C
+//! emitter prints and what the report counts; both are checked against dual numbers and
+//! central differences.
+//!
 //! `rhs_param_jacobian(&self, t, y, jac: &mut [[f64; P]; 2M])` is ∂ẏ/∂p of `rhs` with respect
 //! to every scalar component of the parameters and then of the inputs: declaration order, a
 //! vector component by component, a matrix row-major (the spacecraft file: `jp[0][0]`,
@@ -157,8 +166,8 @@
 //! `OdeSystem<2M + 4M²>` on z = [y; vec(Φ)] (Φ row-major, the layout of
 //! `cayley_runtime::Variational`): ẏ by `rhs` / `lagrange_rhs` themselves (bit-identical to the
 //! plain system), Φ̇ = FΦ by one unrolled kernel (`rhs_stm_product`, `lagrange_stm_product`;
-//! F's structural zeros skipped, constant entries folded), and a `map_state` that carries Φ
-//! through ∂map/∂y. Tests: `tests/tests/stm_support/` (differences of the flow, composition,
+//! F's structural zeros skipped, constant entries folded; four columns of Φ per `Lanes<4>`),
+//! and a `map_state` that carries Φ through ∂map/∂y. Tests: `tests/tests/stm_support/` (differences of the flow, composition,
 //! Liouville, the generic `Variational`, `ErrorControl::First(D)` bit-identical),
 //! `tests/tests/state_maps.rs` (∂map/∂y against differences), `alloc_one_orbit.rs`.
 //!
@@ -223,6 +232,7 @@
 //! and the proc-macro's tokens ([`Generated::tokens`]) are the finished text lexed once.
 
 mod code;
+mod columns;
 mod equations;
 mod factor;
 mod jacobian;

@@ -321,11 +321,12 @@ fn a_kinetic_energy_must_match_j_k_and_t0() {
 
 /// `RustOptions::lanes` (off by default) appends the lane items to the unchanged model code;
 /// `lanes_only` emits them alone; both parse as Rust, and the lane kernel reads parameters and
-/// inputs as lanes.
+/// inputs as lanes. (Without the option `Lanes` appears only in the column form of
+/// `rhs_jacobian`, which computes four columns at a time.)
 #[test]
 fn lane_kernels_are_opt_in_and_appended() {
     let plain = generate(&model()).unwrap();
-    assert!(!plain.code.contains("Lanes"));
+    assert!(!plain.code.contains("LaneSystem") && !plain.code.contains("BeadLanes"));
     let lanes = RustOptions {
         lanes: true,
         ..RustOptions::default()
@@ -355,4 +356,43 @@ fn lane_kernels_are_opt_in_and_appended() {
     assert!(!only.code.contains("OdeSystem<6> for Bead"));
     assert!(only.code.contains("LaneSystem<6, L> for BeadLanes<L>"));
     syn::parse_file(&only.code).unwrap();
+}
+
+/// With the implicit mode `rhs_jacobian` runs in its column form: the scalar kernel
+/// `rhs_jacobian_inputs`, the pivot check, then `rhs_jacobian_columns`, whose body runs once per
+/// group of four columns (three for the wheels' 12 columns, each storing the six dynamic rows and
+/// copying the six kinematic rows), fused and unfused, straight-line (no loop). The scalar program
+/// stays the C kernel's.
+#[test]
+fn rhs_jacobian_runs_four_columns_at_a_time() {
+    let text = include_str!("../../../models/models/wheels.toml");
+    let model = cayley_codegen::model::lower_model_str(text, "wheels.toml").expect("model");
+    let gen = generate(&model).expect("generated");
+    let code = &gen.code;
+    let method = &code[code.find("pub fn rhs_jacobian(").expect("the method")..];
+    let method = &method[..method.find("Ok(())").expect("its end")];
+    let inputs = method
+        .find("rhs_jacobian_inputs(")
+        .expect("the inputs kernel");
+    let check = method.find("check_pivots(").expect("the pivot check");
+    let columns = method
+        .find("rhs_jacobian_columns(")
+        .expect("the column kernel");
+    assert!(inputs < check && check < columns, "{method}");
+    for (g, off) in [(0, 0), (1, 24), (2, 48)] {
+        for body in ["fused::<F, 4", "unfused::<4"] {
+            let call = format!("let w = rhs_jacobian_column_{body}, {off}>(a);");
+            assert_eq!(code.matches(&call).count(), 1, "group {g}: {call}");
+        }
+    }
+    // Per body and group: six dynamic rows stored, six kinematic rows copied.
+    assert_eq!(code.matches(".copy_from_slice(&w[").count(), 2 * 3 * 6);
+    assert_eq!(code.matches(".copy_from_slice(&a[").count(), 2 * 3 * 6);
+    let body = &code[code.find("fn rhs_jacobian_column_fused").expect("the body")..];
+    let body = &body[..body.find("\n    }\n").expect("its end")];
+    assert!(!body.contains("for ") && !body.contains("loop"), "{body}");
+    assert!(body.contains("lane_fma::<F, L>("), "{body}");
+    let c = gen.c_files("wheels").expect("C");
+    assert!(c.source.contains("cayley_wheels_rhs_jacobian("));
+    assert!(!c.source.contains("columns"));
 }
