@@ -34,6 +34,26 @@ impl<const L: usize> Lanes<L> {
         Lanes([v; L])
     }
 
+    /// `a[at..at + L]` as lanes (generated product kernels read four columns of Φ at once).
+    ///
+    /// # Panics
+    ///
+    /// When `at + L > N` (the generated code's offsets are constants within bounds).
+    #[inline(always)]
+    pub fn load<const N: usize>(a: &[f64; N], at: usize) -> Self {
+        Lanes(super::array_with(|l| a[at + l]))
+    }
+
+    /// Writes the lanes to `a[at..at + L]`.
+    ///
+    /// # Panics
+    ///
+    /// When `at + L > N`.
+    #[inline(always)]
+    pub fn store<const N: usize>(self, a: &mut [f64; N], at: usize) {
+        a[at..at + L].copy_from_slice(&self.0);
+    }
+
     /// `f` applied to every lane.
     #[inline(always)]
     pub fn map(self, f: impl Fn(f64) -> f64) -> Self {
@@ -278,6 +298,19 @@ impl<T: LaneValue, const N: usize> LaneValue for [T; N] {
 mod tests {
     use super::*;
     use crate::fma::{Fused, Unfused};
+
+    /// `load` reads `a[at..at + L]` and `store` writes it back there and nowhere else.
+    #[test]
+    fn load_and_store_are_the_slice_at_an_offset() {
+        let a: [f64; 7] = core::array::from_fn(|i| 1.5 * i as f64 - 2.0);
+        let x = Lanes::<4>::load(&a, 2);
+        assert_eq!(x.0, [a[2], a[3], a[4], a[5]]);
+        let mut b = [0.0; 7];
+        x.store(&mut b, 3);
+        assert_eq!(b, [0.0, 0.0, 0.0, a[2], a[3], a[4], a[5]]);
+        Lanes::<2>::load(&a, 5).store(&mut b, 0);
+        assert_eq!(&b[..3], &[a[5], a[6], 0.0]);
+    }
 
     #[test]
     fn operations_are_elementwise_and_exact() {

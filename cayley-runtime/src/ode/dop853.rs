@@ -162,6 +162,7 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
     }
 
     /// Evaluates stage `s` (0-based) of the current step at `t + c·h` from its coefficient row.
+    #[inline(always)]
     fn stage(
         &mut self,
         s: usize,
@@ -175,8 +176,27 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Dop853<'s, D, S> {
     }
 
     /// One attempt of a step of signed length `h`; fills stages 2..12 and `ynew` and returns the
-    /// scaled error (accept when ≤ 1).
+    /// scaled error (accept when ≤ 1). Run through [`crate::fma::wide`] like `Ode45`'s: the
+    /// loops over the D components use AVX2 vectors where the CPU has them, same bits.
     fn attempt(&mut self, h: f64) -> Result<f64, IntegrationError> {
+        /// [`Dop853::attempt_body`] as one computation for [`crate::fma::wide`].
+        struct Attempt<'a, 's, const D: usize, S: ?Sized> {
+            ode: &'a mut Dop853<'s, D, S>,
+            h: f64,
+        }
+        impl<const D: usize, S: OdeSystem<D> + ?Sized> crate::fma::Wide for Attempt<'_, '_, D, S> {
+            type Output = Result<f64, IntegrationError>;
+            #[inline(always)]
+            fn run(self) -> Self::Output {
+                self.ode.attempt_body(self.h)
+            }
+        }
+        crate::fma::wide(Attempt { ode: self, h })
+    }
+
+    /// The body of [`Self::attempt`].
+    #[inline(always)]
+    fn attempt_body(&mut self, h: f64) -> Result<f64, IntegrationError> {
         for (s, (&c, row)) in C.iter().zip(A.iter()).enumerate() {
             self.stage(s + 1, c, row, h)?;
         }

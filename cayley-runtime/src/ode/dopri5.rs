@@ -210,8 +210,41 @@ impl<'s, const D: usize, S: OdeSystem<D> + ?Sized> Ode45<'s, D, S> {
     }
 
     /// One attempt of a step of length `h` from `(t, y)`; fills stages 2..7 and `ynew`, returns
-    /// the purified `h` and the weighted error.
+    /// the purified `h` and the weighted error. Run through [`crate::fma::wide`]: the stage
+    /// loops over the D components (156 for a 12-state system with its STM) use AVX2 vectors
+    /// where the CPU has them. Only the vector width changes — Rust forms no multiply-adds —
+    /// so the bits are the baseline build's.
     fn attempt(&mut self, h: f64, absh: f64, done: bool) -> Result<(f64, f64), IntegrationError> {
+        /// [`Ode45::attempt_body`] as one computation for [`crate::fma::wide`].
+        struct Attempt<'a, 's, const D: usize, S: ?Sized> {
+            ode: &'a mut Ode45<'s, D, S>,
+            h: f64,
+            absh: f64,
+            done: bool,
+        }
+        impl<const D: usize, S: OdeSystem<D> + ?Sized> crate::fma::Wide for Attempt<'_, '_, D, S> {
+            type Output = Result<(f64, f64), IntegrationError>;
+            #[inline(always)]
+            fn run(self) -> Self::Output {
+                self.ode.attempt_body(self.h, self.absh, self.done)
+            }
+        }
+        crate::fma::wide(Attempt {
+            ode: self,
+            h,
+            absh,
+            done,
+        })
+    }
+
+    /// The body of [`Self::attempt`].
+    #[inline(always)]
+    fn attempt_body(
+        &mut self,
+        h: f64,
+        absh: f64,
+        done: bool,
+    ) -> Result<(f64, f64), IntegrationError> {
         let (t, y) = (self.t_old, &self.y_old);
         let k = &mut self.k;
         let mut ys = [0.0; D];
@@ -348,17 +381,41 @@ impl<const D: usize, S: OdeSystem<D> + ?Sized> Stepper<D> for Ode45<'_, D, S> {
         let b = |r: &[f64; 3]| s2 * (r[0] + s * (r[1] + r[2] * s));
         let bs1 = s + b(&BI[0]);
         let [bs3, bs4, bs5, bs6, bs7] = [b(&BI[1]), b(&BI[2]), b(&BI[3]), b(&BI[4]), b(&BI[5])];
-        let k = &self.k;
-        for i in 0..D {
-            y[i] = self.y_old[i]
-                + self.h
-                    * (k[0][i] * bs1
-                        + k[2][i] * bs3
-                        + k[3][i] * bs4
-                        + k[4][i] * bs5
-                        + k[5][i] * bs6
-                        + k[6][i] * bs7);
+        /// The interpolant's loop over the D components for [`crate::fma::wide`] (AVX2 vectors
+        /// where the CPU has them, same bits).
+        struct Dense<'a, const D: usize> {
+            k: &'a [[f64; D]; 7],
+            y_old: &'a [f64; D],
+            h: f64,
+            b: [f64; 6],
+            y: &'a mut [f64; D],
         }
+        impl<const D: usize> crate::fma::Wide for Dense<'_, D> {
+            type Output = ();
+            #[inline(always)]
+            // One index over seven arrays reads as the formula does.
+            #[allow(clippy::needless_range_loop)]
+            fn run(self) {
+                let (k, [bs1, bs3, bs4, bs5, bs6, bs7]) = (self.k, self.b);
+                for i in 0..D {
+                    self.y[i] = self.y_old[i]
+                        + self.h
+                            * (k[0][i] * bs1
+                                + k[2][i] * bs3
+                                + k[3][i] * bs4
+                                + k[4][i] * bs5
+                                + k[5][i] * bs6
+                                + k[6][i] * bs7);
+                }
+            }
+        }
+        crate::fma::wide(Dense {
+            k: &self.k,
+            y_old: &self.y_old,
+            h: self.h,
+            b: [bs1, bs3, bs4, bs5, bs6, bs7],
+            y,
+        });
         Ok(())
     }
 
