@@ -217,7 +217,7 @@ fn push_docs(out: &mut String, indent: usize, doc: &[String]) {
 }
 
 /// `snake_case` → `CamelCase`.
-fn camel(s: &str) -> String {
+pub(crate) fn camel(s: &str) -> String {
     s.split('_')
         .map(|w| {
             let mut c = w.chars();
