@@ -16,6 +16,7 @@
 //! one at a time and on lanes, in the same interleaved rounds ([`lanes`]).
 
 pub mod lanes;
+pub mod stm;
 
 use std::hint::black_box;
 use std::time::Instant;

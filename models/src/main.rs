@@ -161,8 +161,12 @@ enum Command {
         json: bool,
         /// Measure instead the one-orbit samples of this spacecraft campaign (FILE.toml): the
         /// scalar ode45 and DOP853 against the lane integrators at L = 4, µs per sample.
-        #[arg(long, value_name = "SCENARIO")]
+        #[arg(long, value_name = "SCENARIO", conflicts_with = "stm")]
         campaign: Option<String>,
+        /// Measure instead one orbit of the spacecraft with its state transition matrix against
+        /// the state-only orbit (ode45, 1e-10), µs per orbit and their ratio.
+        #[arg(long)]
+        stm: bool,
         /// Seconds of measurement per variant (at least 0.01).
         #[arg(
             long,
@@ -455,6 +459,7 @@ fn run(cli: Cli) -> Result<(), Failure> {
             model,
             json,
             campaign,
+            stm,
             time,
         } => {
             if !(time.is_finite() && time >= 0.01) {
@@ -462,6 +467,20 @@ fn run(cli: Cli) -> Result<(), Failure> {
                     "--time: must be at least 0.01 s, got {}",
                     num(time)
                 )));
+            }
+            if stm {
+                if model != BenchModel::Spacecraft {
+                    return Err(input_error(
+                        "--stm: measures the spacecraft's orbit only (not --model wheels)",
+                    ));
+                }
+                let report = bench::stm::run(time).map_err(Failure::from)?;
+                if json {
+                    println!("{}", report.to_json());
+                } else {
+                    print!("{}", report.to_table());
+                }
+                return Ok(());
             }
             if let Some(scenario) = campaign {
                 if model != BenchModel::Spacecraft {

@@ -305,6 +305,30 @@ fn bench_json_has_the_documented_keys() {
     assert!(js["machine"].is_string());
 }
 
+/// `cayley bench --stm`: one orbit with and without the STM, the same steps, the ratio the
+/// ratio of the two times; `--model wheels` and `--campaign` with it are refused in one line
+/// (exit 2).
+#[test]
+fn bench_stm_measures_the_orbit_ratio() {
+    let dir = temp_dir("bench-stm");
+    let js = bench_json(&["--stm"], &dir);
+    let us = |k: &str| js["us_per_orbit"][k].as_f64().unwrap();
+    assert!(us("state_only") > 0.0 && us("with_stm") > us("state_only"));
+    let ratio = js["ratio"].as_f64().unwrap();
+    assert!((ratio - us("with_stm") / us("state_only")).abs() <= 1e-12 * ratio);
+    assert!(js["steps"].as_u64().unwrap() > 100);
+    assert!(js["machine"].is_string());
+    for args in [
+        &["bench", "--stm", "--model", "wheels", "--time", "0.01"][..],
+        &["bench", "--stm", "--campaign", "c.toml", "--time", "0.01"][..],
+    ] {
+        let out = cayley(args, &dir);
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(err.trim().lines().count(), 1, "{err}");
+    }
+}
+
 /// `cayley bench --campaign`: the shipped campaign (shortened to a fiftieth of an orbit, so
 /// that the unoptimized test binary measures it quickly) gives the documented keys, per-sample
 /// times and speed-ups that agree with them; a campaign of another model, and `--model wheels`,
