@@ -45,9 +45,11 @@ use crate::kinematics;
 /// Columns per evaluation of the column body: the lanes of an AVX2 vector of `f64`.
 pub(crate) const LANES: usize = 4;
 
-/// The largest column body (statements of its program) emitted on lanes; a larger model keeps
-/// the scalar program (the body must fit in one generated function, see
-/// [`crate::model::MAX_PART_SIZE`]).
+/// The largest column body (statements of its program) emitted on lanes, and no more than the
+/// part size ([`RustOptions::max_instrs_per_fn`](crate::emit::rust::RustOptions)); a larger
+/// model keeps the scalar program, split into parts (the body is one generated function, and
+/// rustc's debug-info writer crashes on functions much longer than
+/// [`crate::model::MAX_PART_SIZE`] statements).
 pub(crate) const MAX_BODY: usize = 1500;
 
 /// The lane inputs of one column, in the body's input order.
@@ -247,10 +249,13 @@ fn push_body(s: &mut String, b: &ColumnBlocks, p: &Program, fused: bool) -> Resu
         let name = if sym.name == "cayley_column_uniform" {
             let n = sym.index as usize;
             let v = format!("s{n}");
-            prelude.push(format!(
-                "let {v} = Lanes::<L>::splat(a[{}][{}]);",
-                ubase + n / LANES,
-                n % LANES
+            prelude.push((
+                "Uniform values (H_v, the LDLᵀ factors, A⁻¹), the same in every lane",
+                format!(
+                    "let {v} = Lanes::<L>::splat(a[{}][{}]);",
+                    ubase + n / LANES,
+                    n % LANES
+                ),
             ));
             v
         } else {
@@ -273,7 +278,13 @@ fn push_body(s: &mut String, b: &ColumnBlocks, p: &Program, fused: bool) -> Resu
             } else {
                 format!("OFF + {r}")
             };
-            prelude.push(format!("let {v} = Lanes(a[{at}]);"));
+            let what = match row {
+                Row::E(_) => "E: ∂h/∂y_j − (∂J/∂y_j) q̈ (what b is besides H_v K)",
+                Row::K(_) => "K: ∂q̇/∂y_j (the kinematic rows)",
+                Row::U(_) => "U: (∂A/∂q_j) A⁻¹q̈ (zero for a quasi velocity)",
+                Row::P(_) => "P: ∂vec(ΩQΩ)/∂y_j",
+            };
+            prelude.push((what, format!("let {v} = Lanes(a[{at}]);")));
             v
         };
         accesses.push(Access::Scalar(name));
@@ -297,7 +308,7 @@ fn push_body(s: &mut String, b: &ColumnBlocks, p: &Program, fused: bool) -> Resu
         s,
         0,
         &format!(
-            "/// One group of L columns of ∂ω̇/∂y ({what}), its lane inputs at row `OFF` of `a`:"
+            "/// One group of L columns of ∂ω̇/∂y ({what}), its lane inputs at row `OFF` of `a` (lane l of group g is column 4g + l):"
         ),
     );
     push_line(
@@ -328,7 +339,12 @@ fn push_body(s: &mut String, b: &ColumnBlocks, p: &Program, fused: bool) -> Resu
             "use ::cayley_runtime::ensemble::Lanes;"
         },
     );
-    for line in &prelude {
+    let mut last = "";
+    for (what, line) in &prelude {
+        if *what != last {
+            push_line(s, 4, &format!("// {what}"));
+            last = what;
+        }
         push_line(s, 4, line);
     }
     for (i, ins) in p.instrs().iter().enumerate() {

@@ -23,7 +23,7 @@
 use proc_macro2::{Ident, Literal, TokenStream};
 use quote::quote;
 
-use crate::emit::rust::{fma_program, RustOptions};
+use crate::emit::rust::{emit_prepared, fma_program, RustOptions};
 use crate::emit::{Access, Annotations, FunctionSpec, OutputBlock, Param, ParamType};
 use crate::expr::{Graph, Id, Symbol, SymbolKind};
 use crate::model::SymbolicModel;
@@ -230,8 +230,13 @@ fn product_kernel(
         ..opts.clone()
     };
     let fused = fma_program(&program, &opts);
-    // The Rust kernel is the product on lanes; the scalar program is the C kernel's.
-    let text = lane_product(&f, d, name, (f_name, z_name));
+    // The Rust kernel is the product on lanes (one function, so only while its statements fit in
+    // a part; a larger one is the scalar program split into parts); the scalar program is the C
+    // kernel's.
+    let text = match lane_product(&f, d, name, (f_name, z_name)) {
+        (text, statements) if statements <= opts.max_instrs_per_fn => text,
+        _ => emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| e.to_string())?,
+    };
     Ok(ProductKernel {
         text,
         ops: program.op_counts(),
@@ -246,13 +251,14 @@ fn product_kernel(
 /// nonzero entries summed in two accumulators — even and odd terms, added at the end — which
 /// halves the chain of dependent multiply-adds an output waits for. `F::fma` in every lane (the
 /// fused body with FMA, separate operations without). `f` is F's entries on the product graph
-/// (`None` a structural zero, `Ok(c)` a constant), `names` the parameters' names.
+/// (`None` a structural zero, `Ok(c)` a constant), `names` the parameters' names. Returns the
+/// text and its number of statements (`let` bindings).
 fn lane_product(
     f: &[Option<Result<f64, Id>>],
     d: usize,
     name: &str,
     names: (&str, &str),
-) -> String {
+) -> (String, usize) {
     use crate::emit::print::{push_line, Syntax};
     let (f_name, z_name) = names;
     let e = d + d * d;
@@ -357,7 +363,8 @@ fn lane_product(
         "use ::cayley_runtime::ensemble::Lanes;"
     };
     l(&mut text, 8, uses);
-    text + &s
+    let statements = s.matches("let ").count();
+    (text + &s, statements)
 }
 
 /// The product kernels, the `…WithStm` types and their impls.
