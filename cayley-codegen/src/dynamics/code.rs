@@ -1012,7 +1012,7 @@ pub(crate) fn emit(
         .as_ref()
         .and_then(|j| j.rhs_columns.as_ref())
         .map(|b| (b, Program::build(&eqs.g, &b.body)))
-        .filter(|(_, p)| p.instrs().len() <= super::columns::MAX_BODY.min(opts.max_instrs_per_fn));
+        .filter(|(_, p)| p.instrs().len() <= super::columns::MAX_BODY);
     for k in &kernels {
         let ek = emitter.kernel(k)?;
         parts.consts.extend(flops_consts(k, &ek));

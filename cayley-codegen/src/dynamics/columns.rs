@@ -45,11 +45,12 @@ use crate::kinematics;
 /// Columns per evaluation of the column body: the lanes of an AVX2 vector of `f64`.
 pub(crate) const LANES: usize = 4;
 
-/// The largest column body (statements of its program) emitted on lanes, and no more than the
-/// part size ([`RustOptions::max_instrs_per_fn`](crate::emit::rust::RustOptions)); a larger
-/// model keeps the scalar program, split into parts (the body is one generated function, and
-/// rustc's debug-info writer crashes on functions much longer than
-/// [`crate::model::MAX_PART_SIZE`] statements).
+/// The largest column body (statements of its program), and the largest lane product of the
+/// STM (`dynamics/stm.rs`), emitted on lanes; a larger model keeps the scalar program, split
+/// into parts (each lane form is one generated function, and rustc's debug-info writer crashes
+/// on functions much longer than [`crate::model::MAX_PART_SIZE`] statements). A fixed bound, not
+/// the part size: the part size changes how code is cut into functions, never what it computes
+/// (`tests/tests/macro_models.rs` checks the bits).
 pub(crate) const MAX_BODY: usize = 1500;
 
 /// The lane inputs of one column, in the body's input order.

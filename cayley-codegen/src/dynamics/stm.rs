@@ -230,11 +230,10 @@ fn product_kernel(
         ..opts.clone()
     };
     let fused = fma_program(&program, &opts);
-    // The Rust kernel is the product on lanes (one function, so only while its statements fit in
-    // a part; a larger one is the scalar program split into parts); the scalar program is the C
-    // kernel's.
+    // The Rust kernel is the product on lanes (one function, so only up to a fixed size; a larger
+    // one is the scalar program split into parts); the scalar program is the C kernel's.
     let text = match lane_product(&f, d, name, (f_name, z_name)) {
-        (text, statements) if statements <= opts.max_instrs_per_fn => text,
+        (text, statements) if statements <= super::columns::MAX_BODY => text,
         _ => emit_prepared(&program, fused.as_ref(), &spec, &opts).map_err(|e| e.to_string())?,
     };
     Ok(ProductKernel {
@@ -662,6 +661,37 @@ fn lagrange_map(model: &SymbolicModel, m: usize) -> TokenStream {
 
 #[cfg(test)]
 mod tests {
+    /// The Rust product is on lanes for a product of up to [`MAX_BODY`](super::super::columns)
+    /// statements, whatever the part size (the part size never changes what code computes),
+    /// and the scalar program split into parts beyond (a dense 30 × 30 F: 30 rows × 8 groups ×
+    /// 30 terms).
+    #[test]
+    fn the_lane_product_is_bounded_and_independent_of_the_part_size() {
+        use crate::expr::{Graph, SymbolKind};
+        let product = |d: usize, parts: usize| {
+            let mut g = Graph::new();
+            let entries: Vec<_> = (0..d * d)
+                .map(|i| g.sym(SymbolKind::Aux, "f", i as u32))
+                .collect();
+            let opts = crate::emit::rust::RustOptions {
+                max_instrs_per_fn: parts,
+                ..Default::default()
+            };
+            super::product_kernel(&g, &entries, d, "rhs_stm_product", &opts)
+                .expect("a product")
+                .text
+        };
+        for parts in [40, 1500] {
+            let small = product(6, parts);
+            assert!(small.contains("Lanes::<4>::load(z, 6)"), "{small}");
+            assert!(small.contains("Lanes::<2>::load(z, 10)"));
+            assert!(!small.contains("_part0"));
+        }
+        let large = product(30, 1500);
+        assert!(!large.contains("Lanes::<"));
+        assert!(large.contains("fn rhs_stm_product_fused_part0<"));
+    }
+
     use crate::dynamics::jacobian::tests::{kernel, run};
     use crate::dynamics::tests::{fixture, squashed};
     use crate::emit::Access;

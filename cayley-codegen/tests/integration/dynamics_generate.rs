@@ -399,25 +399,3 @@ fn rhs_jacobian_runs_four_columns_at_a_time() {
     assert!(c.source.contains("cayley_wheels_rhs_jacobian("));
     assert!(!c.source.contains("columns"));
 }
-
-/// A part size smaller than the column body or the lane product keeps both scalar, split into
-/// parts like every kernel: no generated function exceeds the part size.
-#[test]
-fn small_parts_keep_the_jacobian_and_the_product_scalar() {
-    let text = include_str!("../../../models/models/wheels.toml");
-    let model = cayley_codegen::model::lower_model_str(text, "wheels.toml").expect("model");
-    let small = RustOptions {
-        max_instrs_per_fn: 100,
-        ..RustOptions::default()
-    };
-    let gen = generate_with(&model, &small).expect("generated");
-    let code = &gen.code;
-    assert!(!code.contains("rhs_jacobian_columns"));
-    assert!(!code.contains("Lanes::<4>::load"));
-    assert!(code.contains("fn rhs_jacobian_fused_part0<"));
-    assert!(code.contains("fn rhs_stm_product_fused_part0<"));
-    // The default part size takes both lane forms.
-    let default = generate(&model).expect("generated");
-    assert!(default.code.contains("pub fn rhs_jacobian_columns("));
-    assert!(default.code.contains("Lanes::<4>::load(z, "));
-}
