@@ -15,23 +15,17 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 use cayley_models::generated::spacecraft::{Spacecraft as Generated, SpacecraftWithStm};
 use cayley_models::spacecraft::{Spacecraft, SpacecraftParams};
-use cayley_runtime::ode::{solve_with, ErrorControl, Ode45, Options, OutputMode};
+use cayley_runtime::ode::{ErrorControl, Options};
 use cayley_runtime::{OdeSystem, Variational};
 
-/// One orbit of `ode45` through the sink API; returns the number of output points.
+/// One orbit of `ode45` through the sink API (`cayley bench --stm`'s); returns the steps.
 fn one_orbit<S: OdeSystem<E>, const E: usize>(
     sys: &S,
     y0: [f64; E],
     period: f64,
     opts: &Options<E>,
 ) -> usize {
-    let mut st = Ode45::new(sys, 0.0, period, y0, opts).expect("ode45 set-up");
-    let mut last = [0.0; E];
-    let mut sink = |_t: f64, y: &[f64; E]| last = *y;
-    let summary =
-        solve_with(&mut st, OutputMode::Refine(4), &mut [], &mut sink).expect("one orbit");
-    black_box(last);
-    summary.stats.output_points
+    cayley_models::bench::stm::one_orbit(sys, y0, period, opts).expect("one orbit")
 }
 
 fn spacecraft_stm_orbit(c: &mut Criterion) {
@@ -47,16 +41,16 @@ fn spacecraft_stm_orbit(c: &mut Criterion) {
     let mut stm_opts = Options::<156>::with_tolerances(1e-10, 1e-10);
     stm_opts.refine = 4;
     stm_opts.error_control = ErrorControl::First(12);
-    let points = (
+    let steps = (
         one_orbit(&plain, y0, period, &opts),
         one_orbit(&stm, z0, period, &stm_opts),
     );
     eprintln!(
-        "one orbit: {} output points state-only, {} with the STM",
-        points.0, points.1
+        "one orbit: {} steps state-only, {} with the STM",
+        steps.0, steps.1
     );
     assert_eq!(
-        points.0, points.1,
+        steps.0, steps.1,
         "error control on the state: the same steps"
     );
     let mut g = c.benchmark_group("spacecraft_one_orbit_stm_ode45");

@@ -191,6 +191,22 @@ impl Bench for JacobianCase<'_> {
     }
 }
 
+/// A whole run to measure (an orbit, a set of samples): one repetition is one call.
+struct Runs<'a>(&'a dyn Fn());
+
+impl Bench for Runs<'_> {
+    fn calibrate(&self, target_ns: f64) -> usize {
+        ((target_ns / self.batch(1).max(1.0)) as usize).max(1)
+    }
+    fn batch(&self, n: usize) -> f64 {
+        let start = Instant::now();
+        for _ in 0..n {
+            (self.0)();
+        }
+        start.elapsed().as_nanos() as f64 / n as f64
+    }
+}
+
 /// A case measured with [`FmaPolicy::Never`] (the policy is restored after each batch).
 struct Unfused<'a>(&'a dyn Bench);
 

@@ -38,9 +38,9 @@ use crate::program::Program;
 
 use super::lanes::LaneSyntax;
 
-use super::equations::{a_inverse, Equations, OMEGA};
+use super::equations::{Equations, OMEGA};
+use super::jacobian::{lagrange_h_partials, minus_dj_x, InverseKinematics};
 use super::ldlt::ldlt_solve_in_order;
-use crate::kinematics;
 
 /// Columns per evaluation of the column body: the lanes of an AVX2 vector of `f64`.
 pub(crate) const LANES: usize = 4;
@@ -387,44 +387,29 @@ pub(crate) fn derive(
     let vars: Vec<Id> = q.iter().chain(&w).copied().collect();
     let x = &eqs.fast_qdd;
     // H_v = ∂h/∂q̇ at q̇ = Aω (chained), and E: what b is besides H_v K.
-    let sigma: HashMap<Id, Id> = eqs
-        .qd
-        .iter()
-        .copied()
-        .zip(eqs.qdot_of_w.data().iter().copied())
-        .collect();
-    let mut hv = Vec::new();
     let mut e = vec![vec![g.zero(); cols]; m];
-    for (r, e_r) in e.iter_mut().enumerate() {
-        if chained {
-            let d: Vec<Id> = eqs.qd.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
-            hv.push(g.substitute_many(&d, &sigma));
-            let dq: Vec<Id> = q.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
-            let hq = g.substitute_many(&dq, &sigma);
+    let hv = if chained {
+        let hq = lagrange_h_partials(g, eqs, q);
+        for (r, e_r) in e.iter_mut().enumerate() {
             for (j, &qj) in q.iter().enumerate() {
-                e_r[j] = minus_dj_x(g, eqs, r, qj, x, hq[j]);
+                e_r[j] = minus_dj_x(g, eqs, r, qj, x, hq[r][j]);
             }
-        } else {
+        }
+        lagrange_h_partials(g, eqs, &eqs.qd)
+    } else {
+        for (r, e_r) in e.iter_mut().enumerate() {
             for (j, &v) in vars.iter().enumerate() {
                 let dh = g.diff(eqs.h_fast.at(r), v);
                 e_r[j] = minus_dj_x(g, eqs, r, v, x, dh);
             }
         }
-    }
+        Vec::new()
+    };
     // U: (∂A/∂q_j) u with u = A⁻¹q̈, the kinematic block at ω = u; P: ∂vec(ΩQΩ)/∂y_j.
-    let qv = Matrix::column(q.to_vec());
-    let qm = kinematics::skew(g, n, &qv);
-    let z: Vec<Id> = (0..m)
-        .map(|i| g.sym(SymbolKind::Aux, "cayley_jacobian_qdd", i as u32))
-        .collect();
-    let az = a_inverse(g, n, &qv, &qm, &Matrix::column(z.clone()));
-    let at_qdd: HashMap<Id, Id> = z.iter().copied().zip(x.data().iter().copied()).collect();
-    let u = g.substitute_many(az.data(), &at_qdd);
-    let at_u: HashMap<Id, Id> = w.iter().copied().zip(u.iter().copied()).collect();
+    let inv = InverseKinematics::new(g, eqs, n, q);
     let mut uu = vec![vec![g.zero(); cols]; m];
     for (j, &qj) in q.iter().enumerate() {
-        let d: Vec<Id> = (0..m).map(|k| g.diff(eqs.qdot_of_w.at(k), qj)).collect();
-        for (k, a_u) in g.substitute_many(&d, &at_u).into_iter().enumerate() {
+        for (k, a_u) in inv.a_u(g, eqs, qj).into_iter().enumerate() {
             uu[k][j] = a_u;
         }
     }
@@ -435,9 +420,7 @@ pub(crate) fn derive(
                 .collect()
         })
         .collect();
-    let ainv: Vec<Vec<Id>> = (0..m)
-        .map(|i| z.iter().map(|&zk| g.diff(az.at(i), zk)).collect())
-        .collect();
+    let ainv = &inv.rows;
 
     // The inputs, and the body on their symbols.
     let mut rows = Vec::new();
@@ -488,18 +471,6 @@ pub(crate) fn derive(
         body,
         zero: g.zero(),
     }
-}
-
-/// `first − Σ_c ∂J_rc/∂v x_c`.
-fn minus_dj_x(g: &mut Graph, eqs: &Equations, r: usize, v: Id, x: &Matrix, first: Id) -> Id {
-    let mut terms = vec![(first, 1.0)];
-    for c in 0..x.rows() {
-        let dj = g.diff(eqs.j_solve.get(r, c), v);
-        if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
-            terms.push((g.mul(dj, x.at(c)), -1.0));
-        }
-    }
-    g.linear_combination(0.0, &terms)
 }
 
 /// The body with every node that does not depend on a lane symbol, and is an operand of one

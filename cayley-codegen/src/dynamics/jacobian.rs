@@ -25,6 +25,8 @@
 //! Structural zeros (entries whose derivative is identically zero on the DAG) are not computed:
 //! they are constant outputs of the kernel (stored as `0.0`, which the C kernels need).
 
+use std::collections::HashMap;
+
 use crate::expr::{Graph, Id, Node, SymbolKind};
 use crate::kinematics;
 use crate::linalg::Matrix;
@@ -147,29 +149,109 @@ fn implicit_columns(
     x: &Matrix,
     vars: &[Id],
 ) -> Vec<Matrix> {
-    let j = &eqs.j_solve;
     let m = h.rows();
     let mut cols = Vec::with_capacity(vars.len());
     for &v in vars {
         let mut b = Vec::with_capacity(m);
         for r in 0..m {
-            let mut terms = vec![(g.diff(h.at(r), v), 1.0)];
-            for c in 0..m {
-                let dj = g.diff(j.get(r, c), v);
-                if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
-                    terms.push((g.mul(dj, x.at(c)), -1.0));
-                }
-            }
-            b.push(g.linear_combination(0.0, &terms));
+            let dh = g.diff(h.at(r), v);
+            b.push(minus_dj_x(g, eqs, r, v, x, dh));
         }
         let b = Matrix::column(b);
         cols.push(if b.data().iter().all(|&e| g.is_zero(e)) {
             b
         } else {
-            ldlt_solve_in_order(g, j, &b, &eqs.order).solution
+            ldlt_solve_in_order(g, &eqs.j_solve, &b, &eqs.order).solution
         });
     }
     cols
+}
+
+/// `first − Σ_c (∂J_rc/∂v) x_c`: row r of the implicit right-hand side ∂h/∂v − (∂J/∂v) x, with
+/// `first` standing for ∂h_r/∂v.
+pub(super) fn minus_dj_x(
+    g: &mut Graph,
+    eqs: &Equations,
+    r: usize,
+    v: Id,
+    x: &Matrix,
+    first: Id,
+) -> Id {
+    let mut terms = vec![(first, 1.0)];
+    for c in 0..x.rows() {
+        let dj = g.diff(eqs.j_solve.get(r, c), v);
+        if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
+            terms.push((g.mul(dj, x.at(c)), -1.0));
+        }
+    }
+    g.linear_combination(0.0, &terms)
+}
+
+/// ∂h_r/∂vars of the Lagrange route's h(q, q̇) at q̇ = A(q)ω, one row per r.
+pub(super) fn lagrange_h_partials(g: &mut Graph, eqs: &Equations, vars: &[Id]) -> Vec<Vec<Id>> {
+    let sigma: HashMap<Id, Id> = eqs
+        .qd
+        .iter()
+        .copied()
+        .zip(eqs.qdot_of_w.data().iter().copied())
+        .collect();
+    (0..eqs.qd.len())
+        .map(|r| {
+            let d: Vec<Id> = vars.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
+            g.substitute_many(&d, &sigma)
+        })
+        .collect()
+}
+
+/// A⁻¹ as the fast route's Jacobian uses it: z stands for q̈.
+pub(super) struct InverseKinematics {
+    /// A⁻¹z (linear in the symbols `cayley_jacobian_qdd`).
+    pub(super) az: Matrix,
+    /// z → q̈.
+    pub(super) at_qdd: HashMap<Id, Id>,
+    /// ω → u = A⁻¹q̈, for the kinematic block at u.
+    pub(super) at_u: HashMap<Id, Id>,
+    /// A⁻¹'s rows: ∂(A⁻¹z)_i/∂z_k.
+    pub(super) rows: Vec<Vec<Id>>,
+}
+
+impl InverseKinematics {
+    pub(super) fn new(g: &mut Graph, eqs: &Equations, n: usize, q: &[Id]) -> Self {
+        let m = q.len();
+        let z: Vec<Id> = (0..m)
+            .map(|i| g.sym(SymbolKind::Aux, "cayley_jacobian_qdd", i as u32))
+            .collect();
+        let qv = Matrix::column(q.to_vec());
+        let qm = kinematics::skew(g, n, &qv);
+        let az = a_inverse(g, n, &qv, &qm, &Matrix::column(z.clone()));
+        let at_qdd: HashMap<Id, Id> = z
+            .iter()
+            .copied()
+            .zip(eqs.fast_qdd.data().iter().copied())
+            .collect();
+        let u = g.substitute_many(az.data(), &at_qdd);
+        let at_u: HashMap<Id, Id> = (0..m)
+            .map(|k| g.sym(SymbolKind::QuasiVelocity, OMEGA, k as u32))
+            .zip(u.iter().copied())
+            .collect();
+        let rows = (0..m)
+            .map(|i| z.iter().map(|&zk| g.diff(az.at(i), zk)).collect())
+            .collect();
+        InverseKinematics {
+            az,
+            at_qdd,
+            at_u,
+            rows,
+        }
+    }
+
+    /// (∂A/∂q_j) u: the kinematic block ∂(A(q)ω)/∂q_j at ω = u.
+    pub(super) fn a_u(&self, g: &mut Graph, eqs: &Equations, qj: Id) -> Vec<Id> {
+        let d: Vec<Id> = (0..eqs.qd.len())
+            .map(|k| g.diff(eqs.qdot_of_w.at(k), qj))
+            .collect();
+        g.substitute_many(&d, &self.at_u)
+    }
 }
 
 /// The columns ∂q̈/∂y_j of the fast route, y = [q; ω], with the right-hand sides ∂h/∂y_j chained
@@ -180,21 +262,10 @@ fn implicit_columns(
 /// `kinematic` is ∂q̇/∂[q; ω] (M × 2M, [∂q̇/∂q | A]).
 fn chained_columns(g: &mut Graph, eqs: &Equations, q: &[Id], kinematic: &[Id]) -> Vec<Matrix> {
     let m = q.len();
-    let sigma: std::collections::HashMap<Id, Id> = eqs
-        .qd
-        .iter()
-        .copied()
-        .zip(eqs.qdot_of_w.data().iter().copied())
-        .collect();
-    let partials = |g: &mut Graph, vars: &[Id]| -> Vec<Vec<Id>> {
-        (0..m)
-            .map(|r| {
-                let d: Vec<Id> = vars.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
-                g.substitute_many(&d, &sigma)
-            })
-            .collect()
-    };
-    let (h_q, h_v) = (partials(g, q), partials(g, &eqs.qd));
+    let (h_q, h_v) = (
+        lagrange_h_partials(g, eqs, q),
+        lagrange_h_partials(g, eqs, &eqs.qd),
+    );
     let x = &eqs.fast_qdd;
     let mut cols = Vec::with_capacity(2 * m);
     for j in 0..2 * m {
@@ -202,13 +273,7 @@ fn chained_columns(g: &mut Graph, eqs: &Equations, q: &[Id], kinematic: &[Id]) -
         for r in 0..m {
             let mut terms = Vec::new();
             if j < m {
-                terms.push((h_q[r][j], 1.0));
-                for c in 0..m {
-                    let dj = g.diff(eqs.j_solve.get(r, c), q[j]);
-                    if !g.is_zero(dj) && !g.is_zero(x.at(c)) {
-                        terms.push((g.mul(dj, x.at(c)), -1.0));
-                    }
-                }
+                terms.push((minus_dj_x(g, eqs, r, q[j], x, h_q[r][j]), 1.0));
             }
             for (k, &hv) in h_v[r].iter().enumerate() {
                 let dk = kinematic[k * 2 * m + j];
@@ -248,23 +313,7 @@ fn implicit_wdot_rows(
 ) -> Vec<Id> {
     let m = q.len();
     let cols = cols.unwrap_or_else(|| implicit_columns(g, eqs, &eqs.h_fast, &eqs.fast_qdd, vars));
-    let z: Vec<Id> = (0..m)
-        .map(|i| g.sym(SymbolKind::Aux, "cayley_jacobian_qdd", i as u32))
-        .collect();
-    let qv = Matrix::column(q.to_vec());
-    let qm = kinematics::skew(g, n, &qv);
-    let az = a_inverse(g, n, &qv, &qm, &Matrix::column(z.clone()));
-    let at_qdd: std::collections::HashMap<Id, Id> = z
-        .iter()
-        .copied()
-        .zip(eqs.fast_qdd.data().iter().copied())
-        .collect();
-    // u = A⁻¹q̈, and ω → u for the kinematic block at u.
-    let u = g.substitute_many(az.data(), &at_qdd);
-    let at_u: std::collections::HashMap<Id, Id> = (0..m)
-        .map(|k| g.sym(SymbolKind::QuasiVelocity, OMEGA, k as u32))
-        .zip(u.iter().copied())
-        .collect();
+    let inv = InverseKinematics::new(g, eqs, n, q);
     // What A⁻¹ multiplies in column j: ∂q̈/∂q_j − (∂A/∂q_j) u for a coordinate, ∂q̈/∂vars_j
     // for any other variable (whether column j is a coordinate's).
     let inputs: Vec<(Vec<Id>, bool)> = vars
@@ -274,19 +323,18 @@ fn implicit_wdot_rows(
             if !q.contains(&v) {
                 return (col.data().to_vec(), false);
             }
-            let d: Vec<Id> = (0..m).map(|k| g.diff(eqs.qdot_of_w.at(k), v)).collect();
-            let a_u = g.substitute_many(&d, &at_u);
+            let a_u = inv.a_u(g, eqs, v);
             let c = (0..m)
                 .map(|k| g.linear_combination(0.0, &[(col.at(k), 1.0), (a_u[k], -1.0)]))
                 .collect();
             (c, true)
         })
         .collect();
-    let wz = az.add(g, &eqs.fast_oqo);
+    let wz = inv.az.add(g, &eqs.fast_oqo);
     let mut rows = Vec::with_capacity(m * vars.len());
     for i in 0..m {
-        // A⁻¹'s row i: ∂(A⁻¹z)_i/∂z_k (A⁻¹z is linear in z).
-        let ainv: Vec<Id> = z.iter().map(|&zk| g.diff(az.at(i), zk)).collect();
+        // A⁻¹'s row i (A⁻¹z is linear in z).
+        let ainv = &inv.rows[i];
         for (j, &v) in vars.iter().enumerate() {
             let (c, coordinate) = &inputs[j];
             let partial = if *coordinate {
@@ -294,7 +342,7 @@ fn implicit_wdot_rows(
                 g.diff(eqs.fast_oqo.at(i), v)
             } else {
                 let d = g.diff(wz.at(i), v);
-                g.substitute(d, &at_qdd)
+                g.substitute(d, &inv.at_qdd)
             };
             let mut terms = vec![(partial, 1.0)];
             for (&a, &c) in ainv.iter().zip(c) {

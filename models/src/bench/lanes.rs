@@ -13,13 +13,12 @@
 
 use std::hint::black_box;
 use std::path::PathBuf;
-use std::time::Instant;
 
 use cayley_runtime::ensemble::{self, lane_of, EachSink, LaneSink, Lanes};
 use cayley_runtime::ode::{solve_with, Dop853, Ode45, Options, OutputMode, Stepper};
 use serde_json::json;
 
-use super::{machine, measure, Bench};
+use super::{machine, measure, Bench, Runs as Orbits};
 use crate::campaign::dispersions::draw_sample;
 use crate::campaign::{self, lockstep, CampaignArgs, CampaignError};
 use crate::generated::spacecraft::Spacecraft as Generated;
@@ -123,22 +122,6 @@ impl EachSink<12> for Last {
 impl LaneSink<12, L> for Last {
     fn output(&mut self, _i: usize, _t: f64, y: &[Lanes<L>; 12], _a: &[bool; L]) {
         self.0 = core::array::from_fn(|k| lane_of(y, k));
-    }
-}
-
-/// One repetition of a variant: integrates the four samples once.
-struct Orbits<'a>(&'a dyn Fn());
-
-impl Bench for Orbits<'_> {
-    fn calibrate(&self, target_ns: f64) -> usize {
-        ((target_ns / self.batch(1).max(1.0)) as usize).max(1)
-    }
-    fn batch(&self, n: usize) -> f64 {
-        let start = Instant::now();
-        for _ in 0..n {
-            (self.0)();
-        }
-        start.elapsed().as_nanos() as f64 / n as f64
     }
 }
 

@@ -10,13 +10,12 @@
 //! (`ErrorControl::First(12)`), so that both take the same steps (checked here).
 
 use std::hint::black_box;
-use std::time::Instant;
 
 use cayley_runtime::ode::{solve_with, ErrorControl, IntegrationError, Ode45, Options, OutputMode};
 use cayley_runtime::OdeSystem;
 use serde_json::json;
 
-use super::{machine, measure, Bench};
+use super::{machine, measure, Runs};
 use crate::generated::spacecraft::SpacecraftWithStm;
 use crate::run::RunError;
 use crate::spacecraft::{Spacecraft, SpacecraftParams};
@@ -74,8 +73,9 @@ impl StmReport {
     }
 }
 
-/// One orbit through the sink API: the accepted steps, or the integration's error.
-fn one_orbit<S: OdeSystem<E>, const E: usize>(
+/// One orbit through the sink API (`ode45`, Refine 4): the accepted steps, or the integration's
+/// error. Also what `benches/stm.rs` runs.
+pub fn one_orbit<S: OdeSystem<E>, const E: usize>(
     sys: &S,
     y0: [f64; E],
     period: f64,
@@ -87,25 +87,6 @@ fn one_orbit<S: OdeSystem<E>, const E: usize>(
     let summary = solve_with(&mut st, OutputMode::Refine(4), &mut [], &mut sink)?;
     black_box(last);
     Ok(summary.stats.accepted_steps)
-}
-
-/// One repetition of a run: one orbit.
-struct Orbit<'a>(&'a dyn Fn());
-
-impl Bench for Orbit<'_> {
-    fn calibrate(&self, target_ns: f64) -> usize {
-        let start = Instant::now();
-        (self.0)();
-        let once = start.elapsed().as_nanos() as f64;
-        ((target_ns / once.max(1.0)) as usize).max(1)
-    }
-    fn batch(&self, n: usize) -> f64 {
-        let start = Instant::now();
-        for _ in 0..n {
-            (self.0)();
-        }
-        start.elapsed().as_nanos() as f64 / n as f64
-    }
 }
 
 /// Measures both orbits for `seconds` each.
@@ -131,7 +112,7 @@ pub fn run(seconds: f64) -> Result<StmReport, RunError> {
     }
     let state_only = || drop(black_box(one_orbit(&plain, black_box(y0), period, &opts)));
     let with_stm = || drop(black_box(one_orbit(&stm, black_box(z0), period, &stm_opts)));
-    let r = measure(&[&Orbit(&state_only), &Orbit(&with_stm)], seconds);
+    let r = measure(&[&Runs(&state_only), &Runs(&with_stm)], seconds);
     let us = |(ns, spread): (f64, f64)| (ns / 1e3, spread);
     Ok(StmReport {
         state_only: us(r[0]),
