@@ -1027,12 +1027,13 @@ pub(crate) fn emit(
                 // The scalar program is the C kernel's and the report's; the Rust method runs
                 // the inputs kernel and the column body on lanes (`dynamics/columns.rs`).
                 let inputs = emitter.kernel(&columns_inputs_kernel(k, blocks))?;
-                let text =
-                    super::columns::lane_kernel(blocks, body).map_err(|e| DynamicsError::Emit {
+                let text = super::columns::lane_kernel(blocks, &eqs.g, body).map_err(|e| {
+                    DynamicsError::Emit {
                         model: model.name.clone(),
                         function: "rhs_jacobian_columns".to_string(),
                         message: e.to_string(),
-                    })?;
+                    }
+                })?;
                 parts
                     .methods
                     .push(columns_method(k, &ek, &inputs, &names.kmod, m));

@@ -23,10 +23,20 @@
 //! pivots; the lane kernel (`rhs_jacobian_columns`) evaluates the body once per group of four
 //! columns and writes the whole Jacobian.
 //!
+//! E — two thirds of the scalar kernel's operations when it was a packed input, the
+//! second-derivative work of ∂h/∂q_j − (∂J/∂q_j) q̈ — is computed on the lanes as well: per
+//! group, one forward-mode tangent of the residual h − J z (z standing for q̈) along the group's
+//! columns at once, lane l seeded with column 4g + l's direction (`Lanes::unit`, opaque to the
+//! optimizer so that the known zeros of a seed do not split the vectors into scalars). One sweep
+//! gives E of up to four columns for about the operations of one column's scalar E. A group with
+//! no E (only quasi velocities, or cyclic coordinates) gets zeros; a tangent body larger than
+//! [`MAX_BODY`] statements puts E back among the packed inputs. H_v stays a uniform value of the
+//! scalar kernel: as tangent bodies too it was measured slower (see [`derive`]).
+//!
 //! The scalar program of the same Jacobian is still built: it is what the C emitter prints and
 //! what the generator's own interpreter tests check. [`ColumnBlocks::column_values`] gives the
-//! body's inputs for one column, so the body substituted column by column can be checked
-//! against those entries (the tests below).
+//! body's inputs for one column (E as its tangent body at the column's seeds), so the body
+//! substituted column by column can be checked against those entries (the tests below).
 
 use std::collections::HashMap;
 
@@ -73,15 +83,29 @@ pub(crate) struct ColumnBlocks {
     pub(crate) m: usize,
     /// Columns (2M).
     pub(crate) cols: usize,
-    /// The lane inputs in order: the row, its symbol in the body, and its value in each column
-    /// (DAG nodes of the model's graph).
+    /// The packed lane inputs in order: the row, its symbol in the body, and its value in each
+    /// column (DAG nodes of the model's graph). E is among them only when it has no tangent
+    /// bodies ([`Self::tangents`]).
     pub(crate) rows: Vec<(Row, Id, Vec<Id>)>,
-    /// The uniform values the body reads: (its symbol in the body, its value in the graph).
+    /// E computed on lanes by forward-mode tangents ([`Tangents`]); `None` when a tangent body
+    /// would be larger than [`MAX_BODY`]: E is then a packed lane input.
+    pub(crate) tangents: Option<Tangents>,
+    /// The uniform values the bodies read: (its symbol in the bodies, its value in the graph).
     pub(crate) uniform: Vec<(Id, Id)>,
     /// ∂ω̇_i/∂y_j of column j as the body's M outputs, in the lane and uniform symbols.
     pub(crate) body: Vec<Id>,
     /// The graph's zero (the padding of the last group).
     pub(crate) zero: Id,
+}
+
+/// The tangent bodies of the column form: the columns' E, computed on lanes in the lane kernel
+/// instead of the scalar kernel.
+#[derive(Debug, Clone)]
+pub(crate) struct Tangents {
+    /// Per group of columns, E's M rows as a tangent body in the seed symbols
+    /// `cayley_column_seed` (seed k is 1 in the lane of column k and 0 in the others) and the
+    /// uniform symbols; `None` for a group none of whose columns has an E.
+    pub(crate) e: Vec<Option<Vec<Id>>>,
 }
 
 impl ColumnBlocks {
@@ -109,15 +133,36 @@ impl ColumnBlocks {
         out
     }
 
-    /// The substitution that makes the body column j's entries (tests).
+    /// The substitution that makes the body column j's entries (tests): every lane input,
+    /// E included (its tangent body at column j's seeds), and every uniform symbol by its value.
     #[cfg(test)]
-    pub(crate) fn column_values(&self, j: usize) -> HashMap<Id, Id> {
+    pub(crate) fn column_values(&self, g: &mut Graph, j: usize) -> HashMap<Id, Id> {
+        let uniform: HashMap<Id, Id> = self.uniform.iter().copied().collect();
         let mut map: HashMap<Id, Id> = self
             .rows
             .iter()
             .map(|(_, sym, vals)| (*sym, vals[j]))
             .collect();
-        map.extend(self.uniform.iter().copied());
+        if let Some(tangents) = &self.tangents {
+            let seeds: HashMap<Id, Id> = (0..self.cols)
+                .map(|k| {
+                    let s = seed_symbol(g, k);
+                    (s, if k == j { g.one() } else { g.zero() })
+                })
+                .collect();
+            for r in 0..self.m {
+                let e = lane_symbol(g, Row::E(r));
+                let v = match &tangents.e[j / LANES] {
+                    Some(t) => {
+                        let at = g.substitute(t[r], &seeds);
+                        g.substitute(at, &uniform)
+                    }
+                    None => self.zero,
+                };
+                map.insert(e, v);
+            }
+        }
+        map.extend(uniform);
         map
     }
 }
@@ -132,19 +177,60 @@ fn local(row: Row) -> String {
     }
 }
 
-/// The lane kernel `rhs_jacobian_columns` (text for the kernel module): the column body fused
-/// (when it has multiply-adds) and unfused, each evaluated once per group of four columns and
-/// stored into `jac`, with the kinematic rows copied from the packed inputs. `d` is the state
-/// length 2M; the inputs kernel is `rhs_jacobian_inputs`.
-pub(crate) fn lane_kernel(b: &ColumnBlocks, program: &Program) -> Result<String, EmitError> {
+/// A lane program emitted fused (when it has multiply-adds) and unfused.
+struct Bodies {
+    fused: Option<Program>,
+    unfused: Program,
+}
+
+impl Bodies {
+    fn new(p: Program) -> Self {
+        let fused = p.fuse_multiply_adds();
+        Bodies {
+            fused: (fused.op_counts().fma > 0).then_some(fused),
+            unfused: p,
+        }
+    }
+
+    /// The call of function `name` (`{name}_fused` / `{name}_unfused`) in the `F::FUSED`
+    /// branch (`fused`) or the other, with the const generics after `F` and the arguments.
+    fn call(&self, name: &str, fused: bool, consts: &str, args: &str) -> String {
+        if fused && self.fused.is_some() {
+            format!("{name}_fused::<F, {consts}>({args})")
+        } else {
+            format!("{name}_unfused::<{consts}>({args})")
+        }
+    }
+}
+
+/// What a lane function computes: the column body, group g's E or group t's H_v entries as a
+/// tangent body.
+#[derive(Clone, Copy)]
+enum Body {
+    Column,
+    Tangent(usize),
+}
+
+/// The lane kernel `rhs_jacobian_columns` (text for the kernel module): per group of four
+/// columns the E tangent body (when E is not packed) and the column body, each fused (when it
+/// has multiply-adds) and unfused, stored into `jac`, with the kinematic rows copied from the
+/// packed inputs. The inputs kernel is `rhs_jacobian_inputs`.
+pub(crate) fn lane_kernel(
+    b: &ColumnBlocks,
+    g: &Graph,
+    program: &Program,
+) -> Result<String, EmitError> {
     let nr = b.packed_rows();
-    let (m, d) = (b.m, b.cols);
-    let fused = program.fuse_multiply_adds();
-    let fused = (fused.op_counts().fma > 0).then_some(fused);
+    let d = b.cols;
+    let body = Bodies::new(program.clone());
+    let tangents: Option<Vec<Option<Bodies>>> = b.tangents.as_ref().map(|t| {
+        t.e.iter()
+            .map(|x| x.as_ref().map(|x| Bodies::new(Program::build(g, x))))
+            .collect()
+    });
     let a_ty = format!("[[f64; {LANES}]; {nr}]");
     let jac_ty = format!("[[f64; {d}]; {d}]");
     let mut s = String::new();
-    let ops = program.op_counts();
     push_line(&mut s, 0, "/// The dynamic rows ∂ω̇/∂y of [`rhs_jacobian`] four columns at a time (`Lanes<4>`, one AVX2");
     push_line(&mut s, 0, "/// vector per row), from the packed inputs of [`rhs_jacobian_inputs`]; the kinematic rows");
     push_line(
@@ -158,10 +244,28 @@ pub(crate) fn lane_kernel(b: &ColumnBlocks, program: &Program) -> Result<String,
         0,
         &format!(
             "/// Column body: {} flops per group of four columns, {} groups.",
-            ops.flops(),
+            program.op_counts().flops(),
             b.groups()
         ),
     );
+    if let Some(ts) = &tangents {
+        let flops: Vec<String> = ts
+            .iter()
+            .map(|t| {
+                t.as_ref()
+                    .map_or(0, |t| t.unfused.op_counts().flops())
+                    .to_string()
+            })
+            .collect();
+        push_line(
+            &mut s,
+            0,
+            &format!(
+                "/// E as tangent bodies: {} flops in the groups.",
+                flops.join(", ")
+            ),
+        );
+    }
     push_line(&mut s, 0, "#[inline]");
     push_line(
         &mut s,
@@ -190,144 +294,237 @@ pub(crate) fn lane_kernel(b: &ColumnBlocks, program: &Program) -> Result<String,
     push_line(&mut s, 4, "#[inline(always)]");
     push_line(&mut s, 4, "fn run<F: ::cayley_runtime::fma::Fma>(self) {");
     push_line(&mut s, 8, "let RhsJacobianColumns { a, jac } = self;");
-    let call = |f: bool, off: usize| match (f, fused.is_some()) {
-        (true, true) => format!("rhs_jacobian_column_fused::<F, {LANES}, {off}>(a)"),
-        _ => format!("rhs_jacobian_column_unfused::<{LANES}, {off}>(a)"),
-    };
-    for (f, indent) in [(true, 12), (false, 12)] {
+    for f in [true, false] {
         push_line(&mut s, 8, if f { "if F::FUSED {" } else { "} else {" });
-        for g in 0..b.groups() {
-            let (lo, hi) = (g * LANES, d.min(g * LANES + LANES));
-            let lanes = if hi - lo == LANES {
-                String::new()
-            } else {
-                format!("[..{}]", hi - lo)
-            };
-            let off = g * b.rows.len();
-            push_line(&mut s, indent, &format!("let w = {};", call(f, off)));
-            for i in 0..m {
-                push_line(
-                    &mut s,
-                    indent,
-                    &format!(
-                        "jac[{}][{lo}..{hi}].copy_from_slice(&w[{i}].0{lanes});",
-                        m + i
-                    ),
-                );
-            }
-            for (r, (row, _, _)) in b.rows.iter().enumerate() {
-                if let Row::K(k) = row {
-                    push_line(
-                        &mut s,
-                        indent,
-                        &format!(
-                            "jac[{k}][{lo}..{hi}].copy_from_slice(&a[{}]{lanes});",
-                            off + r
-                        ),
-                    );
-                }
-            }
+        for grp in 0..b.groups() {
+            push_group(&mut s, b, grp, f, &body, tangents.as_ref());
         }
     }
     push_line(&mut s, 8, "}");
     push_line(&mut s, 4, "}");
     push_line(&mut s, 0, "}");
-    if let Some(fp) = &fused {
-        push_body(&mut s, b, fp, true)?;
+    let e_bodies = tangents
+        .iter()
+        .flatten()
+        .enumerate()
+        .filter_map(|(grp, t)| t.as_ref().map(|t| (Body::Tangent(grp), t)));
+    for (kind, t) in e_bodies {
+        if let Some(fp) = &t.fused {
+            push_body(&mut s, b, fp, true, kind)?;
+        }
+        push_body(&mut s, b, &t.unfused, false, kind)?;
     }
-    push_body(&mut s, b, program, false)?;
+    if let Some(fp) = &body.fused {
+        push_body(&mut s, b, fp, true, Body::Column)?;
+    }
+    push_body(&mut s, b, &body.unfused, false, Body::Column)?;
     Ok(s)
 }
 
-/// One body function: the lane inputs of the group at `OFF` and the splatted uniform values
-/// read into locals, the program's statements on `Lanes<L>`, the M outputs returned.
-fn push_body(s: &mut String, b: &ColumnBlocks, p: &Program, fused: bool) -> Result<(), EmitError> {
-    let nr = b.packed_rows();
+/// One group's statements in `rhs_jacobian_columns` (the `F::FUSED` branch when `fused`): E's
+/// tangent body when there is one, the column body, the stores into `jac`.
+fn push_group(
+    s: &mut String,
+    b: &ColumnBlocks,
+    grp: usize,
+    fused: bool,
+    body: &Bodies,
+    tangents: Option<&Vec<Option<Bodies>>>,
+) {
+    let (m, d, indent) = (b.m, b.cols, 12);
+    let (lo, hi) = (grp * LANES, d.min(grp * LANES + LANES));
+    let lanes = if hi - lo == LANES {
+        String::new()
+    } else {
+        format!("[..{}]", hi - lo)
+    };
+    let off = grp * b.rows.len();
+    let args = match tangents {
+        Some(ts) => {
+            let e = match &ts[grp] {
+                Some(t) => t.call(
+                    &format!("rhs_jacobian_e{grp}"),
+                    fused,
+                    &LANES.to_string(),
+                    "a",
+                ),
+                None => format!("[::cayley_runtime::ensemble::Lanes::<{LANES}>::ZERO; {m}]"),
+            };
+            push_line(s, indent, &format!("let e = {e};"));
+            "a, &e"
+        }
+        None => "a",
+    };
+    let call = body.call(
+        "rhs_jacobian_column",
+        fused,
+        &format!("{LANES}, {off}"),
+        args,
+    );
+    push_line(s, indent, &format!("let w = {call};"));
+    for i in 0..m {
+        push_line(
+            s,
+            indent,
+            &format!(
+                "jac[{}][{lo}..{hi}].copy_from_slice(&w[{i}].0{lanes});",
+                m + i
+            ),
+        );
+    }
+    for (r, (row, _, _)) in b.rows.iter().enumerate() {
+        if let Row::K(k) = row {
+            push_line(
+                s,
+                indent,
+                &format!(
+                    "jac[{k}][{lo}..{hi}].copy_from_slice(&a[{}]{lanes});",
+                    off + r
+                ),
+            );
+        }
+    }
+}
+
+/// A prelude line of a lane function: what it reads (the comment above its group) and the `let`.
+type Prelude = (&'static str, String);
+
+/// The prelude of a lane function: a local per input symbol of `p` (a uniform value splatted
+/// from the packed array, a packed lane input of the group at `OFF`, E from the argument `e`, a
+/// seed), each under a comment saying what it is; the accesses for the printer.
+fn prelude(
+    b: &ColumnBlocks,
+    p: &Program,
+    kind: Body,
+) -> Result<(Vec<Access>, Vec<Prelude>), EmitError> {
     let ubase = b.groups() * b.rows.len();
     let mut accesses = Vec::with_capacity(p.inputs().len());
-    let mut prelude = Vec::new();
+    let mut lines = Vec::new();
     for sym in p.inputs() {
-        let name = if sym.name == "cayley_column_uniform" {
-            let n = sym.index as usize;
-            let v = format!("s{n}");
-            prelude.push((
-                "Uniform values (H_v, the LDLᵀ factors, A⁻¹), the same in every lane",
-                format!(
-                    "let {v} = Lanes::<L>::splat(a[{}][{}]);",
-                    ubase + n / LANES,
-                    n % LANES
-                ),
-            ));
-            v
-        } else {
-            let i = sym.index as usize;
-            let row = match sym.name.as_str() {
-                "cayley_column_e" => Row::E(i),
-                "cayley_column_k" => Row::K(i),
-                "cayley_column_u" => Row::U(i),
-                "cayley_column_p" => Row::P(i),
-                _ => return Err(EmitError::InvalidIdent(sym.name.clone())),
-            };
-            let r = b
-                .rows
-                .iter()
-                .position(|x| x.0 == row)
-                .ok_or_else(|| EmitError::InvalidIdent(sym.name.clone()))?;
-            let v = local(b.rows[r].0);
-            let at = if r == 0 {
-                "OFF".to_string()
-            } else {
-                format!("OFF + {r}")
-            };
-            let what = match row {
-                Row::E(_) => "E: ∂h/∂y_j − (∂J/∂y_j) q̈ (what b is besides H_v K)",
-                Row::K(_) => "K: ∂q̇/∂y_j (the kinematic rows)",
-                Row::U(_) => "U: (∂A/∂q_j) A⁻¹q̈ (zero for a quasi velocity)",
-                Row::P(_) => "P: ∂vec(ΩQΩ)/∂y_j",
-            };
-            prelude.push((what, format!("let {v} = Lanes(a[{at}]);")));
-            v
+        let n = sym.index as usize;
+        let (what, v, line) = match (sym.name.as_str(), kind) {
+            ("cayley_column_uniform", _) => (
+                "Uniform values (H_v, the LDLᵀ factors, A⁻¹, values the tangent of h reads), the same in every lane",
+                format!("s{n}"),
+                format!("Lanes::<L>::splat(a[{}][{}])", ubase + n / LANES, n % LANES),
+            ),
+            ("cayley_column_seed", Body::Tangent(grp)) => (
+                "Seeds: column k's direction, 1 in its lane and 0 in the others",
+                format!("seed{n}"),
+                format!("Lanes::<L>::unit({})", n - grp * LANES),
+            ),
+            ("cayley_column_e", Body::Column) if b.tangents.is_some() => (
+                "E: ∂h/∂y_j − (∂J/∂y_j) q̈ (what b is besides H_v K), from the tangent body",
+                format!("e{n}"),
+                format!("e[{n}]"),
+            ),
+            (name, Body::Column) => {
+                let row = match name {
+                    "cayley_column_e" => Row::E(n),
+                    "cayley_column_k" => Row::K(n),
+                    "cayley_column_u" => Row::U(n),
+                    "cayley_column_p" => Row::P(n),
+                    _ => return Err(EmitError::InvalidIdent(sym.name.clone())),
+                };
+                let r = b
+                    .rows
+                    .iter()
+                    .position(|x| x.0 == row)
+                    .ok_or_else(|| EmitError::InvalidIdent(sym.name.clone()))?;
+                let at = if r == 0 {
+                    "OFF".to_string()
+                } else {
+                    format!("OFF + {r}")
+                };
+                let what = match row {
+                    Row::E(_) => "E: ∂h/∂y_j − (∂J/∂y_j) q̈ (what b is besides H_v K)",
+                    Row::K(_) => "K: ∂q̇/∂y_j (the kinematic rows)",
+                    Row::U(_) => "U: (∂A/∂q_j) A⁻¹q̈ (zero for a quasi velocity)",
+                    Row::P(_) => "P: ∂vec(ΩQΩ)/∂y_j",
+                };
+                (what, local(row), format!("Lanes(a[{at}])"))
+            }
+            _ => return Err(EmitError::InvalidIdent(sym.name.clone())),
         };
-        accesses.push(Access::Scalar(name));
+        lines.push((what, format!("let {v} = {line};")));
+        accesses.push(Access::Scalar(v));
     }
+    Ok((accesses, lines))
+}
+
+/// One lane function: the column body of the group at `OFF` (E from its argument `e` when E
+/// has tangent bodies) or group g's E tangent body; the inputs read into locals, the program's
+/// statements on `Lanes<L>`, the M outputs returned.
+fn push_body(
+    s: &mut String,
+    b: &ColumnBlocks,
+    p: &Program,
+    fused: bool,
+    kind: Body,
+) -> Result<(), EmitError> {
+    let nr = b.packed_rows();
+    let (accesses, prelude) = prelude(b, p, kind)?;
     let printer = Printer::new(&LaneSyntax, &accesses)?;
     s.push('\n');
-    let (name, generics, what) = if fused {
-        (
-            "rhs_jacobian_column_fused",
-            "<F: ::cayley_runtime::fma::Fma, const L: usize, const OFF: usize>",
-            "with multiply-adds `F::fma` in every lane",
-        )
+    let (name, docs): (String, &[&str]) = match kind {
+        Body::Column => (
+            "rhs_jacobian_column".to_string(),
+            &[
+                "/// b = E + H_v K (∂h/∂y_j − ∂J/∂y_j q̈), x = J⁻¹b by the LDLᵀ factors of `rhs`,",
+                "/// c = x − (∂A/∂q_j) A⁻¹q̈, ∂ω̇/∂y_j = ∂vec(ΩQΩ)/∂y_j + A⁻¹c.",
+            ],
+        ),
+        Body::Tangent(grp) => (
+            format!("rhs_jacobian_e{grp}"),
+            &[
+                "/// E_j = ∂h/∂y_j − (∂J/∂y_j) q̈ as the forward-mode tangent of h − J z (z = q̈) along",
+                "/// the group's columns, lane l seeded with column 4g + l's direction.",
+            ],
+        ),
+    };
+    let what = if fused {
+        "with multiply-adds `F::fma` in every lane"
     } else {
-        (
-            "rhs_jacobian_column_unfused",
-            "<const L: usize, const OFF: usize>",
-            "without multiply-adds",
-        )
+        "without multiply-adds"
+    };
+    let generics = match (kind, fused) {
+        (Body::Column, true) => "<F: ::cayley_runtime::fma::Fma, const L: usize, const OFF: usize>",
+        (Body::Column, false) => "<const L: usize, const OFF: usize>",
+        (_, true) => "<F: ::cayley_runtime::fma::Fma, const L: usize>",
+        (_, false) => "<const L: usize>",
+    };
+    let e_param = match (kind, &b.tangents) {
+        (Body::Column, Some(_)) => {
+            format!(", e: &[::cayley_runtime::ensemble::Lanes<L>; {}]", b.m)
+        }
+        _ => String::new(),
+    };
+    let group = match kind {
+        Body::Column => "its lane inputs at row `OFF` of `a`".to_string(),
+        Body::Tangent(grp) => format!("group {grp}"),
     };
     push_line(
         s,
         0,
         &format!(
-            "/// One group of L columns of ∂ω̇/∂y ({what}), its lane inputs at row `OFF` of `a` (lane l of group g is column 4g + l):"
+            "/// One group of L columns of ∂ω̇/∂y ({what}), {group} (lane l of group g is column 4g + l):"
         ),
     );
-    push_line(
-        s,
-        0,
-        "/// b = E + H_v K (∂h/∂y_j − ∂J/∂y_j q̈), x = J⁻¹b by the LDLᵀ factors of `rhs`,",
-    );
-    push_line(
-        s,
-        0,
-        "/// c = x − (∂A/∂q_j) A⁻¹q̈, ∂ω̇/∂y_j = ∂vec(ΩQΩ)/∂y_j + A⁻¹c.",
-    );
-    push_line(s, 0, "#[inline(always)]");
+    for line in docs {
+        push_line(s, 0, line);
+    }
+    let suffix = if fused { "fused" } else { "unfused" };
+    // Inlined into the FMA-dispatched kernel in optimized builds (so compiled with its target
+    // features); one function of its own in debug builds, where every inlined body's locals
+    // would share one stack frame (the spacecraft's, fused and unfused, overflowed a test
+    // thread's 2 MiB).
+    push_line(s, 0, "#[cfg_attr(debug_assertions, inline(never))]");
+    push_line(s, 0, "#[cfg_attr(not(debug_assertions), inline(always))]");
     push_line(
         s,
         0,
         &format!(
-            "fn {name}{generics}(a: &[[f64; L]; {nr}]) -> [::cayley_runtime::ensemble::Lanes<L>; {}] {{",
+            "fn {name}_{suffix}{generics}(a: &[[f64; L]; {nr}]{e_param}) -> [::cayley_runtime::ensemble::Lanes<L>; {}] {{",
             b.m
         ),
     );
@@ -368,9 +565,100 @@ fn lane_symbol(g: &mut Graph, row: Row) -> Id {
     g.sym(SymbolKind::Aux, name, i as u32)
 }
 
+/// The seed symbol of column k in a tangent body: 1 in the lane of column k, 0 in the others.
+fn seed_symbol(g: &mut Graph, k: usize) -> Id {
+    g.sym(SymbolKind::Aux, "cayley_column_seed", k as u32)
+}
+
+/// E as scalar rows, M × 2M (the fallback of the tangent bodies): E_j = ∂h/∂y_j − (∂J/∂y_j) q̈
+/// with h = h(q, q̇) at q̇ = Aω differentiated at fixed q̇ (`chained`, zero for a quasi velocity),
+/// or h = h(q, Aω) along every y_j.
+fn scalar_e(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool) -> Vec<Vec<Id>> {
+    let m = q.len();
+    let x = &eqs.fast_qdd;
+    let mut e = vec![vec![g.zero(); vars.len()]; m];
+    if chained {
+        let hq = lagrange_h_partials(g, eqs, q);
+        for (r, e_r) in e.iter_mut().enumerate() {
+            for (j, &qj) in q.iter().enumerate() {
+                e_r[j] = minus_dj_x(g, eqs, r, qj, x, hq[r][j]);
+            }
+        }
+    } else {
+        for (r, e_r) in e.iter_mut().enumerate() {
+            for (j, &v) in vars.iter().enumerate() {
+                let dh = g.diff(eqs.h_fast.at(r), v);
+                e_r[j] = minus_dj_x(g, eqs, r, v, x, dh);
+            }
+        }
+    }
+    e
+}
+
+/// E on lanes ([`Tangents`]): for each group of [`LANES`] columns, the forward-mode
+/// tangent of the residual R = h − J z (z standing for q̈) along the group's columns at once,
+/// column k's direction seeded by [`seed_symbol`] k — so lane l of the tangent is ∂R/∂y_j of
+/// the group's column j = 4g + l, which is E_j once z = q̈ (and q̇ = Aω when `chained`, R then
+/// in (q, q̇) and only the coordinates' columns seeded).
+/// One tangent sweep on four lanes costs about what one column's scalar derivative costs
+/// (`models/models/spacecraft.toml`: 704 lane instructions with multiply-adds for E of its
+/// three MRP columns and x1, against about 1 400 scalar ones).
+fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool) -> Tangents {
+    let m = q.len();
+    let z: Vec<Id> = (0..m)
+        .map(|i| g.sym(SymbolKind::Aux, "cayley_column_z", i as u32))
+        .collect();
+    let (h, dirs) = if chained {
+        (&eqs.h_lag, q)
+    } else {
+        (&eqs.h_fast, vars)
+    };
+    let jz = eqs.j_solve.mul_vec(g, &Matrix::column(z.clone()));
+    let r: Vec<Id> = (0..m).map(|i| g.sub(h.at(i), jz.at(i))).collect();
+    let mut at: HashMap<Id, Id> = z
+        .iter()
+        .copied()
+        .zip(eqs.fast_qdd.data().iter().copied())
+        .collect();
+    if chained {
+        at.extend(
+            eqs.qd
+                .iter()
+                .copied()
+                .zip(eqs.qdot_of_w.data().iter().copied()),
+        );
+    }
+    let tangent = |g: &mut Graph, v: &[Id], x: &[Id], seeds: &[Id]| {
+        let t = g.directional(v, x, seeds);
+        g.substitute_many(&t, &at)
+    };
+    let e = (0..vars.len().div_ceil(LANES))
+        .map(|group| {
+            let seeds: Vec<Id> = (0..dirs.len())
+                .map(|k| {
+                    if k / LANES == group {
+                        seed_symbol(g, k)
+                    } else {
+                        g.zero()
+                    }
+                })
+                .collect();
+            if seeds.iter().all(|&s| g.is_zero(s)) {
+                return None;
+            }
+            let t = tangent(g, &r, dirs, &seeds);
+            (!t.iter().all(|&e| g.is_zero(e))).then_some(t)
+        })
+        .collect();
+    Tangents { e }
+}
+
 /// The column blocks of the implicit mode of `rhs_jacobian` (y = [q; ω]), `chained` when its
 /// right-hand sides go through q̇ = A(q)ω (H_v K), `kinematic` the Jacobian's rows ∂q̇/∂y
-/// (M × 2M).
+/// (M × 2M). E comes from tangent bodies ([`tangents`]) unless one would be larger than
+/// [`MAX_BODY`] statements; then it is a packed lane input ([`scalar_e`]). (H_v as tangent
+/// bodies too, four velocities to a body, measured slower than H_v in the scalar kernel: the
+/// spacecraft's `rhs_jacobian` 7.4× `rhs` against 6.7×, alternated runs.)
 pub(crate) fn derive(
     g: &mut Graph,
     eqs: &Equations,
@@ -380,31 +668,47 @@ pub(crate) fn derive(
     chained: bool,
 ) -> ColumnBlocks {
     let m = q.len();
+    let w: Vec<Id> = (0..m)
+        .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
+        .collect();
+    let vars: Vec<Id> = q.iter().chain(&w).copied().collect();
+    // H_v = ∂h/∂q̇ at q̇ = Aω (chained).
+    let hv = if chained {
+        lagrange_h_partials(g, eqs, &eqs.qd)
+    } else {
+        Vec::new()
+    };
+    let t = tangents(g, eqs, q, &vars, chained);
+    let blocks = assemble(g, eqs, n, q, kinematic, &hv, Err(t));
+    let fits = blocks
+        .tangents
+        .iter()
+        .flat_map(|t| t.e.iter().flatten())
+        .all(|t| Program::build(g, t).instrs().len() <= MAX_BODY);
+    if fits {
+        return blocks;
+    }
+    let e = scalar_e(g, eqs, q, &vars, chained);
+    assemble(g, eqs, n, q, kinematic, &hv, Ok(e))
+}
+
+/// The blocks with E as packed rows (`Ok`, M × 2M) or as tangent bodies per group (`Err`); H_v
+/// (`hv`, M × M, empty when the right-hand sides are not chained) uniform.
+fn assemble(
+    g: &mut Graph,
+    eqs: &Equations,
+    n: usize,
+    q: &[Id],
+    kinematic: &[Id],
+    hv: &[Vec<Id>],
+    e: Result<Vec<Vec<Id>>, Tangents>,
+) -> ColumnBlocks {
+    let m = q.len();
     let cols = 2 * m;
     let w: Vec<Id> = (0..m)
         .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
         .collect();
     let vars: Vec<Id> = q.iter().chain(&w).copied().collect();
-    let x = &eqs.fast_qdd;
-    // H_v = ∂h/∂q̇ at q̇ = Aω (chained), and E: what b is besides H_v K.
-    let mut e = vec![vec![g.zero(); cols]; m];
-    let hv = if chained {
-        let hq = lagrange_h_partials(g, eqs, q);
-        for (r, e_r) in e.iter_mut().enumerate() {
-            for (j, &qj) in q.iter().enumerate() {
-                e_r[j] = minus_dj_x(g, eqs, r, qj, x, hq[r][j]);
-            }
-        }
-        lagrange_h_partials(g, eqs, &eqs.qd)
-    } else {
-        for (r, e_r) in e.iter_mut().enumerate() {
-            for (j, &v) in vars.iter().enumerate() {
-                let dh = g.diff(eqs.h_fast.at(r), v);
-                e_r[j] = minus_dj_x(g, eqs, r, v, x, dh);
-            }
-        }
-        Vec::new()
-    };
     // U: (∂A/∂q_j) u with u = A⁻¹q̈, the kinematic block at ω = u; P: ∂vec(ΩQΩ)/∂y_j.
     let inv = InverseKinematics::new(g, eqs, n, q);
     let mut uu = vec![vec![g.zero(); cols]; m];
@@ -429,20 +733,28 @@ pub(crate) fn derive(
         rows.push((row, s, vals));
         s
     };
-    let e_s: Vec<Id> = (0..m).map(|r| push(g, Row::E(r), e[r].clone())).collect();
+    let (e_s, tangents): (Vec<Id>, _) = match e {
+        Ok(e) => (
+            e.into_iter()
+                .enumerate()
+                .map(|(r, vals)| push(g, Row::E(r), vals))
+                .collect(),
+            None,
+        ),
+        Err(t) => ((0..m).map(|r| lane_symbol(g, Row::E(r))).collect(), Some(t)),
+    };
     let k_s: Vec<Id> = (0..m)
         .map(|k| push(g, Row::K(k), kinematic[k * cols..(k + 1) * cols].to_vec()))
         .collect();
     let u_s: Vec<Id> = (0..m).map(|k| push(g, Row::U(k), uu[k].clone())).collect();
     let p_s: Vec<Id> = (0..m).map(|i| push(g, Row::P(i), p[i].clone())).collect();
+    // H_v's entries: uniform values, or read from the H_v tangent bodies by symbol.
     let b: Vec<Id> = (0..m)
         .map(|r| {
             let mut terms = vec![(e_s[r], 1.0)];
-            if let Some(h) = hv.get(r) {
-                for (k, &hk) in h.iter().enumerate() {
-                    if !g.is_zero(hk) {
-                        terms.push((g.mul(hk, k_s[k]), 1.0));
-                    }
+            for (k, &hk) in hv.get(r).into_iter().flatten().enumerate() {
+                if !g.is_zero(hk) {
+                    terms.push((g.mul(hk, k_s[k]), 1.0));
                 }
             }
             g.linear_combination(0.0, &terms)
@@ -461,16 +773,46 @@ pub(crate) fn derive(
             g.linear_combination(0.0, &terms)
         })
         .collect();
-    let lane_syms: Vec<Id> = rows.iter().map(|r| r.1).collect();
-    let (body, uniform) = cut_uniform(g, &body, &lane_syms);
+    let mut lane: Vec<Id> = rows.iter().map(|r| r.1).collect();
+    lane.extend(&e_s);
+    let (body, tangents, uniform) = cut_all(g, lane, body, tangents);
     ColumnBlocks {
         m,
         cols,
         rows,
+        tangents,
         uniform,
         body,
         zero: g.zero(),
     }
+}
+
+/// The body and the tangent bodies cut by one [`cut_uniform`] (so they share the uniform
+/// values): the lane symbols are `lane` (the packed rows', E's, H_v's) and the seeds.
+fn cut_all(
+    g: &mut Graph,
+    mut lane: Vec<Id>,
+    body: Vec<Id>,
+    tangents: Option<Tangents>,
+) -> (Vec<Id>, Option<Tangents>, Vec<(Id, Id)>) {
+    let mut roots = body.clone();
+    if let Some(t) = &tangents {
+        let cols = t.e.len() * LANES;
+        lane.extend((0..cols).map(|k| seed_symbol(g, k)));
+        for r in t.e.iter().flatten() {
+            roots.extend(r);
+        }
+    }
+    let (cut, uniform) = cut_uniform(g, &roots, &lane);
+    let tangents = tangents.map(|t| {
+        let m = body.len();
+        let mut rest = cut[m..].chunks(m);
+        let mut next = || rest.next().expect("one chunk per tangent body").to_vec();
+        Tangents {
+            e: t.e.iter().map(|x| x.as_ref().map(|_| next())).collect(),
+        }
+    });
+    (cut[..body.len()].to_vec(), tangents, uniform)
 }
 
 /// The body with every node that does not depend on a lane symbol, and is an operand of one
@@ -558,7 +900,7 @@ mod tests {
                 .collect();
             let scale = row.iter().fold(1e-300f64, |a, x| a.max(x.abs()));
             for (j, want) in row.iter().enumerate() {
-                let map = blocks.column_values(j);
+                let map = blocks.column_values(g, j);
                 let got = g.substitute(blocks.body[i], &map);
                 let got = g.eval(got, &env);
                 assert!(
@@ -576,6 +918,10 @@ mod tests {
         let y: Vec<f64> = (0..12).map(|i| 0.21 - 0.037 * i as f64).collect();
         let blocks = check(text, &y);
         assert_eq!((blocks.m, blocks.cols, blocks.groups()), (6, 12, 3));
+        // E on lanes: the MRP columns' tangent (and x1's) and x2's and x3's; no E for ω.
+        let tangents = blocks.tangents.as_ref().expect("the tangent bodies fit");
+        let present: Vec<bool> = tangents.e.iter().map(Option::is_some).collect();
+        assert_eq!(present, [true, true, false]);
     }
 
     #[test]

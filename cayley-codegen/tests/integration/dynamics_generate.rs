@@ -359,7 +359,8 @@ fn lane_kernels_are_opt_in_and_appended() {
 }
 
 /// With the implicit mode `rhs_jacobian` runs in its column form: the scalar kernel
-/// `rhs_jacobian_inputs`, the pivot check, then `rhs_jacobian_columns`, whose body runs once per
+/// `rhs_jacobian_inputs`, the pivot check, then `rhs_jacobian_columns`, which computes E by a
+/// tangent body where a group has coordinate columns with an E and whose column body runs once per
 /// group of four columns (three for the wheels' 12 columns, each storing the six dynamic rows and
 /// copying the six kinematic rows), fused and unfused, straight-line (no loop). The scalar program
 /// stays the C kernel's.
@@ -379,12 +380,28 @@ fn rhs_jacobian_runs_four_columns_at_a_time() {
         .find("rhs_jacobian_columns(")
         .expect("the column kernel");
     assert!(inputs < check && check < columns, "{method}");
-    for (g, off) in [(0, 0), (1, 24), (2, 48)] {
+    // The packed rows per group: K, U and P (six each); E comes from the lane kernel's own
+    // tangent body, for the wheels only in group 0 (the CRPs: the wheel angles are cyclic, so
+    // their columns have no E).
+    for (g, off) in [(0, 0), (1, 18), (2, 36)] {
         for body in ["fused::<F, 4", "unfused::<4"] {
-            let call = format!("let w = rhs_jacobian_column_{body}, {off}>(a);");
+            let call = format!("let w = rhs_jacobian_column_{body}, {off}>(a, &e);");
             assert_eq!(code.matches(&call).count(), 1, "group {g}: {call}");
         }
     }
+    for e in [
+        "let e = rhs_jacobian_e0_fused::<F, 4>(a);",
+        "let e = rhs_jacobian_e0_unfused::<4>(a);",
+    ] {
+        assert_eq!(code.matches(e).count(), 1, "{e}");
+    }
+    let zero = "let e = [::cayley_runtime::ensemble::Lanes::<4>::ZERO; 6];";
+    assert_eq!(code.matches(zero).count(), 2 * 2);
+    let tangent = &code[code
+        .find("fn rhs_jacobian_e0_fused")
+        .expect("the tangent body")..];
+    let tangent = &tangent[..tangent.find("\n    }\n").expect("its end")];
+    assert!(tangent.contains("Lanes::<L>::unit(0)"), "{tangent}");
     // Per body and group: six dynamic rows stored, six kinematic rows copied.
     assert_eq!(code.matches(".copy_from_slice(&w[").count(), 2 * 3 * 6);
     assert_eq!(code.matches(".copy_from_slice(&a[").count(), 2 * 3 * 6);

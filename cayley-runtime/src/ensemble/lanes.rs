@@ -34,6 +34,19 @@ impl<const L: usize> Lanes<L> {
         Lanes([v; L])
     }
 
+    /// 1 in lane `l` and 0 in the others: the seed of a forward-mode tangent whose lane `l`
+    /// differentiates along its own direction (generated Jacobian kernels). Every lane is 0 when
+    /// `l >= L`.
+    ///
+    /// The value is opaque to the optimizer ([`std::hint::black_box`]): a tangent body seeded
+    /// with known zeros would otherwise be specialized lane by lane, the vector operations split
+    /// into scalar ones (measured: the spacecraft's `rhs_jacobian` lane kernel ran 4 013
+    /// instructions per call, a third of them scalar arithmetic, instead of about 1 900).
+    #[inline(always)]
+    pub fn unit(l: usize) -> Self {
+        std::hint::black_box(Lanes(super::array_with(|k| if k == l { 1.0 } else { 0.0 })))
+    }
+
     /// `a[at..at + L]` as lanes (generated product kernels read four columns of Φ at once).
     ///
     /// # Panics
