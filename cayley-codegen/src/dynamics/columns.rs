@@ -667,6 +667,20 @@ pub(crate) fn derive(
     kinematic: &[Id],
     chained: bool,
 ) -> ColumnBlocks {
+    derive_bounded(g, eqs, n, q, kinematic, chained, MAX_BODY)
+}
+
+/// [`derive`] with the largest tangent body `max_tangent` statements (tests force the
+/// fallback with 0).
+fn derive_bounded(
+    g: &mut Graph,
+    eqs: &Equations,
+    n: usize,
+    q: &[Id],
+    kinematic: &[Id],
+    chained: bool,
+    max_tangent: usize,
+) -> ColumnBlocks {
     let m = q.len();
     let w: Vec<Id> = (0..m)
         .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
@@ -684,7 +698,7 @@ pub(crate) fn derive(
         .tangents
         .iter()
         .flat_map(|t| t.e.iter().flatten())
-        .all(|t| Program::build(g, t).instrs().len() <= MAX_BODY);
+        .all(|t| Program::build(g, t).instrs().len() <= max_tangent);
     if fits {
         return blocks;
     }
@@ -884,13 +898,28 @@ mod tests {
     }
 
     /// The column body with column j's inputs substituted is column j of the scalar rows: the
-    /// same numbers, 1e-12 relative to the row, for every column of `text`'s model.
-    fn check(text: &str, y: &[f64]) -> super::ColumnBlocks {
+    /// same numbers, 1e-12 relative to the row, for every column of `text`'s model; the blocks
+    /// from [`super::derive`], or from [`super::derive_bounded`] with no room for a tangent body
+    /// (`packed_e`: E then a packed lane input).
+    fn check_blocks(
+        text: &str,
+        y: &[f64],
+        packed_e: bool,
+    ) -> (super::ColumnBlocks, crate::expr::Graph) {
         let model = crate::model::lower_model_str(text, "m.toml").expect("model");
         let model = super::super::validate(&model).expect("valid");
         let mut eqs = super::super::equations::Equations::derive(&model);
         let jac = super::super::jacobian::derive(&mut eqs, &model);
-        let blocks = jac.rhs_columns.clone().expect("the implicit mode");
+        let mut blocks = jac.rhs_columns.clone().expect("the implicit mode");
+        if packed_e {
+            let mut g = std::mem::take(&mut eqs.g);
+            // The paper models' right-hand sides are chained through q̇ = Aω.
+            blocks =
+                super::derive_bounded(&mut g, &eqs, model.n, &model.q, &jac.rhs_kinematic, true, 0);
+            eqs.g = g;
+            assert!(blocks.tangents.is_none());
+            assert!(blocks.rows.iter().any(|r| matches!(r.0, super::Row::E(_))));
+        }
         let g = &mut eqs.g;
         let m = blocks.m;
         let env = env(y);
@@ -909,7 +938,30 @@ mod tests {
                 );
             }
         }
-        blocks
+        (blocks, std::mem::take(&mut eqs.g))
+    }
+
+    fn check(text: &str, y: &[f64]) -> super::ColumnBlocks {
+        check_blocks(text, y, false).0
+    }
+
+    /// Beyond the bound of a tangent body E is a packed lane input again, and the body is still
+    /// each column of the scalar rows.
+    #[test]
+    fn e_is_packed_when_a_tangent_body_does_not_fit() {
+        let text = include_str!("../../../models/models/spacecraft.toml");
+        let y: Vec<f64> = (0..12).map(|i| 0.17 - 0.031 * i as f64).collect();
+        let (blocks, g) = check_blocks(text, &y, true);
+        // The lane kernel then reads E from the packed rows: no tangent body, no `e` argument.
+        let program = Program::build(&g, &blocks.body);
+        let text = super::lane_kernel(&blocks, &g, &program).expect("emitted");
+        syn::parse_file(&text).expect("Rust");
+        assert!(!text.contains("rhs_jacobian_e0"), "{text}");
+        assert!(
+            text.contains("rhs_jacobian_column_fused::<F, 4, 0>(a);"),
+            "{text}"
+        );
+        assert!(text.contains("let e0 = Lanes(a[OFF]);"), "{text}");
     }
 
     #[test]
