@@ -499,17 +499,16 @@ fn push_body(
         }
         _ => String::new(),
     };
-    let group = match kind {
-        Body::Column => "its lane inputs at row `OFF` of `a`".to_string(),
-        Body::Tangent(grp) => format!("group {grp}"),
-    };
-    push_line(
-        s,
-        0,
-        &format!(
-            "/// One group of L columns of ∂ω̇/∂y ({what}), {group} (lane l of group g is column 4g + l):"
+    let first = match kind {
+        Body::Column => format!(
+            "/// One group of L columns of ∂ω̇/∂y ({what}), its lane inputs at row `OFF` of `a` (lane l of group g is column 4g + l):"
         ),
-    );
+        Body::Tangent(grp) => format!(
+            "/// E of group {grp}'s L columns ({what}; lane l is column {} + l):",
+            grp * LANES
+        ),
+    };
+    push_line(s, 0, &first);
     for line in docs {
         push_line(s, 0, line);
     }
