@@ -600,8 +600,8 @@ fn scalar_e(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool
 /// the group's column j = 4g + l, which is E_j once z = q̈ (and q̇ = Aω when `chained`, R then
 /// in (q, q̇) and only the coordinates' columns seeded).
 /// One tangent sweep on four lanes costs about what one column's scalar derivative costs
-/// (`models/models/spacecraft.toml`: 704 lane instructions with multiply-adds for E of its
-/// three MRP columns and x1, against about 1 400 scalar ones).
+/// (`models/models/spacecraft.toml`: a 704-statement lane body for E of its three MRP columns
+/// and x1; the scalar kernel has 1 310 statements fewer without E).
 fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool) -> Tangents {
     let m = q.len();
     let z: Vec<Id> = (0..m)
@@ -655,23 +655,11 @@ fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool
 /// The column blocks of the implicit mode of `rhs_jacobian` (y = [q; ω]), `chained` when its
 /// right-hand sides go through q̇ = A(q)ω (H_v K), `kinematic` the Jacobian's rows ∂q̇/∂y
 /// (M × 2M). E comes from tangent bodies ([`tangents`]) unless one would be larger than
-/// [`MAX_BODY`] statements; then it is a packed lane input ([`scalar_e`]). (H_v as tangent
-/// bodies too, four velocities to a body, measured slower than H_v in the scalar kernel: the
-/// spacecraft's `rhs_jacobian` 7.4× `rhs` against 6.7×, alternated runs.)
+/// `max_tangent` statements ([`MAX_BODY`]; tests force the fallback with 0); then it is a
+/// packed lane input ([`scalar_e`]). (H_v as tangent bodies too, four velocities to a body,
+/// measured slower than H_v in the scalar kernel: the spacecraft's `rhs_jacobian` 7.4× `rhs`
+/// against 6.7×, alternated runs.)
 pub(crate) fn derive(
-    g: &mut Graph,
-    eqs: &Equations,
-    n: usize,
-    q: &[Id],
-    kinematic: &[Id],
-    chained: bool,
-) -> ColumnBlocks {
-    derive_bounded(g, eqs, n, q, kinematic, chained, MAX_BODY)
-}
-
-/// [`derive`] with the largest tangent body `max_tangent` statements (tests force the
-/// fallback with 0).
-fn derive_bounded(
     g: &mut Graph,
     eqs: &Equations,
     n: usize,
@@ -898,7 +886,7 @@ mod tests {
 
     /// The column body with column j's inputs substituted is column j of the scalar rows: the
     /// same numbers, 1e-12 relative to the row, for every column of `text`'s model; the blocks
-    /// from [`super::derive`], or from [`super::derive_bounded`] with no room for a tangent body
+    /// from [`super::derive`], or with no room for a tangent body
     /// (`packed_e`: E then a packed lane input).
     fn check_blocks(
         text: &str,
@@ -913,8 +901,7 @@ mod tests {
         if packed_e {
             let mut g = std::mem::take(&mut eqs.g);
             // The paper models' right-hand sides are chained through q̇ = Aω.
-            blocks =
-                super::derive_bounded(&mut g, &eqs, model.n, &model.q, &jac.rhs_kinematic, true, 0);
+            blocks = super::derive(&mut g, &eqs, model.n, &model.q, &jac.rhs_kinematic, true, 0);
             eqs.g = g;
             assert!(blocks.tangents.is_none());
             assert!(blocks.rows.iter().any(|r| matches!(r.0, super::Row::E(_))));

@@ -421,8 +421,17 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
     let is_chained = dag_flops(g, &chained) < dag_flops(g, &implicit);
     let implicit = if is_chained { chained } else { implicit };
     let rhs_dynamic = cheapest(g, Some(forward), reverse, implicit);
-    let rhs_columns = (rhs_dynamic.mode == Mode::Implicit)
-        .then(|| super::columns::derive(g, eqs, model.n, &model.q, &rhs_kinematic, is_chained));
+    let rhs_columns = (rhs_dynamic.mode == Mode::Implicit).then(|| {
+        super::columns::derive(
+            g,
+            eqs,
+            model.n,
+            &model.q,
+            &rhs_kinematic,
+            is_chained,
+            super::columns::MAX_BODY,
+        )
+    });
 
     let (zero, one) = (g.zero(), g.one());
     let mut lagrange_kinematic = Vec::with_capacity(2 * m * m);

@@ -40,8 +40,8 @@ impl<const L: usize> Lanes<L> {
     ///
     /// The value is opaque to the optimizer ([`std::hint::black_box`]): a tangent body seeded
     /// with known zeros would otherwise be specialized lane by lane, the vector operations split
-    /// into scalar ones (measured: the spacecraft's `rhs_jacobian` lane kernel ran 4 013
-    /// instructions per call, a third of them scalar arithmetic, instead of about 1 900).
+    /// into scalar ones (measured on the spacecraft's `rhs_jacobian` lane kernel, same bodies:
+    /// 4 013 instructions per call with literal seeds, 3 587 with these).
     #[inline(always)]
     pub fn unit(l: usize) -> Self {
         std::hint::black_box(Lanes(super::array_with(|k| if k == l { 1.0 } else { 0.0 })))
