@@ -17,18 +17,15 @@ pub const M: usize = 3;
     clippy::unreadable_literal,
 )]
 pub fn skew(u: &[f64; 3]) -> [[f64; 3]; 3] {
-    let mut out = [[0.0; 3]; 3];
     let t0 = -u[2];
     let t1 = -u[0];
     let t2 = -u[1];
     // Eq. (1): U_ik = chi^j_ik u_j
-    out[0][1] = t0;
-    out[0][2] = u[1];
-    out[1][0] = u[2];
-    out[1][2] = t1;
-    out[2][0] = t2;
-    out[2][1] = u[0];
-    out
+    [
+        [0.0, t0, u[1]],
+        [u[2], 0.0, t1],
+        [t2, u[0], 0.0],
+    ]
 }
 
 /// Table 1: the generating vector of (the skew part of) a matrix.
@@ -219,33 +216,27 @@ pub fn a_matrix(q: &[f64; 3]) -> [[f64; 3]; 3] {
     clippy::unreadable_literal,
 )]
 pub fn da_dq(q: &[f64; 3]) -> [[[f64; 3]; 3]; 3] {
-    let mut out = [[[0.0; 3]; 3]; 3];
     let t0 = 0.5 * q[1];
     let t1 = 0.5 * q[2];
     let t2 = 0.5 * q[0];
     // d Eq. (10) / dq_r: out[r][i][m] = dA_im/dq_r
-    out[0][0][0] = q[0];
-    out[0][0][1] = t0;
-    out[0][0][2] = t1;
-    out[0][1][0] = t0;
-    out[0][1][2] = -0.5;
-    out[0][2][0] = t1;
-    out[0][2][1] = 0.5;
-    out[1][0][1] = t2;
-    out[1][0][2] = 0.5;
-    out[1][1][0] = t2;
-    out[1][1][1] = q[1];
-    out[1][1][2] = t1;
-    out[1][2][0] = -0.5;
-    out[1][2][1] = t1;
-    out[2][0][1] = -0.5;
-    out[2][0][2] = t2;
-    out[2][1][0] = 0.5;
-    out[2][1][2] = t0;
-    out[2][2][0] = t2;
-    out[2][2][1] = t0;
-    out[2][2][2] = q[2];
-    out
+    [
+        [
+            [q[0], t0, t1],
+            [t0, 0.0, -0.5],
+            [t1, 0.5, 0.0],
+        ],
+        [
+            [0.0, t2, 0.5],
+            [t2, q[1], t1],
+            [-0.5, t1, 0.0],
+        ],
+        [
+            [0.0, -0.5, t2],
+            [0.5, 0.0, t0],
+            [t2, t0, q[2]],
+        ],
+    ]
 }
 
 /// Eqs. (8)-(9): the kinematics qdot = A(q) omega.

@@ -474,6 +474,14 @@ impl<'a> Function<'a> {
         Ok(())
     }
 
+    /// How many of the part's outputs store into the returned array.
+    fn ret_stores(&self, part: &Part) -> usize {
+        part.outputs
+            .iter()
+            .filter(|&&o| self.targets[o].1.base() == FunctionSpec::RETURN)
+            .count()
+    }
+
     /// The program inputs (indices) that one part reads, in its instructions or as outputs.
     fn inputs_read(&self, part: &Part) -> std::collections::BTreeSet<usize> {
         let mut read = std::collections::BTreeSet::new();
@@ -532,10 +540,14 @@ impl<'a> Function<'a> {
             .outputs
             .iter()
             .any(|&o| self.targets[o].1.base() == FunctionSpec::RETURN);
+        let mut literal = match (layout, &self.spec.ret) {
+            (Layout::Whole, Some(t)) => Literal::new(t, self.ret_stores(part)),
+            _ => None,
+        };
         match (layout, &self.spec.ret) {
             (Layout::Whole, Some(ParamType::Scalar)) | (Layout::Whole, None) => {}
             // A returned array that no store writes is the tail expression itself.
-            (Layout::Whole, Some(t)) if ret_written => {
+            (Layout::Whole, Some(t)) if ret_written && literal.is_none() => {
                 push_line(out, 4, &format!("let mut out = {};", zero_text(t)));
             }
             (Layout::Whole, Some(_)) => {}
@@ -572,6 +584,10 @@ impl<'a> Function<'a> {
                 tail = Some((block, value));
                 continue;
             }
+            if let (true, Some(lit)) = (is_ret, &mut literal) {
+                lit.set(target, value, &self.spec.blocks[block].equation);
+                continue;
+            }
             if last_block != Some(block) {
                 p.comment(out, 4, &self.spec.blocks[block].equation);
                 last_block = Some(block);
@@ -595,12 +611,102 @@ impl<'a> Function<'a> {
                     None => push_line(out, 4, "0.0"),
                 },
                 Some(t) if !ret_written => push_line(out, 4, &zero_text(t)),
-                Some(_) => push_line(out, 4, "out"),
+                Some(_) => match &literal {
+                    Some(lit) => lit.push(out, p),
+                    None => push_line(out, 4, "out"),
+                },
                 None => {}
             }
         }
         Ok(())
     }
+}
+
+/// A returned array some of whose entries no output writes (they are zero), built as one array
+/// expression after the other stores: declared zero and written entry by entry, it would be
+/// cleared first (a `memset` of the whole array: 2.9 KB for the spacecraft's packed Jacobian
+/// inputs, about 6 % of `rhs_jacobian`'s time).
+struct Literal {
+    /// The array's dimensions, outermost first.
+    shape: Vec<usize>,
+    /// The entries' values, row-major (`0.0` where no output writes).
+    cells: Vec<String>,
+    /// The equation tags of the stored blocks, in order of first store.
+    tags: Vec<String>,
+}
+
+impl Literal {
+    /// The literal of an array type with `stores` entries written; `None` for a scalar or a
+    /// struct, or when every entry is written (the stores need no clearing then).
+    fn new(t: &ParamType, stores: usize) -> Option<Self> {
+        let shape = match *t {
+            ParamType::Array(n) => vec![n],
+            ParamType::Matrix(r, c) => vec![r, c],
+            ParamType::Tensor3(a, b, c) => vec![a, b, c],
+            ParamType::Scalar | ParamType::Struct(_) => return None,
+        };
+        let n: usize = shape.iter().product();
+        (stores < n).then(|| Literal {
+            shape,
+            cells: vec!["0.0".into(); n],
+            tags: Vec::new(),
+        })
+    }
+
+    /// Entry `target` (an element of the returned array) is `value`, of the block tagged `tag`.
+    fn set(&mut self, target: &Access, value: String, tag: &str) {
+        let at = match *target {
+            Access::Index { index, .. } => index,
+            Access::Index2 { row, col, .. } => row * self.shape[1] + col,
+            Access::Index3 { a, b, c, .. } => (a * self.shape[1] + b) * self.shape[2] + c,
+            Access::Scalar(_) | Access::Field { .. } => {
+                unreachable!("the returned array's targets are indexed")
+            }
+        };
+        self.cells[at] = value;
+        if !self.tags.iter().any(|t| t == tag) {
+            self.tags.push(tag.to_string());
+        }
+    }
+
+    /// The tail expression, under the blocks' tags: the innermost rows one to a line (wrapped
+    /// past [`print::WIDTH`]).
+    fn push(&self, out: &mut String, p: &Printer<'_, Rust>) {
+        for tag in &self.tags {
+            p.comment(out, 4, tag);
+        }
+        push_nested(out, 4, &self.shape, &self.cells, "");
+    }
+}
+
+/// `[…]` of `cells` with dimensions `shape` at `indent`, followed by `suffix`.
+fn push_nested(out: &mut String, indent: usize, shape: &[usize], cells: &[String], suffix: &str) {
+    if let [_] = shape {
+        let one = format!("[{}]{suffix}", cells.join(", "));
+        if indent + one.len() <= print::WIDTH {
+            push_line(out, indent, &one);
+            return;
+        }
+        push_line(out, indent, "[");
+        let mut line = String::new();
+        for c in cells {
+            if !line.is_empty() && indent + 4 + line.len() + c.len() + 1 > print::WIDTH {
+                push_line(out, indent + 4, line.trim_end());
+                line.clear();
+            }
+            line.push_str(c);
+            line.push_str(", ");
+        }
+        push_line(out, indent + 4, line.trim_end());
+        push_line(out, indent, &format!("]{suffix}"));
+        return;
+    }
+    push_line(out, indent, "[");
+    let inner: usize = shape[1..].iter().product();
+    for chunk in cells.chunks(inner) {
+        push_nested(out, indent + 4, &shape[1..], chunk, ",");
+    }
+    push_line(out, indent, &format!("]{suffix}"));
 }
 
 /// The binding of `view` under its comment lines, the elements not in `read` bound to `_`;
