@@ -30,8 +30,16 @@
 //! optimizer so that the known zeros of a seed do not split the vectors into scalars). One sweep
 //! gives E of up to four columns for about the operations of one column's scalar E. A group with
 //! no E (only quasi velocities, or cyclic coordinates) gets zeros; a tangent body larger than
-//! [`MAX_BODY`] statements puts E back among the packed inputs. H_v stays a uniform value of the
-//! scalar kernel: as tangent bodies too it was measured slower (see [`derive`]).
+//! [`MAX_BODY`] statements puts E back among the packed inputs.
+//!
+//! H_v = ∂h/∂q̇ at q̇ = Aω (chained right-hand sides) is on the lanes too, evaluated once for all
+//! groups: one tangent of h along the velocities h depends on, four to a body, lane l seeded
+//! with velocity l's direction, so lane l of row r is H_v's entry (r, l) — the spacecraft's nine
+//! entries (its attitude rows along the MRP rates) cost 317 lane statements there against 683
+//! scalar ones. The column bodies broadcast each entry from its lane. The bodies' results go
+//! through `black_box`: with only single-lane reads of them, LLVM split the H_v body into one
+//! scalar chain per lane (369 scalar multiplications in the lane kernel) and the Jacobian was
+//! slower than with H_v in the scalar kernel; opaque, it is 25 % faster (BENCHMARKS.md).
 //!
 //! The scalar program of the same Jacobian is still built: it is what the C emitter prints and
 //! what the generator's own interpreter tests check. [`ColumnBlocks::column_values`] gives the
@@ -62,6 +70,23 @@ pub(crate) const LANES: usize = 4;
 /// the part size: the part size changes how code is cut into functions, never what it computes
 /// (`tests/tests/macro_models.rs` checks the bits).
 pub(crate) const MAX_BODY: usize = 1500;
+
+/// The largest E and H_v tangent bodies (statements) [`derive`] puts on lanes.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Bounds {
+    /// E's bodies, per group.
+    pub(crate) e: usize,
+    /// H_v's bodies, per chunk of velocities.
+    pub(crate) hv: usize,
+}
+
+impl Bounds {
+    /// [`MAX_BODY`] for both.
+    pub(crate) const MAX: Bounds = Bounds {
+        e: MAX_BODY,
+        hv: MAX_BODY,
+    };
+}
 
 /// The lane inputs of one column, in the body's input order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -106,6 +131,22 @@ pub(crate) struct Tangents {
     /// `cayley_column_seed` (seed k is 1 in the lane of column k and 0 in the others) and the
     /// uniform symbols; `None` for a group none of whose columns has an E.
     pub(crate) e: Vec<Option<Vec<Id>>>,
+    /// H_v = ∂h/∂q̇ of chained right-hand sides: per chunk c of [`LANES`] of the velocities h
+    /// depends on ([`Self::hv_dirs`]), h's M rows as the tangent along them at q̇ = Aω, lane l
+    /// seeded by `cayley_column_hv_seed` 4c + l (so lane l of row r is H_v[r][hv_dirs[4c + l]]);
+    /// the column body reads entry (r, k) as the symbol `cayley_column_hv` rM + k, broadcast
+    /// from its lane. Empty when the right-hand sides are not chained.
+    pub(crate) hv: Vec<Vec<Id>>,
+    /// The velocities q̇_k the H_v bodies differentiate along, in lane order.
+    pub(crate) hv_dirs: Vec<usize>,
+}
+
+impl Tangents {
+    /// The chunk and lane of H_v's column k in the H_v bodies.
+    fn hv_lane(&self, k: usize) -> Option<(usize, usize)> {
+        let at = self.hv_dirs.iter().position(|&d| d == k)?;
+        Some((at / LANES, at % LANES))
+    }
 }
 
 impl ColumnBlocks {
@@ -161,6 +202,30 @@ impl ColumnBlocks {
                 };
                 map.insert(e, v);
             }
+            for r in 0..self.m {
+                for k in 0..self.m {
+                    let Some((c, l)) = tangents.hv_lane(k) else {
+                        continue;
+                    };
+                    let seeds: HashMap<Id, Id> = (0..tangents.hv_dirs.len())
+                        .map(|i| {
+                            let s = hv_seed_symbol(g, i);
+                            (
+                                s,
+                                if i == c * LANES + l {
+                                    g.one()
+                                } else {
+                                    g.zero()
+                                },
+                            )
+                        })
+                        .collect();
+                    let at = g.substitute(tangents.hv[c][r], &seeds);
+                    let v = g.substitute(at, &uniform);
+                    let s = hv_symbol(g, self.m, r, k);
+                    map.insert(s, v);
+                }
+            }
         }
         map.extend(uniform);
         map
@@ -203,12 +268,13 @@ impl Bodies {
     }
 }
 
-/// What a lane function computes: the column body, group g's E or group t's H_v entries as a
+/// What a lane function computes: the column body, group g's E or chunk c's H_v columns as a
 /// tangent body.
 #[derive(Clone, Copy)]
 enum Body {
     Column,
     Tangent(usize),
+    Hv(usize),
 }
 
 /// The lane kernel `rhs_jacobian_columns` (text for the kernel module): per group of four
@@ -228,44 +294,16 @@ pub(crate) fn lane_kernel(
             .map(|x| x.as_ref().map(|x| Bodies::new(Program::build(g, x))))
             .collect()
     });
+    let hv: Vec<Bodies> = b
+        .tangents
+        .iter()
+        .flat_map(|t| &t.hv)
+        .map(|x| Bodies::new(Program::build(g, x)))
+        .collect();
     let a_ty = format!("[[f64; {LANES}]; {nr}]");
     let jac_ty = format!("[[f64; {d}]; {d}]");
     let mut s = String::new();
-    push_line(&mut s, 0, "/// The dynamic rows ∂ω̇/∂y of [`rhs_jacobian`] four columns at a time (`Lanes<4>`, one AVX2");
-    push_line(&mut s, 0, "/// vector per row), from the packed inputs of [`rhs_jacobian_inputs`]; the kinematic rows");
-    push_line(
-        &mut s,
-        0,
-        "/// ∂q̇/∂y are copied from them. Every entry of `jac` is written.",
-    );
-    push_line(&mut s, 0, "///");
-    push_line(
-        &mut s,
-        0,
-        &format!(
-            "/// Column body: {} flops per group of four columns, {} groups.",
-            program.op_counts().flops(),
-            b.groups()
-        ),
-    );
-    if let Some(ts) = &tangents {
-        let flops: Vec<String> = ts
-            .iter()
-            .map(|t| {
-                t.as_ref()
-                    .map_or(0, |t| t.unfused.op_counts().flops())
-                    .to_string()
-            })
-            .collect();
-        push_line(
-            &mut s,
-            0,
-            &format!(
-                "/// E as tangent bodies: {} flops in the groups.",
-                flops.join(", ")
-            ),
-        );
-    }
+    push_kernel_docs(&mut s, b, program, tangents.as_ref(), &hv);
     push_line(&mut s, 0, "#[inline]");
     push_line(
         &mut s,
@@ -296,8 +334,22 @@ pub(crate) fn lane_kernel(
     push_line(&mut s, 8, "let RhsJacobianColumns { a, jac } = self;");
     for f in [true, false] {
         push_line(&mut s, 8, if f { "if F::FUSED {" } else { "} else {" });
+        if !hv.is_empty() {
+            let calls: Vec<String> = hv
+                .iter()
+                .enumerate()
+                .map(|(c, t)| t.call(&format!("rhs_jacobian_hv{c}"), f, &LANES.to_string(), "a"))
+                .collect();
+            // Opaque: the column bodies read H_v lane by lane, and with only lane reads LLVM
+            // splits the H_v bodies into one scalar chain per lane.
+            push_line(
+                &mut s,
+                12,
+                &format!("let hv = ::core::hint::black_box([{}]);", calls.join(", ")),
+            );
+        }
         for grp in 0..b.groups() {
-            push_group(&mut s, b, grp, f, &body, tangents.as_ref());
+            push_group(&mut s, b, grp, f, &body, tangents.as_ref(), !hv.is_empty());
         }
     }
     push_line(&mut s, 8, "}");
@@ -308,7 +360,8 @@ pub(crate) fn lane_kernel(
         .flatten()
         .enumerate()
         .filter_map(|(grp, t)| t.as_ref().map(|t| (Body::Tangent(grp), t)));
-    for (kind, t) in e_bodies {
+    let hv_bodies = hv.iter().enumerate().map(|(c, t)| (Body::Hv(c), t));
+    for (kind, t) in hv_bodies.chain(e_bodies) {
         if let Some(fp) = &t.fused {
             push_body(&mut s, b, fp, true, kind)?;
         }
@@ -321,6 +374,63 @@ pub(crate) fn lane_kernel(
     Ok(s)
 }
 
+/// The doc comment of `rhs_jacobian_columns`: what it computes and the flops of its bodies.
+fn push_kernel_docs(
+    s: &mut String,
+    b: &ColumnBlocks,
+    program: &Program,
+    tangents: Option<&Vec<Option<Bodies>>>,
+    hv: &[Bodies],
+) {
+    push_line(s, 0, "/// The dynamic rows ∂ω̇/∂y of [`rhs_jacobian`] four columns at a time (`Lanes<4>`, one AVX2");
+    push_line(s, 0, "/// vector per row), from the packed inputs of [`rhs_jacobian_inputs`]; the kinematic rows");
+    push_line(
+        s,
+        0,
+        "/// ∂q̇/∂y are copied from them. Every entry of `jac` is written.",
+    );
+    push_line(s, 0, "///");
+    push_line(
+        s,
+        0,
+        &format!(
+            "/// Column body: {} flops per group of four columns, {} groups.",
+            program.op_counts().flops(),
+            b.groups()
+        ),
+    );
+    if let Some(ts) = tangents {
+        let flops: Vec<String> = ts
+            .iter()
+            .map(|t| {
+                t.as_ref()
+                    .map_or(0, |t| t.unfused.op_counts().flops())
+                    .to_string()
+            })
+            .collect();
+        push_line(
+            s,
+            0,
+            &format!(
+                "/// E as tangent bodies: {} flops in the groups.",
+                flops.join(", ")
+            ),
+        );
+    }
+    if !hv.is_empty() {
+        let flops: usize = hv.iter().map(|t| t.unfused.op_counts().flops()).sum();
+        let bodies = if hv.len() == 1 { "body" } else { "bodies" };
+        push_line(
+            s,
+            0,
+            &format!(
+                "/// H_v = ∂h/∂q̇ as {} tangent {bodies} ({flops} flops), evaluated once for all groups.",
+                hv.len()
+            ),
+        );
+    }
+}
+
 /// One group's statements in `rhs_jacobian_columns` (the `F::FUSED` branch when `fused`): E's
 /// tangent body when there is one, the column body, the stores into `jac`.
 fn push_group(
@@ -330,6 +440,7 @@ fn push_group(
     fused: bool,
     body: &Bodies,
     tangents: Option<&Vec<Option<Bodies>>>,
+    hv: bool,
 ) {
     let (m, d, indent) = (b.m, b.cols, 12);
     let (lo, hi) = (grp * LANES, d.min(grp * LANES + LANES));
@@ -351,7 +462,11 @@ fn push_group(
                 None => format!("[::cayley_runtime::ensemble::Lanes::<{LANES}>::ZERO; {m}]"),
             };
             push_line(s, indent, &format!("let e = {e};"));
-            "a, &e"
+            if hv {
+                "a, &e, &hv"
+            } else {
+                "a, &e"
+            }
         }
         None => "a",
     };
@@ -404,7 +519,7 @@ fn prelude(
         let n = sym.index as usize;
         let (what, v, line) = match (sym.name.as_str(), kind) {
             ("cayley_column_uniform", _) => (
-                "Uniform values (H_v, the LDLᵀ factors, A⁻¹, values the tangent of h reads), the same in every lane",
+                "Uniform values (the LDLᵀ factors, A⁻¹, values the tangents read; H_v when not on lanes), the same in every lane",
                 format!("s{n}"),
                 format!("Lanes::<L>::splat(a[{}][{}])", ubase + n / LANES, n % LANES),
             ),
@@ -413,6 +528,24 @@ fn prelude(
                 format!("seed{n}"),
                 format!("Lanes::<L>::unit({})", n - grp * LANES),
             ),
+            ("cayley_column_hv_seed", Body::Hv(c)) => (
+                "Seeds: the direction of velocity i (of those h depends on), 1 in its lane",
+                format!("seed{n}"),
+                format!("Lanes::<L>::unit({})", n - c * LANES),
+            ),
+            ("cayley_column_hv", Body::Column) => {
+                let (r, k) = (n / b.m, n % b.m);
+                let (c, l) = b
+                    .tangents
+                    .as_ref()
+                    .and_then(|t| t.hv_lane(k))
+                    .ok_or_else(|| EmitError::InvalidIdent(sym.name.clone()))?;
+                (
+                    "H_v = ∂h/∂q̇ (row r, velocity k), from its tangent body's lane",
+                    format!("hv{r}_{k}"),
+                    format!("Lanes::<L>::splat(hv[{c}][{r}].0[{l}])"),
+                )
+            }
             ("cayley_column_e", Body::Column) if b.tangents.is_some() => (
                 "E: ∂h/∂y_j − (∂J/∂y_j) q̈ (what b is besides H_v K), from the tangent body",
                 format!("e{n}"),
@@ -481,6 +614,13 @@ fn push_body(
                 "/// the group's columns, lane l seeded with column 4g + l's direction.",
             ],
         ),
+        Body::Hv(c) => (
+            format!("rhs_jacobian_hv{c}"),
+            &[
+                "/// H_v = ∂h/∂q̇ at q̇ = Aω as the forward-mode tangent of h(q, q̇) along the velocities,",
+                "/// lane l seeded with velocity 4c + l's direction (of those h depends on).",
+            ],
+        ),
     };
     let what = if fused {
         "with multiply-adds `F::fma` in every lane"
@@ -494,6 +634,11 @@ fn push_body(
         (_, false) => "<const L: usize>",
     };
     let e_param = match (kind, &b.tangents) {
+        (Body::Column, Some(t)) if !t.hv.is_empty() => format!(
+            ", e: &[::cayley_runtime::ensemble::Lanes<L>; {m}], hv: &[[::cayley_runtime::ensemble::Lanes<L>; {m}]; {}]",
+            t.hv.len(),
+            m = b.m
+        ),
         (Body::Column, Some(_)) => {
             format!(", e: &[::cayley_runtime::ensemble::Lanes<L>; {}]", b.m)
         }
@@ -507,6 +652,7 @@ fn push_body(
             "/// E of group {grp}'s L columns ({what}; lane l is column {} + l):",
             grp * LANES
         ),
+        Body::Hv(c) => format!("/// H_v's columns of chunk {c} ({what}):"),
     };
     push_line(s, 0, &first);
     for line in docs {
@@ -569,6 +715,58 @@ fn seed_symbol(g: &mut Graph, k: usize) -> Id {
     g.sym(SymbolKind::Aux, "cayley_column_seed", k as u32)
 }
 
+/// The seed symbol of the i-th velocity of the H_v bodies ([`Tangents::hv_dirs`]).
+fn hv_seed_symbol(g: &mut Graph, i: usize) -> Id {
+    g.sym(SymbolKind::Aux, "cayley_column_hv_seed", i as u32)
+}
+
+/// The symbol of H_v's entry (r, k) in the column body (M × M, row-major).
+fn hv_symbol(g: &mut Graph, m: usize, r: usize, k: usize) -> Id {
+    g.sym(SymbolKind::Aux, "cayley_column_hv", (r * m + k) as u32)
+}
+
+/// H_v on lanes: the velocities h depends on (in lane order), the tangent bodies along them
+/// ([`Tangents::hv`]) and H_v as the column body reads it (M × M, the symbol of each entry h
+/// depends on, zero elsewhere).
+fn hv_tangents(g: &mut Graph, eqs: &Equations) -> (Vec<usize>, Vec<Vec<Id>>, Vec<Vec<Id>>) {
+    let m = eqs.qd.len();
+    let h: Vec<Id> = eqs.h_lag.data().to_vec();
+    let depends: Vec<std::collections::HashSet<Id>> = h
+        .iter()
+        .map(|&hr| g.reachable(&[hr]).into_iter().collect())
+        .collect();
+    let dirs: Vec<usize> = (0..m)
+        .filter(|&k| depends.iter().any(|d| d.contains(&eqs.qd[k])))
+        .collect();
+    let matrix: Vec<Vec<Id>> = (0..m)
+        .map(|r| {
+            (0..m)
+                .map(|k| {
+                    if depends[r].contains(&eqs.qd[k]) {
+                        hv_symbol(g, m, r, k)
+                    } else {
+                        g.zero()
+                    }
+                })
+                .collect()
+        })
+        .collect();
+    let at = eqs.qd_at_aw();
+    let bodies = (0..dirs.len().div_ceil(LANES))
+        .map(|c| {
+            let mut seeds = vec![g.zero(); m];
+            for (i, &k) in dirs.iter().enumerate() {
+                if i / LANES == c {
+                    seeds[k] = hv_seed_symbol(g, i);
+                }
+            }
+            let t = g.directional(&h, &eqs.qd, &seeds);
+            g.substitute_many(&t, &at)
+        })
+        .collect();
+    (dirs, bodies, matrix)
+}
+
 /// E as scalar rows, M × 2M (the fallback of the tangent bodies): E_j = ∂h/∂y_j − (∂J/∂y_j) q̈
 /// with h = h(q, q̇) at q̇ = Aω differentiated at fixed q̇ (`chained`, zero for a quasi velocity),
 /// or h = h(q, Aω) along every y_j.
@@ -602,7 +800,13 @@ fn scalar_e(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool
 /// One tangent sweep on four lanes costs about what one column's scalar derivative costs
 /// (`models/models/spacecraft.toml`: a 704-statement lane body for E of its three MRP columns
 /// and x1; the scalar kernel has 1 310 statements fewer without E).
-fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool) -> Tangents {
+fn tangents(
+    g: &mut Graph,
+    eqs: &Equations,
+    q: &[Id],
+    vars: &[Id],
+    chained: bool,
+) -> (Tangents, Vec<Vec<Id>>) {
     let m = q.len();
     let z: Vec<Id> = (0..m)
         .map(|i| g.sym(SymbolKind::Aux, "cayley_column_z", i as u32))
@@ -620,12 +824,7 @@ fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool
         .zip(eqs.fast_qdd.data().iter().copied())
         .collect();
     if chained {
-        at.extend(
-            eqs.qd
-                .iter()
-                .copied()
-                .zip(eqs.qdot_of_w.data().iter().copied()),
-        );
+        at.extend(eqs.qd_at_aw());
     }
     let tangent = |g: &mut Graph, v: &[Id], x: &[Id], seeds: &[Id]| {
         let t = g.directional(v, x, seeds);
@@ -649,16 +848,20 @@ fn tangents(g: &mut Graph, eqs: &Equations, q: &[Id], vars: &[Id], chained: bool
             (!t.iter().all(|&e| g.is_zero(e))).then_some(t)
         })
         .collect();
-    Tangents { e }
+    let (hv_dirs, hv, matrix) = if chained {
+        hv_tangents(g, eqs)
+    } else {
+        Default::default()
+    };
+    (Tangents { e, hv, hv_dirs }, matrix)
 }
 
 /// The column blocks of the implicit mode of `rhs_jacobian` (y = [q; ω]), `chained` when its
 /// right-hand sides go through q̇ = A(q)ω (H_v K), `kinematic` the Jacobian's rows ∂q̇/∂y
-/// (M × 2M). E comes from tangent bodies ([`tangents`]) unless one would be larger than
-/// `max_tangent` statements ([`MAX_BODY`]; tests force the fallback with 0); then it is a
-/// packed lane input ([`scalar_e`]). (H_v as tangent bodies too, four velocities to a body,
-/// measured slower than H_v in the scalar kernel: the spacecraft's `rhs_jacobian` 7.4× `rhs`
-/// against 6.7×, alternated runs.)
+/// (M × 2M). E and H_v come from tangent bodies ([`tangents`]) as long as each is within its
+/// `bounds` ([`Bounds::MAX`]; tests force the fallbacks with 0): an H_v body too large makes
+/// H_v uniform values of the scalar kernel again, an E body too large makes E a packed lane
+/// input ([`scalar_e`]) and H_v uniform.
 pub(crate) fn derive(
     g: &mut Graph,
     eqs: &Equations,
@@ -666,28 +869,38 @@ pub(crate) fn derive(
     q: &[Id],
     kinematic: &[Id],
     chained: bool,
-    max_tangent: usize,
+    bounds: Bounds,
 ) -> ColumnBlocks {
     let m = q.len();
     let w: Vec<Id> = (0..m)
         .map(|i| g.sym(SymbolKind::QuasiVelocity, OMEGA, i as u32))
         .collect();
     let vars: Vec<Id> = q.iter().chain(&w).copied().collect();
-    // H_v = ∂h/∂q̇ at q̇ = Aω (chained).
+    let (t, hv_lanes) = tangents(g, eqs, q, &vars, chained);
+    let mut without_hv = t.clone();
+    without_hv.hv.clear();
+    without_hv.hv_dirs.clear();
+    let blocks = assemble(g, eqs, n, q, kinematic, &hv_lanes, Err(t));
+    let fits = |g: &Graph, bodies: &[Vec<Id>], bound: usize| {
+        bodies
+            .iter()
+            .all(|t| Program::build(g, t).instrs().len() <= bound)
+    };
+    let lanes = blocks.tangents.as_ref().expect("tangent bodies");
+    let e: Vec<Vec<Id>> = lanes.e.iter().flatten().cloned().collect();
+    let e_fits = fits(g, &e, bounds.e);
+    let hv_fits = fits(g, &lanes.hv, bounds.hv);
+    if e_fits && hv_fits {
+        return blocks;
+    }
+    // H_v = ∂h/∂q̇ at q̇ = Aω (chained) as uniform values of the scalar kernel.
     let hv = if chained {
         lagrange_h_partials(g, eqs, &eqs.qd)
     } else {
         Vec::new()
     };
-    let t = tangents(g, eqs, q, &vars, chained);
-    let blocks = assemble(g, eqs, n, q, kinematic, &hv, Err(t));
-    let fits = blocks
-        .tangents
-        .iter()
-        .flat_map(|t| t.e.iter().flatten())
-        .all(|t| Program::build(g, t).instrs().len() <= max_tangent);
-    if fits {
-        return blocks;
+    if e_fits {
+        return assemble(g, eqs, n, q, kinematic, &hv, Err(without_hv));
     }
     let e = scalar_e(g, eqs, q, &vars, chained);
     assemble(g, eqs, n, q, kinematic, &hv, Ok(e))
@@ -797,20 +1010,24 @@ fn cut_all(
     tangents: Option<Tangents>,
 ) -> (Vec<Id>, Option<Tangents>, Vec<(Id, Id)>) {
     let mut roots = body.clone();
+    let m = body.len();
     if let Some(t) = &tangents {
         let cols = t.e.len() * LANES;
         lane.extend((0..cols).map(|k| seed_symbol(g, k)));
-        for r in t.e.iter().flatten() {
+        lane.extend((0..t.hv_dirs.len()).map(|i| hv_seed_symbol(g, i)));
+        lane.extend((0..m * m).map(|i| hv_symbol(g, m, i / m, i % m)));
+        for r in t.e.iter().flatten().chain(&t.hv) {
             roots.extend(r);
         }
     }
     let (cut, uniform) = cut_uniform(g, &roots, &lane);
     let tangents = tangents.map(|t| {
-        let m = body.len();
         let mut rest = cut[m..].chunks(m);
         let mut next = || rest.next().expect("one chunk per tangent body").to_vec();
         Tangents {
             e: t.e.iter().map(|x| x.as_ref().map(|_| next())).collect(),
+            hv: t.hv.iter().map(|_| next()).collect(),
+            hv_dirs: t.hv_dirs,
         }
     });
     (cut[..body.len()].to_vec(), tangents, uniform)
@@ -886,25 +1103,24 @@ mod tests {
 
     /// The column body with column j's inputs substituted is column j of the scalar rows: the
     /// same numbers, 1e-12 relative to the row, for every column of `text`'s model; the blocks
-    /// from [`super::derive`], or with no room for a tangent body
-    /// (`packed_e`: E then a packed lane input).
+    /// from [`super::derive`], or from it within `bounds` (`Some`: 0 leaves no room for a
+    /// tangent body).
     fn check_blocks(
         text: &str,
         y: &[f64],
-        packed_e: bool,
+        bounds: Option<super::Bounds>,
     ) -> (super::ColumnBlocks, crate::expr::Graph) {
         let model = crate::model::lower_model_str(text, "m.toml").expect("model");
         let model = super::super::validate(&model).expect("valid");
         let mut eqs = super::super::equations::Equations::derive(&model);
         let jac = super::super::jacobian::derive(&mut eqs, &model);
         let mut blocks = jac.rhs_columns.clone().expect("the implicit mode");
-        if packed_e {
+        if let Some(bounds) = bounds {
             let mut g = std::mem::take(&mut eqs.g);
             // The paper models' right-hand sides are chained through q̇ = Aω.
-            blocks = super::derive(&mut g, &eqs, model.n, &model.q, &jac.rhs_kinematic, true, 0);
+            let (q, k) = (&model.q, &jac.rhs_kinematic);
+            blocks = super::derive(&mut g, &eqs, model.n, q, k, true, bounds);
             eqs.g = g;
-            assert!(blocks.tangents.is_none());
-            assert!(blocks.rows.iter().any(|r| matches!(r.0, super::Row::E(_))));
         }
         let g = &mut eqs.g;
         let m = blocks.m;
@@ -928,7 +1144,7 @@ mod tests {
     }
 
     fn check(text: &str, y: &[f64]) -> super::ColumnBlocks {
-        check_blocks(text, y, false).0
+        check_blocks(text, y, None).0
     }
 
     /// Beyond the bound of a tangent body E is a packed lane input again, and the body is still
@@ -937,7 +1153,9 @@ mod tests {
     fn e_is_packed_when_a_tangent_body_does_not_fit() {
         let text = include_str!("../../../models/models/spacecraft.toml");
         let y: Vec<f64> = (0..12).map(|i| 0.17 - 0.031 * i as f64).collect();
-        let (blocks, g) = check_blocks(text, &y, true);
+        let (blocks, g) = check_blocks(text, &y, Some(super::Bounds { e: 0, hv: 0 }));
+        assert!(blocks.tangents.is_none());
+        assert!(blocks.rows.iter().any(|r| matches!(r.0, super::Row::E(_))));
         // The lane kernel then reads E from the packed rows: no tangent body, no `e` argument.
         let program = Program::build(&g, &blocks.body);
         let text = super::lane_kernel(&blocks, &g, &program).expect("emitted");
@@ -950,6 +1168,33 @@ mod tests {
         assert!(text.contains("let e0 = Lanes(a[OFF]);"), "{text}");
     }
 
+    /// Beyond the bound of an H_v tangent body (and within E's) H_v is uniform values of the
+    /// scalar kernel again, E still on lanes, and the body still each column of the scalar rows.
+    #[test]
+    fn hv_is_uniform_when_its_tangent_body_does_not_fit() {
+        let text = include_str!("../../../models/models/wheels.toml");
+        let y: Vec<f64> = (0..12).map(|i| 0.11 + 0.023 * i as f64).collect();
+        let bounds = super::Bounds {
+            e: super::MAX_BODY,
+            hv: 0,
+        };
+        let (blocks, g) = check_blocks(text, &y, Some(bounds));
+        let tangents = blocks.tangents.as_ref().expect("E on lanes");
+        assert!(tangents.hv.is_empty() && tangents.hv_dirs.is_empty());
+        let program = Program::build(&g, &blocks.body);
+        let text = super::lane_kernel(&blocks, &g, &program).expect("emitted");
+        syn::parse_file(&text).expect("Rust");
+        assert!(!text.contains("let hv") && !text.contains("hv["), "{text}");
+        assert!(
+            text.contains("let e = rhs_jacobian_e0_fused::<F, 4>(a);"),
+            "{text}"
+        );
+        assert!(
+            text.contains("rhs_jacobian_column_fused::<F, 4, 0>(a, &e);"),
+            "{text}"
+        );
+    }
+
     #[test]
     fn the_spacecraft_column_body_is_each_column_of_the_scalar_rows() {
         let text = include_str!("../../../models/models/spacecraft.toml");
@@ -960,6 +1205,9 @@ mod tests {
         let tangents = blocks.tangents.as_ref().expect("the tangent bodies fit");
         let present: Vec<bool> = tangents.e.iter().map(Option::is_some).collect();
         assert_eq!(present, [true, true, false]);
+        // H_v on lanes: h depends on the MRP rates only (the orbit's T has no ∂T/∂x).
+        assert_eq!(tangents.hv_dirs, [0, 1, 2]);
+        assert_eq!(tangents.hv.len(), 1);
     }
 
     #[test]

@@ -476,6 +476,16 @@ fn table2_route(g: &mut Graph, model: &SymbolicModel, kin: &Kinematics, energy: 
 }
 
 impl Equations {
+    /// The substitution q̇ → A(q)ω: the Lagrange route's expressions in (q, q̇) at the Cayley
+    /// state.
+    pub(crate) fn qd_at_aw(&self) -> HashMap<Id, Id> {
+        self.qd
+            .iter()
+            .copied()
+            .zip(self.qdot_of_w.data().iter().copied())
+            .collect()
+    }
+
     /// Derives all equations of `model` (already validated by the caller).
     pub(crate) fn derive(model: &SymbolicModel) -> Equations {
         let mut g = model.graph.clone();

@@ -189,12 +189,7 @@ pub(super) fn minus_dj_x(
 
 /// ∂h_r/∂vars of the Lagrange route's h(q, q̇) at q̇ = A(q)ω, one row per r.
 pub(super) fn lagrange_h_partials(g: &mut Graph, eqs: &Equations, vars: &[Id]) -> Vec<Vec<Id>> {
-    let sigma: HashMap<Id, Id> = eqs
-        .qd
-        .iter()
-        .copied()
-        .zip(eqs.qdot_of_w.data().iter().copied())
-        .collect();
+    let sigma = eqs.qd_at_aw();
     (0..eqs.qd.len())
         .map(|r| {
             let d: Vec<Id> = vars.iter().map(|&v| g.diff(eqs.h_lag.at(r), v)).collect();
@@ -429,7 +424,7 @@ fn derive_in(g: &mut Graph, eqs: &Equations, model: &SymbolicModel) -> Jacobians
             &model.q,
             &rhs_kinematic,
             is_chained,
-            super::columns::MAX_BODY,
+            super::columns::Bounds::MAX,
         )
     });
 

@@ -382,13 +382,22 @@ fn rhs_jacobian_runs_four_columns_at_a_time() {
     assert!(inputs < check && check < columns, "{method}");
     // The packed rows per group: K, U and P (six each); E comes from the lane kernel's own
     // tangent body, for the wheels only in group 0 (the CRPs: the wheel angles are cyclic, so
-    // their columns have no E).
+    // their columns have no E); H_v from two tangent bodies (h depends on all six velocities),
+    // evaluated once before the groups and kept opaque.
     for (g, off) in [(0, 0), (1, 18), (2, 36)] {
         for body in ["fused::<F, 4", "unfused::<4"] {
-            let call = format!("let w = rhs_jacobian_column_{body}, {off}>(a, &e);");
+            let call = format!("let w = rhs_jacobian_column_{body}, {off}>(a, &e, &hv);");
             assert_eq!(code.matches(&call).count(), 1, "group {g}: {call}");
         }
     }
+    for hv in [
+        "let hv = ::core::hint::black_box([rhs_jacobian_hv0_fused::<F, 4>(a), rhs_jacobian_hv1_fused::<F, 4>(a)]);",
+        "let hv = ::core::hint::black_box([rhs_jacobian_hv0_unfused::<4>(a), rhs_jacobian_hv1_unfused::<4>(a)]);",
+    ] {
+        assert_eq!(code.matches(hv).count(), 1, "{hv}");
+    }
+    let first = |s: &str| code.find(s).expect(s);
+    assert!(first("let hv = ") < first("let e = rhs_jacobian_e0_fused"));
     for e in [
         "let e = rhs_jacobian_e0_fused::<F, 4>(a);",
         "let e = rhs_jacobian_e0_unfused::<4>(a);",
@@ -412,6 +421,7 @@ fn rhs_jacobian_runs_four_columns_at_a_time() {
         "{body}"
     );
     assert!(body.contains("lane_fma::<F, L>("), "{body}");
+    assert!(body.contains("Lanes::<L>::splat(hv[1]["), "{body}");
     let c = gen.c_files("wheels").expect("C");
     assert!(c.source.contains("cayley_wheels_rhs_jacobian("));
     assert!(!c.source.contains("columns"));
