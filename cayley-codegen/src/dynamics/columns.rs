@@ -39,7 +39,8 @@
 //! scalar ones. The column bodies broadcast each entry from its lane. The bodies' results go
 //! through `black_box`: with only single-lane reads of them, LLVM split the H_v body into one
 //! scalar chain per lane (369 scalar multiplications in the lane kernel) and the Jacobian was
-//! slower than with H_v in the scalar kernel; opaque, it is 25 % faster (BENCHMARKS.md).
+//! slower than with H_v in the scalar kernel; opaque, the spacecraft's Jacobian takes 22 % less
+//! time than with H_v in the scalar kernel (BENCHMARKS.md, twelfth session).
 //!
 //! The scalar program of the same Jacobian is still built: it is what the C emitter prints and
 //! what the generator's own interpreter tests check. [`ColumnBlocks::column_values`] gives the
