@@ -90,6 +90,76 @@ fn rust_text_of_a_small_function() {
     assert_eq!(body, expected, "{text}");
 }
 
+/// A function of `x: &[f64; 2]` returning a 2 × 2 matrix: entry (r, c) ← `vals[2r + c]` (0
+/// for x[0], 1 for x[0]·x[1], 2 for the constant 0).
+fn matrix_return(vals: [usize; 4]) -> String {
+    let mut g = Graph::new();
+    let x0 = g.sym(SymbolKind::Coord, "x", 0);
+    let x1 = g.sym(SymbolKind::Coord, "x", 1);
+    let prod = g.mul(x0, x1);
+    let zero = g.zero();
+    let outs: Vec<_> = vals.iter().map(|&v| [x0, prod, zero][v]).collect();
+    let p = Program::build(&g, &outs);
+    let targets = (0..4)
+        .map(|i| Access::Index2 {
+            base: FunctionSpec::RETURN.into(),
+            row: i / 2,
+            col: i % 2,
+        })
+        .collect();
+    let spec = FunctionSpec {
+        name: "m".into(),
+        doc: vec![],
+        params: vec![Param::input("x", ParamType::Array(2))],
+        ret: Some(ParamType::Matrix(2, 2)),
+        blocks: vec![OutputBlock {
+            equation: "Eq. (3): M".into(),
+            targets,
+        }],
+        inputs: (0..2)
+            .map(|i| {
+                (
+                    Symbol::new(SymbolKind::Coord, "x", i),
+                    Access::Index {
+                        base: "x".into(),
+                        index: i as usize,
+                    },
+                )
+            })
+            .collect(),
+    };
+    let text = emit_function(&p, &spec, &RustOptions::default()).unwrap();
+    text.split_once("pub fn").unwrap().1.to_string()
+}
+
+/// A returned array with an entry no output writes is one array expression at the end (zeroed
+/// and stored into, LLVM clears it with a `memset` first); a fully written one keeps its stores.
+#[test]
+fn a_returned_array_with_zero_entries_is_one_array_expression() {
+    let expected = r#" m(x: &[f64; 2]) -> [[f64; 2]; 2] {
+    let t0 = x[0] * x[1];
+    // Eq. (3): M
+    [
+        [x[0], 0.0],
+        [t0, 0.0],
+    ]
+}
+"#;
+    assert_eq!(matrix_return([0, 2, 1, 2]), expected);
+    let expected = r#" m(x: &[f64; 2]) -> [[f64; 2]; 2] {
+    let mut out = [[0.0; 2]; 2];
+    let t0 = x[0] * x[1];
+    // Eq. (3): M
+    out[0][0] = x[0];
+    out[0][1] = t0;
+    out[1][0] = t0;
+    out[1][1] = x[0];
+    out
+}
+"#;
+    assert_eq!(matrix_return([0, 1, 1, 0]), expected);
+}
+
 fn rust_driver(opts: &RustOptions) -> String {
     let (p, spec) = sample();
     let f = format_file("test", &[], &[emit_function(&p, &spec, opts).unwrap()]);
