@@ -640,15 +640,17 @@ fn chain_macro(n: usize) -> String {
 /// Compiles one corpus model file through the `Builder` into `dir`; returns the line of
 /// `report.rs` (model, flops of `rhs`, its FMA instructions, flops of `lagrange_rhs`,
 /// milliseconds).
-fn corpus_model(path: &std::path::Path, dir: &std::path::Path, table2: bool) -> String {
+/// `full`: with Table 2 and the Jacobians (the corpus files), else the dynamics only (the
+/// chains and the fuzz models: without Jacobians their code is about a third the size, which
+/// keeps the test build fast). No corpus model gets the STM systems (tested on `main`'s models).
+fn corpus_model(path: &std::path::Path, dir: &std::path::Path, full: bool) -> String {
     let start = std::time::Instant::now();
     let report = cayley_codegen::builder::Builder::new()
         .out_dir(dir)
         .model(path)
-        // The corpus tests the dynamics, not its Jacobians (tested on the models of `main`):
-        // without them the corpus code is about a third the size, which keeps the test build fast.
-        .jacobians(false)
-        .table2(table2)
+        .jacobians(full)
+        .stm(false)
+        .table2(full)
         .quiet(true)
         .generate()
         .unwrap_or_else(|e| panic!("corpus model {}: {e}", path.display()));
@@ -741,7 +743,8 @@ fn corpus() {
             scope.spawn(|| loop {
                 let k = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
                 let Some(&i) = order.get(k) else { break };
-                // The chains (written to `corpus_models/`) without Table 2, see DEFAULT_MAX_LINKS.
+                // The chains and the fuzz models (written to `corpus_models/`) without Table 2
+                // and Jacobians, see DEFAULT_MAX_LINKS.
                 let line = corpus_model(&paths[i], &dir, !paths[i].starts_with(&src));
                 lines.lock().expect("corpus lines")[i] = line;
             });

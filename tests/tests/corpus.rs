@@ -8,6 +8,9 @@
 //!   right-hand sides to 1e-12 relative, fictitious coordinates anywhere;
 //! - both routes integrated with DOP853 (1e-12) agree, the conserved energy (T + V, or the
 //!   Jacobi integral for K, T0 ≠ 0) stays constant, fictitious coordinates stay at zero;
+//! - for the corpus files also `rhs_jacobian` and `lagrange_jacobian` at the same states against
+//!   central differences (Richardson-extrapolated) of the reference right-hand sides and of the
+//!   generated ones, 1e-9 relative (looser in proportion at worse-conditioned states);
 //! - for the chains also J against the closed form Σ_(k ≥ max(i,j)) m_k l_i l_j cos(θ_i − θ_j);
 //! - the 10-link chain written with `cayley_model!` gives bit-identical results to the file;
 //! - long runs with wrapped angles (issue 15): the double pendulum and the 5-link chain over
@@ -35,14 +38,14 @@ include!(concat!(env!("OUT_DIR"), "/corpus/report.rs"));
 
 /// Includes the generated corpus file `OUT_DIR/corpus/<module>.rs` as `mod <module>`.
 macro_rules! corpus_model {
-    ($m:ident, $ty:ident) => {
+    ($m:ident, $ty:ident $(, $jacobians:ident)?) => {
         // The generated code trips two clippy style lints (`-> ()` of split kernel parts, `let out
         // = …; out` of zero functions): a generator issue reported to the lead.
         #[allow(dead_code, clippy::unused_unit, clippy::let_and_return)]
         mod $m {
             include!(concat!(env!("OUT_DIR"), "/corpus/", stringify!($m), ".rs"));
         }
-        impl_generated!($m::$ty);
+        impl_generated!($m::$ty $(, $jacobians)?);
     };
 }
 
@@ -320,8 +323,8 @@ include!(concat!(env!("OUT_DIR"), "/corpus/fuzz_models.rs"));
 // ---------------------------------------------------------------------------------------------
 // The double pendulum (relative angles), padded to N = 3 and to N = 4.
 
-corpus_model!(double_pendulum_n3, DoublePendulumN3);
-corpus_model!(double_pendulum_n4, DoublePendulumN4);
+corpus_model!(double_pendulum_n3, DoublePendulumN3, jacobians);
+corpus_model!(double_pendulum_n4, DoublePendulumN4, jacobians);
 
 /// Masses m1, m2 on links l1, l2; φ1 absolute from the downward vertical, φ2 relative to link 1
 /// (so θ2 = φ1 + φ2 is link 2's absolute angle); `n` is the N to pad to.
@@ -573,7 +576,7 @@ fn long_run_chain5_wrapped() {
 // ---------------------------------------------------------------------------------------------
 // The spherical pendulum.
 
-corpus_model!(spherical_pendulum, SphericalPendulum);
+corpus_model!(spherical_pendulum, SphericalPendulum, jacobians);
 
 /// Mass m on a rod l, θ polar angle from the downward vertical, φ azimuth:
 /// p = l (sin θ cos φ, sin θ sin φ, −cos θ).
@@ -662,7 +665,7 @@ fn spherical_pendulum() {
 // ---------------------------------------------------------------------------------------------
 // The cart–pole.
 
-corpus_model!(cart_pole, CartPole);
+corpus_model!(cart_pole, CartPole, jacobians);
 
 /// Cart mc at (x, 0), bob mp at (x + l sin θ, −l cos θ), force u on the cart.
 struct CartPoleRef {
@@ -757,7 +760,7 @@ fn cart_pole() {
 // ---------------------------------------------------------------------------------------------
 // The three-link planar manipulator with joint torques as inputs.
 
-corpus_model!(manipulator3, Manipulator3);
+corpus_model!(manipulator3, Manipulator3, jacobians);
 
 /// Relative joint angles q, absolute angles a_k = q_1 + … + q_k from the x axis, gravity along
 /// −y. Link k: mass m_k at distance c_k from its joint, inertia ic_k, length l_k.
@@ -877,7 +880,7 @@ fn manipulator3() {
 // ---------------------------------------------------------------------------------------------
 // The gyrostat (K ≠ 0).
 
-corpus_model!(gyrostat, Gyrostat);
+corpus_model!(gyrostat, Gyrostat, jacobians);
 
 /// Body inertia jb, rotor angular momentum h (body frame, constant), external torque; attitude
 /// by classical Rodrigues parameters q, body rate ω = B'q̇ with B' = A'⁻¹, A' = ½(I + [q×] + qqᵀ).
@@ -995,8 +998,8 @@ fn gyrostat() {
 // The particle in a rotating frame (K, T0 ≠ 0), written with `kinetic_energy` and with
 // `mass_matrix`/`gyroscopic`/`t0`.
 
-corpus_model!(rotating_particle_t, RotatingParticleT);
-corpus_model!(rotating_particle_jk, RotatingParticleJk);
+corpus_model!(rotating_particle_t, RotatingParticleT, jacobians);
+corpus_model!(rotating_particle_jk, RotatingParticleJk, jacobians);
 
 /// Mass m at r = (x, y, z) in a frame rotating at rate Ω about z, springs k_i along its axes:
 /// J = m I, K = m(−Ωy, Ωx, 0), T0 = ½ m Ω² (x² + y²), V = ½ Σ k_i r_i².

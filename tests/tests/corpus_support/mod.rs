@@ -1,6 +1,7 @@
 //! Shared checks of the model corpus (`tests/tests/corpus.rs`): a slice view of a generated model
 //! ([`Generated`], implemented by [`impl_generated!`]), the comparison with the runtime's
-//! automatic-differentiation reference at random states, both routes integrated with DOP853,
+//! automatic-differentiation reference at random states (and, for the models generated with
+//! their Jacobians, those against central differences), both routes integrated with DOP853,
 //! energy conservation and the fictitious (padded) coordinates; plus the building blocks of the
 //! reference models (Σ m JᵀJ mass matrices, gradients of potentials by dual numbers).
 
@@ -62,11 +63,29 @@ pub trait Generated<const D: usize>: OdeSystem<D> {
     fn kinetic(&self, q: &[f64], qd: &[f64]) -> f64;
     /// The indices of the declared `angles` (the generated `ANGLES`).
     fn angles(&self) -> &'static [usize];
+    /// The generated `rhs_jacobian` at y = [q; ω] and `lagrange_jacobian` at yl = [q; q̇], rows
+    /// of D; `None` for a model generated without Jacobians.
+    fn jacobians(&self, t: f64, y: &[f64; D], yl: &[f64; D]) -> Option<[Vec<Vec<f64>>; 2]>;
 }
 
-/// Implements [`Generated`] for a generated model type (by its inherent methods).
+/// Implements [`Generated`] for a generated model type (by its inherent methods), with
+/// `jacobians` for one generated with its Jacobians.
 macro_rules! impl_generated {
     ($ty:ty) => {
+        impl_generated!(@impl $ty, |_gen: &$ty, _t: f64, _y, _yl| None);
+    };
+    ($ty:ty, jacobians) => {
+        impl_generated!(@impl $ty, |gen: &$ty, t: f64, y, yl| {
+            const D: usize = 2 * <$ty>::M;
+            let mut jc = [[f64::NAN; D]; D];
+            let mut jl = [[f64::NAN; D]; D];
+            gen.rhs_jacobian(t, y, &mut jc).unwrap();
+            gen.lagrange_jacobian(t, yl, &mut jl).unwrap();
+            let rows = |j: &[[f64; D]; D]| j.iter().map(|r| r.to_vec()).collect();
+            Some([rows(&jc), rows(&jl)])
+        });
+    };
+    (@impl $ty:ty, $jacobians:expr) => {
         impl $crate::corpus_support::Generated<{ 2 * <$ty>::M }> for $ty {
             fn dof(&self) -> usize {
                 <$ty>::DOF
@@ -87,6 +106,14 @@ macro_rules! impl_generated {
             }
             fn angles(&self) -> &'static [usize] {
                 &<$ty>::ANGLES
+            }
+            fn jacobians(
+                &self,
+                t: f64,
+                y: &[f64; 2 * <$ty>::M],
+                yl: &[f64; 2 * <$ty>::M],
+            ) -> Option<[Vec<Vec<f64>>; 2]> {
+                ($jacobians)(self, t, y, yl)
             }
         }
     };
@@ -156,6 +183,91 @@ pub fn check_state<const D: usize, G: Generated<D>, R: LagrangianModel>(
         &[t_ref],
         &format!("{name}: kinetic_energy"),
     );
+    let Some([jc, jl]) = gen.jacobians(t, &y, &yl) else {
+        return;
+    };
+    // Differences lose what the right-hand sides lose over the step: 1e-9 relative where the
+    // right-hand sides are good to 1e-12, proportionally looser at worse-conditioned states
+    // (the worst seen over the corpus at 1e-12: 2.3e-11, double_pendulum_n3).
+    let jtol = 1e-9 * tol / TOL;
+    let cayley_ref = |y: &[f64]| {
+        let (q, w) = y.split_at(D / 2);
+        let (qdot, wdot) = cayley_rhs(&padded, t, q, w).unwrap();
+        [qdot.as_slice(), wdot.as_slice()].concat()
+    };
+    let cayley_gen = |y: &[f64]| {
+        let mut dy = [0.0; D];
+        OdeSystem::rhs(gen, t, y.try_into().unwrap(), &mut dy).unwrap();
+        dy.to_vec()
+    };
+    let lagrange_ref = |y: &[f64]| {
+        let (q, qd) = y.split_at(D / 2);
+        [qd, lagrange_qddot(&padded, t, q, qd).unwrap().as_slice()].concat()
+    };
+    let lagrange_gen = |y: &[f64]| {
+        let mut dy = [0.0; D];
+        gen.lagrange(t, y.try_into().unwrap(), &mut dy).unwrap();
+        dy.to_vec()
+    };
+    let check = |jac: &[Vec<f64>], at: &[f64; D], f: RightHandSide, what: &str| {
+        let fd = richardson_jacobian(at, f);
+        for (i, (got, want)) in jac.iter().zip(&fd).enumerate() {
+            let what = format!("{name}: {what}, row {i} (cond J·cond A = {cond:.0})");
+            assert_close_tol(got, want, jtol, 1e-6, &what);
+        }
+    };
+    check(
+        &jc,
+        &y,
+        &cayley_ref,
+        "rhs_jacobian vs differences of the reference",
+    );
+    check(&jc, &y, &cayley_gen, "rhs_jacobian vs differences of rhs");
+    check(
+        &jl,
+        &yl,
+        &lagrange_ref,
+        "lagrange_jacobian vs differences of the reference",
+    );
+    check(
+        &jl,
+        &yl,
+        &lagrange_gen,
+        "lagrange_jacobian vs differences of lagrange_rhs",
+    );
+}
+
+/// A right-hand side as a function of the state, for [`richardson_jacobian`].
+type RightHandSide<'a> = &'a dyn Fn(&[f64]) -> Vec<f64>;
+
+/// The Jacobian of `f` at `y` (rows of ∂f_i/∂y) by central differences extrapolated once
+/// (Richardson: (4 D(h/2) − D(h)) / 3, truncation O(h⁴)), h = ε^(1/5)·max(1, |y_j|) per column.
+fn richardson_jacobian(y: &[f64], f: RightHandSide) -> Vec<Vec<f64>> {
+    let central = |j: usize, h: f64| {
+        let mut p = y.to_vec();
+        let mut m = y.to_vec();
+        p[j] += h;
+        m[j] -= h;
+        let (fp, fm) = (f(&p), f(&m));
+        let h2 = p[j] - m[j];
+        fp.iter()
+            .zip(&fm)
+            .map(|(a, b)| (a - b) / h2)
+            .collect::<Vec<f64>>()
+    };
+    let cols: Vec<Vec<f64>> = (0..y.len())
+        .map(|j| {
+            let h = f64::EPSILON.powf(0.2) * y[j].abs().max(1.0);
+            let (d1, d2) = (central(j, h), central(j, h / 2.0));
+            d1.iter()
+                .zip(&d2)
+                .map(|(a, b)| (4.0 * b - a) / 3.0)
+                .collect()
+        })
+        .collect();
+    (0..cols[0].len())
+        .map(|i| cols.iter().map(|c| c[i]).collect())
+        .collect()
 }
 
 /// Uniform samples in [lo, hi).
