@@ -16,8 +16,8 @@
 //! computes each column's pipeline on its own (about a third of the Jacobian's operations, and
 //! more of its code, for the spacecraft). Here the pipeline is built once, as a *column body*
 //! whose inputs are symbols — the column's E, K, U and P rows (lane inputs) and the uniform
-//! values it reads (H_v, the factors, A⁻¹, each a DAG node cut out of the body and replaced by a
-//! symbol) — and emitted on `Lanes<4>`: four columns per evaluation, AVX2 vectors under the FMA
+//! values it reads (the factors, A⁻¹ — and H_v when it is not on lanes, see below — each a DAG
+//! node cut out of the body and replaced by a symbol) — and emitted on `Lanes<4>`: four columns per evaluation, AVX2 vectors under the FMA
 //! dispatch. The uniform values and the lane inputs are outputs of an ordinary scalar kernel
 //! (`rhs_jacobian_inputs`, packed four to a row), which also computes the kinematic rows and the
 //! pivots; the lane kernel (`rhs_jacobian_columns`) evaluates the body once per group of four
@@ -1015,8 +1015,10 @@ fn cut_all(
     if let Some(t) = &tangents {
         let cols = t.e.len() * LANES;
         lane.extend((0..cols).map(|k| seed_symbol(g, k)));
-        lane.extend((0..t.hv_dirs.len()).map(|i| hv_seed_symbol(g, i)));
-        lane.extend((0..m * m).map(|i| hv_symbol(g, m, i / m, i % m)));
+        if !t.hv.is_empty() {
+            lane.extend((0..t.hv_dirs.len()).map(|i| hv_seed_symbol(g, i)));
+            lane.extend((0..m * m).map(|i| hv_symbol(g, m, i / m, i % m)));
+        }
         for r in t.e.iter().flatten().chain(&t.hv) {
             roots.extend(r);
         }
